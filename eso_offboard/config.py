@@ -34,6 +34,7 @@ from eso_offboard.core.linear_eso import LinearESOParams
 from eso_offboard.core.observer import ESOParams
 from eso_offboard.core.params import ParamError, bounded, check_params
 from eso_offboard.core.trajectories import TrajectoryConfig
+from eso_offboard.replay.config import ReplayConfig
 
 
 class ConfigError(ValueError):
@@ -95,6 +96,7 @@ class Config:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
 
 
 # ---------------------------------------------------------------------------------------------
