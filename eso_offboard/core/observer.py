@@ -109,6 +109,7 @@ class HolderESO:
         "_sz",
         "_pe",
         "_pm",
+        "_k",
     )
 
     def __init__(self, params: ESOParams | None = None, gravity_m_s2: float = 9.8) -> None:
@@ -116,6 +117,12 @@ class HolderESO:
         if not (math.isfinite(gravity_m_s2) and gravity_m_s2 >= 0.0):
             raise ParamError("gravity_m_s2", f"must be finite and >= 0, got {gravity_m_s2!r}")
         self.gravity_m_s2 = float(gravity_m_s2)
+        p = self.params
+        # per-update constants, computed once: kappa, 1/kappa, k1+k2, k3, k2/kappa, (alpha-1)/2, ...
+        self._k = (
+            p.kappa, 1.0 / p.kappa, p.k1 + p.k2, p.k3, p.k2 / p.kappa, 0.5 * (p.alpha - 1.0),
+            p.max_substep_s, p.max_substeps, self.gravity_m_s2,
+        )  # fmt: skip
         self.reset()
 
     def reset(self) -> None:
@@ -168,23 +175,20 @@ class HolderESO:
         if not self.initialized:
             self.initialize((ex1, ey1, ez1), (mx1, my1, mz1))
             return
-        p = self.params
-        n = math.ceil(dt_s / p.max_substep_s)
-        if n > p.max_substeps:
-            n = p.max_substeps
+        kap, ik, ksum, k3, k2k, gexp, max_h, max_n, grav = self._k
+        n = math.ceil(dt_s / max_h)
+        if n > max_n:
+            n = max_n
         h = dt_s / n
-        kap = p.kappa
-        ik = 1.0 / kap
         hk = h * kap
-        hK = h * (p.k1 + p.k2)
-        hk3 = h * p.k3
+        hK = h * ksum
+        hk3 = h * k3
         c3 = hk * hk3
-        hk2k = h * p.k2 * ik
+        hk2k = h * k2k
         den_b = 1.0 / (1.0 + h * ik)
-        gexp = 0.5 * (p.alpha - 1.0)
         ux1 = ux
         uy1 = uy
-        uz1 = uz + self.gravity_m_s2
+        uz1 = uz + grav
         a_x, a_y, a_z = self._ex, self._ey, self._ez
         b_x, b_y, b_z = self._mx, self._my, self._mz
         c_x, c_y, c_z = self._sx, self._sy, self._sz

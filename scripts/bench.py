@@ -1,0 +1,64 @@
+#!/usr/bin/env python3
+"""Benchmarks of QUALITY.md S1-S4.
+
+Each benchmark is a module in ``scripts/benchmarks/`` exposing ``run(quick: bool) -> dict[str,
+float]``; add yours to ``BENCHMARKS``. Prints the figures readably, or with ``--json`` exactly one
+JSON object merging all of them.
+
+    .venv/bin/python scripts/bench.py            # all
+    .venv/bin/python scripts/bench.py --only s1  # a selection (comma-separated ids)
+    .venv/bin/python scripts/bench.py --json --quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+# id -> (module file in scripts/benchmarks, what it measures)
+BENCHMARKS: dict[str, tuple[str, str]] = {
+    "s1": ("s1_tick.py", "S1: one control tick vs pymavlink decode+encode"),
+}
+
+
+def _load(file: str):
+    path = HERE / "benchmarks" / file
+    spec = importlib.util.spec_from_file_location(f"benchmarks.{path.stem}", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", action="store_true", help="print one JSON object with every figure")
+    ap.add_argument("--quick", action="store_true", help="fewer samples (for smoke tests)")
+    ap.add_argument("--only", default="", help=f"comma-separated ids out of {', '.join(BENCHMARKS)}")
+    args = ap.parse_args(argv)
+    ids = [s.strip().lower() for s in args.only.split(",") if s.strip()] or list(BENCHMARKS)
+    unknown = [i for i in ids if i not in BENCHMARKS]
+    if unknown:
+        ap.error(f"unknown benchmark id(s): {', '.join(unknown)} (known: {', '.join(BENCHMARKS)})")
+    merged: dict[str, float] = {}
+    for bid in ids:
+        file, title = BENCHMARKS[bid]
+        figures = _load(file).run(args.quick)
+        merged.update(figures)
+        if not args.json:
+            print(title)
+            for key, value in figures.items():
+                print(f"  {key:32s} {value}")
+    if args.json:
+        print(json.dumps(merged))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
