@@ -36,8 +36,8 @@ class ReplayConfig:
     gap_reset_s: float = bounded(1.0, gt=0.0, doc="position gap that restarts the observer (s)")
     reboot_back_s: float = bounded(2.0, gt=0.0, doc="time going back by more than this is a reboot (s)")
     thrust_assumption: str = bounded("level_along_attitude", choices=THRUST_ASSUMPTIONS)
-    thrust_timeout_s: float = bounded(0.5, gt=0.0, doc="older thrust samples count as missing (s)")
-    attitude_timeout_s: float = bounded(0.5, gt=0.0, doc="older attitude samples count as missing (s)")
+    thrust_timeout_s: float = bounded(1.0, gt=0.0, doc="older thrust samples count as missing (s)")
+    attitude_timeout_s: float = bounded(1.0, gt=0.0, doc="older attitude samples count as missing (s)")
     hover_thrust_from_log: bool = True
     warmup_s: float = bounded(2.0, ge=0.0, doc="observer transient left out of the statistics (s)")
     reference: bool = False
