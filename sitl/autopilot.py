@@ -55,12 +55,11 @@ class Param:
 
 @dataclass
 class Estimate:
-    """What the autopilot's estimator knows (the published sample, plus an acceleration)."""
+    """What the autopilot's estimator knows: the published sample (noisy, delayed)."""
 
     t_s: float
     pos_ned_m: Vec3
     vel_ned_m_s: Vec3
-    acc_ned_m_s2: Vec3
 
 
 class Autopilot:
@@ -210,12 +209,12 @@ class Autopilot:
             return
         if self.ctrl == "position":
             self.q_sp, self.thrust = self.cascade.update(
-                dt_s, est.pos_ned_m, est.vel_ned_m_s, est.acc_ned_m_s2, self.cascade_sp
+                dt_s, est.pos_ned_m, est.vel_ned_m_s, self.cascade_sp
             )
             self.rates_sp = None
         elif self.ctrl == "climb":
             sp = CascadeSetpoint(vel_ned_m_s=(NAN, NAN, -self.climb_rate_m_s))
-            _, _ = self.cascade.update(dt_s, est.pos_ned_m, est.vel_ned_m_s, est.acc_ned_m_s2, sp)
+            _, _ = self.cascade.update(dt_s, est.pos_ned_m, est.vel_ned_m_s, sp)
             thr_up = -self.cascade.thr_sp[2]
             tilt = rot.tilt_of(self.q_sp) if self.q_sp is not None else 0.0
             self.thrust = min(self.param_thr_max(), thr_up / max(0.5, math.cos(tilt)))

@@ -35,6 +35,7 @@ DEFAULT_GAINS: dict[str, float] = {
     "MPC_THR_MAX": 1.0,
     "MPC_THR_XY_MARG": 0.3,
     "MPC_THR_HOVER": 0.5,
+    "MPC_VELD_LP": 5.0,
 }
 
 ONE_G = 9.80665  # PX4's CONSTANTS_ONE_G
@@ -83,14 +84,29 @@ class PositionCascade:
     def reset(self) -> None:
         self.vel_int = [0.0, 0.0, 0.0]
         self.thr_sp: Vec3 = (0.0, 0.0, 0.0)
+        self._vel_prev: Vec3 | None = None
+        self.vel_dot: list[float] = [0.0, 0.0, 0.0]
+
+    def _update_vel_dot(self, dt_s: float, vel: Vec3) -> None:
+        """PX4's D-term input: velocity differenced per sample, low-passed at MPC_VELD_LP (Hz)."""
+        if self._vel_prev is not None and dt_s > 0.0:
+            fc = self._g("MPC_VELD_LP")
+            alpha = 1.0 if fc <= 0.0 else dt_s / (dt_s + 1.0 / (2.0 * math.pi * fc))
+            for i in range(3):
+                raw = (vel[i] - self._vel_prev[i]) / dt_s
+                self.vel_dot[i] += alpha * (raw - self.vel_dot[i])
+        self._vel_prev = vel
 
     def _g(self, name: str) -> float:
         return float(self.params.get(name, DEFAULT_GAINS[name]))
 
     def update(
-        self, dt_s: float, pos_ned_m: Vec3, vel_ned_m_s: Vec3, acc_ned_m_s2: Vec3, sp: CascadeSetpoint
+        self, dt_s: float, pos_ned_m: Vec3, vel_ned_m_s: Vec3, sp: CascadeSetpoint
     ) -> tuple[rot.Quat, float]:
+        """One controller update on an estimate sample (``dt_s`` since the previous one)."""
         g = self._g
+        self._update_vel_dot(dt_s, vel_ned_m_s)
+        acc_ned_m_s2 = self.vel_dot
         hover = g("MPC_THR_HOVER")
         thr_min, thr_max = g("MPC_THR_MIN"), g("MPC_THR_MAX")
         tilt_max = math.radians(g("MPC_TILTMAX_AIR"))

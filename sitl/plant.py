@@ -32,6 +32,7 @@ class PlantState:
     on_ground: bool = True
     dist_force_ned_n: Vec3 = (0.0, 0.0, 0.0)  # tau_d as defined in truth.py (see sigma there)
     sigma_ned_m_s2: Vec3 = (0.0, 0.0, 0.0)
+    dist_t_s: float | None = None  # disturbance time the last step used (None: disarmed)
 
 
 class Disturbance:
@@ -142,6 +143,7 @@ class Plant:
             -cl[2] * az_ - cq[2] * air * az_,
         )
         fd = self.disturbance.force_ned_n(dist_t_s, dt_s)
+        s.dist_t_s = dist_t_s
         m, g = p.mass_kg, p.gravity_m_s2
         # sigma = everything but gravity, thrust and ground reaction, per unit mass;
         # tau_d := M sigma + C mu so that sigma = (tau_d - C mu) / M exactly (paper (7)).

@@ -8,7 +8,9 @@ big-endian wall-clock timestamp in microseconds (the format ``pymavlink.mavutil`
 
 - ``t_s``: seconds since the mock started; ``time_boot_ms``: the vehicle clock the MAVLink
   messages carry (restarts on an injected reboot); ``unix_time_s``: wall clock of the row.
-- ``dist_t_s``: the disturbance time ``t`` (seconds since the latest arming; 0 while disarmed).
+- ``dist_t_s``: the disturbance time ``t`` (seconds since the latest arming; 0 while disarmed,
+  when there is no external force) at which the row's ``tau_d`` was evaluated: the row holds the
+  state at ``t_s`` after a physics step that applied that force.
 - ``x,y,z_m``, ``vx,vy,vz_m_s``, ``ax,ay,az_m_s2``: true position/velocity/acceleration, NED.
 - ``qw,qx,qy,qz``: true attitude; ``thrust_n``: realised rotor force.
 - ``tau_d_{x,y,z}_n``: disturbance force tau_d; ``sigma_{x,y,z}_m_s2``: true sigma.

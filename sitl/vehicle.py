@@ -126,7 +126,7 @@ class MockVehicle:
         # sensor
         self._next_sample_s = 0.0
         self._next_truth_s = 0.0
-        self._pending: deque[tuple[float, float, Vec3, Vec3, Vec3]] = deque()  # (pub_t, t, pos, vel, acc)
+        self._pending: deque[tuple[float, float, Vec3, Vec3]] = deque()  # (pub_t, t, pos, vel)
         self._last_est_t: float | None = None
         self.last_published: tuple[int, Vec3, Vec3] | None = None
         self._pos_out: deque[tuple[float, int, Vec3, Vec3]] = deque()  # position stream after faults
@@ -200,7 +200,7 @@ class MockVehicle:
                 landed=s.on_ground,
                 sigma_m_s2=s.sigma_ned_m_s2,
                 dist_force_n=s.dist_force_ned_n,
-                dist_t_s=self._dist_t(),
+                dist_t_s=s.dist_t_s or 0.0,
             )
 
     def inject(self, fault: Fault | dict[str, Any] | str) -> Fault:
@@ -279,9 +279,6 @@ class MockVehicle:
             return thr
         return (-(1 - f) + math.sqrt((1 - f) ** 2 + 4 * f * thr)) / (2 * f)
 
-    def _dist_t(self) -> float:
-        return 0.0 if self._arm_s is None else self._steps * self._dt - self._arm_s
-
     def _rebooting(self) -> bool:
         return self._steps * self._dt < self._rebooting_until
 
@@ -323,7 +320,7 @@ class MockVehicle:
                 pn, vn = sensor.pos_noise_m, sensor.vel_noise_m_s
                 pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
                 vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
-                self._pending.append((t + sensor.latency_s, t, pos, vel, s.acc_ned_m_s2))  # type: ignore[arg-type]
+                self._pending.append((t + sensor.latency_s, t, pos, vel))  # type: ignore[arg-type]
             if self.recorder is not None and t >= self._next_truth_s:
                 self._next_truth_s += truth_dt
                 self._truth_row(t)
@@ -336,7 +333,7 @@ class MockVehicle:
                 f"{t:.4f}",
                 self.time_boot_ms(),
                 f"{time.time():.6f}",
-                f"{self._dist_t():.4f}",
+                f"{s.dist_t_s or 0.0:.4f}",
                 *(f"{v:.6f}" for v in s.pos_ned_m),
                 *(f"{v:.6f}" for v in s.vel_ned_m_s),
                 *(f"{v:.5f}" for v in s.acc_ned_m_s2),
@@ -372,11 +369,11 @@ class MockVehicle:
             self._boot_s = self._steps * self._dt  # time_boot_ms restarts
         link.due(now_s)
         while self._pending and self._pending[0][0] <= now_s:
-            _, t, pos, vel, acc = self._pending.popleft()
+            _, t, pos, vel = self._pending.popleft()
             dt = t - self._last_est_t if self._last_est_t is not None else 1.0 / self.profile.sensor.rate_hz
             self._last_est_t = t
             ap.on_ground = self.plant.state.on_ground
-            ap.on_estimate(Estimate(t, pos, vel, acc), dt, now_s)
+            ap.on_estimate(Estimate(t, pos, vel), dt, now_s)
             self._position_stream(now_s, t, pos, vel)
         ap.tick(now_s, self.plant.state.on_ground)
         while self._pos_out and self._pos_out[0][0] <= now_s:

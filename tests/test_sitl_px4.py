@@ -1,0 +1,156 @@
+"""PX4 personality over MAVLink (pymavlink client, real time on 127.0.0.1)."""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+
+import pytest
+
+from sitl import MockVehicle
+from sitl.client import MiniClient
+
+OFFBOARD = 6 << 16
+POSCTL = 3 << 16
+AUTO_LAND = (4 << 16) | (6 << 24)
+AUTO_LOITER = (4 << 16) | (3 << 24)
+
+
+@pytest.fixture
+def px4():
+    cli = MiniClient()
+    mv = MockVehicle("px4", targets=[cli.address], disturbance="none", seed=2).start()
+    cli.wait_for("HEARTBEAT")
+    yield mv, cli
+    mv.stop()
+    cli.close()
+    assert mv.error is None
+
+
+def _stream_attitude(cli: MiniClient, seconds: float, thrust: float, q=(1.0, 0.0, 0.0, 0.0)) -> float:
+    """Send attitude targets at 50 Hz for ``seconds``; returns the monotonic time of the last one."""
+    end = time.monotonic() + seconds
+    last = time.monotonic()
+    while time.monotonic() < end:
+        cli.attitude_target(q, thrust)
+        last = time.monotonic()
+        cli.pump(0.02)
+    return last
+
+
+def test_heartbeat_ack_addressing_and_offboard_needs_one_second_of_stream(px4) -> None:
+    mv, cli = px4
+    hb = cli.last["HEARTBEAT"]
+    assert (hb.autopilot, hb.type, hb.base_mode, hb.custom_mode) == (12, 2, 29, POSCTL)
+    assert cli.last["HEARTBEAT"].get_srcComponent() == 1
+    ack = cli.command(400, 1.0)
+    assert (ack.result, ack.target_system, ack.target_component) == (0, 255, 190)
+    _stream_attitude(cli, 0.3, 0.3)
+    ack = cli.command(176, 1.0, 6.0)  # too early: streamed only 0.3 s
+    assert ack.result == 1  # TEMPORARILY_REJECTED
+    assert any(
+        b"Offboard" in m.text.encode() if isinstance(m.text, str) else b"Offboard" in m.text
+        for _, m in cli.received["STATUSTEXT"]
+    )
+    _stream_attitude(cli, 0.9, 0.3)
+    assert cli.command(176, 1.0, 6.0).result == 0
+    hb = cli.wait_for("HEARTBEAT", 2.0, lambda m: m.custom_mode == OFFBOARD)
+    assert hb.base_mode == 157
+    assert mv.snapshot().mode == "OFFBOARD"
+
+
+def test_offboard_loss_after_com_of_loss_t_goes_to_com_obl_rc_act(px4) -> None:
+    mv, cli = px4
+    mv.set_param("COM_OF_LOSS_T", 0.5)
+    mv.set_param("COM_OBL_RC_ACT", 4)  # Land
+    cli.command(400, 1.0)
+    _stream_attitude(cli, 1.2, 0.7)
+    assert cli.command(176, 1.0, 6.0).result == 0
+    last_sent = _stream_attitude(cli, 1.0, 0.55)  # climbing, in offboard
+    assert mv.snapshot().mode == "OFFBOARD" and not mv.snapshot().landed
+    while mv.snapshot().mode == "OFFBOARD" and time.monotonic() - last_sent < 3.0:
+        time.sleep(0.005)
+    elapsed = time.monotonic() - last_sent
+    snap = mv.snapshot()
+    assert snap.mode == "AUTO.LAND" and snap.custom_mode == AUTO_LAND
+    assert 0.5 <= elapsed < 0.5 + 0.3, elapsed  # loaded 2-core machine: generous upper bound
+    hb = cli.wait_for("HEARTBEAT", 2.0, lambda m: m.custom_mode == AUTO_LAND)
+    assert hb.base_mode & 128
+
+
+def test_messages_before_loss_keep_offboard(px4) -> None:
+    """A 0.4 s gap (under COM_OF_LOSS_T = 1 s) is no loss."""
+    mv, cli = px4
+    cli.command(400, 1.0)
+    _stream_attitude(cli, 1.2, 0.6)
+    assert cli.command(176, 1.0, 6.0).result == 0
+    cli.pump(0.4)
+    _stream_attitude(cli, 0.3, 0.5)
+    assert mv.snapshot().mode == "OFFBOARD"
+
+
+def test_params_bytewise_ints_set_and_list(px4) -> None:
+    mv, cli = px4
+    mav = cli.mav
+    cli.send(mav.param_request_read_encode(1, 1, b"COM_OBL_RC_ACT", -1))
+    pv = cli.wait_for("PARAM_VALUE", 2.0, lambda m: m.param_id == "COM_OBL_RC_ACT")
+    assert pv.param_type == 6 and struct.unpack("<i", struct.pack("<f", pv.param_value))[0] == 0
+    cli.send(mav.param_set_encode(1, 1, b"COM_OF_LOSS_T", 2.5, 9))
+    pv = cli.wait_for("PARAM_VALUE", 2.0, lambda m: m.param_id == "COM_OF_LOSS_T")
+    assert pv.param_value == pytest.approx(2.5) and mv.param("COM_OF_LOSS_T") == 2.5
+    value = struct.unpack("<f", struct.pack("<i", 5))[0]
+    cli.send(mav.param_set_encode(1, 1, b"COM_OBL_RC_ACT", value, 6))
+    cli.wait_for("PARAM_VALUE", 2.0, lambda m: m.param_id == "COM_OBL_RC_ACT")
+    assert mv.param("COM_OBL_RC_ACT") == 5
+    cli.received["PARAM_VALUE"].clear()
+    cli.send(mav.param_request_list_encode(1, 1))
+    cli.pump(0.3)
+    ids = {m.param_id for _, m in cli.received["PARAM_VALUE"]}
+    assert {"COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MPC_THR_HOVER", "THR_MDL_FAC", "MPC_XY_P"} <= ids
+    assert all(m.param_count == len(mv.ap.params) for _, m in cli.received["PARAM_VALUE"])
+
+
+def test_autopilot_version_and_message_interval(px4) -> None:
+    mv, cli = px4
+    ack = cli.command(512, 148.0)
+    assert ack.result == 0
+    av = cli.last["AUTOPILOT_VERSION"]
+    assert av.capabilities & 8192 and av.capabilities & 16  # MAVLink 2, byte-wise params (PX4)
+    assert av.flight_sw_version >> 24 == 1
+    del cli.last["AUTOPILOT_VERSION"]
+    assert cli.command(520, 1.0).result == 0
+    assert "AUTOPILOT_VERSION" in cli.last
+    assert cli.command(511, 30.0, 100_000.0).result == 0  # ATTITUDE at 10 Hz
+    assert cli.command(511, 32.0, 200_000.0).result == 0  # LOCAL_POSITION_NED at 5 Hz
+    cli.pump(0.2)
+    n0 = {k: len(cli.received[k]) for k in ("LOCAL_POSITION_NED",)}
+    seen = [m.get_type() for m in cli.pump(1.0)]
+    assert 7 <= seen.count("ATTITUDE") <= 13
+    assert 3 <= len(cli.received["LOCAL_POSITION_NED"]) - n0["LOCAL_POSITION_NED"] <= 7
+    assert cli.command(12345, 0.0).result == 3  # UNSUPPORTED, still acknowledged
+
+
+def test_position_setpoint_cascade_reaches_and_holds_a_point(px4) -> None:
+    mv, cli = px4
+    target = (1.0, -1.0, -2.0)
+    cli.command(400, 1.0)
+    end = time.monotonic() + 1.1
+    while time.monotonic() < end:
+        cli.position_target(target, type_mask=0b110111111000)  # position only (+ yaw ignored bits)
+        cli.pump(0.05)
+    assert cli.command(176, 1.0, 6.0).result == 0
+    errs: list[float] = []
+    t_end = time.monotonic() + 7.0
+    while time.monotonic() < t_end:
+        cli.position_target(target, type_mask=0b110111111000)
+        cli.pump(0.05)
+        p = mv.snapshot().pos_ned_m
+        errs.append(math.dist(p, target))
+    assert min(errs) < 0.1, "never reached the point"
+    hold = errs[-20:]  # the last second
+    assert max(hold) < 0.15, hold
+    assert mv.snapshot().mode == "OFFBOARD"
+    # LOCAL_POSITION_NED agrees with the truth (same frame, noise 1 cm)
+    lp = cli.last["LOCAL_POSITION_NED"]
+    assert math.dist((lp.x, lp.y, lp.z), mv.snapshot().pos_ned_m) < 0.1
