@@ -11,8 +11,10 @@ both the tilt (``|F_h| <= F_up tan(max_tilt)``) and the thrust margin
 Edge cases (documented behaviour, covered by tests):
 - a force pointing down or horizontal (``F_up <= min_thrust_n``): the vertical part becomes
   ``min_thrust_n``; the horizontal direction is kept within the tilt limit at that thrust;
-- any non-finite component: the safe fallback ``(0, 0, -hover_thrust_n)`` (level, hover thrust
-  clamped to the range), so no NaN or inf ever reaches a setpoint.
+- any non-finite component (or components whose sum overflows): the safe fallback
+  ``(0, 0, -hover_thrust_n)`` (level, hover thrust clamped to the range), so no NaN or inf
+  ever reaches a setpoint;
+- a thrust below 1e-12 of ``max_thrust_n`` gets no horizontal part (it has no usable direction).
 """
 
 from __future__ import annotations
@@ -65,13 +67,14 @@ def saturate_force(force_ned_n: Sequence[float], limits: ForceLimits) -> Vec3:
         up = limits.min_thrust_n
     elif up > fmax:
         up = fmax
-    hmax = up * math.tan(limits.max_tilt_rad)
+    # below 1e-12 of the range a thrust has no usable direction (and tan * subnormal loses precision)
+    hmax = up * math.tan(limits.max_tilt_rad) if up > 1e-12 * fmax else 0.0
     margin2 = fmax * fmax - up * up
     if margin2 < hmax * hmax:
         hmax = math.sqrt(margin2) if margin2 > 0.0 else 0.0
-    h2 = fx * fx + fy * fy
-    if h2 > hmax * hmax:
-        f = hmax / math.sqrt(h2)
+    hn = math.hypot(fx, fy)  # no under/overflow, unlike fx*fx + fy*fy
+    if hn > hmax:
+        f = hmax / hn
         fx *= f
         fy *= f
     return (fx, fy, -up)

@@ -17,9 +17,10 @@ inverts it: ``u = c^-1(|F| / F_full)``, clamped to ``[thrust_min, thrust_max]``.
   throttle by ``cos(tilt)`` (limited to a boost of 2) when ``ATC_ANGLE_BOOST`` is on, so with
   ``angle_boost=True`` the sent value is pre-multiplied by ``max(cos(tilt), 0.5)``.
 
-Edge cases: a zero force (``|F| < 1e-9 N``) or a force that does not point up (``F_z >= 0``:
-it would need the vehicle on its side or inverted) gives the level attitude with the given yaw
-and ``thrust_min``; a force whose horizontal part is negligible is level with the given yaw.
+Edge cases: a zero force (``|F| < 1e-9 N``) or a force that does not point up (tilt of
+89.9999 deg or more, ``F_z >= -1e-6 |F|``: the vehicle on its side or inverted) gives the level
+attitude with the given yaw and ``thrust_min``; non-finite input likewise. The saturation stage
+upstream keeps real commands far from these cases.
 """
 
 from __future__ import annotations
@@ -131,10 +132,11 @@ def attitude_thrust_from_force(
     fx, fy, fz = force_ned_n[0], force_ned_n[1], force_ned_n[2]
     yaw = yaw_rad if -math.pi < yaw_rad <= math.pi else (wrap_pi(yaw_rad) if math.isfinite(yaw_rad) else 0.0)
     f2 = fx * fx + fy * fy + fz * fz
-    if not (f2 > 1e-18 and fz < 0.0 and f2 < math.inf):  # zero, not upward, or non-finite
+    fn = math.sqrt(f2)
+    if not (f2 > 1e-18 and fz < -1e-6 * fn and f2 < math.inf):  # zero, not upward, or non-finite
         h = 0.5 * yaw
         return (math.cos(h), 0.0, 0.0, math.sin(h)), model.thrust_min
-    fn = math.sqrt(f2)
+
     zx, zy, zz = -fx / fn, -fy / fn, -fz / fn
     q = attitude_from_body_z(zx, zy, zz, yaw)
     u = model.curve_inverse(fn / model.full_thrust_n)
