@@ -211,6 +211,8 @@ def _samples(decoded: list[tuple[Record, Any]], source: tuple[int, int], info: L
         if src == source:
             t = getattr(m, "time_boot_ms", None)
             if t is not None:
+                if last_t < 0 and last_mode is not None:  # a heartbeat came before any clock
+                    out.append(ModeSample(int(t), *last_mode))
                 last_t = int(t)
             if msgid == LOCAL_POSITION_NED:
                 out.append(PositionSample(last_t, (m.x, m.y, m.z), (m.vx, m.vy, m.vz)))
@@ -223,8 +225,9 @@ def _samples(decoded: list[tuple[Record, Any]], source: tuple[int, int], info: L
                     out.append(AttitudeSample(last_t, quat_from_euler(m.roll, m.pitch, m.yaw)))
             elif msgid == HEARTBEAT:
                 mode = (m.autopilot, m.base_mode, m.custom_mode, m.system_status)
-                if mode != last_mode and last_t >= 0:
-                    out.append(ModeSample(last_t, *mode))
+                if mode != last_mode:
+                    if last_t >= 0:
+                        out.append(ModeSample(last_t, *mode))
                     last_mode = mode
             elif msgid == thrust_id == ATTITUDE_TARGET and not m.type_mask & IGNORE_THRUST:
                 out.append(ThrustSample(last_t, float(m.thrust), normalized(tuple(m.q))))

@@ -107,10 +107,11 @@ def _timestamp_us(buf: bytes, p: int) -> int:
 
 
 def _plausible_header(buf: bytes, p: int, n: int, last_ts_us: int | None) -> bool:
-    """A record could start at ``p``: the file ends there, or a magic behind a sane timestamp."""
-    if p == n:
-        return True
-    if p + _TS_LEN >= n or buf[p + _TS_LEN] not in (MAGIC_V1, MAGIC_V2):
+    """A record could start at ``p``: the file ends at or just after it, or a magic follows a
+    timestamp within a day of the last good one, or a CRC-valid frame follows."""
+    if p + _TS_LEN >= n:
+        return p <= n  # the file ends there, or inside the next timestamp (a truncated record)
+    if buf[p + _TS_LEN] not in (MAGIC_V1, MAGIC_V2):
         return False
     if last_ts_us is not None and abs(_timestamp_us(buf, p) - last_ts_us) <= _MAX_TS_JUMP_US:
         return True
