@@ -39,6 +39,7 @@ class MiniClient:
     def send(self, msg: Any) -> None:
         assert self.peer is not None, "no peer yet: pump() until a packet arrived, or set .peer"
         self.sock.sendto(msg.pack(self.mav), self.peer)
+        self.mav.seq = (self.mav.seq + 1) % 256
 
     def pump(self, duration_s: float) -> list[Any]:
         end = time.monotonic() + duration_s

@@ -98,7 +98,9 @@ class MavServer:
 
     # ---- sending -----------------------------------------------------------------------
     def send(self, msg: Any) -> None:
-        self._send(msg.pack(self.mav))
+        frame = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256  # pack() alone does not advance the sequence
+        self._send(frame)
 
     def statustext(self, severity: int, text: str) -> None:
         self.send(self.mav.statustext_encode(severity, text[:50].encode("ascii", "replace")))

@@ -152,4 +152,12 @@ def test_truth_csv_disturbance_matches_profile(tmp_path) -> None:
                 (got[i] - prof.drag_linear_n_s_m[i] * vel[i]) / prof.mass_kg, abs=1e-4
             )
     assert float(armed[-1]["dist_t_s"]) == pytest.approx(1.5, abs=0.3)
-    assert (tmp_path / "mock.tlog").stat().st_size > 1000
+    # the tlog holds both directions and pymavlink's reader takes it
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(tmp_path / "mock.tlog"), dialect="ardupilotmega")
+    types: dict[str, int] = {}
+    while (m := log.recv_match()) is not None:
+        types[m.get_type()] = types.get(m.get_type(), 0) + 1
+    assert types.get("COMMAND_LONG") == 1 and types.get("COMMAND_ACK") == 1
+    assert types.get("LOCAL_POSITION_NED", 0) > 60

@@ -1,0 +1,88 @@
+"""``eso-offboard mock`` / ``python -m sitl`` as a subprocess: says where it listens, answers, stops."""
+
+from __future__ import annotations
+
+import re
+import signal
+import subprocess
+import sys
+import time
+
+from sitl.client import MiniClient
+
+
+def _spawn(args: list[str]) -> tuple[subprocess.Popen, tuple[str, int]]:
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    line = proc.stdout.readline()
+    m = re.match(r"listening udp ([\d.]+):(\d+) ", line)
+    assert m, (
+        f"unexpected first line {line!r}; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
+    )
+    return proc, (m.group(1), int(m.group(2)))
+
+
+def test_eso_offboard_mock_subprocess_talks_records_and_stops_on_sigterm(tmp_path) -> None:
+    with MiniClient() as cli:
+        proc, addr = _spawn(
+            [
+                sys.executable,
+                "-m",
+                "eso_offboard.cli",
+                "mock",
+                "--autopilot",
+                "ardupilot",
+                "--target",
+                f"127.0.0.1:{cli.address[1]}",
+                "--param",
+                "GUID_OPTIONS=8",
+                "--record",
+                str(tmp_path),
+                "--fault",
+                "heartbeat_stop@30",
+            ]
+        )
+        try:
+            hb = cli.wait_for("HEARTBEAT", 5.0)
+            assert hb.autopilot == 3 and cli.peer == addr
+            cli.send(cli.mav.param_request_read_encode(1, 1, b"GUID_OPTIONS", -1))
+            assert cli.wait_for("PARAM_VALUE", 2.0).param_value == 8.0
+            assert cli.command(400, 1.0).result == 0
+        finally:
+            t0 = time.monotonic()
+            proc.send_signal(signal.SIGTERM)
+            rc = proc.wait(timeout=5.0)
+    assert rc == 0 and time.monotonic() - t0 < 2.0
+    assert (tmp_path / "mock.tlog").stat().st_size > 0
+    assert (tmp_path / "truth.csv").read_text().count("\n") >= 3  # header + rows (the run is short)
+
+
+def test_python_m_sitl_listens_where_asked_and_stops_on_sigint() -> None:
+    with MiniClient() as cli:
+        proc, addr = _spawn(
+            [sys.executable, "-m", "sitl", "--target", f"127.0.0.1:{cli.address[1]}", "--profile", "ideal"]
+        )
+        try:
+            assert cli.wait_for("HEARTBEAT", 5.0).autopilot == 12
+            # a second peer that talks to the mock gets answers too
+            with MiniClient(sysid=250) as other:
+                other.peer = addr
+                assert other.command(520, 1.0).target_system == 250
+        finally:
+            proc.send_signal(signal.SIGINT)
+            rc = proc.wait(timeout=5.0)
+    assert rc == 0
+
+
+def test_bad_profile_and_fault_are_refused_with_the_reason() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "sitl", "--profile", "nope.yaml"], capture_output=True, text=True, timeout=20
+    )
+    assert out.returncode == 2 and "nope.yaml" in out.stderr
+    out = subprocess.run(
+        [sys.executable, "-m", "sitl", "--fault", "packet_loss:probability=3"],
+        capture_output=True,
+        text=True,
+        timeout=20,
+    )
+    assert out.returncode == 2 and "probability" in out.stderr

@@ -1,0 +1,125 @@
+"""Fault injection: specs, position-stream faults, packet faults, reboot, pilot switch, failsafe."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+
+import pytest
+
+from sitl import Fault, FaultError, MockVehicle, parse_fault
+from sitl.client import MiniClient
+
+
+def test_fault_specs_parse_and_bad_ones_are_named() -> None:
+    f = parse_fault("packet_loss:direction=in,probability=0.3@2+5")
+    assert (f.kind, f.direction, f.probability, f.start_s, f.duration_s) == (
+        "packet_loss",
+        "in",
+        0.3,
+        2.0,
+        5.0,
+    )
+    f = parse_fault("position_jump:offset_m=0/3/-1@1.5")
+    assert f.offset_m == (0.0, 3.0, -1.0) and f.duration_s is None
+    assert parse_fault("mode_switch:mode=POSCTL@12").mode == "POSCTL"
+    with pytest.raises(FaultError, match="unknown kind"):
+        parse_fault("gremlins@1")
+    with pytest.raises(FaultError, match="probability"):
+        parse_fault("packet_loss:probability=2")
+    with pytest.raises(FaultError, match="direction"):
+        Fault("packet_delay", direction="sideways")
+    with pytest.raises(FaultError, match="needs mode"):
+        Fault("mode_switch")
+
+
+def _positions_between(cli: MiniClient, t0: float, t1: float) -> list:
+    return [m for t, m in cli.received["LOCAL_POSITION_NED"] if t0 <= t < t1]
+
+
+def test_position_stream_faults_and_heartbeat_stop() -> None:
+    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], disturbance="none") as mv:
+        cli.wait_for("HEARTBEAT")
+        cli.pump(0.2)
+        t = time.monotonic()
+        mv.inject(Fault("position_off", duration_s=0.4))
+        cli.pump(0.6)
+        off = _positions_between(cli, t + 0.05, t + 0.35)
+        after = _positions_between(cli, t + 0.45, t + 0.6)
+        assert not off and len(after) >= 4  # 50 Hz stream resumes
+        assert "ATTITUDE" in cli.last
+
+        mv.inject(Fault("position_nan", duration_s=0.2))
+        msgs = [m for m in cli.pump(0.15) if m.get_type() == "LOCAL_POSITION_NED"][1:]  # [0]: in flight
+        assert msgs and all(math.isnan(m.x) and math.isnan(m.vz) for m in msgs)
+        cli.pump(0.1)
+
+        mv.inject(Fault("position_jump", duration_s=0.2, offset_m=(0.0, 7.0, 0.0)))
+        msgs = [m for m in cli.pump(0.15) if m.get_type() == "LOCAL_POSITION_NED"][1:]
+        assert msgs and all(abs(m.y - 7.0) < 0.1 for m in msgs)
+        cli.pump(0.1)
+
+        mv.inject(Fault("position_slow", duration_s=1.0, rate_hz=5.0))
+        cli.pump(0.1)
+        msgs = [m for m in cli.pump(0.8) if m.get_type() == "LOCAL_POSITION_NED"]
+        assert 3 <= len(msgs) <= 5
+        times = [m.time_boot_ms for m in msgs]
+        assert times == sorted(times)
+        cli.pump(0.1)
+
+        mv.inject(Fault("heartbeat_stop", duration_s=1.5))
+        n = len(cli.received["HEARTBEAT"])
+        cli.pump(1.2)
+        assert len(cli.received["HEARTBEAT"]) == n
+        assert len(cli.received["LOCAL_POSITION_NED"]) > 0
+
+
+def test_packet_faults_per_direction_and_duplicates() -> None:
+    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], disturbance="none") as mv:
+        cli.wait_for("HEARTBEAT")
+        mv.inject(Fault("packet_loss", direction="in", duration_s=0.5))
+        with pytest.raises(TimeoutError):
+            cli.command(400, 1.0, timeout_s=0.3)  # command dropped on the way in
+        assert not mv.snapshot().armed
+        assert cli.pump(0.05)  # telemetry still flows out
+        cli.pump(0.2)
+        assert cli.command(400, 1.0).result == 0
+
+        mv.inject(Fault("packet_loss", direction="out", duration_s=0.3))
+        cli.pump(0.02)
+        assert not cli.pump(0.2)
+        cli.pump(0.2)
+
+        mv.inject(Fault("packet_duplicate", direction="out", duration_s=0.3))
+        msgs = cli.pump(0.2)
+        counts = Counter(m.get_seq() for m in msgs)
+        assert len(counts) > 10
+        assert sum(c == 2 for c in counts.values()) >= len(counts) - 2  # all twice but the window edges
+
+
+def test_reboot_restarts_time_boot_ms_and_disarms() -> None:
+    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], disturbance="none") as mv:
+        cli.wait_for("HEARTBEAT")
+        cli.pump(0.5)
+        assert cli.command(400, 1.0).result == 0
+        before = cli.wait_for("LOCAL_POSITION_NED").time_boot_ms
+        assert before > 400
+        mv.inject(Fault("reboot", duration_s=0.3))
+        cli.pump(0.05)
+        assert not cli.pump(0.2)  # silent while rebooting
+        lp = cli.wait_for("LOCAL_POSITION_NED", 1.0)
+        assert lp.time_boot_ms < before
+        assert not mv.snapshot().armed and mv.snapshot().mode == "POSCTL"
+
+
+def test_pilot_mode_switch_and_failsafe_at_given_times() -> None:
+    faults = ["mode_switch:mode=ALTCTL@0.3", "failsafe:action=land,text=Low battery@0.8"]
+    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], faults=faults) as mv:
+        cli.wait_for("HEARTBEAT")
+        assert cli.command(400, 1.0).result == 0
+        cli.pump(0.5 - mv.snapshot().t_s)
+        assert mv.snapshot().mode == "ALTCTL"
+        cli.pump(max(0.0, 1.0 - mv.snapshot().t_s))
+        assert mv.snapshot().mode == "AUTO.LAND"
+        assert any("Low battery" in m.text for _, m in cli.received["STATUSTEXT"])
