@@ -275,3 +275,46 @@ def test_substeps_follow_the_documented_rule():
 def test_parameter_validation(kwargs, key):
     with pytest.raises(ValueError, match=f"^{key}: must satisfy"):
         ESOParams(**kwargs)
+
+
+def test_the_1e9_criterion_discriminates_explicit_euler_chatters_at_4_ms():
+    """Explicit Euler on (12) at h = 4 ms settles in a band ~(h/0.08)^5 = 3e-7 >> 1e-9: the
+    finite-time test above would fail for it, so passing it says something about the scheme."""
+    h, a, kap, K, k3 = 0.004, P.alpha, P.kappa, P.k1 + P.k2, P.k3
+    psi, se = [0.3, -0.2, 0.1], [0.5, 0.2, -0.4]
+    worst = 0.0
+    for n in range(int(10.0 / h)):
+        r = _norm(psi)
+        g1, g2 = (r ** (a - 1), r ** (2 * a - 2)) if r > 0 else (0.0, 0.0)
+        dp = [kap * se[i] - K * g1 * psi[i] for i in range(3)]
+        ds = [-k3 * g2 * psi[i] for i in range(3)]
+        psi = [psi[i] + h * dp[i] for i in range(3)]
+        se = [se[i] + h * ds[i] for i in range(3)]
+        if n * h > 6.0:
+            worst = max(worst, r)
+    assert worst == pytest.approx((h / 0.08) ** (1 / (1 - a)), rel=0.05)
+    assert worst > 1e-7
+
+
+def test_linear_eso_is_stable_at_any_step_and_has_poles_at_minus_w():
+    from eso_offboard.core.linear_eso import LinearESO, LinearESOParams
+
+    # backward Euler: a huge step for the bandwidth neither blows up nor oscillates
+    o = LinearESO(LinearESOParams(bandwidth_rad_s=200.0, max_substep_s=0.1, max_substeps=1), gravity_m_s2=G)
+    o.initialize((1.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    for _ in range(50):
+        o.update(0.1, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, -G))
+        assert all(math.isfinite(x) for x in o.pos_ned_m + o.sigma_m_s2)
+    assert abs(o.pos_residual_m[0]) < 1e-6
+    # small steps: triple pole at -w; from eta~(0) = 1 alone, E1(s) = s^2/(s+w)^3, i.e.
+    # eta~(t) = (1 - 2wt + (wt)^2/2) e^(-wt)
+    w = 4.0
+    o = LinearESO(LinearESOParams(bandwidth_rad_s=w, max_substep_s=1e-4), gravity_m_s2=G)
+    o.initialize((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # measured at the origin ...
+    o._a[0] = 1.0  # ... but the estimate off by 1 m (initialize would put it on the measurement)
+    t = 0.0
+    for _ in range(100):
+        o.update(0.01, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, -G))
+        t += 0.01
+        wt = w * t
+        assert -o.pos_residual_m[0] == pytest.approx((1 - 2 * wt + wt * wt / 2) * math.exp(-wt), abs=2e-3)

@@ -17,7 +17,8 @@ constant ``kappa`` seconds.
 Discretisation (``update``)
 ---------------------------
 The Hölder gain ``|psi|^(alpha-1)`` is unbounded as ``psi -> 0``, so explicit Euler chatters in a
-band ``|psi| ~ (h/0.08)^(1/(1-alpha))`` for the paper's gains (3e-7 m at h = 4 ms). ``update``
+band ``|psi| ~ (h/0.08)^(1/(1-alpha))`` for the paper's gains (measured on (12): 3e-7 m and
+``|sigma~|`` 3e-5 m/s^2 at h = 4 ms; 1e-3 m and 0.017 m/s^2 at 20 ms). ``update``
 instead uses a *linearly implicit* Euler step: over a sub-step of length ``h`` the Hölder gain
 ``gamma = |psi_pred|^(alpha-1)`` is frozen at the explicit prediction ``psi_pred`` and the
 resulting linear system is solved in closed form (it reduces to one scalar division because
