@@ -11,7 +11,12 @@ to (-pi, pi] first, so equal inputs give equal outputs.
 Thrust (:class:`ThrustModel`): the vehicle produces ``|F| = F_full * c(u)`` for a command ``u``
 in 0..1 with the motor curve ``c(u) = fac u^2 + (1 - fac) u`` (PX4's ``THR_MDL_FAC`` model;
 ``fac = 0`` is linear) and ``F_full = M g / c(hover_thrust)``. :func:`attitude_thrust_from_force`
-inverts it: ``u = c^-1(|F| / F_full)``, clamped to ``[thrust_min, thrust_max]``.
+inverts it: ``u = c^-1(|F| / F_full)``, clamped to ``[thrust_min, thrust_max]``. Where the
+curve lives matters: PX4's mixer already applies the inverse of its own ``THR_MDL_FAC``, so a
+thrust setpoint is linear in thrust when that parameter is right (leave ``thr_mdl_fac = 0``
+here); set it when the command reaches the motors uncompensated (the autopilot's compensation
+off or mis-set, or a simulator modelling the curve). A residual scale error ends up in
+``sigma_z`` and the ESO absorbs it.
 - PX4: the value is sent as is (PX4 applies no hover scaling and no tilt compensation).
 - ArduPilot with ``GUID_OPTIONS`` bit 3 (throttle, not climb rate): ArduPilot divides the
   throttle by ``cos(tilt)`` (limited to a boost of 2) when ``ATC_ANGLE_BOOST`` is on, so with
