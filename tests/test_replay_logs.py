@@ -1,0 +1,140 @@
+"""Every shared real log (as the cuts in tests/data, see NOTICE) replays with its expected quirks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from eso_offboard.config import load_config
+from eso_offboard.replay import modes
+from eso_offboard.replay.engine import replay
+from eso_offboard.replay.readers import LogError, detect_format, read_log
+from eso_offboard.replay.readers.tlog import choose_source
+
+DATA = Path(__file__).parent / "data"
+CFG = load_config(None)
+
+
+@pytest.fixture(scope="module")
+def results():
+    out = {}
+    for name in (
+        "dronekit_flight_cut.tlog",
+        "ardusub_small_cut.tlog",
+        "ardusub_no_position_cut.tlog",
+        "px4_events_topics.ulg",
+        "copter_sitl_cut.BIN",
+    ):
+        out[name] = replay(read_log(DATA / name), CFG)
+    return out
+
+
+def test_dronekit_reboot_gaps_bad_crc_truncated_tail_and_sources(results) -> None:
+    r = results["dronekit_flight_cut.tlog"]
+    s = r.summary
+    assert s["format"] == "tlog" and s["vehicle"] == "copter" and s["status"] == "ok"
+    assert s["source"] == "1:1" and set(s["sources"]) == {"1:1", "51:68", "255:0"}
+    assert s["reboots"] == [
+        {"at_elapsed_s": pytest.approx(10.268, abs=0.01), "time_boot_ms": [279402, 18951]}
+    ]
+    assert s["integrity"]["issue_counts"] == {"bad_crc": 193, "truncated": 1}
+    assert s["integrity"]["issues"][0]["detail"] == "bad CRC: msgid 142 from 255:0"
+    # ~2-3 Hz position with an 18.6 s gap: the observer restarts after it
+    assert s["position_samples"]["median_period_s"] == pytest.approx(0.344, abs=0.05)
+    assert s["gaps"]["count"] == 1 and s["gaps"]["max_s"] == pytest.approx(18.572)
+    assert s["resets"]["gap"] == 1 and r.columns["segment"][-1] == 2
+    # ArduCopter 2015: thrust from the motor throttle; the cut has no PARAM_VALUE (the full log's
+    # THR_MID comes earlier), so the configured hover thrust is used, and said so
+    assert s["thrust"]["source"].startswith("VFR_HUD.throttle")
+    assert s["thrust"]["hover_thrust_source"] == "config vehicle.hover_thrust"
+    assert {"STABILIZE", "LOITER"} <= set(s["disturbance"]["by_mode"])
+
+
+def test_ardusub_heartbeat_sources_three_hz_position_no_thrust(results) -> None:
+    s = results["ardusub_small_cut.tlog"].summary
+    assert s["vehicle"] == "sub" and s["source"] == "1:1"
+    assert {"1:1", "1:100", "1:194", "255:190"} <= set(s["sources"])
+    assert s["integrity"]["issue_counts"] == {"bad_crc": 4}
+    assert s["position_samples"]["median_period_s"] == pytest.approx(0.334, abs=0.01)
+    assert s["position_samples"]["rejected"] == {}
+    c = results["ardusub_small_cut.tlog"].columns
+    assert max(abs(v) for a in "ned" for v in c[f"pos_m_{a}"]) < 1.0  # within +-1 m
+    assert s["thrust"]["no_thrust_in_log"] and set(s["thrust"]["input_time_s"]) == {
+        "assumed level_along_attitude"
+    }
+    assert list(s["disturbance"]["by_mode"]) == ["MANUAL (disarmed)"]  # the cut ends before arming
+
+
+def test_log_without_position_is_reported_not_replayed(results) -> None:
+    s = results["ardusub_no_position_cut.tlog"].summary
+    assert s["status"] == "no_position" and s["position_samples"]["used"] == 0
+    assert "no usable position samples" in s["message"] and "ardusub_no_position_cut.tlog" in s["message"]
+    assert s["integrity"]["issue_counts"]["bad_crc"] > 100
+    assert any(i["detail"] == "bad CRC: msgid 132 from 1:194" for i in s["integrity"]["issues"])
+
+
+def test_px4_ulog_modes_hover_estimate_and_a_physical_disturbance(results) -> None:
+    r = results["px4_events_topics.ulg"]
+    s = r.summary
+    assert s["format"] == "ulog" and s["vehicle"] == "px4"
+    assert s["position_samples"]["used"] == 215 and s["position_samples"]["rejected"] == {
+        "reader_position_marked_invalid": 98
+    }
+    assert s["thrust"]["source"].startswith("vehicle_thrust_setpoint")
+    assert s["thrust"]["hover_thrust_source"] == "log hover_thrust_estimate"
+    assert s["thrust"]["hover_thrust"] == pytest.approx(0.49, abs=0.01)
+    assert {"AUTO.TAKEOFF", "AUTO.LOITER", "AUTO.RTL"} <= set(s["disturbance"]["by_mode"])
+    # physics: hovering in AUTO.LOITER (airborne) the thrust balances gravity, sigma^ ~ 0; on the
+    # ground and disarmed the ground carries the weight, so sigma^_z ~ -g
+    loiter = s["disturbance"]["by_mode"]["AUTO.LOITER"]
+    assert max(abs(v) for v in loiter["mean_sigma_m_s2"]) < 0.3
+    ground = s["disturbance"]["by_mode"]["AUTO.LOITER (disarmed)"]
+    assert ground["mean_sigma_m_s2"][2] == pytest.approx(-9.8, abs=0.3)
+
+
+def test_ardupilot_dataflash_xkf1_core0_ctun_modes(results) -> None:
+    s = results["copter_sitl_cut.BIN"].summary
+    assert s["format"] == "dataflash" and s["vehicle"] == "copter"
+    assert s["position_samples"]["used"] == 635 and s["position_samples"]["median_period_s"] == pytest.approx(
+        0.1
+    )
+    assert "position from XKF1 core 0 (cores in log: [0, 1])" in s["notes"]
+    assert s["thrust"]["source"].startswith("CTUN.ThO") and s["thrust"]["hover_thrust"] == pytest.approx(0.35)
+    assert {"GUIDED", "LAND (disarmed)"} <= set(s["disturbance"]["by_mode"])
+    c = results["copter_sitl_cut.BIN"].columns
+    assert max(c["pos_m_n"]) - min(c["pos_m_n"]) == pytest.approx(8.5, abs=0.5)  # README: ~8.5 x 8.8 x 7.9 m
+
+
+def test_choose_source_prefers_a_real_autopilot_at_compid_1() -> None:
+    hb = {(1, 1): (3, 12), (1, 100): (8, 30), (1, 194): (8, 18), (255, 190): (8, 6), (2, 1): (12, 2)}
+    counts = {(1, 1): 10, (1, 100): 99, (1, 194): 99, (255, 190): 99, (2, 1): 50}
+    from collections import Counter
+
+    src, why = choose_source(hb, Counter(counts), Counter(), None)
+    assert src == (2, 1) and why.startswith("autopilot heartbeat")  # most messages among autopilots
+    assert choose_source(hb, Counter(counts), Counter(), 1)[0] == (1, 1)
+    src, why = choose_source({}, Counter(counts), Counter({(1, 194): 3}), None)
+    assert src == (1, 194) and "no autopilot heartbeat" in why
+
+
+def test_mode_names_px4_and_ardupilot() -> None:
+    assert modes.px4_mode_name(393216) == "OFFBOARD"
+    assert modes.px4_mode_name(50593792) == "AUTO.LOITER"
+    assert modes.px4_mode_name(100925440) == "AUTO.LAND"
+    assert modes.px4_mode_name(33816576) == "AUTO.TAKEOFF" and modes.px4_mode_name(84148224) == "AUTO.RTL"
+    assert modes.px4_mode_name(196608) == "POSCTL"
+    assert modes.px4_custom_mode_from_nav_state(14) == 393216  # NAVIGATION_STATE_OFFBOARD
+    assert modes.mode_name("copter", 4) == "GUIDED" and modes.mode_name("copter", 20) == "GUIDED_NOGPS"
+    assert modes.mode_name("sub", 19) == "MANUAL" and modes.mode_name("copter", 99) == "MODE_99"
+
+
+def test_unreadable_files_are_refused_with_the_reason(tmp_path) -> None:
+    (tmp_path / "empty.tlog").write_bytes(b"")
+    (tmp_path / "notes.txt").write_text("hello world")
+    with pytest.raises(LogError, match="empty file"):
+        detect_format(tmp_path / "empty.tlog")
+    with pytest.raises(LogError, match="not a .tlog"):
+        detect_format(tmp_path / "notes.txt")
+    with pytest.raises(LogError, match="cannot open"):
+        detect_format(tmp_path / "missing.tlog")
