@@ -101,3 +101,19 @@ def test_pipeline_step_outputs():
     assert abs(math.hypot(*out.q_wxyz) - 1.0) < 1e-12 and 0.0 <= out.thrust_norm <= 1.0
     out2 = pipe.step(0.004, 0.004, (5.0, 0.02, -0.002), (0.0, 5.0, -0.5))
     assert all(math.isfinite(x) for x in out2.force_sat_ned_n + out2.sigma_m_s2)
+
+
+def test_public_api_and_core_purity():
+    """``from eso_offboard import ...`` gives the documented surface without pulling in I/O stacks."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, eso_offboard\n"
+        "missing = [n for n in eso_offboard.__all__ if not hasattr(eso_offboard, n)]\n"
+        "assert not missing, missing\n"
+        "heavy = [m for m in sys.modules if m.split('.')[0] in "
+        "('pymavlink', 'mavsdk', 'asyncio', 'socket', 'numpy', 'matplotlib')]\n"
+        "assert not heavy, heavy\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
