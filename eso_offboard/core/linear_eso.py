@@ -25,9 +25,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from eso_offboard.core.observer import _vec
 from eso_offboard.core.params import ParamError, bounded, check_params
-from eso_offboard.core.vec3 import ZERO3, Vec3
+from eso_offboard.core.vec3 import ZERO3, Vec3, as_vec3
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,13 +64,9 @@ class LinearESO:
     def initialize(
         self, pos_ned_m: Sequence[float], vel_ned_m_s: Sequence[float], sigma_m_s2: Sequence[float] = ZERO3
     ) -> None:
-        e, m, s = (
-            _vec(pos_ned_m, "pos_ned_m"),
-            _vec(vel_ned_m_s, "vel_ned_m_s"),
-            _vec(sigma_m_s2, "sigma_m_s2"),
-        )
-        if not all(math.isfinite(c) for c in e + m + s):
-            raise ValueError(f"initialize: non-finite input {e}, {m}, {s}")
+        e = as_vec3(pos_ned_m, "pos_ned_m")
+        m = as_vec3(vel_ned_m_s, "vel_ned_m_s")
+        s = as_vec3(sigma_m_s2, "sigma_m_s2")
         self._a, self._b, self._c = list(e), list(m), list(s)
         self._pe, self._pm = e, m
         self.initialized = True
@@ -84,9 +79,9 @@ class LinearESO:
         accel_input_ned_m_s2: Sequence[float],
     ) -> None:
         """Integrate over ``dt_s`` up to the new measurement; same contract as ``HolderESO.update``."""
-        e1 = _vec(pos_ned_m, "pos_ned_m")
-        m1 = _vec(vel_ned_m_s, "vel_ned_m_s")
-        u = _vec(accel_input_ned_m_s2, "accel_input_ned_m_s2")
+        e1 = as_vec3(pos_ned_m, "pos_ned_m", finite=False)
+        m1 = as_vec3(vel_ned_m_s, "vel_ned_m_s", finite=False)
+        u = as_vec3(accel_input_ned_m_s2, "accel_input_ned_m_s2", finite=False)
         chk = dt_s + sum(e1) + sum(m1) + sum(u)
         if not (dt_s > 0.0 and chk - chk == 0.0):
             raise ValueError(

@@ -52,7 +52,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from eso_offboard.core.params import ParamError, bounded, check_params
-from eso_offboard.core.vec3 import ZERO3, Vec3
+from eso_offboard.core.vec3 import ZERO3, Vec3, as_vec3
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,13 +69,6 @@ class ESOParams:
 
     def __post_init__(self) -> None:
         check_params(self)
-
-
-def _vec(v: Sequence[float], name: str) -> Vec3:
-    if len(v) != 3:
-        raise ValueError(f"{name}: expected 3 components, got {len(v)}")
-    x, y, z = float(v[0]), float(v[1]), float(v[2])
-    return (x, y, z)
 
 
 def holder_power(v: Sequence[float], beta: float) -> Vec3:
@@ -139,13 +132,9 @@ class HolderESO:
         self, pos_ned_m: Sequence[float], vel_ned_m_s: Sequence[float], sigma_m_s2: Sequence[float] = ZERO3
     ) -> None:
         """Start from a measurement: ``eta^ = eta``, ``mu^ = mu``, ``sigma^ = sigma_m_s2``."""
-        e, m, s = (
-            _vec(pos_ned_m, "pos_ned_m"),
-            _vec(vel_ned_m_s, "vel_ned_m_s"),
-            _vec(sigma_m_s2, "sigma_m_s2"),
-        )
-        if not all(math.isfinite(c) for c in e + m + s):
-            raise ValueError(f"initialize: non-finite input {e}, {m}, {s}")
+        e = as_vec3(pos_ned_m, "pos_ned_m")
+        m = as_vec3(vel_ned_m_s, "vel_ned_m_s")
+        s = as_vec3(sigma_m_s2, "sigma_m_s2")
         self._ex, self._ey, self._ez = e
         self._mx, self._my, self._mz = m
         self._sx, self._sy, self._sz = s
@@ -244,7 +233,8 @@ class HolderESO:
     ) -> tuple[Vec3, Vec3, Vec3]:
         """The continuous right-hand side of (8), ``(eta^', mu^', sigma^')``, at the current state."""
         p = self.params
-        e, m, u = _vec(pos_ned_m, "pos"), _vec(vel_ned_m_s, "vel"), _vec(accel_input_ned_m_s2, "accel")
+        e, m = as_vec3(pos_ned_m, "pos_ned_m"), as_vec3(vel_ned_m_s, "vel_ned_m_s")
+        u = as_vec3(accel_input_ned_m_s2, "accel_input_ned_m_s2")
         eh, mh, sh = self.pos_ned_m, self.vel_ned_m_s, self.sigma_m_s2
         g = (0.0, 0.0, self.gravity_m_s2)
         psi = tuple(e[i] - eh[i] + p.kappa * (m[i] - mh[i]) for i in range(3))

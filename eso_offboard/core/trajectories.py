@@ -24,7 +24,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 from eso_offboard.core.params import ParamError, bounded, check_params
-from eso_offboard.core.vec3 import ZERO3, Vec3
+from eso_offboard.core.vec3 import ZERO3, Vec3, as_vec3
 
 
 class TrajectorySample(NamedTuple):
@@ -36,12 +36,6 @@ class TrajectorySample(NamedTuple):
     yaw_rad: float
 
 
-def _v3(v: Sequence[float], name: str) -> Vec3:
-    if len(v) != 3 or not all(math.isfinite(float(c)) for c in v):
-        raise ValueError(f"{name}: expected 3 finite components, got {tuple(v)!r}")
-    return (float(v[0]), float(v[1]), float(v[2]))
-
-
 @dataclasses.dataclass(frozen=True)
 class Trajectory:
     """Base: subclasses implement ``_local(tau_s) -> (pos, vel, acc)`` for ``tau_s >= 0``."""
@@ -51,7 +45,7 @@ class Trajectory:
     yaw_rad: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "origin_ned_m", _v3(self.origin_ned_m, "origin_ned_m"))
+        object.__setattr__(self, "origin_ned_m", as_vec3(self.origin_ned_m, "origin_ned_m"))
         if not (math.isfinite(self.start_s) and math.isfinite(self.yaw_rad)):
             raise ValueError(f"start_s and yaw_rad must be finite, got {self.start_s}, {self.yaw_rad}")
 
@@ -79,7 +73,7 @@ class Trajectory:
 
 def anchored(traj: Trajectory, pos_ned_m: Sequence[float], start_s: float) -> Trajectory:
     """A copy of ``traj`` starting at ``start_s`` from ``pos_ned_m`` (its origin shifted)."""
-    p = _v3(pos_ned_m, "pos_ned_m")
+    p = as_vec3(pos_ned_m, "pos_ned_m")
     p0, _, _ = traj._local(0.0)
     origin = (p[0] - p0[0], p[1] - p0[1], p[2] - p0[2])
     return dataclasses.replace(traj, origin_ned_m=origin, start_s=float(start_s))
@@ -180,7 +174,7 @@ class Waypoints(Trajectory):
 
     def __post_init__(self) -> None:
         Trajectory.__post_init__(self)
-        pts = tuple(_v3(p, f"points_ned_m[{i}]") for i, p in enumerate(self.points_ned_m))
+        pts = tuple(as_vec3(p, f"points_ned_m[{i}]") for i, p in enumerate(self.points_ned_m))
         if not pts:
             raise ValueError("Waypoints: points_ned_m must hold at least one point")
         if not (
