@@ -24,6 +24,7 @@ sys.path.insert(0, str(HERE.parent))
 # id -> (module file in scripts/benchmarks, what it measures)
 BENCHMARKS: dict[str, tuple[str, str]] = {
     "s1": ("s1_tick.py", "S1: one control tick vs pymavlink decode+encode"),
+    "s4": ("s4_replay.py", "S4: tlog replay vs a bare pymavlink.mavutil pass"),
 }
 
 
