@@ -16,7 +16,7 @@ The library surface (all pure, SI units, NED, vectors as 3-tuples):
 """
 
 from eso_offboard.config import Config, ConfigError, load_config
-from eso_offboard.core.controller import ControllerParams, FiniteTimeController
+from eso_offboard.core.controller import ControllerParams, FiniteTimeController, eps_s_for_period
 from eso_offboard.core.linear_eso import LinearESO, LinearESOParams
 from eso_offboard.core.observer import ESOParams, HolderESO
 from eso_offboard.core.params import ParamError
@@ -72,6 +72,7 @@ __all__ = [
     "build_pipeline",
     "build_thrust_model",
     "build_trajectory",
+    "eps_s_for_period",
     "force_from_attitude_thrust",
     "load_config",
     "saturate_force",

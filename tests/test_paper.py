@@ -59,3 +59,19 @@ def test_paper_command_writes_figures_and_metrics(tmp_path):
     for name in ("fig1.png", "fig2.png", "fig3.png"):
         data = (out / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_eps_s_rule_removes_velocity_chatter_of_a_50_hz_loop():
+    """At 50 Hz the default eps_s (1e-3) makes the s-term's linear rate x dt ~ 4: velocity chatter.
+    eps_s_for_period (rate x dt = 1) removes it; at 1 kHz the default is already below the rule."""
+    from eso_offboard.core.controller import eps_s_for_period
+
+    cfg = load_config(ROOT / "configs" / "paper.yaml")
+    assert eps_s_for_period(cfg.controller, 0.001) < cfg.controller.eps_s
+    setup = PaperSetup(dt_s=0.02)
+    _, chatter = run_paper(cfg, setup)
+    eps = eps_s_for_period(cfg.controller, 0.02)
+    assert eps == pytest.approx(0.0801, rel=1e-2)
+    _, calm = run_paper(load_config(ROOT / "configs" / "paper.yaml", {"controller.eps_s": eps}), setup)
+    assert chatter["with_eso"]["rms_vel_err_m_s"] > 5 * calm["with_eso"]["rms_vel_err_m_s"]
+    assert calm["with_eso"]["rms_pos_err_m"] <= calm["without_eso"]["rms_pos_err_m"] / 20.0

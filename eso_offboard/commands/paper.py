@@ -28,6 +28,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=20.0, metavar="S", help="simulated time (default 20 s)")
     p.add_argument("--dt", type=float, default=0.001, metavar="S", help="control period (default 1 ms)")
     p.add_argument("--no-figures", action="store_true", help="write metrics.json only")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config value (dotted key, YAML value), e.g. --set controller.eps_e_m=0.01",
+    )
     p.set_defaults(func=_run)
 
 
@@ -39,8 +46,16 @@ def _run(args: argparse.Namespace) -> int:
 
     if not (args.dt > 0 and args.duration > 0):
         raise SystemExit("eso-offboard paper: --dt and --duration must be > 0")
+    import yaml
+
+    overrides = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise SystemExit(f"eso-offboard paper: --set expects KEY=VALUE, got {item!r}")
+        overrides[key.strip()] = yaml.safe_load(value)
     try:
-        cfg = load_config(args.config)
+        cfg = load_config(args.config, overrides)
     except ConfigError as err:
         raise SystemExit(f"eso-offboard paper: {err}") from None
     window = (10.0, 20.0) if args.duration >= 20.0 else (args.duration / 2, args.duration)
