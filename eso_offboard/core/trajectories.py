@@ -1,11 +1,11 @@
 """Reference trajectories with analytic position, velocity and acceleration (NED, SI).
 
 Each trajectory is ``sample(t_s) -> TrajectorySample`` and ``duration_s`` (``math.inf`` where
-unbounded). Every trajectory takes ``origin_ned_m`` (added to its position) and ``start_s``
-(the time its own clock starts: before ``start_s`` it holds its initial point at rest, after
-``start_s + duration_s`` its final point), so the
-live runner can start, say, the paper's helix (24) at the point where the vehicle hovers:
-``anchored(traj, pos_ned_m, t0_s)`` returns a copy with ``sample(t0_s).pos_ned_m == pos_ned_m``.
+unbounded). Every trajectory takes ``origin_ned_m`` (added to its position) and ``start_s`` (the
+time its own clock starts: before ``start_s`` it holds its initial point at rest, after
+``start_s + duration_s`` its final point), so the live runner can start, say, the paper's helix
+(24) at the point where the vehicle hovers: ``anchored(traj, pos_ned_m, t0_s)`` returns a copy
+with ``sample(t0_s).pos_ned_m == pos_ned_m``.
 
 - :class:`Helix` (24): ``eta_d = c + (r cos(w tau), r sin(w tau), -v_climb tau)``; the paper's is
   ``r = 5``, ``w = 1``, ``v_climb = 0.5`` (NED: negative z climbs).
