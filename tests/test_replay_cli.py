@@ -107,3 +107,14 @@ def test_output_does_not_depend_on_the_working_copy_location(tmp_path) -> None:
     assert main(["replay", str(ALL[3]), "--out", str(a), "--no-plot"]) == 0
     assert main(["replay", str(copy), "--out", str(b), "--no-plot"]) == 0
     assert (a / "px4_events_topics.csv").read_bytes() == (b / "px4_events_topics.csv").read_bytes()
+
+
+def test_progress_bars_go_to_stderr_when_asked(tmp_path, capsys) -> None:
+    assert (
+        main(["replay", str(ALL[1]), str(ALL[3]), "--out", str(tmp_path / "o"), "--no-plot", "--progress"])
+        == 0
+    )
+    cap = capsys.readouterr()
+    assert "logs: 100%" in cap.err and "sample" in cap.err and "sample" not in cap.out
+    assert main(["replay", str(ALL[1]), "--out", str(tmp_path / "o"), "--no-plot"]) == 0
+    assert "sample/s" not in capsys.readouterr().err  # not a TTY, not asked

@@ -151,3 +151,28 @@ def test_reference_adds_the_open_loop_command(tmp_path, flight) -> None:
     assert (c["ref_pos_m_n"][-1], c["ref_pos_m_d"][-1]) == (c["pos_m_n"][0], c["pos_m_d"][0])
     assert all(math.isfinite(v) for v in c["cmd_force_n_d"]) and all(0.0 <= v <= 1.0 for v in c["cmd_thrust"])
     assert max(c["cmd_tilt_deg"]) <= 35.0 + 1e-9
+
+
+def test_hover_thrust_comes_from_the_log_when_it_has_one() -> None:
+    from eso_offboard.replay.engine import hover_thrust_for
+    from eso_offboard.replay.readers.base import LogInfo
+
+    cfg = load_config(None, {"vehicle.hover_thrust": 0.45})
+    info = LogInfo(path="x", format="tlog")
+    assert hover_thrust_for(info, cfg) == (0.45, "config vehicle.hover_thrust")
+    info.params = {"THR_MID": 400.0}
+    assert hover_thrust_for(info, cfg) == (0.4, "log THR_MID / 1000")
+    info.params = {"THR_MID": 400.0, "MOT_THST_HOVER": 0.33}
+    assert hover_thrust_for(info, cfg) == (0.33, "log MOT_THST_HOVER")
+    info.params = {"MPC_THR_HOVER": 0.6, "hover_thrust_estimate": 0.52}
+    assert hover_thrust_for(info, cfg) == (0.52, "log hover_thrust_estimate")
+    off = load_config(None, {"vehicle.hover_thrust": 0.45, "replay.hover_thrust_from_log": False})
+    assert hover_thrust_for(info, off) == (0.45, "config vehicle.hover_thrust")
+
+
+def test_statistics_separate_armed_samples(tmp_path, flight) -> None:
+    disarmed_mode = 1 | 16 | 8 | 4  # OFFBOARD but not armed
+    s = _run(tmp_path, write_flight(flight, base_mode=disarmed_mode)).summary
+    assert s["disturbance"]["armed"] is None and list(s["disturbance"]["by_mode"]) == ["OFFBOARD (disarmed)"]
+    s = _run(tmp_path, write_flight(flight)).summary
+    assert s["disturbance"]["armed"] == s["disturbance"]["all"]

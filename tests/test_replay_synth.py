@@ -126,6 +126,7 @@ def write_flight(
     mavlink1: bool = False,
     host_t0_us: int = 1_700_000_000_000_000,
     other_sources: bool = False,
+    base_mode: int = 1 | 128 | 16 | 8 | 4,
 ) -> bytes:
     """The flight as a tlog: HEARTBEAT 1 Hz, LOCAL_POSITION_NED, ATTITUDE_QUATERNION and
     ATTITUDE_TARGET (thrust) at the sample rate; ``other_sources`` adds a GCS heartbeat (255:190),
@@ -139,7 +140,6 @@ def write_flight(
         return b""
     t_first = flight.attitudes[0][0] if flight.attitudes else flight.positions[0].t_ms
     t_last = t_first + flight.period_ms * (len(flight.positions) - 1)
-    base_mode = 1 | 128 | 16 | 8 | 4
     for t in range(t_first, t_last + 1, 1000):
         events.append((t, 0, m.heartbeat_encode(2, autopilot, base_mode, custom_mode, 4, 3), 1, 1))
         if other_sources:

@@ -100,7 +100,7 @@ def _fmt_issues(s: dict[str, Any]) -> list[str]:
 
 def _table(summaries: list[dict[str, Any]]) -> str:
     head = ("log", "format", "status", "used", "rejected", "gaps", "resets", "reboots", "damaged", "thrust",
-            "mean |F_d| N")  # fmt: skip
+            "mean |F_d| N (armed)")  # fmt: skip
     rows = [head]
     for s in summaries:
         name = Path(s["file"]).name
@@ -108,7 +108,7 @@ def _table(summaries: list[dict[str, Any]]) -> str:
             rows.append((name, "-", s["status"], *("-",) * 8))
             continue
         ps, th = s["position_samples"], s["thrust"]
-        dist = s["disturbance"]["all"]
+        dist = s["disturbance"]["armed"] or s["disturbance"]["all"]
         mean_f = "-" if dist is None else f"{sum(v * v for v in dist['mean_force_n']) ** 0.5:.2f}"
         rows.append(
             (

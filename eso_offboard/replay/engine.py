@@ -242,7 +242,7 @@ def replay(data: LogData, cfg: Config, progress: Callable[[int], None] | None = 
     prev: PositionSample | None = None
     restarts: list[tuple[float, str]] = []
     gaps: list[tuple[float, float]] = []
-    stat_rows: list[tuple[str, Vec3]] = []
+    stat_rows: list[tuple[str, bool, Vec3]] = []
     spans: list[tuple[float, str]] = []  # (elapsed_s, mode label) at each mode change
     observer_errors = 0
     for i, s in enumerate(data.samples):
@@ -310,7 +310,7 @@ def replay(data: LogData, cfg: Config, progress: Callable[[int], None] | None = 
         for c, v in zip(col, row, strict=True):
             c.append(v)
         if (t_ms - seg_start_ms) * 1e-3 >= r.warmup_s:
-            stat_rows.append((mode_label, sig))
+            stat_rows.append((mode_label, mode is not None and mode.armed, sig))
     used = len(cols["time_boot_ms"])
     rejected = {
         v.value: n for v, n in sorted(gate.counts.items(), key=lambda kv: kv[0].value) if not v.accepted

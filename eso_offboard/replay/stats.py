@@ -27,14 +27,21 @@ def _block(sig: np.ndarray, mass_kg: float) -> dict[str, Any]:
     }
 
 
-def disturbance_stats(rows: list[tuple[str, Vec3]], mass_kg: float, warmup_s: float) -> dict[str, Any]:
-    """``rows``: (mode label, sigma^) of the samples past the warm-up. Modes sorted by name."""
-    out: dict[str, Any] = {"warmup_s": warmup_s, "axes": "NED", "all": None, "by_mode": {}}
+def disturbance_stats(rows: list[tuple[str, bool, Vec3]], mass_kg: float, warmup_s: float) -> dict[str, Any]:
+    """``rows``: (mode label, armed, sigma^) of the samples past the warm-up.
+
+    ``all``: every such sample; ``armed``: only while armed (on the ground and disarmed the
+    ground reaction reads as a disturbance of about ``-g`` on z); ``by_mode``: sorted by name.
+    """
+    out: dict[str, Any] = {"warmup_s": warmup_s, "axes": "NED", "all": None, "armed": None, "by_mode": {}}
     if not rows:
         return out
-    sig = np.array([s for _, s in rows], dtype=float)
+    sig = np.array([s for _, _, s in rows], dtype=float)
     out["all"] = _block(sig, mass_kg)
-    labels = np.array([m for m, _ in rows], dtype=object)
+    armed = np.array([a for _, a, _ in rows], dtype=bool)
+    if armed.any():
+        out["armed"] = _block(sig[armed], mass_kg)
+    labels = np.array([m for m, _, _ in rows], dtype=object)
     for mode in sorted(set(labels.tolist())):
         out["by_mode"][mode] = _block(sig[labels == mode], mass_kg)
     return out

@@ -41,14 +41,18 @@ def detect_format(path: str | Path) -> str:
 def read_log(path: str | Path, sysid: int | None = None) -> LogData:
     """Read any supported log. ``sysid`` selects the vehicle in a tlog (ignored elsewhere)."""
     fmt = detect_format(path)
+    if fmt == "tlog":
+        from eso_offboard.replay.readers.tlog import read_tlog
+
+        return read_tlog(path, sysid)
     if fmt == "ulog":
         from eso_offboard.replay.readers.ulog import read_ulog
 
-        return read_ulog(path)
-    if fmt == "dataflash":
+        data = read_ulog(path)
+    else:
         from eso_offboard.replay.readers.dataflash import read_dataflash
 
-        return read_dataflash(path)
-    from eso_offboard.replay.readers.tlog import read_tlog
-
-    return read_tlog(path, sysid)
+        data = read_dataflash(path)
+    if sysid is not None:
+        data.info.notes.append(f"--sysid {sysid} ignored: a {fmt} log holds one vehicle")
+    return data
