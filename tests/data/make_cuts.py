@@ -82,11 +82,13 @@ def main(shared: Path) -> None:
 
     topics = ["vehicle_local_position", "vehicle_attitude", "vehicle_thrust_setpoint", "vehicle_status",
               "hover_thrust_estimate"]  # fmt: skip
-    ULog(str(shared / "pyulog__sample_px4_events.ulg"), topics).write_ulog(str(HERE / "px4_events_topics.ulg"))
+    ULog(str(shared / "pyulog__sample_px4_events.ulg"), topics).write_ulog(
+        str(HERE / "px4_events_topics.ulg")
+    )
     _dataflash_filter(
         shared / "autonomous-uavs-simulation-analysis__00000019.BIN",
         HERE / "copter_sitl_cut.BIN",
-        {"XKF1", "XKQ", "ATT", "CTUN", "MODE", "ARM", "PARM", "MSG"},
+        {"XKF1", "XKQ", "ATT", "CTUN", "MODE", "ARM", "EV", "PARM", "MSG"},
     )
 
 

@@ -7,7 +7,9 @@ Samples (times are ``TimeUS`` since boot, converted to ``time_boot_ms``):
 - ``XKQ`` of the same core (``Q1..Q4``), else ``ATT`` ``Roll Pitch Yaw`` (degrees) ->
   :class:`AttitudeSample`;
 - ``CTUN.ThO`` (throttle output to the motors, 0..1) -> :class:`ThrustSample`;
-- ``MODE.Mode`` and ``ARM.ArmState`` -> :class:`ModeSample`;
+- ``MODE.Mode`` and the armed state (``ARM.ArmState``, ``EV`` 10/11, the ``MSG`` texts
+  "Arming motors" / "Disarming motors": logs usually start at arming with only that text)
+  -> :class:`ModeSample`;
 - ``PARM`` for the parameters the replay uses (hover throttle ``MOT_THST_HOVER``, ...).
 
 DFReader skips damaged bytes itself (and says so on stderr); the count of messages it returned
@@ -31,7 +33,10 @@ from eso_offboard.replay.readers.base import AUTOPILOT_ARDUPILOT, LogData, LogEr
 from eso_offboard.replay.readers.tlog import PARAMS_OF_INTEREST  # noqa: E402
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample  # noqa: E402
 
-_TYPES = ["XKF1", "NKF1", "XKQ", "NKQ", "ATT", "CTUN", "MODE", "ARM", "PARM", "MSG"]
+_TYPES = ["XKF1", "NKF1", "XKQ", "NKQ", "ATT", "CTUN", "MODE", "ARM", "EV", "PARM", "MSG"]
+_EV_ARMED, _EV_DISARMED = 10, 11
+# ArduPilot logs usually start at arming with only this text (no ARM message) to say so
+_ARM_TEXT = {"Arming motors": True, "Disarming motors": False}
 _VEHICLES = (
     ("ArduSub", "sub", 12),
     ("ArduPlane", "plane", 1),
@@ -90,11 +95,17 @@ def read_dataflash(path: str | Path, ekf_core: int | None = None) -> LogData:
                 out.append(AttitudeSample(t, quat_from_euler(r, p, y)))
         elif name == "CTUN":
             out.append(ThrustSample(t, float(m.ThO), None))
-        elif name in ("MODE", "ARM"):
+        elif name in ("MODE", "ARM", "EV") or (name == "MSG" and str(m.Message) in _ARM_TEXT):
             if name == "MODE":
                 mode = int(m.Mode)
-            else:
+            elif name == "ARM":
                 armed = bool(m.ArmState)
+            elif name == "EV":
+                if int(m.Id) not in (_EV_ARMED, _EV_DISARMED):
+                    continue
+                armed = int(m.Id) == _EV_ARMED
+            else:
+                armed = _ARM_TEXT[str(m.Message)]
             if mode is not None:
                 out.append(ModeSample(t, AUTOPILOT_ARDUPILOT, 1 | (128 if armed else 0), mode, 0))
         elif name == "PARM" and m.Name in PARAMS_OF_INTEREST:
