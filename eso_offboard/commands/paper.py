@@ -25,7 +25,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=_DEFAULT_CONFIG if _DEFAULT_CONFIG.exists() else None,
         help="config YAML (default: configs/paper.yaml, else the built-in defaults, the paper values)",
     )
-    p.add_argument("--duration", type=float, default=20.0, metavar="S", help="simulated time (default 20 s)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=20.0,
+        metavar="S",
+        help="simulated time (default 20 s; metrics over [10, 20] s, or the second half if shorter)",
+    )
     p.add_argument("--dt", type=float, default=0.001, metavar="S", help="control period (default 1 ms)")
     p.add_argument("--no-figures", action="store_true", help="write metrics.json only")
     p.add_argument(
