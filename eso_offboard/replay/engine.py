@@ -157,24 +157,20 @@ class _Input:
             self.thr = None
 
     def current(self, t_ms: int) -> tuple[Vec3, str]:
-        att = self.att
-        q: Quat | None = (
-            att.q_wxyz if att is not None and t_ms - att.time_boot_ms <= self.att_timeout_ms else None
-        )
-        thr = self.thr
+        """The input at ``t_ms`` from the latest fresh samples, and where it comes from."""
+        att, thr = self.att, self.thr
+        q = att.q_wxyz if att is not None and t_ms - att.time_boot_ms <= self.att_timeout_ms else None
         if thr is not None and t_ms - thr.time_boot_ms <= self.thr_timeout_ms:
-            f = force_from_attitude_thrust(
-                q if q is not None else (1.0, 0.0, 0.0, 0.0), thr.thrust, self.model
-            )
+            level: Quat = (1.0, 0.0, 0.0, 0.0)
+            f = force_from_attitude_thrust(q if q is not None else level, thr.thrust, self.model)
             m = self.mass_kg
-            return (
-                f[0] / m,
-                f[1] / m,
-                f[2] / m,
-            ), "thrust" if q is not None else "thrust, no attitude (level)"
+            label = "thrust" if q is not None else "thrust, no attitude (level)"
+            return (f[0] / m, f[1] / m, f[2] / m), label
         g = self.g
-        if q is None or self.assumption == "minus_z":
-            return (0.0, 0.0, -g), "assumed minus_z" if q is not None else "assumed minus_z (no attitude)"
+        if q is None:
+            return (0.0, 0.0, -g), "assumed minus_z (no attitude)"
+        if self.assumption == "minus_z":
+            return (0.0, 0.0, -g), "assumed minus_z"
         d = thrust_dir_ned(q)
         mag = g
         if self.assumption == "level_along_attitude":

@@ -35,10 +35,6 @@ class IntegrityIssue:
     length: int
     detail: str
 
-    def describe(self) -> str:
-        where = f"byte offset {self.offset}" if self.offset >= 0 else "unknown offset"
-        return f"{self.kind} at {where} ({self.length} bytes): {self.detail}"
-
 
 @dataclass(slots=True)
 class LogInfo:

@@ -20,7 +20,6 @@ Messages without ``time_boot_ms`` (HEARTBEAT, VFR_HUD) and messages from other s
 
 from __future__ import annotations
 
-import logging
 import math
 from collections import Counter
 from pathlib import Path
@@ -37,8 +36,6 @@ from eso_offboard.replay.readers.base import (
 )
 from eso_offboard.replay.readers.tlog_framing import MSG_NAMES, MAVError, Record, decoder, frame_tlog
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample
-
-log = logging.getLogger(__name__)
 
 # message ids decoded by the replay
 HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED = 0, 22, 30, 31, 32
