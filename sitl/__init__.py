@@ -8,9 +8,23 @@ either side must show up as a failed flight.
         print(mv.address, mv.snapshot())
 """
 
+from typing import TYPE_CHECKING, Any
+
 from sitl.faults import Fault, FaultError, parse_fault
 from sitl.profile import DisturbanceProfile, Profile, ProfileError, SensorProfile, load_profile
-from sitl.vehicle import MockVehicle, Snapshot
+
+if TYPE_CHECKING:
+    from sitl.vehicle import MockVehicle, Snapshot
+
+
+def __getattr__(name: str) -> Any:
+    # MockVehicle pulls in pymavlink: import it on first use so `eso-offboard --help` stays fast.
+    if name in ("MockVehicle", "Snapshot"):
+        from sitl import vehicle
+
+        return getattr(vehicle, name)
+    raise AttributeError(f"module 'sitl' has no attribute {name!r}")
+
 
 __all__ = [
     "DisturbanceProfile",

@@ -49,6 +49,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="append",
         help="send to HOST:PORT (repeatable; default 127.0.0.1:14540 and 127.0.0.1:14550, like PX4 SITL)",
     )
+    p.add_argument("--tcp", type=_addr, metavar="HOST:PORT", help="also serve MAVLink over TCP here")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--record", metavar="DIR", help="write DIR/mock.tlog and DIR/truth.csv")
     p.add_argument(
@@ -85,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
             faults=faults,
             params=dict(args.param),
             disturbance=args.disturbance,
+            tcp_bind=args.tcp,
         )
     except (ProfileError, FaultError, KeyError, ValueError, OSError) as exc:
         sys.stderr.write(f"mock: {exc}\n")
@@ -97,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
     targets = ",".join(f"{h}:{p}" for h, p in (args.target or [("127.0.0.1", 14540), ("127.0.0.1", 14550)]))
     # The one line a parent process reads to find the mock (CLI output, not logging).
     line = f"listening udp {host}:{port} autopilot={args.autopilot} profile={mv.profile.name}"
-    sys.stdout.write(f"{line} targets={targets}\n")
+    tcp = f" tcp={mv.tcp_address[0]}:{mv.tcp_address[1]}" if mv.tcp_address else ""
+    sys.stdout.write(f"{line} targets={targets}{tcp}\n")
     sys.stdout.flush()
     try:
         while not done.wait(0.5):

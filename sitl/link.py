@@ -1,15 +1,17 @@
-"""UDP transport of the mock with per-direction packet faults (loss, duplication, reordering, delay).
+"""Transport of the mock with per-direction packet faults (loss, duplication, reordering, delay).
 
-Like PX4 SITL: one socket bound to ``bind``, sending every frame to the configured targets and
-to every address that has sent a datagram to it (several peers at once). Faulted packets are
-held in a heap with their release time; the vehicle loop polls :meth:`due` and sleeps until
-:meth:`next_deadline`.
+Like PX4 SITL: one UDP socket bound to ``bind``, sending every frame to the configured targets
+and to every address that has sent a datagram to it (several peers at once). Optionally a TCP
+listener (``tcp_bind``): every connected client gets every frame and may send frames. Faulted
+packets are held in a heap with their release time; the vehicle loop polls :meth:`due` and
+sleeps until :meth:`next_deadline`.
 """
 
 from __future__ import annotations
 
 import heapq
 import random
+import select
 import socket
 from collections.abc import Callable, Iterable
 
@@ -20,7 +22,9 @@ Recorder = Callable[[bytes], None]
 
 
 class UdpLink:
-    def __init__(self, bind: Addr, targets: Iterable[Addr], seed: int = 0) -> None:
+    def __init__(
+        self, bind: Addr, targets: Iterable[Addr], seed: int = 0, tcp_bind: Addr | None = None
+    ) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind(bind)
@@ -34,8 +38,24 @@ class UdpLink:
         self.on_sent: Recorder | None = None
         self.on_received: Recorder | None = None
         self.counters = {"sent": 0, "received": 0, "dropped_in": 0, "dropped_out": 0, "send_errors": 0}
+        self.tcp_listener: socket.socket | None = None
+        self.tcp_address: Addr | None = None
+        self.tcp_clients: dict[socket.socket, Addr] = {}
+        if tcp_bind is not None:
+            self.tcp_listener = socket.create_server(tcp_bind)
+            self.tcp_listener.setblocking(False)
+            self.tcp_address = self.tcp_listener.getsockname()[:2]
+
+    def sockets(self) -> list[socket.socket]:
+        """Everything the loop should wait on."""
+        extra = [self.tcp_listener] if self.tcp_listener is not None else []
+        return [self.sock, *extra, *self.tcp_clients]
 
     def close(self) -> None:
+        for c in list(self.tcp_clients):
+            c.close()
+        if self.tcp_listener is not None:
+            self.tcp_listener.close()
         self.sock.close()
 
     # ---- fault plumbing ----------------------------------------------------------------
@@ -78,6 +98,11 @@ class UdpLink:
                 self.sock.sendto(frame, peer)
             except OSError:  # peer gone / buffer full: UDP semantics, drop
                 self.counters["send_errors"] += 1
+        for c in list(self.tcp_clients):
+            try:
+                c.sendall(frame)  # blocking with a short timeout: a stream must not lose half a frame
+            except OSError:
+                self._drop_tcp(c)
         self.counters["sent"] += 1
         if self.on_sent is not None:
             self.on_sent(frame)
@@ -95,15 +120,50 @@ class UdpLink:
                 continue
             if addr not in self.peers:
                 self.peers.append(addr)
-            plan = self._plan("in", t_s)
-            if not plan:
-                self.counters["dropped_in"] += 1
-            for d in plan:
-                if d <= 0.0:
-                    out.append((data, addr))
-                else:
-                    self._hold(t_s + d, "in", data, addr)
+            self._incoming(data, addr, t_s, out)
+        self._tcp_receive(t_s, out)
         return out + self.due(t_s)
+
+    def _incoming(self, data: bytes, addr: Addr, t_s: float, out: list[tuple[bytes, Addr]]) -> None:
+        self.counters["received"] += 1
+        plan = self._plan("in", t_s)
+        if not plan:
+            self.counters["dropped_in"] += 1
+        for d in plan:
+            if d <= 0.0:
+                out.append((data, addr))
+            else:
+                self._hold(t_s + d, "in", data, addr)
+
+    def _tcp_receive(self, t_s: float, out: list[tuple[bytes, Addr]]) -> None:
+        if self.tcp_listener is None:
+            return
+        while True:
+            try:
+                conn, addr = self.tcp_listener.accept()
+            except (BlockingIOError, InterruptedError):
+                break
+            conn.settimeout(0.2)
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self.tcp_clients[conn] = ("tcp:" + addr[0], addr[1])
+        if not self.tcp_clients:
+            return
+        readable, _, _ = select.select(list(self.tcp_clients), [], [], 0.0)
+        for c in readable:
+            addr = self.tcp_clients[c]
+            try:
+                data = c.recv(65536)
+            except OSError:
+                data = b""
+            if not data:  # closed by the peer
+                self._drop_tcp(c)
+                continue
+            # a TCP read may hold part of a frame: the per-peer parser keeps the remainder
+            self._incoming(data, addr, t_s, out)
+
+    def _drop_tcp(self, c: socket.socket) -> None:
+        self.tcp_clients.pop(c, None)
+        c.close()
 
     def due(self, t_s: float) -> list[tuple[bytes, Addr]]:
         """Release held packets whose time has come: outgoing ones are sent, incoming returned."""

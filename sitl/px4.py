@@ -137,7 +137,9 @@ class PX4(Autopilot):
     def after_estimate(self, now_s: float) -> None:
         if self.mode == "AUTO.TAKEOFF" and self.est is not None and self.ctrl == "position":
             if abs(self.est.pos_ned_m[2] - self.cascade_sp.pos_ned_m[2]) < 0.2:
+                target = self.cascade_sp
                 self.set_mode("AUTO.LOITER", now_s, "(take-off complete)")
+                self.cascade_sp = target  # hold the take-off point, not where the switch happened
         elif self.mode == "AUTO.RTL":
             self._rtl_step(now_s)
         if self.mode in ("AUTO.LAND", "AUTO.RTL") and self.on_ground and now_s - self.mode_entry_s > 0.5:

@@ -73,6 +73,7 @@ class MockVehicle:
     ``disturbance``: overrides the profile's (``"paper"``, ``"none"``, a mapping or a
     ``DisturbanceProfile``). ``params``: autopilot parameter overrides. ``faults``: list of
     :class:`Fault`, mappings or ``KIND...@START+DUR`` strings (times since start()).
+    ``tcp_bind``: also accept MAVLink over TCP there (:attr:`tcp_address` once started).
     """
 
     def __init__(
@@ -86,6 +87,7 @@ class MockVehicle:
         faults: Sequence[Fault | dict[str, Any] | str] = (),
         params: dict[str, float] | None = None,
         disturbance: Any = None,
+        tcp_bind: tuple[str, int] | None = None,
     ) -> None:
         prof = load_profile(profile)
         if disturbance is not None:
@@ -94,6 +96,8 @@ class MockVehicle:
         self.seed = seed
         self._targets = list(targets)
         self._bind = bind
+        self._tcp_bind = tcp_bind
+        self.tcp_address: tuple[str, int] | None = None
         self._record_dir = record_dir
         self.plant = Plant(prof, seed)
         hover = self._true_hover_thrust(prof.motor_quadratic_factor)
@@ -142,8 +146,9 @@ class MockVehicle:
         if self._started:
             return self
         self._started = True
-        self.link = UdpLink(self._bind, self._targets, self.seed)
+        self.link = UdpLink(self._bind, self._targets, self.seed, self._tcp_bind)
         self.address = self.link.address
+        self.tcp_address = self.link.tcp_address
         self.link.faults = [f for f in self.faults if f.kind.startswith("packet_")]
         if self._record_dir is not None:
             self.recorder = Recorder(self._record_dir)
@@ -439,7 +444,7 @@ class MockVehicle:
 
     def _run(self) -> None:
         assert self.link is not None and self.server is not None
-        sock, link, server = self.link.sock, self.link, self.server
+        link, server = self.link, self.server
         rec = self.recorder
         try:
             while not self._stop_evt.is_set():
@@ -456,7 +461,7 @@ class MockVehicle:
                     deadline = self._service(now)
                 wait = min(MAX_SLEEP_S, deadline - self.sim_time())
                 if wait > 0:
-                    r, _, _ = select.select([sock, self._wake_r], [], [], wait)
+                    r, _, _ = select.select([*link.sockets(), self._wake_r], [], [], wait)
                     if self._wake_r in r:
                         with contextlib.suppress(OSError):
                             self._wake_r.recv(64)

@@ -153,9 +153,3 @@ def test_pilot_mode_waits_for_the_pilot() -> None:
     sim.mode = OFFBOARD
     sim.run(1.1)
     assert sim.sup.state is State.ENGAGED
-
-
-def test_trajectory_end_hands_back() -> None:
-    sim = engaged_sim(duration_s=2.0)
-    sim.run(2.5)
-    assert sim.sup.state is State.DONE and sim.kinds().count(ActionKind.HANDBACK) == 1

@@ -26,8 +26,7 @@ def ardu():
 
 
 def _guided_armed(cli: MiniClient) -> None:
-    cli.send(cli.mav.set_mode_encode(1, 1, GUIDED))
-    cli.wait_for("HEARTBEAT", 2.0, lambda m: m.custom_mode == GUIDED)
+    assert cli.command(176, 1.0, GUIDED).result == 0  # DO_SET_MODE: custom mode in param2
     assert cli.command(400, 1.0).result == 0
 
 
@@ -45,6 +44,9 @@ def test_heartbeat_and_param_encoding(ardu) -> None:
     mv, cli = ardu
     hb = cli.last["HEARTBEAT"]
     assert (hb.autopilot, hb.type, hb.custom_mode) == (3, 2, 0)  # ARDUPILOTMEGA, quad, STABILIZE
+    cli.send(cli.mav.set_mode_encode(1, 1, GUIDED))  # the SET_MODE message works too
+    hb = cli.wait_for("HEARTBEAT", 2.0, lambda m: m.custom_mode == GUIDED)
+    assert hb.base_mode & 1 and not hb.base_mode & 128
     cli.send(cli.mav.param_set_encode(1, 1, b"GUID_OPTIONS", 8.0, 6))  # ArduPilot: plain cast
     pv = cli.wait_for("PARAM_VALUE", 2.0, lambda m: m.param_id == "GUID_OPTIONS")
     assert pv.param_value == 8.0 and mv.param("GUID_OPTIONS") == 8
@@ -75,16 +77,16 @@ def test_guided_thrust_is_climb_rate_without_bit3(ardu) -> None:
     mv, cli = ardu
     assert mv.param("GUID_OPTIONS") == 0
     _guided_armed(cli)
-    _stream(cli, 2.5, 0.7)  # (0.7 - 0.5) * 2 * WPNAV_SPEED_UP 2.5 m/s = 1.0 m/s up
+    _stream(cli, 2.0, 0.7)  # (0.7 - 0.5) * 2 * WPNAV_SPEED_UP 2.5 m/s = 1.0 m/s up
     s = mv.snapshot()
     assert s.vel_ned_m_s[2] == pytest.approx(-1.0, abs=0.2)
-    _stream(cli, 1.5, 0.5)  # 0.5 = hold altitude
+    _stream(cli, 1.0, 0.5)  # 0.5 = hold altitude
     s = mv.snapshot()
     assert abs(s.vel_ned_m_s[2]) < 0.15
     z_hold = s.pos_ned_m[2]
-    _stream(cli, 1.0, 0.5)
+    _stream(cli, 0.7, 0.5)
     assert abs(mv.snapshot().pos_ned_m[2] - z_hold) < 0.15
-    _stream(cli, 1.5, 0.3)  # (0.3 - 0.5) * 2 * WPNAV_SPEED_DN 1.5 m/s = 0.6 m/s down
+    _stream(cli, 1.2, 0.3)  # (0.3 - 0.5) * 2 * WPNAV_SPEED_DN 1.5 m/s = 0.6 m/s down
     assert mv.snapshot().vel_ned_m_s[2] == pytest.approx(0.6, abs=0.15)
 
 
@@ -127,10 +129,10 @@ def test_non_unit_quaternion_and_throttle_ignore_are_rejected(ardu) -> None:
 def test_nav_takeoff_in_guided_then_land(ardu) -> None:
     mv, cli = ardu
     _guided_armed(cli)
-    assert cli.command(22, 0, 0, 0, 0, 0, 0, 1.5).result == 0
+    assert cli.command(22, 0, 0, 0, 0, 0, 0, 1.0).result == 0
     end = time.monotonic() + 6.0
-    while time.monotonic() < end and mv.snapshot().pos_ned_m[2] > -1.45:
+    while time.monotonic() < end and mv.snapshot().pos_ned_m[2] > -0.95:
         cli.pump(0.05)
-    assert mv.snapshot().pos_ned_m[2] == pytest.approx(-1.5, abs=0.1)
+    assert mv.snapshot().pos_ned_m[2] == pytest.approx(-1.0, abs=0.1)
     assert cli.command(21).result == 0
     cli.wait_for("HEARTBEAT", 2.0, lambda m: m.custom_mode == 9)  # LAND

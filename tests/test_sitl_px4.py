@@ -140,17 +140,44 @@ def test_position_setpoint_cascade_reaches_and_holds_a_point(px4) -> None:
         cli.position_target(target, type_mask=0b110111111000)  # position only (+ yaw ignored bits)
         cli.pump(0.05)
     assert cli.command(176, 1.0, 6.0).result == 0
-    errs: list[float] = []
-    t_end = time.monotonic() + 7.0
+    reached_at = None
+    hold: list[float] = []
+    t_end = time.monotonic() + 8.0
     while time.monotonic() < t_end:
         cli.position_target(target, type_mask=0b110111111000)
         cli.pump(0.05)
-        p = mv.snapshot().pos_ned_m
-        errs.append(math.dist(p, target))
-    assert min(errs) < 0.1, "never reached the point"
-    hold = errs[-20:]  # the last second
-    assert max(hold) < 0.15, hold
+        err = math.dist(mv.snapshot().pos_ned_m, target)
+        if reached_at is None and err < 0.1:
+            reached_at = time.monotonic()
+        elif reached_at is not None:
+            hold.append(err)
+            if time.monotonic() - reached_at > 1.0:
+                break
+    assert reached_at is not None, "never reached the point"
+    assert max(hold) < 0.15, hold  # and holds it for a second
     assert mv.snapshot().mode == "OFFBOARD"
     # LOCAL_POSITION_NED agrees with the truth (same frame, noise 1 cm)
     lp = cli.last["LOCAL_POSITION_NED"]
     assert math.dist((lp.x, lp.y, lp.z), mv.snapshot().pos_ned_m) < 0.1
+
+
+def test_tcp_client_commands_and_receives_telemetry() -> None:
+    import socket
+
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    with MockVehicle("px4", targets=[], tcp_bind=("127.0.0.1", 0), disturbance="none") as mv:
+        assert mv.tcp_address is not None
+        with socket.create_connection(mv.tcp_address, timeout=1.0) as conn:
+            mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+            mav.robust_parsing = True
+            conn.sendall(mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav))
+            seen: dict[str, object] = {}
+            end = time.monotonic() + 1.5
+            while time.monotonic() < end and not {"COMMAND_ACK", "HEARTBEAT", "LOCAL_POSITION_NED"} <= set(
+                seen
+            ):
+                for msg in mav.parse_buffer(conn.recv(65536)) or []:
+                    seen[msg.get_type()] = msg
+        assert seen["COMMAND_ACK"].result == 0 and seen["COMMAND_ACK"].target_system == 255
+        assert mv.snapshot().armed
