@@ -138,3 +138,34 @@ def test_unreadable_files_are_refused_with_the_reason(tmp_path) -> None:
         detect_format(tmp_path / "notes.txt")
     with pytest.raises(LogError, match="cannot open"):
         detect_format(tmp_path / "missing.tlog")
+
+
+@pytest.mark.parametrize("name", ["px4_events_topics.ulg", "copter_sitl_cut.BIN"])
+def test_damaged_ulog_and_dataflash_replay_or_are_refused_never_crash(tmp_path, name, capfd) -> None:
+    """These formats have no CRC: the readers (pyulog, DFReader) skip what they cannot parse;
+    the replay must still end in a summary or a LogError. Damaged time stamps far ahead are
+    dropped and counted, not taken for a gap."""
+    import random
+
+    buf = (DATA / name).read_bytes()
+    rng = random.Random(3)
+    variants = [buf[: int(len(buf) * f)] for f in (0.00001, 0.01, 0.5, 0.9)]
+    for _ in range(4):
+        b = bytearray(buf)
+        for _ in range(20):
+            b[rng.randrange(len(b))] ^= 0xFF
+        variants.append(bytes(b))
+    statuses = []
+    for k, data in enumerate(variants):
+        path = tmp_path / f"{k}_{name}"
+        path.write_bytes(data)
+        try:
+            s = replay(read_log(path), CFG).summary
+        except LogError as exc:
+            assert str(path) in str(exc)
+            statuses.append("refused")
+            continue
+        statuses.append(s["status"])
+        assert s["position_samples"]["span_s"] < 100.0  # no absurd time axis from a damaged stamp
+    assert statuses[0] in ("no_position", "refused") and statuses[3] == "ok"
+    capfd.readouterr()  # the third-party readers' own complaints on stdout/stderr

@@ -18,7 +18,8 @@ class ReplayConfig:
 
     - ``gap_reset_s``: a position gap longer than this restarts the observer (and the statistics
       skip the next ``warmup_s``); ``reboot_back_s``: ``time_boot_ms`` going back by more than
-      this is a reboot (less: an out-of-order sample, rejected).
+      this is a reboot (less: an out-of-order sample, rejected); a sample stamped more than
+      ``max_time_jump_s`` ahead of the latest time is a damaged stamp and dropped (counted).
     - ``thrust_assumption``: the applied force where the log has no thrust (or it is older than
       ``thrust_timeout_s``): ``level_along_attitude`` (thrust along the measured attitude whose
       vertical part balances gravity, ``M g / cos(tilt)``, tilt capped at 60 deg),
@@ -35,6 +36,7 @@ class ReplayConfig:
 
     gap_reset_s: float = bounded(1.0, gt=0.0, doc="position gap that restarts the observer (s)")
     reboot_back_s: float = bounded(2.0, gt=0.0, doc="time going back by more than this is a reboot (s)")
+    max_time_jump_s: float = bounded(86_400.0, gt=0.0, doc="a sample this far ahead is dropped (s)")
     thrust_assumption: str = bounded("level_along_attitude", choices=THRUST_ASSUMPTIONS)
     thrust_timeout_s: float = bounded(1.0, gt=0.0, doc="older thrust samples count as missing (s)")
     attitude_timeout_s: float = bounded(1.0, gt=0.0, doc="older attitude samples count as missing (s)")

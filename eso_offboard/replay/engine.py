@@ -99,33 +99,59 @@ def hover_thrust_for(info: LogInfo, cfg: Config) -> tuple[float, str]:
 class BootClock:
     """The vehicle clock across reboots: ``time_boot_ms`` going back by more than ``back_ms``
     (from the latest time of the current boot) is a reboot; ``elapsed_s`` continues across it
-    (the time the vehicle was down is unknown and counted as zero)."""
+    (the time the vehicle was down is unknown and counted as zero). A time more than
+    ``max_jump_ms`` ahead is a damaged stamp (DataFlash has no CRC), not a gap."""
 
-    def __init__(self, back_ms: int) -> None:
+    def __init__(self, back_ms: int, max_jump_ms: int) -> None:
         self.back_ms = back_ms
+        self.max_jump_ms = max_jump_ms
         self.max_ms: int | None = None
         self.offset_s = 0.0
         self.boot = 0
         self.reboots: list[tuple[float, int, int]] = []  # (elapsed_s, last ms before, first ms after)
 
-    def see(self, t_ms: int) -> bool:
-        """Account for a sample at ``t_ms``; True if it starts a new boot."""
+    def see(self, t_ms: int) -> str:
+        """Account for a sample at ``t_ms``: ``"reboot"`` if it starts a new boot, ``"jump"`` if
+        it lies implausibly far ahead (a damaged time stamp: the sample is to be dropped), else
+        ``""``."""
         if self.max_ms is None:
             self.max_ms, self.offset_s = t_ms, -t_ms * 1e-3
-            return False
+            return ""
+        if t_ms > self.max_ms + self.max_jump_ms:
+            return "jump"
         if t_ms < self.max_ms - self.back_ms:
             before_s = self.elapsed_s(self.max_ms)
             self.reboots.append((before_s, self.max_ms, t_ms))
             self.boot += 1
             self.offset_s = before_s - t_ms * 1e-3
             self.max_ms = t_ms
-            return True
+            return "reboot"
         if t_ms > self.max_ms:
             self.max_ms = t_ms
-        return False
+        return ""
 
     def elapsed_s(self, t_ms: int) -> float:
         return t_ms * 1e-3 + self.offset_s
+
+
+def time_outliers(samples: list[Any], jump_ms: int) -> set[int]:
+    """Indices of samples whose time stamp is a single-sample spike in their own stream: more than
+    ``jump_ms`` away from both neighbours, which agree with each other (within ``jump_ms``).
+
+    A damaged stamp (DataFlash and ULog have no CRC) looks like that; a reboot or a gap does not
+    (the stream continues from the new time). Offline, the replay can look one sample ahead.
+    """
+    streams: dict[type, list[int]] = {}
+    for i, s in enumerate(samples):
+        streams.setdefault(type(s), []).append(i)
+    out: set[int] = set()
+    for idx in streams.values():
+        t = [samples[i].time_boot_ms for i in idx]
+        for k in range(1, len(t) - 1):
+            a, b, c = t[k - 1], t[k], t[k + 1]
+            if abs(b - a) > jump_ms and abs(c - b) > jump_ms and abs(c - a) <= jump_ms:
+                out.add(idx[k])
+    return out
 
 
 class _Input:
@@ -233,7 +259,8 @@ def replay(data: LogData, cfg: Config, progress: Callable[[int], None] | None = 
     cols: dict[str, list[Any]] = {n: [] for n in names}
     col = [cols[n] for n in names]
     mode: ModeSample | None = None
-    clock = BootClock(round(r.reboot_back_s * 1000.0))
+    clock = BootClock(round(r.reboot_back_s * 1000.0), round(r.max_time_jump_s * 1000.0))
+    time_jumps: Counter[str] = Counter()
     segment = seg_start_ms = 0
     prev: PositionSample | None = None
     restarts: list[tuple[float, str]] = []
@@ -241,11 +268,16 @@ def replay(data: LogData, cfg: Config, progress: Callable[[int], None] | None = 
     stat_rows: list[tuple[str, bool, Vec3]] = []
     spans: list[tuple[float, str]] = []  # (elapsed_s, mode label) at each mode change
     observer_errors = 0
+    outliers = time_outliers(data.samples, clock.back_ms)
     for i, s in enumerate(data.samples):
         if progress is not None and i & 4095 == 0:
             progress(i)
         t_ms = s.time_boot_ms
-        if clock.see(t_ms):
+        event = "jump" if i in outliers else clock.see(t_ms)
+        if event == "jump":
+            time_jumps[type(s).__name__] += 1
+            continue
+        if event == "reboot":
             inp.forget_after(t_ms)
         if isinstance(s, AttitudeSample):
             inp.advance(t_ms)
@@ -312,6 +344,8 @@ def replay(data: LogData, cfg: Config, progress: Callable[[int], None] | None = 
         v.value: n for v, n in sorted(gate.counts.items(), key=lambda kv: kv[0].value) if not v.accepted
     }
     rejected.update({f"reader_{k}": n for k, n in sorted(info.rejected.items())})
+    if time_jumps["PositionSample"]:
+        rejected["damaged_time"] = time_jumps["PositionSample"]
     status, message = "ok", ""
     if used < 2:
         status = "no_position"
@@ -358,6 +392,7 @@ def replay(data: LogData, cfg: Config, progress: Callable[[int], None] | None = 
         },
         "resets": {v: sum(1 for _, why in restarts if why == v) for v in ("first", "gap", "reboot")}
         | {"observer_error": observer_errors},
+        "damaged_time_dropped": dict(sorted(time_jumps.items())),
         "reboots": [{"at_elapsed_s": round(e, 3), "time_boot_ms": [a, b]} for e, a, b in clock.reboots],
         "gaps": {
             "count": len(gaps),

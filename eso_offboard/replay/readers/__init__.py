@@ -19,7 +19,7 @@ _DATAFLASH_MAGIC = b"\xa3\x95"
 
 
 def detect_format(path: str | Path) -> str:
-    """``tlog``, ``dataflash`` or ``ulog``, from the first bytes (the suffix only breaks ties)."""
+    """``tlog``, ``dataflash`` or ``ulog``: from the magic bytes, else from the suffix."""
     path = Path(path)
     try:
         with path.open("rb") as f:
@@ -32,8 +32,10 @@ def detect_format(path: str | Path) -> str:
         return "ulog"
     if head.startswith(_DATAFLASH_MAGIC):
         return "dataflash"
-    suffix = path.suffix.lower()
-    if suffix in (".tlog", ".mavlink", ".raw") or len(head) < 8 or head[0] == 0:
+    by_suffix = {".tlog": "tlog", ".ulg": "ulog", ".bin": "dataflash"}.get(path.suffix.lower())
+    if by_suffix is not None:
+        return by_suffix
+    if len(head) < 8 or head[0] == 0:  # a tlog starts with a big-endian timestamp
         return "tlog"
     raise LogError(f"{path}: not a .tlog, DataFlash .bin or .ulg file (unrecognised first bytes {head!r})")
 

@@ -25,6 +25,7 @@ os.environ["MAVLINK20"] = "1"  # before the first pymavlink import
 import math  # noqa: E402
 from collections import Counter  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 from pymavlink import DFReader  # noqa: E402
 
@@ -45,6 +46,60 @@ _VEHICLES = (
 )
 
 
+def _int(v: object) -> int:
+    try:
+        return int(v)  # type: ignore[call-overload]
+    except (TypeError, ValueError):
+        return -1
+
+
+class _State:
+    """Turns DataFlash messages into samples, one at a time."""
+
+    def __init__(self, pos_type: str, q_type: str, core: int, use_q: bool) -> None:
+        self.pos_type, self.q_type, self.core, self.use_q = pos_type, q_type, core, use_q
+        self.out: list[Sample] = []
+        self.params: dict[str, float] = {}
+        self.mode: int | None = None
+        self.armed = False
+
+    def take(self, name: str, m: Any, info: LogInfo) -> None:
+        t = int(m.TimeUS) // 1000 if hasattr(m, "TimeUS") else -1
+        out = self.out
+        if name == self.pos_type and _int(getattr(m, "C", 0)) == self.core:
+            out.append(PositionSample(t, (m.PN, m.PE, m.PD), (m.VN, m.VE, m.VD)))
+        elif name == self.q_type and self.use_q and _int(getattr(m, "C", 0)) == self.core:
+            q = normalized((m.Q1, m.Q2, m.Q3, m.Q4))
+            if q is not None:
+                out.append(AttitudeSample(t, q))
+        elif name == "ATT" and not self.use_q:
+            r, p, y = (math.radians(v) for v in (m.Roll, m.Pitch, m.Yaw))
+            if all(math.isfinite(v) for v in (r, p, y)):
+                out.append(AttitudeSample(t, quat_from_euler(r, p, y)))
+        elif name == "CTUN":
+            out.append(ThrustSample(t, float(m.ThO), None))
+        elif name in ("MODE", "ARM", "EV") or (name == "MSG" and str(m.Message) in _ARM_TEXT):
+            if name == "MODE":
+                self.mode = int(m.Mode)
+            elif name == "ARM":
+                self.armed = bool(m.ArmState)
+            elif name == "EV":
+                if int(m.Id) not in (_EV_ARMED, _EV_DISARMED):
+                    return
+                self.armed = int(m.Id) == _EV_ARMED
+            else:
+                self.armed = _ARM_TEXT[str(m.Message)]
+            if self.mode is not None:
+                base = 1 | (128 if self.armed else 0)
+                out.append(ModeSample(t, AUTOPILOT_ARDUPILOT, base, self.mode, 0))
+        elif name == "PARM" and m.Name in PARAMS_OF_INTEREST:
+            self.params[m.Name] = float(m.Value)
+        elif name == "MSG" and not info.vehicle_name:
+            for key, vname, vtype in _VEHICLES:
+                if key in str(m.Message):
+                    info.vehicle_name, info.vehicle_type = vname, vtype
+
+
 def read_dataflash(path: str | Path, ekf_core: int | None = None) -> LogData:
     """Read an ArduPilot ``.bin`` log (see the module docstring)."""
     path = Path(path)
@@ -59,61 +114,36 @@ def read_dataflash(path: str | Path, ekf_core: int | None = None) -> LogData:
     counts: Counter[str] = Counter()
     cores: set[int] = set()
     while True:
-        m = reader.recv_match(type=_TYPES)
+        try:
+            m = reader.recv_match(type=_TYPES)
+        except Exception as exc:  # DFReader gives up on some damage (no CRC in DataFlash)
+            done = sum(counts.values())
+            info.notes.append(f"DFReader stopped after {done} messages: {type(exc).__name__}: {exc}")
+            break
         if m is None:
             break
         name = m.get_type()
         counts[name] += 1
         rows.append((name, m))
         if name in ("XKF1", "NKF1"):
-            cores.add(int(getattr(m, "C", 0)))
+            cores.add(_int(getattr(m, "C", 0)))
     reader.filehandle.close()
     info.messages = sum(counts.values())
     info.message_counts = counts
     pos_type = "XKF1" if counts["XKF1"] else "NKF1"
     q_type = "XKQ" if pos_type == "XKF1" else "NKQ"
     core = ekf_core if ekf_core is not None else (min(cores) if cores else 0)
-    use_q = any(n == q_type and int(getattr(m, "C", 0)) == core for n, m in rows)
+    use_q = any(n == q_type and _int(getattr(m, "C", 0)) == core for n, m in rows)
     if counts[pos_type]:
         info.notes.append(f"position from {pos_type} core {core} (cores in log: {sorted(cores)})")
 
-    params: dict[str, float] = {}
-    out: list[Sample] = []
-    mode, armed = None, False
+    state = _State(pos_type, q_type, core, use_q)
     for name, m in rows:
-        t_us = getattr(m, "TimeUS", None)
-        t = int(t_us) // 1000 if t_us is not None else -1
-        if name == pos_type and int(getattr(m, "C", 0)) == core:
-            out.append(PositionSample(t, (m.PN, m.PE, m.PD), (m.VN, m.VE, m.VD)))
-        elif name == q_type and use_q and int(getattr(m, "C", 0)) == core:
-            q = normalized((m.Q1, m.Q2, m.Q3, m.Q4))
-            if q is not None:
-                out.append(AttitudeSample(t, q))
-        elif name == "ATT" and not use_q:
-            r, p, y = (math.radians(v) for v in (m.Roll, m.Pitch, m.Yaw))
-            if all(math.isfinite(v) for v in (r, p, y)):
-                out.append(AttitudeSample(t, quat_from_euler(r, p, y)))
-        elif name == "CTUN":
-            out.append(ThrustSample(t, float(m.ThO), None))
-        elif name in ("MODE", "ARM", "EV") or (name == "MSG" and str(m.Message) in _ARM_TEXT):
-            if name == "MODE":
-                mode = int(m.Mode)
-            elif name == "ARM":
-                armed = bool(m.ArmState)
-            elif name == "EV":
-                if int(m.Id) not in (_EV_ARMED, _EV_DISARMED):
-                    continue
-                armed = int(m.Id) == _EV_ARMED
-            else:
-                armed = _ARM_TEXT[str(m.Message)]
-            if mode is not None:
-                out.append(ModeSample(t, AUTOPILOT_ARDUPILOT, 1 | (128 if armed else 0), mode, 0))
-        elif name == "PARM" and m.Name in PARAMS_OF_INTEREST:
-            params[m.Name] = float(m.Value)
-        elif name == "MSG" and not info.vehicle_name:
-            for key, vname, vtype in _VEHICLES:
-                if key in str(m.Message):
-                    info.vehicle_name, info.vehicle_type = vname, vtype
+        try:
+            state.take(name, m, info)
+        except (AttributeError, TypeError, ValueError, KeyError):  # a message damaged past use
+            info.rejected[f"undecodable_{name}"] += 1
+    out, params = state.out, state.params
     if not info.vehicle_name:
         info.vehicle_name = "copter"
         info.notes.append("vehicle type not named in the log (MSG): mode names as ArduCopter")
