@@ -176,3 +176,21 @@ def test_statistics_separate_armed_samples(tmp_path, flight) -> None:
     assert s["disturbance"]["armed"] is None and list(s["disturbance"]["by_mode"]) == ["OFFBOARD (disarmed)"]
     s = _run(tmp_path, write_flight(flight)).summary
     assert s["disturbance"]["armed"] == s["disturbance"]["all"]
+
+
+def test_single_sample_time_spikes_are_damage_not_gaps_or_reboots() -> None:
+    from eso_offboard.replay.engine import time_outliers
+    from eso_offboard.samples import AttitudeSample, PositionSample
+
+    def pos(t: int) -> PositionSample:
+        return PositionSample(t, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    # 900 s ahead between neighbours 0.2 s apart: a damaged stamp; 1.4 s back (index 5) is within
+    # the 2 s threshold: left to the gate (out of order), not a spike
+    times = [1000, 1100, 900_000, 1300, 1400, 5, 1600, 1700]
+    other_stream = [AttitudeSample(1150, (1.0, 0.0, 0.0, 0.0))]  # streams are judged separately
+    assert time_outliers([pos(t) for t in times] + other_stream, 2000) == {2}
+    times[5] = -500_000  # now far back between agreeing neighbours: a spike too
+    assert time_outliers([pos(t) for t in times], 2000) == {2, 5}
+    # a reboot continues from the new time: not a spike
+    assert time_outliers([pos(t) for t in (500_000, 500_100, 3_000, 3_100, 3_200)], 2000) == set()
