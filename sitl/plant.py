@@ -35,6 +35,16 @@ class PlantState:
     dist_t_s: float | None = None  # disturbance time the last step used (None: disarmed)
 
 
+def hover_thrust(profile: Profile, linearisation_factor: float) -> float:
+    """Normalized thrust that hovers: the plant's motor curve seen through the autopilot's
+    linearisation (THR_MDL_FAC / MOT_THST_EXPO) ``T = (1-f) u + f u^2`` of the motor command u."""
+    frac = 1.0 / profile.thrust_to_weight  # hover force / max force
+    k = profile.motor_quadratic_factor
+    u = frac if k <= 0 else (-(1 - k) + math.sqrt((1 - k) ** 2 + 4 * k * frac)) / (2 * k)
+    f = linearisation_factor
+    return (1 - f) * u + f * u * u
+
+
 class Disturbance:
     """The profile's external force as a function of the disturbance time ``t_s`` (see profile)."""
 

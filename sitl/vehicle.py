@@ -32,7 +32,7 @@ from sitl.autopilot import Autopilot, Estimate
 from sitl.faults import Fault, as_fault
 from sitl.link import UdpLink
 from sitl.mavserver import EARTH_RADIUS_M, MavServer
-from sitl.plant import Plant
+from sitl.plant import Plant, hover_thrust
 from sitl.profile import Profile, load_profile
 from sitl.px4 import PX4
 from sitl.truth import Recorder
@@ -100,7 +100,7 @@ class MockVehicle:
         self.tcp_address: tuple[str, int] | None = None
         self._record_dir = record_dir
         self.plant = Plant(prof, seed)
-        hover = self._true_hover_thrust(prof.motor_quadratic_factor)
+        hover = hover_thrust(prof, prof.motor_quadratic_factor)
         cls: type[Autopilot] = {"px4": PX4, "ardupilot": ArduPilot}.get(autopilot)  # type: ignore[assignment]
         if cls is None:
             raise ValueError(f"autopilot must be 'px4' or 'ardupilot', got {autopilot!r}")
@@ -242,7 +242,7 @@ class MockVehicle:
     def apply_param(self, name: str, value: float) -> None:
         self.ap.set_param(name, value)
         if name in ("THR_MDL_FAC", "MOT_THST_EXPO"):
-            hover = self._true_hover_thrust(float(value))
+            hover = hover_thrust(self.profile, float(value))
             key = "MPC_THR_HOVER" if name == "THR_MDL_FAC" else "MOT_THST_HOVER"
             self.ap.set_param(key, hover)  # the autopilot's hover-thrust estimate converges
 
@@ -261,15 +261,6 @@ class MockVehicle:
         return any(f.kind == "heartbeat_stop" and f.active(now_s) for f in self.faults)
 
     # ---- internals ---------------------------------------------------------------------
-    def _true_hover_thrust(self, linearisation_factor: float) -> float:
-        """Normalized thrust the autopilot must command to hover (plant curve, its linearisation)."""
-        p = self.profile
-        frac = 1.0 / p.thrust_to_weight  # hover force / max force
-        k = p.motor_quadratic_factor
-        u = frac if k <= 0 else (-(1 - k) + math.sqrt((1 - k) ** 2 + 4 * k * frac)) / (2 * k)
-        f = linearisation_factor
-        return (1 - f) * u + f * u * u
-
     def _motor_cmd(self) -> float:
         """Autopilot thrust -> motor command: angle boost (ArduPilot), then THR_MDL_FAC inversion."""
         ap = self.ap
