@@ -63,6 +63,7 @@ def test_ardusub_heartbeat_sources_three_hz_position_no_thrust(results) -> None:
     assert s["thrust"]["no_thrust_in_log"] and set(s["thrust"]["input_time_s"]) == {
         "assumed level_along_attitude"
     }
+    assert any("ArduPilot sub" in n for n in s["notes"])
     assert list(s["disturbance"]["by_mode"]) == ["MANUAL (disarmed)"]  # the cut ends before arming
 
 

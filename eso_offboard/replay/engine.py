@@ -401,6 +401,11 @@ def replay(data: LogData, cfg: Config, progress: Callable[[int], None] | None = 
         },
         "disturbance": disturbance_stats(stat_rows, mass, r.warmup_s),
     }
+    if info.vehicle_name in ("sub", "plane", "rover"):
+        summary["notes"].append(
+            f"the vehicle is an ArduPilot {info.vehicle_name}: the multirotor model (thrust along body -z "
+            "against gravity) does not describe it, so sigma^ is only the residual acceleration"
+        )
     if not info.thrust_source:
         summary["notes"].append(
             f"no thrust in this log: the applied force is assumed ({r.thrust_assumption}; "
