@@ -44,9 +44,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "replay",
         help="run the observer over .tlog / .bin / .ulg logs offline",
         description=(
-            "Replay logs offline: read .tlog (MAVLink), ArduPilot .bin (DataFlash) or PX4 .ulg files, "
-            "run the plausibility gate and the extended state observer on the vehicle's own clock, and "
-            "write what disturbance the flight felt. Same input, same output (bit for bit)."
+            "Replay logs offline: read .tlog (MAVLink), ArduPilot .bin (DataFlash) or PX4 .ulg files,\n"
+            "run the plausibility gate and the extended state observer on the vehicle's own clock,\n"
+            "and write what disturbance the flight felt. Same input, same output (bit for bit)."
         ),
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
