@@ -54,6 +54,8 @@ FORCE_MAGIC = 21196
 class ArduPilot(Autopilot):
     autopilot_id = MAV_AUTOPILOT_ARDUPILOTMEGA
     name = "ardupilot"
+    guided_att_active = False  # attitude/rate targets are being followed (GUID_TIMEOUT applies)
+    last_target_s = -1.0
 
     def default_params(self, hover: float, tilt_deg: float, motor_factor: float) -> dict[str, Param]:
         return {
@@ -119,36 +121,16 @@ class ArduPilot(Autopilot):
         elif m == "LAND":
             self.land_here(now_s, self.param("LAND_SPEED") / 100.0)
         elif m in ("RTL", "SMART_RTL"):
-            self._rtl_step(now_s, entering=True)
-
-    guided_att_active = False
-    last_target_s = -1.0
-
-    def _rtl_step(self, now_s: float, entering: bool = False) -> None:
-        if self.est is None or self.on_ground:
-            self.ctrl, self.thrust = "ground", 0.0
-            return
-        p, h = self.est.pos_ned_m, self.home_ned_m
-        if math.hypot(p[0] - h[0], p[1] - h[1]) > 1.0:
-            if entering:
-                self.cascade_sp = CascadeSetpoint(pos_ned_m=(h[0], h[1], p[2]), yaw_rad=self._yaw_now())
-                self.ctrl = "position"
-        elif math.isfinite(self.cascade_sp.pos_ned_m[2]):
-            self.land_here(now_s, self.param("LAND_SPEED") / 100.0)
+            self.rtl_step(now_s, self.param("LAND_SPEED") / 100.0, entering=True)
 
     def after_estimate(self, now_s: float) -> None:
-        if self.mode == "GUIDED" and getattr(self, "takeoff_target_z", None) is not None and self.est:
-            if abs(self.est.pos_ned_m[2] - self.takeoff_target_z) < 0.1:
-                self.takeoff_target_z = None
         if self.mode in ("RTL", "SMART_RTL"):
-            self._rtl_step(now_s)
+            self.rtl_step(now_s, self.param("LAND_SPEED") / 100.0)
         if self.mode in ("LAND", "RTL", "SMART_RTL") and self.on_ground and now_s - self.mode_entry_s > 0.5:
             self.disarm(now_s)
 
-    takeoff_target_z: float | None = None
-
-    def tick(self, now_s: float, on_ground: bool) -> None:
-        super().tick(now_s, on_ground)
+    def tick(self, now_s: float, on_ground: bool, att_q: rot.Quat) -> None:
+        super().tick(now_s, on_ground, att_q)
         if (
             self.mode in GUIDED_MODES
             and self.guided_att_active
@@ -177,18 +159,16 @@ class ArduPilot(Autopilot):
         if not self.armed:
             return
         self.last_target_s, self.guided_att_active = now_s, True
+        t = min(1.0, max(0.0, thr))
+        self.q_sp, self.rates_sp = att, (r if att is None else None)  # body rates if attitude ignored
         if self.thrust_is_throttle:
-            self.ctrl, self.thrust = ("attitude" if att is not None else "rates"), min(1.0, max(0.0, thr))
-        else:
-            t = min(1.0, max(0.0, thr))
+            self.ctrl, self.thrust = ("attitude" if att is not None else "rates"), t
+        else:  # climb-rate demand, cm/s speeds as ArduPilot's WPNAV_SPEED_UP / _DN
             if t > 0.5:
                 climb = (t - 0.5) * 2.0 * self.param("WPNAV_SPEED_UP") / 100.0
             else:
                 climb = -(0.5 - t) * 2.0 * self.param("WPNAV_SPEED_DN") / 100.0
             self.climb_rate_m_s, self.ctrl = climb, "climb"
-        self.q_sp, self.rates_sp = att, (r if att is None else None)
-        if att is None:
-            self.ctrl = "rates"  # body-rate targets: thrust meaning as for attitude (throttle)
 
     def on_position_target(self, vals, type_mask, coordinate_frame, now_s) -> None:  # type: ignore[override]
         if self.mode != "GUIDED" or not self.armed:
@@ -226,7 +206,6 @@ class ArduPilot(Autopilot):
                 return MAV_RESULT_FAILED, "Takeoff: needs GUIDED, armed and landed"
             alt = p[6] if math.isfinite(p[6]) and p[6] > 0 else 1.0
             x, y, _ = self.est.pos_ned_m if self.est else (0.0, 0.0, 0.0)
-            self.takeoff_target_z = -alt
             self.cascade_sp = CascadeSetpoint(pos_ned_m=(x, y, -alt), yaw_rad=self._yaw_now())
             self.ctrl, self.guided_att_active = "position", False
             return MAV_RESULT_ACCEPTED, ""
@@ -239,9 +218,6 @@ class ArduPilot(Autopilot):
     def failsafe(self, action: str, now_s: float, text: str) -> None:
         self.statustext.append((2, text))
         self.set_mode({"land": "LAND", "rtl": "RTL", "hold": "BRAKE"}[action], now_s, f"(failsafe: {text})")
-
-    def disarm(self, now_s: float, force: bool = False) -> tuple[int, str]:
-        return super().disarm(now_s, force)
 
 
 __all__ = ["ArduPilot", "MODES", "MAV_RESULT_DENIED"]

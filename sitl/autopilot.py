@@ -86,9 +86,9 @@ class Autopilot:
             self.set_param(k, v)
         self.min_stream_s = min_stream_s
         self.armed = False
-        self.arm_time_s: float | None = None
         self.cascade = PositionCascade(self._gains())
-        self.ctrl = "idle"  # idle | attitude | rates | position | climb
+        # idle (disarmed) | ground (armed, resting) | attitude | rates | position | climb
+        self.ctrl = "idle"
         self.cascade_sp = CascadeSetpoint()
         self.climb_rate_m_s = 0.0  # NED-up positive climb demand for "climb"
         self.q_sp: rot.Quat | None = rot.IDENTITY
@@ -100,10 +100,15 @@ class Autopilot:
         self.last_setpoint_s: float | None = None
         self.stream_start_s: float | None = None
         self.last_att_target: tuple[rot.Quat | None, Vec3 | None, float, int] | None = None
+        self.last_att_target_s = -1.0
         self.last_pos_target: CascadeSetpoint | None = None
+        self.last_pos_target_s = -1.0
+        self.att_q: rot.Quat = rot.IDENTITY  # attitude estimate (the vehicle updates it)
         self.mode = self.initial_mode()
         self.mode_entry_s = 0.0
         self.home_ned_m: Vec3 = (0.0, 0.0, 0.0)
+        self.home_alt_amsl_m = 0.0
+        self._rtl_landing = False
 
     # ---- parameters -------------------------------------------------------------------
     def default_params(self, hover: float, tilt_deg: float, motor_factor: float) -> dict[str, Param]:
@@ -159,7 +164,7 @@ class Autopilot:
     def arm(self, now_s: float, force: bool = False) -> tuple[int, str]:
         if self.armed:
             return MAV_RESULT_ACCEPTED, ""
-        self.armed, self.arm_time_s = True, now_s
+        self.armed = True
         self.cascade.reset()
         self.enter_mode(now_s)
         return MAV_RESULT_ACCEPTED, ""
@@ -173,7 +178,7 @@ class Autopilot:
 
     # ---- common control helpers --------------------------------------------------------
     def _yaw_now(self) -> float:
-        return rot.yaw_of(self.q_sp) if self.q_sp is not None else 0.0
+        return rot.yaw_of(self.att_q)
 
     def hold_position(self, now_s: float) -> None:
         """Hold the current estimate's position (idle on the ground)."""
@@ -202,6 +207,22 @@ class Autopilot:
         )
         self.ctrl = "position"
 
+    def rtl_step(self, now_s: float, land_speed_m_s: float, entering: bool = False) -> None:
+        """Return: fly to home at the current altitude, then land there."""
+        if entering:
+            self._rtl_landing = False
+        if self.est is None or self.on_ground:
+            self.ctrl, self.thrust = "ground", 0.0
+            return
+        p, h = self.est.pos_ned_m, self.home_ned_m
+        if math.hypot(p[0] - h[0], p[1] - h[1]) > 1.0:
+            if entering:
+                self.cascade_sp = CascadeSetpoint(pos_ned_m=(h[0], h[1], p[2]), yaw_rad=self._yaw_now())
+                self.ctrl = "position"
+        elif not self._rtl_landing:
+            self._rtl_landing = True
+            self.land_here(now_s, land_speed_m_s)
+
     def on_estimate(self, est: Estimate, dt_s: float, now_s: float) -> None:
         """A new estimate (each published sample): run the position/climb loops."""
         self.est = est
@@ -216,7 +237,7 @@ class Autopilot:
             sp = CascadeSetpoint(vel_ned_m_s=(NAN, NAN, -self.climb_rate_m_s))
             _, _ = self.cascade.update(dt_s, est.pos_ned_m, est.vel_ned_m_s, sp)
             thr_up = -self.cascade.thr_sp[2]
-            tilt = rot.tilt_of(self.q_sp) if self.q_sp is not None else 0.0
+            tilt = rot.tilt_of(self.att_q)  # keep the vertical thrust at the actual tilt
             self.thrust = min(self.param_thr_max(), thr_up / max(0.5, math.cos(tilt)))
         self.after_estimate(now_s)
 
@@ -226,9 +247,10 @@ class Autopilot:
     def after_estimate(self, now_s: float) -> None:
         """Mode progress checks (take-off reached, touchdown ...)."""
 
-    def tick(self, now_s: float, on_ground: bool) -> None:
-        """Timers (offboard loss, guided timeout, auto-disarm); called at least at 50 Hz."""
-        self.on_ground = on_ground
+    def tick(self, now_s: float, on_ground: bool, att_q: rot.Quat) -> None:
+        """Timers (offboard loss, guided timeout); called at least at 50 Hz with the landed
+        state and the attitude estimate."""
+        self.on_ground, self.att_q = on_ground, att_q
 
     # ---- incoming setpoints ------------------------------------------------------------
     @staticmethod

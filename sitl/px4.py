@@ -62,6 +62,7 @@ def mode_of_custom(custom_mode: int) -> str | None:
 class PX4(Autopilot):
     autopilot_id = MAV_AUTOPILOT_PX4
     name = "px4"
+    takeoff_alt_m = 2.5  # of the latest NAV_TAKEOFF (MIS_TAKEOFF_ALT unless param7 gives one)
 
     def default_params(self, hover: float, tilt_deg: float, motor_factor: float) -> dict[str, Param]:
         params = {k: Param(v) for k, v in DEFAULT_GAINS.items()}
@@ -118,21 +119,7 @@ class PX4(Autopilot):
         elif m == "AUTO.LAND":
             self.land_here(now_s, self.param("MPC_LAND_SPEED"))
         elif m == "AUTO.RTL":
-            self._rtl_step(now_s, entering=True)
-
-    takeoff_alt_m = 2.5
-
-    def _rtl_step(self, now_s: float, entering: bool = False) -> None:
-        if self.est is None or self.on_ground:
-            self.ctrl, self.thrust = "ground", 0.0
-            return
-        p, h = self.est.pos_ned_m, self.home_ned_m
-        if math.hypot(p[0] - h[0], p[1] - h[1]) > 1.0:
-            if entering:
-                self.cascade_sp = CascadeSetpoint(pos_ned_m=(h[0], h[1], p[2]), yaw_rad=self._yaw_now())
-                self.ctrl = "position"
-        elif self.cascade_sp.vel_ned_m_s[2] != self.param("MPC_LAND_SPEED"):
-            self.land_here(now_s, self.param("MPC_LAND_SPEED"))
+            self.rtl_step(now_s, self.param("MPC_LAND_SPEED"), entering=True)
 
     def after_estimate(self, now_s: float) -> None:
         if self.mode == "AUTO.TAKEOFF" and self.est is not None and self.ctrl == "position":
@@ -141,7 +128,7 @@ class PX4(Autopilot):
                 self.set_mode("AUTO.LOITER", now_s, "(take-off complete)")
                 self.cascade_sp = target  # hold the take-off point, not where the switch happened
         elif self.mode == "AUTO.RTL":
-            self._rtl_step(now_s)
+            self.rtl_step(now_s, self.param("MPC_LAND_SPEED"))
         if self.mode in ("AUTO.LAND", "AUTO.RTL") and self.on_ground and now_s - self.mode_entry_s > 0.5:
             self.disarm(now_s)
 
@@ -156,9 +143,6 @@ class PX4(Autopilot):
             self.ctrl = "attitude" if q is not None else "rates"
         else:
             self.hold_position(0.0)
-
-    last_att_target_s = -1.0
-    last_pos_target_s = -1.0
 
     # ---- setpoints ---------------------------------------------------------------------
     def _setpoint_seen(self, now_s: float) -> None:
@@ -205,8 +189,8 @@ class PX4(Autopilot):
         if self.mode == "OFFBOARD" and self.armed:
             self._apply_offboard()
 
-    def tick(self, now_s: float, on_ground: bool) -> None:
-        super().tick(now_s, on_ground)
+    def tick(self, now_s: float, on_ground: bool, att_q: rot.Quat) -> None:
+        super().tick(now_s, on_ground, att_q)
         if self.mode == "OFFBOARD" and (
             self.last_setpoint_s is None or now_s - self.last_setpoint_s > self.param("COM_OF_LOSS_T")
         ):
@@ -264,8 +248,6 @@ class PX4(Autopilot):
         if cmd == MAV_CMD_NAV_RTL:
             return self._request_mode("AUTO.RTL", now_s)
         return MAV_RESULT_UNSUPPORTED, ""
-
-    home_alt_amsl_m = 0.0
 
     def failsafe(self, action: str, now_s: float, text: str) -> None:
         self.statustext.append((2, text))

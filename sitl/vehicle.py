@@ -29,7 +29,7 @@ from typing import Any
 from sitl import rotation as rot
 from sitl.ardupilot import ArduPilot
 from sitl.autopilot import Autopilot, Estimate
-from sitl.faults import Fault, as_fault
+from sitl.faults import Fault, FaultError, as_fault
 from sitl.link import UdpLink
 from sitl.mavserver import EARTH_RADIUS_M, MavServer
 from sitl.plant import Plant, hover_thrust
@@ -107,8 +107,8 @@ class MockVehicle:
         self.ap: Autopilot = cls(
             hover, prof.tilt_limit_deg, prof.motor_quadratic_factor, params, prof.offboard_min_stream_s
         )
-        self.ap.home_alt_amsl_m = prof.home_alt_m  # type: ignore[attr-defined]
-        self.faults: list[Fault] = [as_fault(f) for f in faults]
+        self.ap.home_alt_amsl_m = prof.home_alt_m
+        self.faults: list[Fault] = [self._checked(as_fault(f)) for f in faults]
         self._rng = random.Random(seed)
         self._lock = threading.RLock()
         self._stop_evt = threading.Event()
@@ -210,7 +210,7 @@ class MockVehicle:
 
     def inject(self, fault: Fault | dict[str, Any] | str) -> Fault:
         """Add a fault now; its ``start_s`` counts from this call."""
-        f = as_fault(fault)
+        f = self._checked(as_fault(fault))
         with self._lock:
             f.start_s += self.sim_time()
             self.faults.append(f)
@@ -261,6 +261,12 @@ class MockVehicle:
         return any(f.kind == "heartbeat_stop" and f.active(now_s) for f in self.faults)
 
     # ---- internals ---------------------------------------------------------------------
+    def _checked(self, f: Fault) -> Fault:
+        if f.kind == "mode_switch" and f.mode not in self.ap.mode_names():
+            known = ", ".join(self.ap.mode_names())
+            raise FaultError(f"fault mode_switch: {self.ap.name} has no mode {f.mode!r} (known: {known})")
+        return f
+
     def _motor_cmd(self) -> float:
         """Autopilot thrust -> motor command: angle boost (ArduPilot), then THR_MDL_FAC inversion."""
         ap = self.ap
@@ -371,7 +377,7 @@ class MockVehicle:
             ap.on_ground = self.plant.state.on_ground
             ap.on_estimate(Estimate(t, pos, vel), dt, now_s)
             self._position_stream(now_s, t, pos, vel)
-        ap.tick(now_s, self.plant.state.on_ground)
+        ap.tick(now_s, self.plant.state.on_ground, self.plant.state.q_wxyz)
         while self._pos_out and self._pos_out[0][0] <= now_s:
             _, tb, pos, vel = self._pos_out.popleft()
             self.last_published = (tb, pos, vel)
