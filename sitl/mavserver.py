@@ -323,7 +323,9 @@ class MavServer:
             msg_id, interval_us = as_int(p[0], -1), p[1] if math.isfinite(p[1]) else 0.0
             if msg_id == LOCAL_POSITION_NED:
                 self.position_interval_s = (
-                    None if interval_us == 0 else (math.inf if interval_us < 0 else interval_us / 1e6)
+                    None
+                    if interval_us == 0
+                    else (math.inf if interval_us < 0 else max(interval_us / 1e6, 0.001))
                 )
                 return MAV_RESULT_ACCEPTED, ""
             if msg_id not in DEFAULT_INTERVALS:

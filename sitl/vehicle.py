@@ -134,8 +134,10 @@ class MockVehicle:
         self._last_est_t: float | None = None
         self.last_published: tuple[int, Vec3, Vec3] | None = None
         self._pos_out: deque[tuple[float, int, Vec3, Vec3]] = deque()  # position stream after faults
-        self._last_pos_sent_s = -math.inf
-        self._last_pos_sent: tuple[Vec3, Vec3] | None = None
+        self._last_pos_emit_s = -math.inf  # when the stream last let a sample through (position_slow)
+        self._last_pos_emit: tuple[Vec3, Vec3] | None = None  # its values (position_stuck)
+        self._latest_sample: tuple[float, Vec3, Vec3] | None = None  # newest estimate (t, pos, vel)
+        self._next_pos_due = 0.0  # explicit-rate stream (SET_MESSAGE_INTERVAL) schedule
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
         self.loop_stats = {"wakes": 0, "steps": 0, "max_catchup_steps": 0}
@@ -376,39 +378,35 @@ class MockVehicle:
             self._last_est_t = t
             ap.on_ground = self.plant.state.on_ground
             ap.on_estimate(Estimate(t, pos, vel), dt, now_s)
-            self._position_stream(now_s, t, pos, vel)
+            self._latest_sample = (t, pos, vel)
+            if server.position_interval_s is None:  # default: every sample goes out
+                self._emit_position(now_s, t, pos, vel)
         ap.tick(now_s, self.plant.state.on_ground, self.plant.state.q_wxyz)
+        nxt = server.streams_due(now_s)
+        pi = server.position_interval_s
+        if pi is not None and math.isfinite(pi):
+            if now_s >= self._next_pos_due and self._latest_sample is not None:
+                self._emit_position(now_s, *self._latest_sample)
+                self._next_pos_due = max(self._next_pos_due + pi, now_s)
+            nxt = min(nxt, self._next_pos_due)
         while self._pos_out and self._pos_out[0][0] <= now_s:
             _, tb, pos, vel = self._pos_out.popleft()
             self.last_published = (tb, pos, vel)
             server.send_local_position(tb, pos, vel)
-        nxt = server.streams_due(now_s)
-        pi = server.position_interval_s
-        if (
-            pi is not None
-            and math.isfinite(pi)
-            and self.last_published is not None
-            and now_s - self._last_pos_sent_s >= pi
-        ):
-            self._last_pos_sent_s = now_s
-            server.send_local_position(*self.last_published)
         for cand in (
             self._pending[0][0]
             if self._pending
             else self._next_sample_s + self._dt + self.profile.sensor.latency_s,
             self._pos_out[0][0] if self._pos_out else math.inf,
             link.next_deadline() or math.inf,
-            self._last_pos_sent_s + pi if pi is not None and math.isfinite(pi) else math.inf,
         ):
             nxt = min(nxt, cand)
         return nxt
 
-    def _position_stream(self, now_s: float, t: float, pos: Vec3, vel: Vec3) -> None:
+    def _emit_position(self, now_s: float, t: float, pos: Vec3, vel: Vec3) -> None:
         """Apply the position-stream faults to one sample and queue it for LOCAL_POSITION_NED."""
-        if self.server is not None and self.server.position_interval_s is not None:
-            self.last_published = (self._tb_at(t), pos, vel)  # explicit-rate stream sends the latest
-            return
         delay = 0.0
+        stuck = False
         for f in self.faults:
             if not f.kind.startswith("position_") or not f.active(now_s):
                 continue
@@ -421,19 +419,19 @@ class MockVehicle:
             ):
                 return
             if k == "position_slow":
-                if now_s - self._last_pos_sent_s < 1.0 / f.rate_hz - 1e-6:
+                if now_s - self._last_pos_emit_s < 1.0 / f.rate_hz - 1e-6:
                     return
-            elif k == "position_stuck" and self._last_pos_sent is not None:
-                pos, vel = self._last_pos_sent
+            elif k == "position_stuck" and self._last_pos_emit is not None:
+                pos, vel, stuck = *self._last_pos_emit, True
             elif k == "position_nan":
                 pos, vel = (math.nan,) * 3, (math.nan,) * 3  # type: ignore[assignment]
             elif k == "position_jump":
                 pos = (pos[0] + f.offset_m[0], pos[1] + f.offset_m[1], pos[2] + f.offset_m[2])
             elif k == "position_delay":
                 delay += f.delay_s
-        self._last_pos_sent_s = now_s
-        if not any(f.kind == "position_stuck" and f.active(now_s) for f in self.faults):
-            self._last_pos_sent = (pos, vel)
+        self._last_pos_emit_s = now_s
+        if not stuck:
+            self._last_pos_emit = (pos, vel)
         self._pos_out.append((now_s + delay, self._tb_at(t), pos, vel))
 
     def _tb_at(self, t: float) -> int:

@@ -123,3 +123,18 @@ def test_pilot_mode_switch_and_failsafe_at_given_times() -> None:
         cli.pump(max(0.0, 1.0 - mv.snapshot().t_s))
         assert mv.snapshot().mode == "AUTO.LAND"
         assert any("Low battery" in m.text for _, m in cli.received["STATUSTEXT"])
+
+
+def test_position_faults_also_apply_to_an_explicit_rate_stream() -> None:
+    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], disturbance="none") as mv:
+        cli.wait_for("HEARTBEAT")
+        assert cli.command(511, 32.0, 100_000.0).result == 0  # LOCAL_POSITION_NED at 10 Hz
+        mv.inject(Fault("position_off", duration_s=0.4))
+        msgs = [m for m in cli.pump(0.3) if m.get_type() == "LOCAL_POSITION_NED"]
+        assert len(msgs) <= 1  # at most one already in flight
+        cli.pump(0.2)
+        msgs = [m for m in cli.pump(0.5) if m.get_type() == "LOCAL_POSITION_NED"]
+        assert 4 <= len(msgs) <= 6
+        assert cli.command(511, 32.0, -1.0).result == 0  # off
+        cli.pump(0.05)
+        assert not [m for m in cli.pump(0.3) if m.get_type() == "LOCAL_POSITION_NED"]
