@@ -54,6 +54,7 @@ FORCE_MAGIC = 21196
 class ArduPilot(Autopilot):
     autopilot_id = MAV_AUTOPILOT_ARDUPILOTMEGA
     name = "ardupilot"
+    linearisation_param = "MOT_THST_EXPO"
     guided_att_active = False  # attitude/rate targets are being followed (GUID_TIMEOUT applies)
     last_target_s = -1.0
 

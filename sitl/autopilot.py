@@ -72,6 +72,12 @@ class Autopilot:
 
     autopilot_id = 0
     name = ""
+    linearisation_param = ""  # the parameter that inverts the motor curve (THR_MDL_FAC / MOT_THST_EXPO)
+
+    @property
+    def angle_boost(self) -> bool:
+        """Whether the vehicle divides the thrust by cos(tilt) (ArduPilot direct throttle)."""
+        return False
 
     def __init__(
         self,
@@ -173,7 +179,7 @@ class Autopilot:
         if self.armed and not self.on_ground and not force:
             return MAV_RESULT_DENIED, "Disarming denied: not landed"
         self.armed = False
-        self.ctrl, self.thrust, self.rates_sp = "idle", 0.0, None
+        self.ctrl, self.thrust, self.q_sp, self.rates_sp = "idle", 0.0, None, None  # motors off, level
         return MAV_RESULT_ACCEPTED, ""
 
     # ---- common control helpers --------------------------------------------------------
@@ -300,7 +306,7 @@ class Autopilot:
 
     def reboot(self, now_s: float) -> None:
         self.armed = False
-        self.ctrl, self.thrust, self.rates_sp, self.q_sp = "idle", 0.0, None, rot.IDENTITY
+        self.ctrl, self.thrust, self.rates_sp, self.q_sp = "idle", 0.0, None, None
         self.last_setpoint_s = self.stream_start_s = None
         self.last_att_target = self.last_pos_target = None
         self.mode = self.initial_mode()

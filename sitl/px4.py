@@ -62,6 +62,7 @@ def mode_of_custom(custom_mode: int) -> str | None:
 class PX4(Autopilot):
     autopilot_id = MAV_AUTOPILOT_PX4
     name = "px4"
+    linearisation_param = "THR_MDL_FAC"
     takeoff_alt_m = 2.5  # of the latest NAV_TAKEOFF (MIS_TAKEOFF_ALT unless param7 gives one)
 
     def default_params(self, hover: float, tilt_deg: float, motor_factor: float) -> dict[str, Param]:

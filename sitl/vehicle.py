@@ -105,8 +105,13 @@ class MockVehicle:
         if cls is None:
             raise ValueError(f"autopilot must be 'px4' or 'ardupilot', got {autopilot!r}")
         self.ap: Autopilot = cls(
-            hover, prof.tilt_limit_deg, prof.motor_quadratic_factor, params, prof.offboard_min_stream_s
+            hover, prof.tilt_limit_deg, prof.motor_quadratic_factor, None, prof.offboard_min_stream_s
         )
+        # the linearisation first: it moves the hover thrust, which an explicit value then overrides
+        for name, value in sorted(
+            (params or {}).items(), key=lambda kv: kv[0] != self.ap.linearisation_param
+        ):
+            self.apply_param(name, value)
         self.ap.home_alt_amsl_m = prof.home_alt_m
         self.faults: list[Fault] = [self._checked(as_fault(f)) for f in faults]
         self._rng = random.Random(seed)
@@ -243,7 +248,7 @@ class MockVehicle:
 
     def apply_param(self, name: str, value: float) -> None:
         self.ap.set_param(name, value)
-        if name in ("THR_MDL_FAC", "MOT_THST_EXPO"):
+        if name == self.ap.linearisation_param:
             hover = hover_thrust(self.profile, float(value))
             key = "MPC_THR_HOVER" if name == "THR_MDL_FAC" else "MOT_THST_HOVER"
             self.ap.set_param(key, hover)  # the autopilot's hover-thrust estimate converges
@@ -275,10 +280,10 @@ class MockVehicle:
         thr = ap.thrust
         if thr <= 0.0:
             return 0.0
-        if getattr(ap, "angle_boost", False):
+        if ap.angle_boost:
             thr = thr / max(0.1, rot.body_z_ned(self.plant.state.q_wxyz)[2])
         thr = min(1.0, thr)
-        f = ap.params["THR_MDL_FAC" if "THR_MDL_FAC" in ap.params else "MOT_THST_EXPO"].value
+        f = ap.param(ap.linearisation_param)
         if f <= 0.0:
             return thr
         return (-(1 - f) + math.sqrt((1 - f) ** 2 + 4 * f * thr)) / (2 * f)
@@ -309,7 +314,7 @@ class MockVehicle:
             elif not ap.armed:
                 self._arm_s = None
             dist_t = None if self._arm_s is None else self._steps * dt - self._arm_s
-            if getattr(ap, "angle_boost", False):
+            if ap.angle_boost:
                 motor = self._motor_cmd()
             q_sp = ap.q_sp if ap.ctrl != "rates" else None
             if ap.ctrl in ("idle", "ground") and q_sp is None:

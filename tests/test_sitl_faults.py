@@ -138,3 +138,32 @@ def test_position_faults_also_apply_to_an_explicit_rate_stream() -> None:
         assert cli.command(511, 32.0, -1.0).result == 0  # off
         cli.pump(0.05)
         assert not [m for m in cli.pump(0.3) if m.get_type() == "LOCAL_POSITION_NED"]
+
+
+def test_garbage_and_hostile_values_do_not_stop_the_mock() -> None:
+    """Random datagrams, mutated frames and non-finite setpoints: the mock keeps answering."""
+    import random
+
+    rng = random.Random(7)
+    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], disturbance="none") as mv:
+        cli.wait_for("HEARTBEAT")
+        good = cli.mav.set_attitude_target_encode(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.6).pack(cli.mav)
+        for _ in range(300):
+            kind = rng.random()
+            if kind < 0.4:
+                data = rng.randbytes(rng.randint(1, 300))
+            else:
+                buf = bytearray(good)
+                for _ in range(rng.randint(1, 4)):
+                    buf[rng.randrange(len(buf))] = rng.randrange(256)
+                data = bytes(buf)
+            cli.sock.sendto(data, mv.address)
+        cli.attitude_target((math.nan, 0.0, 0.0, 0.0), 0.9)
+        cli.attitude_target((1.0, 0.0, 0.0, 0.0), math.inf)
+        cli.position_target((math.inf, 0.0, -1.0))
+        cli.send(cli.mav.command_long_encode(1, 1, 176, 0, math.nan, math.inf, -1e30, 0, 0, 0, 0))
+        assert cli.command(400, 1.0).result == 0
+        s = mv.snapshot()
+        assert s.armed and all(math.isfinite(v) for v in s.pos_ned_m + s.q_wxyz)
+        assert mv.server is not None and mv.server.stats["rx_msgs"] > 0
+    assert mv.error is None
