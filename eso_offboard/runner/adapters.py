@@ -36,8 +36,18 @@ PX4_MODES = {
     px4_custom_mode(4, 5): "AUTO.RTL",
     px4_custom_mode(4, 6): "AUTO.LAND",
 }
-ARDUPILOT_MODES = {0: "STABILIZE", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
-                   9: "LAND", 16: "POSHOLD", 17: "BRAKE", 20: "GUIDED_NOGPS"}
+ARDUPILOT_MODES = {
+    0: "STABILIZE",
+    2: "ALT_HOLD",
+    3: "AUTO",
+    4: "GUIDED",
+    5: "LOITER",
+    6: "RTL",
+    9: "LAND",
+    16: "POSHOLD",
+    17: "BRAKE",
+    20: "GUIDED_NOGPS",
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +75,10 @@ class Px4Adapter:
     def mode_name(self, mode: ModeSample) -> str:
         return PX4_MODES.get(mode.custom_mode, f"custom_mode {mode.custom_mode}")
 
+    def takeoff_complete(self, mode: ModeSample) -> bool:
+        """PX4 switches AUTO.TAKEOFF -> AUTO.LOITER when its take-off altitude is reached."""
+        return mode.custom_mode == px4_custom_mode(4, 3)
+
     def engage_command(self) -> Command:
         return CMD_DO_SET_MODE, (1.0, 6.0, 0.0)
 
@@ -74,8 +88,10 @@ class Px4Adapter:
 
     def takeoff_commands(self, altitude_m: float) -> list[Command]:
         # Arm, then AUTO.TAKEOFF via NAV_TAKEOFF (altitude param7 AMSL; NaN = the vehicle's default).
-        return [(CMD_COMPONENT_ARM_DISARM, (1.0,)), (CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, math.nan, math.nan,
-                                                                        math.nan, math.nan))]
+        return [
+            (CMD_COMPONENT_ARM_DISARM, (1.0,)),
+            (CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, math.nan, math.nan, math.nan, math.nan)),
+        ]
 
     def check_params(self, values: dict[str, float | None], heartbeat_timeout_s: float) -> ParamCheck:
         problems: list[str] = []
@@ -111,6 +127,9 @@ class ArduPilotAdapter:
     def mode_name(self, mode: ModeSample) -> str:
         return ARDUPILOT_MODES.get(mode.custom_mode, f"mode {mode.custom_mode}")
 
+    def takeoff_complete(self, mode: ModeSample) -> bool:
+        return False  # ArduPilot stays in GUIDED: judged from the altitude alone
+
     def engage_command(self) -> Command:
         return CMD_DO_SET_MODE, (1.0, 4.0)
 
@@ -118,8 +137,11 @@ class ArduPilotAdapter:
         return CMD_DO_SET_MODE, (1.0, {"hold": 5.0, "land": 9.0}[kind])
 
     def takeoff_commands(self, altitude_m: float) -> list[Command]:
-        return [(CMD_DO_SET_MODE, (1.0, 4.0)), (CMD_COMPONENT_ARM_DISARM, (1.0,)),
-                (CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(altitude_m)))]
+        return [
+            (CMD_DO_SET_MODE, (1.0, 4.0)),
+            (CMD_COMPONENT_ARM_DISARM, (1.0,)),
+            (CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(altitude_m))),
+        ]
 
     def check_params(self, values: dict[str, float | None], heartbeat_timeout_s: float) -> ParamCheck:
         problems: list[str] = []

@@ -66,12 +66,12 @@ class SupervisorConfig:
     auto_arm: bool = False  # arm and take off ourselves (SITL / mock only)
     takeoff_alt_m: float = 2.0
     prestream_s: float = 1.0
+    prestream_margin_s: float = 0.25  # the first setpoint leaves on the next tick; autopilot clocks
     stale_s: float = 0.2
     heartbeat_lost_s: float = 3.0
     engage_timeout_s: float = 3.0
     takeoff_timeout_s: float = 30.0
     precondition_timeout_s: float = 10.0
-    duration_s: float = float("inf")  # tracking time before handing back
 
 
 _STREAMING = (State.PRESTREAM, State.WAIT_PILOT, State.ENGAGING, State.ENGAGED)
@@ -99,6 +99,10 @@ class Supervisor:
         self._waiting_reason = ""
         self._hb_lost = False
         self.messages: list[str] = []  # user-facing refusals and disengagements, in order
+
+    @property
+    def _prestream_s(self) -> float:
+        return self.cfg.prestream_s + self.cfg.prestream_margin_s
 
     # -- outputs ---------------------------------------------------------------------------
     @property
@@ -155,7 +159,7 @@ class Supervisor:
             missing.append("vehicle disarmed: arm it (or pass --auto-arm on SITL / the mock)")
         if not self.fresh(now_s):
             missing.append(f"no position estimate in the last {self.cfg.stale_s * 1000:.0f} ms")
-        if self.state in (State.PRESTREAM, State.WAIT_PILOT) and now_s - self._since_s < self.cfg.prestream_s:
+        if self.state in (State.PRESTREAM, State.WAIT_PILOT) and now_s - self._since_s < self._prestream_s:
             missing.append(f"setpoints streamed for less than {self.cfg.prestream_s:g} s")
         return missing
 
@@ -167,8 +171,11 @@ class Supervisor:
         engaged_mode = self.adapter.is_engaged(mode)
         if self.state is State.ENGAGED and not engaged_mode:
             # R6: the pilot or the autopilot took over; stop at once and never ask again.
-            return self._idle(now_s, f"mode changed to {self.adapter.mode_name(mode)} while engaged: "
-                                     "stopped streaming, not re-engaging")
+            return self._idle(
+                now_s,
+                f"mode changed to {self.adapter.mode_name(mode)} while engaged: "
+                "stopped streaming, not re-engaging",
+            )
         if self.state in (State.ENGAGING, State.WAIT_PILOT) and engaged_mode:
             self._go(State.ENGAGED, now_s)
         return []
@@ -185,8 +192,10 @@ class Supervisor:
         actions: list[Action] = []
         if reboot:
             actions.append(Action(ActionKind.RESET_OBSERVER, "vehicle reboot"))
-            reason = ("vehicle rebooted (time_boot_ms went back): observer reset, disengaged; "
-                      "re-engage needs an explicit request")
+            reason = (
+                "vehicle rebooted (time_boot_ms went back): observer reset, disengaged; "
+                "re-engage needs an explicit request"
+            )
             actions += self._disengage(now_s, reason, handback=False)
         self.last_sample, self.last_sample_s = sample, now_s
         return actions
@@ -234,8 +243,10 @@ class Supervisor:
             if self._hb_lost or st is State.WAIT_VEHICLE:
                 return []
             self._hb_lost = True
-            reason = (f"vehicle heartbeat lost for {cfg.heartbeat_lost_s:g} s: observer reset, "
-                      "disengaged; re-engage needs an explicit request")
+            reason = (
+                f"vehicle heartbeat lost for {cfg.heartbeat_lost_s:g} s: observer reset, "
+                "disengaged; re-engage needs an explicit request"
+            )
             actions = [Action(ActionKind.RESET_OBSERVER, "heartbeat lost")]
             if st in _COMMANDING:
                 actions += self._handback(now_s, reason, State.IDLE)
@@ -246,8 +257,11 @@ class Supervisor:
             return actions
         if st in _STREAMING and not self.fresh(now_s):
             age = "never" if self.last_sample_s is None else f"{(now_s - self.last_sample_s) * 1000:.0f} ms"
-            return self._disengage(now_s, f"position estimate stale ({age} old, limit "
-                                          f"{cfg.stale_s * 1000:.0f} ms): stopped streaming", handback=True)
+            return self._disengage(
+                now_s,
+                f"position estimate stale ({age} old, limit {cfg.stale_s * 1000:.0f} ms): stopped streaming",
+                handback=True,
+            )
         if st is State.WAIT_ESTIMATE and self.fresh(now_s) and self.params is not None and self.mode:
             assert self.last_sample is not None
             if cfg.auto_arm and not self.mode.armed:
@@ -259,19 +273,28 @@ class Supervisor:
             s = self.last_sample
             if s is not None and self._takeoff_ground_z is not None and self.fresh(now_s):
                 climbed = self._takeoff_ground_z - s.pos_ned_m[2]
-                speed = max(abs(v) for v in s.vel_ned_m_s)
-                if climbed >= cfg.takeoff_alt_m - 0.3 and speed < 0.3:
+                settled = climbed >= cfg.takeoff_alt_m - 0.5 and abs(s.vel_ned_m_s[2]) < 0.5
+                finished = (
+                    climbed >= 1.0 and self.mode is not None and self.adapter.takeoff_complete(self.mode)
+                )
+                if settled or finished:
                     self._start_prestream(now_s)
             if self.state is State.TAKING_OFF and now_s - self._since_s > cfg.takeoff_timeout_s:
-                self._go(State.REFUSED, now_s, f"take-off did not reach {cfg.takeoff_alt_m:g} m within "
-                                               f"{cfg.takeoff_timeout_s:g} s")
-        elif st is State.PRESTREAM and now_s - self._since_s >= cfg.prestream_s:
+                self._go(
+                    State.REFUSED,
+                    now_s,
+                    f"take-off did not reach {cfg.takeoff_alt_m:g} m within {cfg.takeoff_timeout_s:g} s",
+                )
+        elif st is State.PRESTREAM and now_s - self._since_s >= self._prestream_s:
             if self.mode is not None and self.adapter.is_engaged(self.mode):
                 self._go(State.ENGAGED, now_s)  # e.g. ArduPilot already in GUIDED after our take-off
             elif not cfg.auto_engage:
-                self._go(State.WAIT_PILOT, now_s,
-                         f"streaming; waiting for the pilot to switch to {self.adapter.engaged_mode_name}")
-                self._since_s -= cfg.prestream_s  # the stream has already run prestream_s
+                self._go(
+                    State.WAIT_PILOT,
+                    now_s,
+                    f"streaming; waiting for the pilot to switch to {self.adapter.engaged_mode_name}",
+                )
+                self._since_s -= self._prestream_s  # the stream has already run that long
             else:
                 missing = self.preconditions(now_s)
                 if not missing:
@@ -285,10 +308,12 @@ class Supervisor:
                 if now_s - self._since_s > cfg.precondition_timeout_s:
                     self._go(State.REFUSED, now_s, text)
         elif st is State.ENGAGING and now_s - self._since_s > cfg.engage_timeout_s:
-            self._go(State.REFUSED, now_s, f"{self.adapter.engaged_mode_name} not confirmed within "
-                                           f"{cfg.engage_timeout_s:g} s of the request")
-        elif st is State.ENGAGED and self.track_time_s(now_s) >= cfg.duration_s:
-            return self._handback(now_s, "trajectory finished", State.DONE)
+            self._go(
+                State.REFUSED,
+                now_s,
+                f"{self.adapter.engaged_mode_name} not confirmed within "
+                f"{cfg.engage_timeout_s:g} s of the request",
+            )
         return actions
 
     def _start_prestream(self, now_s: float) -> None:
