@@ -96,12 +96,16 @@ def test_guid_timeout_levels_and_holds_altitude(ardu) -> None:
     _guided_armed(cli)
     _stream(cli, 1.5, 0.75)  # climb first
     tilted = rot.from_euler(math.radians(15.0), 0.0, math.radians(30.0))
-    last = _stream(cli, 0.5, 0.5, tilted)
+    _stream(cli, 0.5, 0.5, tilted)
     assert math.degrees(rot.tilt_of(mv.snapshot().q_wxyz)) > 10.0
-    # no more targets: levelled once GUID_TIMEOUT has passed, not before
-    time.sleep(max(0.0, last + 0.35 - time.monotonic()))
-    assert math.degrees(rot.tilt_of(mv.snapshot().q_wxyz)) > 10.0, "levelled before GUID_TIMEOUT"
-    time.sleep(max(0.0, last + 0.5 + 0.6 - time.monotonic()))  # timeout + ~5 attitude time constants
+    # no more targets: levelling starts once GUID_TIMEOUT has passed (mock clock), not before
+    end = time.monotonic() + 3.0
+    while mv.ap.guided_att_active and time.monotonic() < end:
+        assert math.degrees(rot.tilt_of(mv.snapshot().q_wxyz)) > 10.0, "levelled before GUID_TIMEOUT"
+        time.sleep(0.01)
+    waited = mv.snapshot().t_s - mv.ap.last_target_s
+    assert 0.5 <= waited < 0.5 + 0.25, waited
+    time.sleep(0.6)  # ~5 attitude time constants
     s = mv.snapshot()
     assert math.degrees(rot.tilt_of(s.q_wxyz)) < 2.0
     assert math.degrees(rot.yaw_of(s.q_wxyz)) == pytest.approx(30.0, abs=3.0)  # yaw held

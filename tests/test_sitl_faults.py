@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 from collections import Counter
 
 import pytest
@@ -34,39 +33,45 @@ def test_fault_specs_parse_and_bad_ones_are_named() -> None:
         Fault("mode_switch")
 
 
-def _positions_between(cli: MiniClient, t0: float, t1: float) -> list:
-    return [m for t, m in cli.received["LOCAL_POSITION_NED"] if t0 <= t < t1]
+def _stamps(cli: MiniClient, lo_ms: int, hi_ms: int, cond=None) -> list:
+    """LOCAL_POSITION_NED received with time_boot_ms in [lo, hi) (the mock's clock, not ours)."""
+    return [
+        m
+        for _, m in cli.received["LOCAL_POSITION_NED"]
+        if lo_ms <= m.time_boot_ms < hi_ms and (cond is None or cond(m))
+    ]
 
 
 def test_position_stream_faults_and_heartbeat_stop() -> None:
     with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], disturbance="none") as mv:
         cli.wait_for("HEARTBEAT")
         cli.pump(0.2)
-        t = time.monotonic()
         mv.inject(Fault("position_off", duration_s=0.4))
+        tb = mv.snapshot().time_boot_ms
         cli.pump(0.6)
-        off = _positions_between(cli, t + 0.05, t + 0.35)
-        after = _positions_between(cli, t + 0.45, t + 0.6)
-        assert not off and len(after) >= 4  # 50 Hz stream resumes
+        assert not _stamps(cli, tb + 25, tb + 380)
+        assert len(_stamps(cli, tb + 420, tb + 520)) >= 4  # 50 Hz stream resumes
         assert "ATTITUDE" in cli.last
 
         mv.inject(Fault("position_nan", duration_s=0.2))
-        msgs = [m for m in cli.pump(0.15) if m.get_type() == "LOCAL_POSITION_NED"][1:]  # [0]: in flight
-        assert msgs and all(math.isnan(m.x) and math.isnan(m.vz) for m in msgs)
-        cli.pump(0.1)
+        tb = mv.snapshot().time_boot_ms
+        cli.pump(0.3)
+        inside = _stamps(cli, tb + 25, tb + 180)
+        assert inside and all(math.isnan(m.x) and math.isnan(m.vz) for m in inside)
+        assert not _stamps(cli, tb + 220, tb + 300, lambda m: math.isnan(m.x))
 
         mv.inject(Fault("position_jump", duration_s=0.2, offset_m=(0.0, 7.0, 0.0)))
-        msgs = [m for m in cli.pump(0.15) if m.get_type() == "LOCAL_POSITION_NED"][1:]
-        assert msgs and all(abs(m.y - 7.0) < 0.1 for m in msgs)
-        cli.pump(0.1)
+        tb = mv.snapshot().time_boot_ms
+        cli.pump(0.3)
+        inside = _stamps(cli, tb + 25, tb + 180)
+        assert inside and all(abs(m.y - 7.0) < 0.1 for m in inside)
 
         mv.inject(Fault("position_slow", duration_s=1.0, rate_hz=5.0))
-        cli.pump(0.1)
-        msgs = [m for m in cli.pump(0.8) if m.get_type() == "LOCAL_POSITION_NED"]
-        assert 3 <= len(msgs) <= 5
-        times = [m.time_boot_ms for m in msgs]
-        assert times == sorted(times)
-        cli.pump(0.1)
+        tb = mv.snapshot().time_boot_ms
+        cli.pump(1.1)
+        slow = _stamps(cli, tb + 100, tb + 900)
+        assert 3 <= len(slow) <= 5
+        assert all(b.time_boot_ms - a.time_boot_ms >= 180 for a, b in zip(slow, slow[1:], strict=False))
 
         mv.inject(Fault("heartbeat_stop", duration_s=1.5))
         n = len(cli.received["HEARTBEAT"])

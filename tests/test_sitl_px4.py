@@ -74,7 +74,9 @@ def test_offboard_loss_after_com_of_loss_t_goes_to_com_obl_rc_act(px4) -> None:
     elapsed = time.monotonic() - last_sent
     snap = mv.snapshot()
     assert snap.mode == "AUTO.LAND" and snap.custom_mode == AUTO_LAND
-    assert 0.5 <= elapsed < 0.5 + 0.3, elapsed  # loaded 2-core machine: generous upper bound
+    assert elapsed >= 0.5, elapsed  # never early
+    # on the mock's own clock: last setpoint received -> failsafe, within a few loop periods
+    assert 0.5 <= mv.ap.mode_entry_s - mv.ap.last_setpoint_s < 0.5 + 0.1
     hb = cli.wait_for("HEARTBEAT", 2.0, lambda m: m.custom_mode == AUTO_LAND)
     assert hb.base_mode & 128
 
