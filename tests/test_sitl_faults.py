@@ -172,3 +172,31 @@ def test_garbage_and_hostile_values_do_not_stop_the_mock() -> None:
         assert s.armed and all(math.isfinite(v) for v in s.pos_ned_m + s.q_wxyz)
         assert mv.server is not None and mv.server.stats["rx_msgs"] > 0
     assert mv.error is None
+
+
+def test_stuck_intermittent_and_reordered_streams() -> None:
+    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address]) as mv:  # noisy sensor
+        cli.wait_for("HEARTBEAT")
+        cli.pump(0.1)
+        mv.inject(Fault("position_stuck", duration_s=0.3))
+        tb = mv.snapshot().time_boot_ms
+        cli.pump(0.4)
+        stuck = _stamps(cli, tb + 25, tb + 280)
+        assert len(stuck) >= 8 and len({(m.x, m.y, m.z, m.vx) for m in stuck}) == 1  # frozen values
+        assert len({m.time_boot_ms for m in stuck}) == len(stuck)  # ... with a running clock
+        fresh = _stamps(cli, tb + 320, tb + 400)
+        assert len({(m.x, m.vx) for m in fresh}) == len(fresh) > 1  # noise again: live
+
+        mv.inject(Fault("position_intermittent", duration_s=1.0, period_s=0.2, on_fraction=0.5))
+        tb = mv.snapshot().time_boot_ms
+        cli.pump(1.1)
+        got = _stamps(cli, tb, tb + 1000)
+        assert 18 <= len(got) <= 32  # about half of 50
+        off_half = [m for m in got if 110 <= (m.time_boot_ms - tb) % 200 <= 190]
+        assert not off_half  # nothing in the "off" half of each period (edges excluded)
+
+        mv.inject(Fault("packet_reorder", direction="out", probability=0.3, delay_s=0.03, duration_s=0.5))
+        msgs = cli.pump(0.5)
+        seqs = [m.get_seq() for m in msgs]
+        back = sum(1 for a, b in zip(seqs, seqs[1:], strict=False) if (b - a) % 256 > 128)
+        assert back >= 3  # sequence numbers went backwards: overtaken packets
