@@ -1,0 +1,56 @@
+"""QUALITY.md Q2 and Q3: closed loop over UDP against the mock, both autopilot personalities.
+
+Each test flies its flights concurrently (one mock per flight, separate ports) in real time and
+scores them with the mock's true state (eso_offboard.runner.mockflight). Runtime ~35 s per test.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+import pytest
+
+from eso_offboard.config import load_config
+from eso_offboard.runner.mockflight import FlightResult, fly_mock
+
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "default.yaml"
+BASE = {"runner.engage": "auto", "runner.auto_arm": True}
+
+
+def cfg(**over: object):
+    return load_config(CONFIG, {**BASE, **over})
+
+
+async def _gather(*flights) -> list[FlightResult]:
+    return list(await asyncio.gather(*flights))
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_q2_paper_helix_with_eso_beats_baseline_and_autopilot_cascade(autopilot: str) -> None:
+    d = {"runner.duration_s": 16.0}
+    eso, no_eso, cascade = asyncio.run(_gather(
+        fly_mock(cfg(**d), autopilot=autopilot, seed=1),
+        fly_mock(cfg(**d, **{"controller.use_disturbance_estimate": False}), autopilot=autopilot, seed=2),
+        fly_mock(cfg(**d), autopilot=autopilot, seed=3, setpoint="position"),
+    ))
+    for r in (eso, no_eso, cascade):
+        assert r.exit_code == 0 and len(r.errors) > 300, r.messages
+    assert eso.rms_pos_err_m <= 0.05, eso.summary()
+    assert no_eso.rms_pos_err_m >= 5.0 * eso.rms_pos_err_m, (eso.summary(), no_eso.summary())
+    assert eso.rms_pos_err_m < cascade.rms_pos_err_m, (eso.summary(), cascade.summary())
+    assert eso.rms_sigma_err_m_s2 < 1.0  # the estimate follows the paper disturbance (~3.6 m/s^2)
+
+
+@pytest.mark.timeout(120)
+def test_q3_hover_constant_side_force_and_hover_thrust_error() -> None:
+    # 6 N side force; the controller believes hover thrust 0.6 while the vehicle hovers at 0.5 (20 %).
+    c = cfg(**{"trajectory.kind": "hover", "runner.duration_s": 12.0, "vehicle.hover_thrust": 0.6})
+    side = {"paper": False, "constant_n": [6.0, 0.0, 0.0]}
+    results = asyncio.run(_gather(*(fly_mock(c, autopilot=ap, disturbance=side) for ap in ("px4", "ardupilot"))))
+    for r in results:
+        assert r.exit_code == 0 and r.errors, r.messages
+        assert r.steady_offset_m <= 0.02, (r.autopilot, r.steady_offset_m)
+        sigma = r.runner.control.sigma_m_s2
+        assert abs(sigma[0] - 3.0) < 0.5  # 6 N / 2 kg estimated along +x (north)
