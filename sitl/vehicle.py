@@ -48,7 +48,8 @@ LANDED_ON_GROUND, LANDED_IN_AIR = 1, 2
 class Snapshot:
     """A consistent copy of the true state (NED, SI)."""
 
-    t_s: float  # seconds since start()
+    t_s: float  # seconds since start() (the physics step the state belongs to)
+    monotonic_s: float  # the same instant on time.monotonic()
     time_boot_ms: int
     pos_ned_m: Vec3
     vel_ned_m_s: Vec3
@@ -200,6 +201,7 @@ class MockVehicle:
             s, ap = self.plant.state, self.ap
             return Snapshot(
                 t_s=self._steps * self._dt,
+                monotonic_s=self._t0 + self._steps * self._dt,
                 time_boot_ms=self.time_boot_ms(),
                 pos_ned_m=s.pos_ned_m,
                 vel_ned_m_s=s.vel_ned_m_s,
@@ -236,6 +238,11 @@ class MockVehicle:
             return self.ap.param(name)
 
     # ---- helpers used by MavServer -----------------------------------------------------
+    @property
+    def start_monotonic_s(self) -> float:
+        """``time.monotonic()`` at :meth:`start`: sim time ``t_s`` is ``monotonic - this``."""
+        return self._t0
+
     def sim_time(self) -> float:
         return time.monotonic() - self._t0
 
