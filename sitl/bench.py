@@ -2,7 +2,8 @@
 
 1. Cost and timing of one real-time mock: runs ``python -m sitl`` as a subprocess, streams
    position setpoints at 50 Hz to it in OFFBOARD (PX4), and reports the subprocess's CPU use
-   (from /proc, Linux) and the LOCAL_POSITION_NED inter-arrival jitter seen by the client.
+   (from /proc, Linux), the LOCAL_POSITION_NED inter-arrival jitter seen by the client and the
+   COMMAND_LONG -> COMMAND_ACK round trip.
 2. The built-in PX4-style cascade on the profile's plant in simulated time (no sockets): helix
    (24) shifted to start at (5, 0, -5) with position, velocity and acceleration feed-forward,
    the profile's disturbance and sensor; RMS position error over the second half.
@@ -55,10 +56,16 @@ def realtime_cost(seconds: float, profile: str) -> dict[str, float]:
                 cli.position_target((0.0, 0.0, -3.0), type_mask=mask)
                 cli.pump(0.02)
             c1, t1 = _proc_cpu_s(proc.pid), time.monotonic()
+            arrivals = [t for t, _ in cli.received["LOCAL_POSITION_NED"]]
+            rtt = []
+            for _ in range(200):  # request/answer latency while flying
+                a = time.perf_counter()
+                cli.command(520, 1.0)
+                rtt.append((time.perf_counter() - a) * 1e3)
+            rtt.sort()
         finally:
             proc.terminate()
             proc.wait(timeout=5.0)
-    arrivals = [t for t, _ in cli.received["LOCAL_POSITION_NED"]]
     gaps = sorted((b - a) * 1e3 for a, b in zip(arrivals, arrivals[1:], strict=False))
     return {
         "cpu_percent_one_core": 100.0 * (c1 - c0) / (t1 - t0),
@@ -67,6 +74,8 @@ def realtime_cost(seconds: float, profile: str) -> dict[str, float]:
         "gap_p1_ms": gaps[len(gaps) // 100],
         "gap_p99_ms": gaps[len(gaps) * 99 // 100],
         "gap_max_ms": gaps[-1],
+        "ack_rtt_p50_ms": rtt[len(rtt) // 2],
+        "ack_rtt_p99_ms": rtt[len(rtt) * 99 // 100],
     }
 
 
@@ -120,6 +129,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         f" LOCAL_POSITION_NED {rt['position_rate_hz']:.1f} Hz,"
         f" inter-arrival p1/p50/p99/max {rt['gap_p1_ms']:.2f}/{rt['gap_p50_ms']:.2f}/{rt['gap_p99_ms']:.2f}/"
         f"{rt['gap_max_ms']:.2f} ms\n"
+        f"  COMMAND_LONG -> COMMAND_ACK round trip p50/p99"
+        f" {rt['ack_rtt_p50_ms']:.2f}/{rt['ack_rtt_p99_ms']:.2f} ms\n"
     )
     rms = cascade_helix(args.profile)
     sys.stdout.write(

@@ -18,7 +18,7 @@ class MiniClient:
     def __init__(self, sysid: int = 255, compid: int = 190, bind: tuple[str, int] = ("127.0.0.1", 0)) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(bind)
-        self.sock.settimeout(0.005)
+        self.sock.settimeout(0.002)
         self.address: tuple[str, int] = self.sock.getsockname()
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
@@ -41,7 +41,8 @@ class MiniClient:
         self.sock.sendto(msg.pack(self.mav), self.peer)
         self.mav.seq = (self.mav.seq + 1) % 256
 
-    def pump(self, duration_s: float) -> list[Any]:
+    def pump(self, duration_s: float, until: Any = None) -> list[Any]:
+        """Read for ``duration_s`` (or until ``until(msg)`` is true); returns the messages read."""
         end = time.monotonic() + duration_s
         out = []
         while True:
@@ -57,15 +58,16 @@ class MiniClient:
                     if t in self.keep:
                         self.received[t].append((time.monotonic(), msg))
                     out.append(msg)
+                    if until is not None and until(msg):
+                        return out
             if time.monotonic() >= end:
                 return out
 
     def wait_for(self, msg_type: str, timeout_s: float = 2.0, cond: Any = None) -> Any:
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            for msg in self.pump(0.01):
-                if msg.get_type() == msg_type and (cond is None or cond(msg)):
-                    return msg
+        """The next ``msg_type`` message (satisfying ``cond``), as soon as it arrives."""
+        found = self.pump(timeout_s, until=lambda m: m.get_type() == msg_type and (cond is None or cond(m)))
+        if found and found[-1].get_type() == msg_type and (cond is None or cond(found[-1])):
+            return found[-1]
         raise TimeoutError(f"no {msg_type} within {timeout_s} s")
 
     def command(self, cmd: int, *params: float, timeout_s: float = 2.0) -> Any:

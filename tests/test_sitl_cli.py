@@ -48,13 +48,14 @@ def test_eso_offboard_mock_subprocess_talks_records_and_stops_on_sigterm(tmp_pat
             cli.send(cli.mav.param_request_read_encode(1, 1, b"GUID_OPTIONS", -1))
             assert cli.wait_for("PARAM_VALUE", 2.0).param_value == 8.0
             assert cli.command(400, 1.0).result == 0
+            cli.pump(0.3)
         finally:
             t0 = time.monotonic()
             proc.send_signal(signal.SIGTERM)
             rc = proc.wait(timeout=5.0)
     assert rc == 0 and time.monotonic() - t0 < 2.0
     assert (tmp_path / "mock.tlog").stat().st_size > 0
-    assert (tmp_path / "truth.csv").read_text().count("\n") >= 3  # header + rows (the run is short)
+    assert (tmp_path / "truth.csv").read_text().count("\n") > 25  # 100 Hz rows for >= 0.3 s
 
 
 def test_python_m_sitl_listens_where_asked_and_stops_on_sigint() -> None:

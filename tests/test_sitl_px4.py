@@ -49,6 +49,7 @@ def test_heartbeat_ack_addressing_and_offboard_needs_one_second_of_stream(px4) -
     _stream_attitude(cli, 0.3, 0.3)
     ack = cli.command(176, 1.0, 6.0)  # too early: streamed only 0.3 s
     assert ack.result == 1  # TEMPORARILY_REJECTED
+    cli.pump(0.1)  # the STATUSTEXT follows the ACK
     assert any(
         b"Offboard" in m.text.encode() if isinstance(m.text, str) else b"Offboard" in m.text
         for _, m in cli.received["STATUSTEXT"]
