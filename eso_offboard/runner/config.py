@@ -20,6 +20,7 @@ class RunnerConfig:
     stale_s: float = bounded(0.2, gt=0.0, le=2.0, doc="position older than this is not used (R5)")
     prestream_s: float = bounded(1.0, ge=1.0, doc="setpoints streamed before a mode request")
     heartbeat_lost_s: float = bounded(3.0, gt=0.0, doc="vehicle heartbeat silence that disengages (R7)")
+    precondition_timeout_s: float = bounded(10.0, gt=0.0, doc="give up waiting for engage preconditions")
     engage: str = bounded("pilot", choices=("pilot", "auto"), doc="who switches to OFFBOARD/GUIDED")
     auto_arm: bool = False  # arm and take off (SITL / mock only)
     takeoff_alt_m: float = bounded(2.0, gt=0.0)

@@ -60,11 +60,13 @@ async def fly_mock(
     record_dir: Path | None = None,
     during: Callable[[Runner, Any], Any] | None = None,
     link_factory: Callable[[str], Any] | None = None,
+    runner_kw: dict[str, Any] | None = None,
 ) -> FlightResult:
     """Start a mock, fly ``cfg`` (engage auto, auto-arm) over UDP, stop the mock, score it.
 
     ``during(runner, mock)``: an optional coroutine function run alongside (fault injection).
     ``link_factory(url)`` builds the link (default: the pymavlink :class:`VehicleLink`).
+    ``runner_kw``: extra :class:`Runner` arguments (e.g. ``exit_on_disengage=False``).
     """
     from eso_offboard.link.mavlink import VehicleLink
     from sitl import MockVehicle
@@ -100,6 +102,7 @@ async def fly_mock(
         setpoint=setpoint,
         record_dir=record_dir,
         track_gate=gate if align_paper_phase and disturbance == "paper" else None,
+        **(runner_kw or {}),
     )
     errors: list[tuple[float, float, tuple[float, float, float]]] = []
     sigma_errors: list[float] = []

@@ -120,6 +120,7 @@ class Runner:
         self.supervisor: Supervisor | None = None
         self.record = StateRecord(record_dir / "states.csv") if record_dir else None
         self.exit_code: int | None = None
+        self.finished_s: float | None = None  # monotonic time run() returned
         self.timer_ticks: deque[float] = deque(maxlen=100_000)  # loop-side time of each timer tick
         self.sample_ticks = 0
         self.setpoints = 0
@@ -195,6 +196,7 @@ class Runner:
             if self.record is not None:
                 self.record.close()
             self.status.end()
+            self.finished_s = self.clock()
 
     # -- setup -----------------------------------------------------------------------------
     def _setup_supervisor(self) -> None:
@@ -214,6 +216,7 @@ class Runner:
                 prestream_s=r.prestream_s,
                 stale_s=r.stale_s,
                 heartbeat_lost_s=r.heartbeat_lost_s,
+                precondition_timeout_s=r.precondition_timeout_s,
             ),
         )
         if self.link.last_heartbeat is not None:
