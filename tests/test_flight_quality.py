@@ -30,11 +30,13 @@ async def _gather(*flights) -> list[FlightResult]:
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_q2_paper_helix_with_eso_beats_baseline_and_autopilot_cascade(autopilot: str) -> None:
     d = {"runner.duration_s": 16.0}
-    eso, no_eso, cascade = asyncio.run(_gather(
-        fly_mock(cfg(**d), autopilot=autopilot, seed=1),
-        fly_mock(cfg(**d, **{"controller.use_disturbance_estimate": False}), autopilot=autopilot, seed=2),
-        fly_mock(cfg(**d), autopilot=autopilot, seed=3, setpoint="position"),
-    ))
+    eso, no_eso, cascade = asyncio.run(
+        _gather(
+            fly_mock(cfg(**d), autopilot=autopilot, seed=1),
+            fly_mock(cfg(**d, **{"controller.use_disturbance_estimate": False}), autopilot=autopilot, seed=2),
+            fly_mock(cfg(**d), autopilot=autopilot, seed=3, setpoint="position"),
+        )
+    )
     for r in (eso, no_eso, cascade):
         assert r.exit_code == 0 and len(r.errors) > 300, r.messages
     assert eso.rms_pos_err_m <= 0.05, eso.summary()
@@ -48,7 +50,8 @@ def test_q3_hover_constant_side_force_and_hover_thrust_error() -> None:
     # 6 N side force; the controller believes hover thrust 0.6 while the vehicle hovers at 0.5 (20 %).
     c = cfg(**{"trajectory.kind": "hover", "runner.duration_s": 12.0, "vehicle.hover_thrust": 0.6})
     side = {"paper": False, "constant_n": [6.0, 0.0, 0.0]}
-    results = asyncio.run(_gather(*(fly_mock(c, autopilot=ap, disturbance=side) for ap in ("px4", "ardupilot"))))
+    flights = (fly_mock(c, autopilot=ap, disturbance=side) for ap in ("px4", "ardupilot"))
+    results = asyncio.run(_gather(*flights))
     for r in results:
         assert r.exit_code == 0 and r.errors, r.messages
         assert r.steady_offset_m <= 0.02, (r.autopilot, r.steady_offset_m)

@@ -27,8 +27,12 @@ OFFBOARD = 6 << 16
 
 
 def cfg(**over: Any):
-    base = {"runner.engage": "auto", "runner.auto_arm": True, "trajectory.kind": "hover",
-            "runner.duration_s": 8.0}
+    base = {
+        "runner.engage": "auto",
+        "runner.auto_arm": True,
+        "trajectory.kind": "hover",
+        "runner.duration_s": 8.0,
+    }
     return load_config(CONFIG, {**base, **over})
 
 
@@ -121,16 +125,21 @@ def group_a() -> dict[str, tuple[FlightResult, Probe]]:
         await asyncio.sleep(5.0)  # the stream pauses (stale), then time_boot_ms restarts
         probes["reboot"].engages_after = runner.engage_requests  # type: ignore[attr-defined]
         runner.request_stop("test done")
+
     results = run_all(
         fly_mock(cfg(), during=fault_after(probes["r5"], "position_off")),
         fly_mock(cfg(), during=fault_after(probes["r6"], "mode_switch:mode=POSCTL")),
         fly_mock(cfg(), during=reboot, runner_kw={"exit_on_disengage": False}),
-        fly_mock(cfg(), autopilot="ardupilot", params={"GUID_OPTIONS": 0.0},
-                 during=attach_only(probes["r8_guid"])),
-        fly_mock(cfg(**{"runner.auto_arm": False, "runner.precondition_timeout_s": 2.0}),
-                 during=attach_only(probes["r8_disarmed"])),
-        fly_mock(cfg(), faults=["position_nan@8+0.1", "position_jump@10+0.06"],
-                 during=attach_only(probes["r2"])),
+        fly_mock(
+            cfg(), autopilot="ardupilot", params={"GUID_OPTIONS": 0.0}, during=attach_only(probes["r8_guid"])
+        ),
+        fly_mock(
+            cfg(**{"runner.auto_arm": False, "runner.precondition_timeout_s": 2.0}),
+            during=attach_only(probes["r8_disarmed"]),
+        ),
+        fly_mock(
+            cfg(), faults=["position_nan@8+0.1", "position_jump@10+0.06"], during=attach_only(probes["r2"])
+        ),
     )
     return dict(zip(probes, zip(results, probes.values(), strict=True), strict=True))
 
@@ -233,8 +242,11 @@ def group_b() -> dict[str, tuple[FlightResult, Probe]]:
         probes["r10"].attach(runner)
         runner.control.observer = DtLogger(runner.control.observer, probes["r10"].dts)
 
-    faults = ["packet_delay:direction=out,delay_s=0.05", "packet_reorder:direction=out,probability=0.05",
-              "packet_duplicate:direction=out,probability=0.05"]
+    faults = [
+        "packet_delay:direction=out,delay_s=0.05",
+        "packet_reorder:direction=out,probability=0.05",
+        "packet_duplicate:direction=out,probability=0.05",
+    ]
     try:
         results = run_all(
             fly_mock(cfg(), during=heartbeat_loss, runner_kw={"exit_on_disengage": False}),

@@ -1,0 +1,148 @@
+"""Link layer: connection strings, robust bounded parsing (R1), the setpoint guard (R3), and a
+loopback exchange with a pymavlink peer (heartbeat, identification, params, commands)."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import os
+import random
+import socket
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+
+from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
+from eso_offboard.link.guard import SetpointGuard, tilt_rad  # noqa: E402
+from eso_offboard.link.mavlink import MAX_RX_BUFFER_BYTES, Codec, VehicleLink  # noqa: E402
+
+
+def test_endpoints_parse_as_mavsdk_writes_them() -> None:
+    assert parse_endpoint("udpin://0.0.0.0:14540") == Endpoint("udpin", "0.0.0.0", 14540)
+    assert parse_endpoint("udpout://10.0.0.2:14550") == Endpoint("udpout", "10.0.0.2", 14550)
+    assert parse_endpoint("tcpout://127.0.0.1:5760") == Endpoint("tcpout", "127.0.0.1", 5760)
+    assert parse_endpoint("serial:///dev/ttyAMA0:921600") == Endpoint(
+        "serial", device="/dev/ttyAMA0", baud=921600
+    )
+    for bad, why in [
+        ("udp://x:1", "unknown scheme"),
+        ("udpin:/x", "expected SCHEME"),
+        ("udpout://h:0", "non-zero"),
+        ("tcpin://h:99999", "outside"),
+        ("serial:///dev/x:fast", "not an integer"),
+    ]:
+        with pytest.raises(ValueError, match=why):
+            parse_endpoint(bad)
+
+
+def _frame(seq: int) -> bytes:
+    m = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+    m.seq = seq % 256
+    return m.local_position_ned_encode(seq, 1.0, 2.0, -3.0, 0.1, 0.2, 0.3).pack(m)
+
+
+def test_r1_random_bytes_and_mutated_frames_never_raise_and_stay_bounded() -> None:
+    rng = random.Random(1)
+    codec = Codec(1, 191, lambda b: None)
+    good = 0
+    sent_good = 0
+    for i in range(20000):
+        kind = rng.random()
+        if kind < 0.4:
+            data = bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 300)))
+        else:
+            data = bytearray(_frame(i))
+            if kind < 0.8:  # mutate a few bytes (header, length, payload, crc)
+                for _ in range(rng.randint(1, 3)):
+                    data[rng.randrange(len(data))] = rng.getrandbits(8)
+            else:
+                sent_good += 1
+            data = bytes(data)
+        good += sum(1 for m in codec.feed(data) if m.get_type() == "LOCAL_POSITION_NED")
+        assert codec.mav.buf_len() <= MAX_RX_BUFFER_BYTES
+    assert codec.bad_frames > 1000
+    assert good >= 0.5 * sent_good  # garbage before a frame can swallow it, but most survive
+
+
+def test_guard_blocks_non_finite_and_out_of_limit_setpoints() -> None:
+    g = SetpointGuard(thrust_min=0.05, thrust_max=1.0, max_tilt_rad=math.radians(35))
+    assert g.check((1.0, 0.0, 0.0, 0.0), 0.5) == ((1.0, 0.0, 0.0, 0.0), 0.5)
+    assert g.check((math.nan, 0.0, 0.0, 0.0), 0.5) is None
+    assert g.check((1.0, 0.0, 0.0, 0.0), math.inf) is None
+    assert g.check((0.9, 0.0, 0.0, 0.0), 0.5) is None  # not a unit quaternion
+    tilted = (math.cos(math.radians(20)), math.sin(math.radians(20)), 0.0, 0.0)  # 40 deg roll
+    assert g.check(tilted, 0.5) is None
+    assert g.check((1.0, 0.0, 0.0, 0.0), 1.5) is None
+    assert g.check((1.0, 0.0, 0.0, 0.0), 1.0005)[1] == 1.0  # rounding is clamped
+    assert g.rejected == 5
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), min_size=5, max_size=5))
+def test_r3_nothing_that_passes_the_guard_is_invalid(v: list[float]) -> None:
+    g = SetpointGuard(thrust_min=0.05, thrust_max=1.0, max_tilt_rad=math.radians(35))
+    out = g.check(tuple(v[:4]), v[4])  # type: ignore[arg-type]
+    if out is not None:
+        q, thr = out
+        assert all(math.isfinite(x) for x in (*q, thr))
+        assert abs(math.sqrt(sum(x * x for x in q)) - 1.0) < 1e-6
+        assert 0.05 <= thr <= 1.0 and tilt_rad(q) <= math.radians(35.5)
+
+
+def _udp_peer() -> tuple[socket.socket, int]:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(2.0)
+    return s, s.getsockname()[1]
+
+
+def test_loopback_identifies_vehicle_reads_params_and_guards_setpoints() -> None:
+    async def go() -> None:
+        peer, port = _udp_peer()
+        ap = mav2.MAVLink(None, srcSystem=7, srcComponent=1)
+        parser = mav2.MAVLink(None)
+        parser.robust_parsing = True
+        link = VehicleLink(f"udpout://127.0.0.1:{port}")
+        await link.open()
+        loop = asyncio.get_running_loop()
+
+        def vehicle() -> list:
+            got = []
+            data, addr = peer.recvfrom(2048)  # our heartbeat first
+            got += parser.parse_buffer(data) or []
+            peer.sendto(ap.heartbeat_encode(2, 12, 157, 6 << 16, 4).pack(ap), addr)
+            while True:
+                try:
+                    data, addr = peer.recvfrom(2048)
+                except TimeoutError:
+                    return got
+                for m in parser.parse_buffer(data) or []:
+                    got.append(m)
+                    if m.get_type() == "PARAM_REQUEST_READ":
+                        pv = ap.param_value_encode(m.param_id.encode(), 1.0, 9, 1, 0)
+                        peer.sendto(pv.pack(ap), addr)
+                    if m.get_type() == "COMMAND_LONG":
+                        ack = ap.command_ack_encode(
+                            m.command, 0, 0, 0, m.get_srcSystem(), m.get_srcComponent()
+                        )
+                        peer.sendto(ack.pack(ap), addr)
+
+        fut = loop.run_in_executor(None, vehicle)
+        assert await link.wait_vehicle(2.0) and link.target_system == 7 and link.autopilot == 12
+        assert await link.read_param("COM_OF_LOSS_T") == 1.0
+        assert await link.command(176, (1.0, 6.0, 0.0)) == 0
+        assert link.send_attitude_target((1.0, 0.0, 0.0, 0.0), 0.5)
+        assert not link.send_attitude_target((1.0, 0.0, 0.0, 0.0), math.nan)
+        link.close()
+        got = await fut
+        peer.close()
+        hb = [m for m in got if m.get_type() == "HEARTBEAT"]
+        assert hb and hb[0].type == mav2.MAV_TYPE_ONBOARD_CONTROLLER and hb[0].get_srcComponent() == 191
+        sat = [m for m in got if m.get_type() == "SET_ATTITUDE_TARGET"]
+        assert len(sat) == 1 and sat[0].target_system == 7 and sat[0].thrust == 0.5
+
+    asyncio.run(go())
