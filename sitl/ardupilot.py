@@ -14,7 +14,6 @@ from sitl.autopilot import (
     MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_MODE_FLAG_STABILIZE_ENABLED,
     MAV_RESULT_ACCEPTED,
-    MAV_RESULT_DENIED,
     MAV_RESULT_FAILED,
     MAV_RESULT_UNSUPPORTED,
     PARAM_INT8,
@@ -219,6 +218,3 @@ class ArduPilot(Autopilot):
     def failsafe(self, action: str, now_s: float, text: str) -> None:
         self.statustext.append((2, text))
         self.set_mode({"land": "LAND", "rtl": "RTL", "hold": "BRAKE"}[action], now_s, f"(failsafe: {text})")
-
-
-__all__ = ["ArduPilot", "MODES", "MAV_RESULT_DENIED"]

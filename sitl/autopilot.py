@@ -28,7 +28,7 @@ MAV_MODE_FLAG_GUIDED_ENABLED = 8
 MAV_MODE_FLAG_STABILIZE_ENABLED = 16
 MAV_MODE_FLAG_MANUAL_INPUT_ENABLED = 64
 MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, MAV_STATE_POWEROFF = 3, 4, 5, 7
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 2
 MAV_RESULT_UNSUPPORTED, MAV_RESULT_FAILED = 3, 4
 PARAM_REAL32, PARAM_INT32, PARAM_INT8 = 9, 6, 2
@@ -84,12 +84,9 @@ class Autopilot:
         hover_thrust: float,
         tilt_limit_deg: float,
         motor_factor: float,
-        overrides: dict[str, float] | None,
         min_stream_s: float,
     ) -> None:
         self.params: dict[str, Param] = self.default_params(hover_thrust, tilt_limit_deg, motor_factor)
-        for k, v in (overrides or {}).items():
-            self.set_param(k, v)
         self.min_stream_s = min_stream_s
         self.armed = False
         self.cascade = PositionCascade(self._gains())

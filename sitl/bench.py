@@ -88,7 +88,6 @@ def cascade_helix(profile_name: str, duration_s: float = 40.0, seed: int = 0) ->
         hover,
         prof.tilt_limit_deg,
         prof.motor_quadratic_factor,
-        None,
         prof.offboard_min_stream_s,
     )
     ap.armed, ap.mode, ap.ctrl = True, "OFFBOARD", "position"

@@ -14,7 +14,6 @@ from sitl.autopilot import (
     MAV_RESULT_DENIED,
     MAV_RESULT_TEMPORARILY_REJECTED,
     MAV_RESULT_UNSUPPORTED,
-    NAN,
     PARAM_INT32,
     Autopilot,
     CascadeSetpoint,
@@ -254,6 +253,3 @@ class PX4(Autopilot):
         self.statustext.append((2, text))
         name = {"land": "AUTO.LAND", "rtl": "AUTO.RTL", "hold": "AUTO.LOITER"}[action]
         self.set_mode(name, now_s, f"(failsafe: {text})")
-
-
-__all__ = ["PX4", "MODES", "custom_mode_of", "mode_of_custom", "NAN"]

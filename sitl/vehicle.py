@@ -106,7 +106,7 @@ class MockVehicle:
         if cls is None:
             raise ValueError(f"autopilot must be 'px4' or 'ardupilot', got {autopilot!r}")
         self.ap: Autopilot = cls(
-            hover, prof.tilt_limit_deg, prof.motor_quadratic_factor, None, prof.offboard_min_stream_s
+            hover, prof.tilt_limit_deg, prof.motor_quadratic_factor, prof.offboard_min_stream_s
         )
         # the linearisation first: it moves the hover thrust, which an explicit value then overrides
         for name, value in sorted(
