@@ -87,3 +87,20 @@ def test_bad_profile_and_fault_are_refused_with_the_reason() -> None:
         timeout=20,
     )
     assert out.returncode == 2 and "probability" in out.stderr
+
+
+def test_sitl_never_imports_eso_offboard() -> None:
+    """The mock is an independent implementation (DESIGN.md section 4)."""
+    import ast
+    from pathlib import Path
+
+    import sitl
+
+    for path in Path(sitl.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            assert not any(n.split(".")[0] == "eso_offboard" for n in names), f"{path.name} imports {names}"
