@@ -24,6 +24,8 @@ sys.path.insert(0, str(HERE.parent))
 # id -> (module file in scripts/benchmarks, what it measures)
 BENCHMARKS: dict[str, tuple[str, str]] = {
     "s1": ("s1_tick.py", "S1: one control tick vs pymavlink decode+encode"),
+    "s2": ("s2_latency.py", "S2: LOCAL_POSITION_NED in -> SET_ATTITUDE_TARGET out, against the mock"),
+    "s3": ("s3_loop.py", "S3: the 250 Hz loop against the mock: jitter, gaps, CPU"),
     "s4": ("s4_replay.py", "S4: tlog replay vs a bare pymavlink.mavutil pass"),
 }
 

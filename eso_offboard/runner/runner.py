@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import gc
 import logging
 import math
 import signal
@@ -179,6 +180,10 @@ class Runner:
                 log.error("no vehicle heartbeat on %s within %g s", link.endpoint, self.vehicle_timeout_s)
                 return EXIT_NO_VEHICLE
             self._setup_supervisor()
+            # Everything allocated so far (pymavlink's dialect tables, numpy, ...) is permanent:
+            # move it out of the collector's reach so a full collection cannot stall a tick.
+            gc.collect()
+            gc.freeze()
             self._timer = FixedRateTimer(loop, 1.0 / self.rcfg.rate_hz, self._on_timer)
             self._timer.start()
             self._spawn(self._startup())
