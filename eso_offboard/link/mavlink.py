@@ -160,6 +160,8 @@ class VehicleLink:
 
     # -- lifecycle -------------------------------------------------------------------------
     async def open(self) -> None:
+        if self.transport is not None:
+            return
         self.transport = await open_transport(self.endpoint, self._on_bytes)
         self._hb_task = asyncio.get_running_loop().create_task(self._heartbeat_loop())
 
@@ -213,8 +215,9 @@ class VehicleLink:
         elif mtype == "HEARTBEAT":
             if msg.get_srcComponent() != self.target_component:
                 return
-            mode = ModeSample(self.last_time_boot_ms, msg.autopilot, msg.base_mode, msg.custom_mode,
-                              msg.system_status)
+            mode = ModeSample(
+                self.last_time_boot_ms, msg.autopilot, msg.base_mode, msg.custom_mode, msg.system_status
+            )
             self.last_heartbeat, self.last_heartbeat_s = mode, t_s
             self.on_heartbeat(mode, t_s)
         elif mtype == "COMMAND_ACK":
@@ -256,8 +259,15 @@ class VehicleLink:
     async def _heartbeat_loop(self) -> None:
         mav = self.codec.mav
         while True:
-            self._send(mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
-                                            mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE))
+            self._send(
+                mav.heartbeat_encode(
+                    mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
+                    mavlink2.MAV_AUTOPILOT_INVALID,
+                    0,
+                    0,
+                    mavlink2.MAV_STATE_ACTIVE,
+                )
+            )
             await asyncio.sleep(1.0)
 
     def send_attitude_target(self, q_wxyz: Quat, thrust: float) -> bool:
@@ -267,14 +277,25 @@ class VehicleLink:
             self.stats.setpoints_blocked += 1
             return False
         q, thr = checked
-        self._send(self.codec.mav.set_attitude_target_encode(
-            self.time_boot_ms(), self.target_system, self.target_component, ATTITUDE_TYPE_MASK,
-            q, 0.0, 0.0, 0.0, thr))
+        self._send(
+            self.codec.mav.set_attitude_target_encode(
+                self.time_boot_ms(),
+                self.target_system,
+                self.target_component,
+                ATTITUDE_TYPE_MASK,
+                q,
+                0.0,
+                0.0,
+                0.0,
+                thr,
+            )
+        )
         self.stats.setpoints_sent += 1
         return True
 
-    def send_position_target(self, pos_ned_m: Vec3, vel_ned_m_s: Vec3, acc_ned_m_s2: Vec3,
-                             yaw_rad: float) -> bool:
+    def send_position_target(
+        self, pos_ned_m: Vec3, vel_ned_m_s: Vec3, acc_ned_m_s2: Vec3, yaw_rad: float
+    ) -> bool:
         """SET_POSITION_TARGET_LOCAL_NED with position, velocity, acceleration feed-forward and yaw
         (the autopilot's own cascade flies it; used as the comparison baseline)."""
         values = (*pos_ned_m, *vel_ned_m_s, *acc_ned_m_s2, yaw_rad)
@@ -282,9 +303,17 @@ class VehicleLink:
             self.stats.setpoints_blocked += 1
             return False
         mask = 0b0000_1000_0000_0000  # ignore yaw rate only (bit 11)
-        self._send(self.codec.mav.set_position_target_local_ned_encode(
-            self.time_boot_ms(), self.target_system, self.target_component,
-            mavlink2.MAV_FRAME_LOCAL_NED, mask, *values, 0.0))
+        self._send(
+            self.codec.mav.set_position_target_local_ned_encode(
+                self.time_boot_ms(),
+                self.target_system,
+                self.target_component,
+                mavlink2.MAV_FRAME_LOCAL_NED,
+                mask,
+                *values,
+                0.0,
+            )
+        )
         self.stats.setpoints_sent += 1
         return True
 
@@ -300,11 +329,13 @@ class VehicleLink:
 
     def send_command(self, command: int, params: tuple[float, ...]) -> None:
         p = (*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[:7]
-        self._send(self.codec.mav.command_long_encode(
-            self.target_system or 1, self.target_component, command, 0, *p))
+        self._send(
+            self.codec.mav.command_long_encode(self.target_system or 1, self.target_component, command, 0, *p)
+        )
 
-    async def command(self, command: int, params: tuple[float, ...], timeout_s: float = 1.0,
-                      retries: int = 3) -> int | None:
+    async def command(
+        self, command: int, params: tuple[float, ...], timeout_s: float = 1.0, retries: int = 3
+    ) -> int | None:
         """COMMAND_LONG with retries; the MAV_RESULT of the ack, or None without an answer."""
         for _ in range(retries):
             fut: asyncio.Future[int] = asyncio.get_running_loop().create_future()
@@ -322,8 +353,11 @@ class VehicleLink:
         for _ in range(retries):
             fut: asyncio.Future[float] = asyncio.get_running_loop().create_future()
             self._params[name] = fut
-            self._send(self.codec.mav.param_request_read_encode(
-                self.target_system or 1, self.target_component, name.encode(), -1))
+            self._send(
+                self.codec.mav.param_request_read_encode(
+                    self.target_system or 1, self.target_component, name.encode(), -1
+                )
+            )
             try:
                 return await asyncio.wait_for(fut, timeout_s)
             except TimeoutError:
@@ -334,3 +368,24 @@ class VehicleLink:
 
     async def set_message_interval(self, msg_id: int, rate_hz: float) -> int | None:
         return await self.command(CMD_SET_MESSAGE_INTERVAL, (float(msg_id), 1e6 / rate_hz))
+
+    # -- autopilot actions (``adapter``: an :mod:`eso_offboard.runner.adapters` adapter) -----
+    async def engage(self, adapter: Any) -> bool | None:
+        """Request OFFBOARD / GUIDED: True accepted, False refused, None no answer."""
+        cmd, params = adapter.engage_command()
+        result = await self.command(cmd, params, timeout_s=1.0, retries=2)
+        return None if result is None else result == MAV_RESULT_ACCEPTED
+
+    async def handback(self, adapter: Any, kind: str) -> bool:
+        """Request hold / land once (re-sent only without an answer, within ~0.6 s)."""
+        cmd, params = adapter.handback_command(kind)
+        return await self.command(cmd, params, timeout_s=0.3, retries=2) == MAV_RESULT_ACCEPTED
+
+    async def takeoff(self, adapter: Any, altitude_m: float) -> str | None:
+        """Arm and take off; None on success, else what failed."""
+        for cmd, params in adapter.takeoff_commands(altitude_m):
+            result = await self.command(cmd, params, timeout_s=1.0, retries=3)
+            if result != MAV_RESULT_ACCEPTED:
+                return f"command {cmd} result {result}"
+            await asyncio.sleep(0.2)
+        return None

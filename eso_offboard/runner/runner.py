@@ -388,33 +388,22 @@ class Runner:
 
     async def _engage(self) -> None:
         assert self.adapter is not None and self.supervisor is not None
-        cmd, params = self.adapter.engage_command()
-        result = await self.link.command(cmd, params, timeout_s=1.0, retries=2)
-        accepted = None if result is None else result == 0
+        accepted = await self.link.engage(self.adapter)
         self._execute(self.supervisor.on_engage_result(accepted, self.clock()))
 
     async def _handback(self) -> None:
         assert self.adapter is not None
-        cmd, params = self.adapter.handback_command(self.rcfg.handback)
-        result = await self.link.command(cmd, params, timeout_s=0.3, retries=2)
-        if result != 0:
+        if not await self.link.handback(self.adapter, self.rcfg.handback):
             log.error(
-                "hand-back (%s) not acknowledged (result %s): the vehicle falls back to its own "
-                "offboard-loss action",
+                "hand-back (%s) not acknowledged: the vehicle falls back to its own offboard-loss action",
                 self.rcfg.handback,
-                result,
             )
 
     async def _takeoff(self) -> None:
         assert self.adapter is not None and self.supervisor is not None
-        for cmd, params in self.adapter.takeoff_commands(self.rcfg.takeoff_alt_m):
-            result = await self.link.command(cmd, params, timeout_s=1.0, retries=3)
-            if result != 0:
-                self._execute(
-                    self.supervisor.on_takeoff_failed(f"command {cmd} result {result}", self.clock())
-                )
-                return
-            await asyncio.sleep(0.2)
+        failure = await self.link.takeoff(self.adapter, self.rcfg.takeoff_alt_m)
+        if failure is not None:
+            self._execute(self.supervisor.on_takeoff_failed(failure, self.clock()))
 
     def _finish(self, code: int) -> None:
         if self._done is not None and not self._done.done():

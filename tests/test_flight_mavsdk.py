@@ -1,0 +1,34 @@
+"""``--backend mavsdk``: the same runner and supervisor fly the paper helix through MAVSDK's
+Offboard/Telemetry/Action plugins against the mock's PX4 personality (~30 s)."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("mavsdk")
+
+from eso_offboard.config import load_config  # noqa: E402
+from eso_offboard.link.mavsdk_backend import MavsdkLink, euler_deg_from_q  # noqa: E402
+from eso_offboard.runner.mockflight import fly_mock  # noqa: E402
+
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "default.yaml"
+
+
+def test_euler_conversion_matches_known_attitudes() -> None:
+    assert euler_deg_from_q((1.0, 0.0, 0.0, 0.0)) == (0.0, 0.0, 0.0)
+    r, p, y = euler_deg_from_q((0.9659258, 0.0, 0.0, 0.2588190))  # yaw 30 deg
+    assert abs(y - 30.0) < 1e-4 and abs(r) < 1e-9 and abs(p) < 1e-9
+    r, p, y = euler_deg_from_q((0.9914449, 0.1305262, 0.0, 0.0))  # roll 15 deg
+    assert abs(r - 15.0) < 1e-4
+
+
+@pytest.mark.timeout(90)
+def test_mavsdk_backend_flies_the_helix_through_the_same_supervisor() -> None:
+    cfg = load_config(CONFIG, {"runner.engage": "auto", "runner.auto_arm": True, "runner.duration_s": 14.0})
+    r = asyncio.run(fly_mock(cfg, link_factory=MavsdkLink))
+    assert r.exit_code == 0, r.messages
+    assert r.rms_pos_err_m < 0.15, r.summary()  # measured ~0.07 m: arrival-stamped samples
+    assert r.mock.snapshot().mode == "AUTO.LOITER"  # handed back (Hold) at the end
