@@ -46,14 +46,28 @@ def test_q2_paper_helix_with_eso_beats_baseline_and_autopilot_cascade(autopilot:
 
 
 @pytest.mark.timeout(120)
-def test_q3_hover_constant_side_force_and_hover_thrust_error() -> None:
+def test_q3_hover_constant_side_force_and_hover_thrust_error(tmp_path: Path) -> None:
     # 6 N side force; the controller believes hover thrust 0.6 while the vehicle hovers at 0.5 (20 %).
     c = cfg(**{"trajectory.kind": "hover", "runner.duration_s": 12.0, "vehicle.hover_thrust": 0.6})
     side = {"paper": False, "constant_n": [6.0, 0.0, 0.0]}
-    flights = (fly_mock(c, autopilot=ap, disturbance=side) for ap in ("px4", "ardupilot"))
+    flights = (
+        fly_mock(c, autopilot=ap, disturbance=side, record_dir=tmp_path / ap) for ap in ("px4", "ardupilot")
+    )
     results = asyncio.run(_gather(*flights))
     for r in results:
         assert r.exit_code == 0 and r.errors, r.messages
         assert r.steady_offset_m <= 0.02, (r.autopilot, r.steady_offset_m)
         sigma = r.runner.control.sigma_m_s2
         assert abs(sigma[0] - 3.0) < 0.5  # 6 N / 2 kg estimated along +x (north)
+    # visibility: the flight record holds our traffic (with the GCS values) and the internal states
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(tmp_path / "px4" / "flight.tlog"))
+    names: dict[str, int] = {}
+    while (m := log.recv_match()) is not None:
+        key = m.get_type() + (f":{m.name}" if m.get_type() in ("DEBUG_VECT", "NAMED_VALUE_FLOAT") else "")
+        names[key] = names.get(key, 0) + 1
+    assert names.get("SET_ATTITUDE_TARGET", 0) > 1000 and names.get("LOCAL_POSITION_NED", 0) > 500
+    assert names.get("DEBUG_VECT:eso_sigma", 0) > 50 and names.get("NAMED_VALUE_FLOAT:trk_err_m", 0) > 50
+    rows = (tmp_path / "px4" / "states.csv").read_text().splitlines()
+    assert rows[0].startswith("t_s,tick,state") and len(rows) > 1000

@@ -1,0 +1,79 @@
+"""``eso-offboard demo`` / ``run`` command plumbing (the flights themselves are tested in
+test_flight_*.py): table, ``--json`` shape, files written, option to config mapping."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+
+import eso_offboard.runner.mockflight as mockflight
+from eso_offboard.cli import main
+from eso_offboard.commands.run import overrides_from
+from eso_offboard.runner.mockflight import FlightResult
+
+
+def fake_result(rms: float) -> FlightResult:
+    errors = [(t * 0.1, rms, (rms, 0.0, 0.0)) for t in range(200)]
+    return FlightResult(0, "px4", rms, 1.5 * rms, 0.0, 0.5, errors)
+
+
+def test_demo_json_is_exactly_the_documented_object(monkeypatch, tmp_path: Path, capsys) -> None:
+    seen = []
+
+    async def fake(cfg, **kw):  # type: ignore[no-untyped-def]
+        seen.append((cfg.controller.use_disturbance_estimate, kw["setpoint"]))
+        return fake_result({(True, "attitude"): 0.02, (False, "attitude"): 0.2}.get(seen[-1], 2.0))
+
+    monkeypatch.setattr(mockflight, "fly_mock", fake)
+    assert main(["demo", "--json", "--out", str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out == {
+        "with_eso": {"rms_pos_err_m": 0.02, "max_pos_err_m": 0.03},
+        "without_eso": {"rms_pos_err_m": 0.2, "max_pos_err_m": 0.3},
+        "autopilot": "px4",
+    }
+    assert seen == [(True, "attitude"), (False, "attitude"), (True, "position")]
+    assert (tmp_path / "errors.png").stat().st_size > 1000
+    assert json.loads((tmp_path / "metrics.json").read_text())["autopilot_cascade"]["rms_pos_err_m"] == 2.0
+
+
+def test_demo_table(monkeypatch, tmp_path: Path, capsys) -> None:
+    async def fake(cfg, **kw):  # type: ignore[no-untyped-def]
+        return fake_result(0.02 if cfg.controller.use_disturbance_estimate else 0.2)
+
+    monkeypatch.setattr(mockflight, "fly_mock", fake)
+    assert main(["demo", "--no-cascade", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "FTS + Hölder ESO" in text and "10.0x lower RMS" in text
+
+
+def test_run_options_map_to_config_keys() -> None:
+    args = argparse.Namespace(
+        set=["runner.rate_hz=100", "limits.max_tilt_deg=30"],
+        trajectory="circle",
+        duration=12.0,
+        auto_arm=True,
+        engage=None,
+        handback="land",
+        no_eso=True,
+    )
+    assert overrides_from(args) == {
+        "runner.rate_hz": 100,
+        "limits.max_tilt_deg": 30,
+        "trajectory.kind": "circle",
+        "runner.duration_s": 12.0,
+        "runner.auto_arm": True,
+        "runner.engage": "auto",
+        "runner.handback": "land",
+        "controller.use_disturbance_estimate": False,
+    }
+
+
+def test_run_refuses_bad_config_and_bad_connection_string(tmp_path: Path) -> None:
+    with pytest.raises(SystemExit, match="runner.rate_hz"):
+        main(["run", "--set", "runner.rate_hz=5", "--no-record"])
+    with pytest.raises(SystemExit, match="unknown scheme"):
+        main(["run", "--connect", "udp://x:1", "--no-record"])
