@@ -85,6 +85,7 @@ class ControlLoop:
         if self.observer is not None:
             self.observer.reset()
         self.estimating = False
+        self._pending: tuple[PositionSample | None, PositionSample, Vec3, bool] | None = None
         self.sample: PositionSample | None = None
         self.sample_t_s = 0.0  # when the sample was measured, on our clock (see on_sample)
         self._boot_offset_s: float | None = None
@@ -116,12 +117,14 @@ class ControlLoop:
         self.yaw_rad = yaw_rad
 
     def start_estimation(self) -> None:
-        """(Re)start the ESO at the next sample: from now on our setpoints are what the vehicle
+        """(Re)start the ESO from the latest sample: from now on our setpoints are what the vehicle
         flies, so the command is a valid observer input (before, the autopilot's own controller
         flew and the command would teach the ESO a false disturbance)."""
         self.estimating = True
         if self.observer is not None:
             self.observer.reset()
+        if self.sample is not None:  # initialise from the latest sample at the next update
+            self._pending = (None, self.sample, ZERO3, True)
 
     def reference(self, t_s: float) -> TrajectorySample:
         assert self.trajectory is not None
@@ -134,21 +137,20 @@ class ControlLoop:
             self._set_input(now_s, self._applied_accel(self.last.thrust, self.last.force_sat_ned_n, now_s))
 
     def on_sample(self, sample: PositionSample, now_s: float, restart: bool) -> None:
-        """Advance the ESO to an accepted sample (``restart``: initialise it from the sample)."""
+        """Take an accepted sample (``restart``: the ESO restarts from it): date it and queue the
+        ESO update over the interval since the previous sample. The update runs in
+        :meth:`update_observer`, which :meth:`command` calls first unless told to defer it: the
+        runner answers a fresh sample with a setpoint (using the sigma^ of the previous update,
+        20 ms old) and advances the ESO after the datagram has left."""
         self._accumulate(now_s)
-        obs = self.observer
-        prev = self.sample
-        if obs is not None and self.estimating:
-            if restart or prev is None or not obs.initialized:
-                obs.initialize(sample.pos_ned_m, sample.vel_ned_m_s)
-            else:
-                dt_s = (sample.time_boot_ms - prev.time_boot_ms) * 1e-3
-                if self._u_int_s > 0.0:
-                    k = 1.0 / self._u_int_s
-                    u = (self._u_int[0] * k, self._u_int[1] * k, self._u_int[2] * k)
-                else:
-                    u = self._u
-                obs.update(dt_s, sample.pos_ned_m, sample.vel_ned_m_s, u)
+        if self._u_int_s > 0.0:
+            k = 1.0 / self._u_int_s
+            u = (self._u_int[0] * k, self._u_int[1] * k, self._u_int[2] * k)
+        else:
+            u = self._u
+        if self._pending is not None:
+            self.update_observer()
+        self._pending = (self.sample, sample, u, restart)
         self._u_int = [0.0, 0.0, 0.0]
         self._u_int_s = 0.0
         # When was it measured, on our clock? The smallest (arrival - time_boot) seen so far is
@@ -162,6 +164,20 @@ class ControlLoop:
             self._boot_offset_s = min(offset, self._boot_offset_s + 1e-5)
         self.sample = sample
         self.sample_t_s = sample.time_boot_ms * 1e-3 + self._boot_offset_s
+
+    def update_observer(self) -> None:
+        """Run the queued ESO update (see :meth:`on_sample`); no-op if none is queued."""
+        pending, self._pending = self._pending, None
+        obs = self.observer
+        if pending is None or obs is None or not self.estimating:
+            return
+        prev, sample, u, restart = pending
+        if restart or prev is None or not obs.initialized:
+            obs.initialize(sample.pos_ned_m, sample.vel_ned_m_s)
+        else:
+            obs.update(
+                (sample.time_boot_ms - prev.time_boot_ms) * 1e-3, sample.pos_ned_m, sample.vel_ned_m_s, u
+            )
 
     def _accumulate(self, now_s: float) -> None:
         if self._u_t_s is not None and now_s > self._u_t_s:
@@ -195,8 +211,10 @@ class ControlLoop:
         obs = self.observer
         return obs.sigma_m_s2 if obs is not None and self.estimating and obs.initialized else ZERO3
 
-    def command(self, now_s: float) -> Command:
+    def command(self, now_s: float, defer_observer: bool = False) -> Command:
         """The setpoint for ``now_s`` (needs a sample and a reference)."""
+        if not defer_observer:
+            self.update_observer()
         s = self.sample
         assert s is not None and self.trajectory is not None
         sigma = self.sigma_m_s2

@@ -272,6 +272,7 @@ class Runner:
         if self.rcfg.send_on_sample:
             self.sample_ticks += 1
             self._command(t_s, "sample")
+        self.control.update_observer()  # after the setpoint left: off the latency path
 
     def _on_timer(self) -> None:
         now = self.clock()
@@ -306,7 +307,6 @@ class Runner:
             if self._engaged_t0 != sup.track_t0_s:  # a new engagement: our setpoints fly now
                 self._engaged_t0 = sup.track_t0_s
                 ctl.start_estimation()
-                ctl.on_sample(ctl.sample, now, restart=True)
             if self._traj_t0 is None and (self.track_gate is None or self.track_gate(now)):
                 assert sup.hover_pos_ned_m is not None
                 self._traj_t0 = now
@@ -321,7 +321,7 @@ class Runner:
             q = ctl.attitude_q
             self._yaw = yaw_from_q(q) if q is not None else 0.0
             ctl.hold(sup.hover_pos_ned_m, self._yaw)
-        cmd = ctl.command(now)
+        cmd = ctl.command(now, defer_observer=tick == "sample")
         if self.setpoint == "attitude":
             sent = self.link.send_attitude_target(cmd.q_wxyz, cmd.thrust)
         else:
