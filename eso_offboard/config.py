@@ -35,6 +35,7 @@ from eso_offboard.core.observer import ESOParams
 from eso_offboard.core.params import ParamError, bounded, check_params
 from eso_offboard.core.trajectories import TrajectoryConfig
 from eso_offboard.replay.config import ReplayConfig
+from eso_offboard.runner.config import RunnerConfig
 
 
 class ConfigError(ValueError):
@@ -97,6 +98,7 @@ class Config:
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
+    runner: RunnerConfig = field(default_factory=RunnerConfig)
 
 
 # ---------------------------------------------------------------------------------------------
