@@ -116,7 +116,7 @@ async def fly_mock(
             snap = mock.snapshot()
             # the instant the true state belongs to, on our monotonic clock (the physics runs in
             # whole steps and the snapshot may wait for the mock's lock: do not use "now")
-            now = mock._t0 + snap.t_s
+            now = snap.monotonic_s
             ref = runner.reference_at(now)
             true = snap.pos_ned_m
             if ref is not None:
