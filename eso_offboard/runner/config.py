@@ -12,6 +12,7 @@ class RunnerConfig:
     rate_hz: float = bounded(250.0, ge=10.0, le=1000.0, doc="fixed control rate (timer ticks)")
     position_rate_hz: float = bounded(50.0, gt=0.0, le=500.0, doc="LOCAL_POSITION_NED rate requested")
     attitude_rate_hz: float = bounded(100.0, gt=0.0, le=500.0, doc="ATTITUDE_QUATERNION rate requested")
+    realtime_priority: int = bounded(0, ge=0, le=98, doc="SCHED_FIFO priority of the loop (0: off)")
     send_on_sample: bool = True  # also compute and send at once when a fresh sample arrives (S2)
     predict: bool = True  # timer ticks predict the state from the last sample to now
     eso_input: str = bounded("applied", choices=("applied", "command"))

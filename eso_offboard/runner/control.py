@@ -3,10 +3,11 @@
 Two kinds of tick share one controller (this is how a fixed rate and a low latency coexist,
 QUALITY.md S2/S3):
 
-- **sample tick** (:meth:`ControlLoop.on_sample` then :meth:`ControlLoop.command`): a fresh,
-  accepted ``LOCAL_POSITION_NED`` advances the ESO (8) over the vehicle's own ``time_boot_ms``
-  interval since the previous sample, with the mean acceleration input applied over that
-  interval, and a setpoint is computed and sent at once (no waiting for the next timer tick);
+- **sample tick** (:meth:`ControlLoop.on_sample`, :meth:`ControlLoop.command` with
+  ``defer_observer``, then :meth:`ControlLoop.update_observer`): a fresh, accepted
+  ``LOCAL_POSITION_NED`` is answered with a setpoint at once (no waiting for the next timer
+  tick), then advances the ESO (8) over the vehicle's own ``time_boot_ms`` interval since the
+  previous sample with the mean acceleration input applied over that interval;
 - **timer tick** (:meth:`ControlLoop.command` alone, at the fixed rate): the state is predicted
   from the last sample to now with the model the ESO uses (``a = sigma^ + g + tau/M``) and a
   setpoint is computed from the prediction. The ESO itself only moves on measurements.

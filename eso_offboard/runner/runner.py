@@ -19,6 +19,7 @@ import dataclasses
 import gc
 import logging
 import math
+import os
 import signal
 import threading
 import time
@@ -45,8 +46,10 @@ EXIT_OK, EXIT_ERROR, EXIT_NO_VEHICLE, EXIT_REFUSED, EXIT_DISENGAGED = 0, 1, 2, 3
 class FixedRateTimer:
     """Calls ``post(k)`` on the event loop at ``t0 + k * period_s`` (skipping missed deadlines)."""
 
-    def __init__(self, loop: asyncio.AbstractEventLoop, period_s: float, post: Callable[[], None]) -> None:
-        self.loop, self.period_s, self.post = loop, period_s, post
+    def __init__(
+        self, loop: asyncio.AbstractEventLoop, period_s: float, post: Callable[[], None], priority: int = 0
+    ) -> None:
+        self.loop, self.period_s, self.post, self.priority = loop, period_s, post, priority
         self.missed = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="eso-timer", daemon=True)
@@ -58,6 +61,7 @@ class FixedRateTimer:
         self._stop.set()
 
     def _run(self) -> None:
+        set_realtime(self.priority)
         period = self.period_s
         t0 = time.monotonic()
         k = 0
@@ -75,6 +79,17 @@ class FixedRateTimer:
                 self.loop.call_soon_threadsafe(self.post)
             except RuntimeError:  # loop closed
                 return
+
+
+def set_realtime(priority: int) -> None:
+    """Give the calling thread SCHED_FIFO ``priority`` (0: leave it alone). Needs CAP_SYS_NICE
+    (root, or ``setcap cap_sys_nice+ep`` on the interpreter); without it a warning, no failure."""
+    if priority <= 0:
+        return
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        log.warning("realtime priority %d not granted (%s): running with normal scheduling", priority, exc)
 
 
 def yaw_from_q(q: tuple[float, float, float, float]) -> float:
@@ -176,7 +191,12 @@ class Runner:
                 loop.add_signal_handler(sig, self.request_stop, sig.name)
             if self.install_signals:
                 loop.add_signal_handler(signal.SIGUSR1, self.request_engage)
-            if not await link.wait_vehicle(self.vehicle_timeout_s):
+            waiting = loop.create_task(link.wait_vehicle(self.vehicle_timeout_s))
+            await asyncio.wait((waiting, self._done), return_when=asyncio.FIRST_COMPLETED)
+            if self._done.done():  # stopped (signal) before a vehicle appeared
+                waiting.cancel()
+                return self._done.result()
+            if not waiting.result():
                 log.error("no vehicle heartbeat on %s within %g s", link.endpoint, self.vehicle_timeout_s)
                 return EXIT_NO_VEHICLE
             self._setup_supervisor()
@@ -184,7 +204,13 @@ class Runner:
             # move it out of the collector's reach so a full collection cannot stall a tick.
             gc.collect()
             gc.freeze()
-            self._timer = FixedRateTimer(loop, 1.0 / self.rcfg.rate_hz, self._on_timer)
+            set_realtime(self.rcfg.realtime_priority)  # the event-loop thread
+            self._timer = FixedRateTimer(
+                loop,
+                1.0 / self.rcfg.rate_hz,
+                self._on_timer,
+                self.rcfg.realtime_priority + 1 if self.rcfg.realtime_priority > 0 else 0,
+            )
             self._timer.start()
             self._spawn(self._startup())
             code = await self._done
@@ -267,12 +293,15 @@ class Runner:
         verdict = self.gate.check(s)
         if not verdict.accepted:
             return
-        self._execute(sup.on_position(s, t_s, reboot=verdict is Verdict.REBOOT))
-        self.control.on_sample(s, t_s, restart=verdict.restarts)
-        if self.rcfg.send_on_sample:
-            self.sample_ticks += 1
-            self._command(t_s, "sample")
-        self.control.update_observer()  # after the setpoint left: off the latency path
+        try:
+            self._execute(sup.on_position(s, t_s, reboot=verdict is Verdict.REBOOT))
+            self.control.on_sample(s, t_s, restart=verdict.restarts)
+            if self.rcfg.send_on_sample:
+                self.sample_ticks += 1
+                self._command(t_s, "sample")
+            self.control.update_observer()  # after the setpoint left: off the latency path
+        except Exception as exc:
+            self._fail(exc)
 
     def _on_timer(self) -> None:
         now = self.clock()
@@ -284,10 +313,8 @@ class Runner:
             self._execute(sup.tick(now))
             self._command(now, "timer")
             self._visibility(now)
-        except Exception as exc:  # hand back on any doubt (R9)
-            log.exception("control tick failed")
-            self._execute(sup.request_stop(now, f"exception: {exc!r}"))
-            self._finish(EXIT_ERROR)
+        except Exception as exc:
+            self._fail(exc)
             return
         if sup.state is State.DONE:
             self._finish(EXIT_OK)
@@ -295,6 +322,13 @@ class Runner:
             self._finish(EXIT_REFUSED)
         elif sup.state is State.IDLE and self.exit_on_disengage:
             self._finish(EXIT_DISENGAGED)
+
+    def _fail(self, exc: Exception) -> None:
+        """Hand back on any doubt (R9): a bug in a tick stops the flight, it does not fly on."""
+        log.exception("control tick failed")
+        if self.supervisor is not None:
+            self._execute(self.supervisor.request_stop(self.clock(), f"exception: {exc!r}"))
+        self._finish(EXIT_ERROR)
 
     # -- control ---------------------------------------------------------------------------
     def _command(self, now: float, tick: str) -> None:

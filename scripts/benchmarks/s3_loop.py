@@ -9,6 +9,7 @@ over the window; the mock runs as its own process.
 from __future__ import annotations
 
 import asyncio
+import os
 import sys
 from pathlib import Path
 
@@ -25,7 +26,11 @@ def run(quick: bool) -> dict[str, float]:
         await link.open()
         mock = start_mock(link.transport.local_address[1])
         try:
-            return await hover_and_measure("", 10.0 if quick else 60.0, {"runner.rate_hz": 250.0}, link=link)
+            over = {
+                "runner.rate_hz": 250.0,
+                "runner.realtime_priority": int(os.environ.get("ESO_RT_PRIORITY", "0")),
+            }
+            return await hover_and_measure("", 10.0 if quick else 60.0, over, link=link)
         finally:
             mock.terminate()
             mock.wait(timeout=10)
