@@ -57,8 +57,13 @@ def test_q3_hover_constant_side_force_and_hover_thrust_error(tmp_path: Path) -> 
     for r in results:
         assert r.exit_code == 0 and r.errors, r.messages
         assert r.steady_offset_m <= 0.02, (r.autopilot, r.steady_offset_m)
-        sigma = r.runner.control.sigma_m_s2
-        assert abs(sigma[0] - 3.0) < 0.5  # 6 N / 2 kg estimated along +x (north)
+        # the ESO's estimate, averaged over the last 1000 setpoints (4 s): the lumped disturbance
+        # in the controller's model, where the real thrust is 1.2x the modelled one: the 3 m/s^2
+        # side force shows as 3 / 1.2 = 2.5 (and -g (1 - 1/1.2) = -1.6 vertically)
+        rows = (tmp_path / r.autopilot / "states.csv").read_text().splitlines()
+        head = rows[0].split(",")
+        sx = [float(line.split(",")[head.index("sigma_x_m_s2")]) for line in rows[-1000:]]
+        assert abs(sum(sx) / len(sx) - 2.5) < 0.3, sum(sx) / len(sx)
     # visibility: the flight record holds our traffic (with the GCS values) and the internal states
     from pymavlink import mavutil
 
