@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sitl import ftp
 from sitl import rotation as rot
 from sitl.autopilot import (
     MAV_AUTOPILOT_PX4,
@@ -58,6 +59,7 @@ SENSORS_OK = (
     | (1 << 25)
     | (1 << 28)  # AHRS, battery, pre-arm check
 )
+GEOFENCE = 1 << 20  # MAV_SYS_STATUS_GEOFENCE
 CAP_MAVLINK2 = 8192
 CAPABILITIES_COMMON = 4 | 8 | 128 | 256 | CAP_MAVLINK2  # mission int, command int, att/pos targets
 CAP_PARAM_BYTEWISE, CAP_PARAM_C_CAST = 16, 1 << 17
@@ -116,10 +118,11 @@ class MavServer:
                 )
             )
         elif msg_id == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
+            # ArduPilot reports the geofence healthy whenever it is not breached, even with no
+            # fence (GCS_MAVLINK::update_sensor_status_flags); MAVProxy says "fence breach" otherwise
+            health = SENSORS_OK | (GEOFENCE if ap.autopilot_id != MAV_AUTOPILOT_PX4 else 0)
             self.send(
-                m.sys_status_encode(
-                    SENSORS_OK, SENSORS_OK, SENSORS_OK, 250, 16200, 1000, 90, 0, 0, 0, 0, 0, 0
-                )
+                m.sys_status_encode(SENSORS_OK, SENSORS_OK, health, 250, 16200, 1000, 90, 0, 0, 0, 0, 0, 0)
             )
         elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
             roll, pitch, yaw = rot.to_euler(s.q_wxyz)
@@ -314,6 +317,15 @@ class MavServer:
                 except ValueError as exc:
                     self.statustext(4, str(exc))
                 self._param_value(msg.param_id)
+        elif t == "FILE_TRANSFER_PROTOCOL":
+            if self._for_us(msg):
+                answer = ftp.reply(bytes(msg.payload))
+                if answer is not None:
+                    self.send(
+                        self.mav.file_transfer_protocol_encode(
+                            0, msg.get_srcSystem(), msg.get_srcComponent(), list(answer)
+                        )
+                    )
         elif t == "TIMESYNC":
             if msg.tc1 == 0:
                 self.send(self.mav.timesync_encode(int(self.v.sim_time() * 1e9), msg.ts1))
