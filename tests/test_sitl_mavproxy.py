@@ -13,6 +13,7 @@ names). The PX4 test therefore changes mode with MAVProxy's generic ``long DO_SE
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import struct
@@ -46,6 +47,7 @@ class MavProxy:
                 f"--state-basedir={workdir}",
             ],
             cwd=workdir,
+            env={**os.environ, "HOME": str(workdir)},  # no user ~/.mavinit.scr or ~/.mavproxy
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
