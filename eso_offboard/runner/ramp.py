@@ -22,14 +22,6 @@ class RampedStart:
     start_s: float
     ramp_s: float
 
-    @property
-    def origin_ned_m(self) -> tuple[float, float, float]:
-        return self.inner.origin_ned_m
-
-    @property
-    def duration_s(self) -> float:
-        return self.inner.duration_s + 0.5 * self.ramp_s
-
     def warp(self, t_s: float) -> tuple[float, float, float]:
         """``(tau, tau', tau'')`` at runner time ``t_s``."""
         t = t_s - self.start_s
