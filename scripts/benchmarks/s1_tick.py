@@ -8,7 +8,11 @@ offset pattern so every branch is realistic.
 
 The baseline: pymavlink 2.4 (MAVLink 2) decoding one LOCAL_POSITION_NED frame
 (``MAVLink.parse_buffer``, robust parsing on) plus building and packing one
-SET_ATTITUDE_TARGET. Both are timed per call with ``time.perf_counter_ns`` (the ~50 ns timer
+SET_ATTITUDE_TARGET. Also timed, as extra figures: the live runner's own ticks
+(``eso_offboard.runner.control.ControlLoop`` with ``configs/default.yaml``): a *sample tick*
+(attitude in, accepted 50 Hz sample in, setpoint out, ESO advanced over the 20 ms interval) and a
+*timer tick* (state predicted to now, setpoint out). All are timed per call with
+``time.perf_counter_ns`` (the ~50 ns timer
 overhead is in both), in interleaved blocks so machine load affects both alike.
 """
 
@@ -54,6 +58,48 @@ def _tick_fn(dt_s: float):
     return tick
 
 
+def _runner_fns():
+    from eso_offboard.config import load_config
+    from eso_offboard.core.vec3 import Vec3
+    from eso_offboard.runner.build import control_loop
+    from eso_offboard.samples import PositionSample
+
+    loop = control_loop(load_config(ROOT / "configs" / "default.yaml"))
+    loop.hold((5.0, 0.0, -2.0), 0.0)
+    q = (0.9998, 0.01, -0.015, 0.005)
+    state = {"k": 0}
+
+    def sample(k: int) -> tuple[float, PositionSample]:
+        t = 0.02 * k
+        off = 0.01 * math.sin(7.0 * t)
+        pos: Vec3 = (5.0 + off, -off, -2.0 + 0.5 * off)
+        vel: Vec3 = (0.05 * math.cos(7.0 * t), -0.05 * math.cos(7.0 * t), 0.0)
+        return t, PositionSample(1000 + 20 * k, pos, vel)
+
+    t, s = sample(0)
+    loop.on_sample(s, t, restart=True)
+    loop.start_estimation()
+    loop.command(t)
+
+    def sample_tick() -> int:
+        k = state["k"] = state["k"] + 1
+        t, s = sample(k)
+        t0 = time.perf_counter_ns()
+        loop.on_attitude(q, t)
+        loop.on_sample(s, t, restart=False)
+        loop.command(t, defer_observer=True)
+        loop.update_observer()
+        return time.perf_counter_ns() - t0
+
+    def timer_tick() -> int:
+        now = 0.02 * state["k"] + 0.008
+        t0 = time.perf_counter_ns()
+        loop.command(now)
+        return time.perf_counter_ns() - t0
+
+    return sample_tick, timer_tick
+
+
 def _io_fn():
     os.environ["MAVLINK20"] = "1"
     from pymavlink.dialects.v20 import common as mavlink
@@ -83,15 +129,20 @@ def _measure(fn, n: int) -> list[int]:
 def run(quick: bool = False) -> dict[str, float]:
     blocks, per_block = (10, 1000) if quick else (40, 2500)
     tick250, tick50, io = _tick_fn(0.004), _tick_fn(0.02), _io_fn()
-    for fn in (tick250, tick50, io):  # warm-up
+    rsample, rtimer = _runner_fns()
+    for fn in (tick250, tick50, io, rsample, rtimer):  # warm-up
         _measure(fn, 2000)
     t250: list[int] = []
     t50: list[int] = []
     tio: list[int] = []
+    trs: list[int] = []
+    trt: list[int] = []
     for _ in range(blocks):
         t250 += _measure(tick250, per_block)
         tio += _measure(io, per_block)
         t50 += _measure(tick50, per_block // 4)
+        trs += _measure(rsample, per_block // 4)
+        trt += _measure(rtimer, per_block // 4)
     med = statistics.median(t250) / 1e3
     p99 = sorted(t250)[int(0.99 * len(t250))] / 1e3
     io_med = statistics.median(tio) / 1e3
@@ -101,4 +152,6 @@ def run(quick: bool = False) -> dict[str, float]:
         "tick_50hz_us_median": round(statistics.median(t50) / 1e3, 3),
         "pymavlink_io_us_median": round(io_med, 3),
         "tick_vs_io_ratio": round(med / io_med, 3),
+        "runner_sample_tick_us_median": round(statistics.median(trs) / 1e3, 3),
+        "runner_timer_tick_us_median": round(statistics.median(trt) / 1e3, 3),
     }
