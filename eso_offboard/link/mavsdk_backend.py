@@ -30,6 +30,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from eso_offboard.core.attitude import euler_from_quat
 from eso_offboard.core.vec3 import Quat, Vec3
 from eso_offboard.link.guard import SetpointGuard
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample
@@ -55,10 +56,7 @@ _PX4_CUSTOM = {
 
 def euler_deg_from_q(q: Quat) -> tuple[float, float, float]:
     """Roll, pitch, yaw (degrees, ZYX) of a NED -> FRD quaternion (w, x, y, z)."""
-    w, x, y, z = q
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    roll, pitch, yaw = euler_from_quat(q)
     return math.degrees(roll), math.degrees(pitch), math.degrees(yaw)
 
 

@@ -26,7 +26,12 @@ from typing import Any
 
 from eso_offboard.config import Config
 from eso_offboard.core.saturation import saturate_force
-from eso_offboard.core.setpoint import ThrustModel, attitude_thrust_from_force, force_from_attitude_thrust
+from eso_offboard.core.setpoint import (
+    ThrustModel,
+    attitude_thrust_from_force,
+    body_z_ned,
+    force_from_attitude_thrust,
+)
 from eso_offboard.core.trajectories import anchored
 from eso_offboard.core.vec3 import Quat, Vec3
 from eso_offboard.factory import (
@@ -37,7 +42,6 @@ from eso_offboard.factory import (
     build_trajectory,
 )
 from eso_offboard.replay import modes
-from eso_offboard.replay.attitude import body_z_down_component, thrust_dir_ned
 from eso_offboard.replay.readers.base import LogData, LogInfo
 from eso_offboard.replay.stats import disturbance_stats
 from eso_offboard.samples import (
@@ -197,11 +201,11 @@ class _Input:
             return (0.0, 0.0, -g), "assumed minus_z (no attitude)"
         if self.assumption == "minus_z":
             return (0.0, 0.0, -g), "assumed minus_z"
-        d = thrust_dir_ned(q)
+        bz = body_z_ned(q)  # thrust acts along -bz
         mag = g
         if self.assumption == "level_along_attitude":
-            mag = g / max(body_z_down_component(q), _MIN_COS_TILT)
-        return (mag * d[0], mag * d[1], mag * d[2]), f"assumed {self.assumption}"
+            mag = g / max(bz[2], _MIN_COS_TILT)
+        return (-mag * bz[0], -mag * bz[1], -mag * bz[2]), f"assumed {self.assumption}"
 
     def advance(self, t_ms: int) -> None:
         """Hold the current input from the last event up to ``t_ms``."""
@@ -333,7 +337,7 @@ def replay(data: LogData, cfg: Config, progress: Callable[[int], None] | None = 
             ref = seg_traj.sample(t_ms * 1e-3)
             f = saturate_force(controller.force_ned_n(s.pos_ned_m, s.vel_ned_m_s, ref, sig), limits)
             q, thrust = attitude_thrust_from_force(f, ref.yaw_rad, model)
-            tilt = math.degrees(math.acos(max(-1.0, min(1.0, body_z_down_component(q)))))
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, body_z_ned(q)[2]))))
             row += [*ref.pos_ned_m, *f, thrust, tilt]
         for c, v in zip(col, row, strict=True):
             c.append(v)

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from eso_offboard.config import Config
+from eso_offboard.core.attitude import yaw_from_quat
 from eso_offboard.core.trajectories import trajectory_from_config
 from eso_offboard.core.vec3 import Vec3
 from eso_offboard.runner.adapters import ArduPilotAdapter, Px4Adapter, adapter_for
@@ -90,11 +91,6 @@ def set_realtime(priority: int) -> None:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except (OSError, AttributeError) as exc:
         log.warning("realtime priority %d not granted (%s): running with normal scheduling", priority, exc)
-
-
-def yaw_from_q(q: tuple[float, float, float, float]) -> float:
-    w, x, y, z = q
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 class Runner:
@@ -353,7 +349,7 @@ class Runner:
             assert sup.hover_pos_ned_m is not None
             self._hold_pos, self._traj_t0 = sup.hover_pos_ned_m, None
             q = ctl.attitude_q
-            self._yaw = yaw_from_q(q) if q is not None else 0.0
+            self._yaw = yaw_from_quat(q) if q is not None else 0.0
             ctl.hold(sup.hover_pos_ned_m, self._yaw)
         cmd = ctl.command(now, defer_observer=tick == "sample")
         if self.setpoint == "attitude":

@@ -29,7 +29,7 @@ from typing import Any  # noqa: E402
 
 from pymavlink import DFReader  # noqa: E402
 
-from eso_offboard.replay.attitude import normalized, quat_from_euler  # noqa: E402
+from eso_offboard.core.attitude import normalized, quat_from_euler  # noqa: E402
 from eso_offboard.replay.readers.base import AUTOPILOT_ARDUPILOT, LogData, LogError, LogInfo, Sample  # noqa: E402
 from eso_offboard.replay.readers.tlog import PARAMS_OF_INTEREST  # noqa: E402
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample  # noqa: E402

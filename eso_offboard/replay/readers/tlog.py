@@ -25,7 +25,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from eso_offboard.replay.attitude import normalized, quat_from_euler
+from eso_offboard.core.attitude import normalized, quat_from_euler
 from eso_offboard.replay.readers.base import (
     AUTOPILOT_ARDUPILOT,
     AUTOPILOT_PX4,

@@ -23,7 +23,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from eso_offboard.replay.attitude import normalized
+from eso_offboard.core.attitude import normalized
 from eso_offboard.replay.modes import CUSTOM_MODE_ENABLED, SAFETY_ARMED, px4_custom_mode_from_nav_state
 from eso_offboard.replay.readers.base import AUTOPILOT_PX4, LogData, LogError, LogInfo, Sample
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample

@@ -1,12 +1,14 @@
-"""Attitude helpers for the readers: Euler angles to quaternions, in the convention of MAVLink.
+"""Quaternion and Euler-angle helpers in MAVLink's convention.
 
 ``q_wxyz`` rotates local NED to body FRD (as ``ATTITUDE_QUATERNION`` and ``SET_ATTITUDE_TARGET``);
-Euler angles are the aerospace ZYX sequence (yaw, then pitch, then roll), in radians.
+Euler angles are the aerospace ZYX sequence (yaw, then pitch, then roll), in radians. The body z
+axis and the thrust direction are in :mod:`eso_offboard.core.setpoint` (``body_z_ned``).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 from eso_offboard.core.vec3 import Quat
 
@@ -24,22 +26,23 @@ def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Quat:
     )
 
 
-def normalized(q: tuple[float, float, float, float]) -> Quat | None:
+def euler_from_quat(q_wxyz: Sequence[float]) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (rad, ZYX) of a unit NED -> FRD quaternion."""
+    w, x, y, z = q_wxyz[0], q_wxyz[1], q_wxyz[2], q_wxyz[3]
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return roll, pitch, yaw_from_quat(q_wxyz)
+
+
+def yaw_from_quat(q_wxyz: Sequence[float]) -> float:
+    """Heading (rad, ZYX yaw) of a unit NED -> FRD quaternion."""
+    w, x, y, z = q_wxyz[0], q_wxyz[1], q_wxyz[2], q_wxyz[3]
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def normalized(q: Sequence[float]) -> Quat | None:
     """``q`` scaled to unit length, or None if it is not finite or (near) zero."""
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     if not math.isfinite(n) or n < 1e-6:
         return None
     return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
-
-
-def body_z_down_component(q: Quat) -> float:
-    """``cos(tilt)``: the NED z component of the body z axis (1 when level, 0 at 90 deg)."""
-    w, x, y, z = q
-    return 1.0 - 2.0 * (x * x + y * y)
-
-
-def thrust_dir_ned(q: Quat) -> tuple[float, float, float]:
-    """Unit vector of the thrust direction (body -z) in NED for attitude ``q`` (NED -> FRD)."""
-    w, x, y, z = q
-    # third column of R(q) (body z in NED), negated
-    return (-2.0 * (x * z + w * y), -2.0 * (y * z - w * x), -(1.0 - 2.0 * (x * x + y * y)))
