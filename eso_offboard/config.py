@@ -24,7 +24,7 @@ import math
 import re
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -220,6 +220,23 @@ def _undot(overrides: Mapping[str, Any]) -> dict[str, Any]:
         for p in reversed(parts[1:]):
             nested = {p: nested}
         out = _merge(out, {parts[0]: nested})
+    return out
+
+
+def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
+    """Command-line ``--set KEY=VALUE`` items -> dotted overrides for :func:`load_config`
+    (values in YAML syntax: ``--set runner.rate_hz=100``, ``--set limits.max_thrust_n=null``)."""
+    import yaml
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError("--set", "", f"expected KEY=VALUE, got {item!r}")
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError as err:
+            raise ConfigError("--set", key.strip(), f"invalid YAML value {value!r}: {err}") from None
     return out
 
 

@@ -73,3 +73,17 @@ def test_waypoints_from_yaml(tmp_path):
     p = _write(tmp_path, "trajectory:\n  kind: waypoints\n  points_ned_m: [[0, 0, -1], [2, 0, -1]]\n")
     c = load_config(p)
     assert c.trajectory.points_ned_m == ((0.0, 0.0, -1.0), (2.0, 0.0, -1.0))
+
+
+def test_parse_overrides_yaml_values_and_bad_items():
+    from eso_offboard.config import parse_overrides
+
+    assert parse_overrides(["runner.rate_hz=100", "limits.max_thrust_n=null", "a.b=[1, 2]"]) == {
+        "runner.rate_hz": 100,
+        "limits.max_thrust_n": None,
+        "a.b": [1, 2],
+    }
+    with pytest.raises(ConfigError, match="--set: expected KEY=VALUE, got 'rate_hz'"):
+        parse_overrides(["rate_hz"])
+    with pytest.raises(ConfigError, match="--set: x: invalid YAML value"):
+        parse_overrides(["x=[1,"])

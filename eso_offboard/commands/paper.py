@@ -47,21 +47,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     import json
 
-    from eso_offboard.config import ConfigError, load_config
+    from eso_offboard.config import ConfigError, load_config, parse_overrides
     from eso_offboard.paper_sim import PaperSetup, run_paper
 
     if not (args.dt > 0 and args.duration > 0):
         raise SystemExit("eso-offboard paper: --dt and --duration must be > 0")
-    import yaml
-
-    overrides = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise SystemExit(f"eso-offboard paper: --set expects KEY=VALUE, got {item!r}")
-        overrides[key.strip()] = yaml.safe_load(value)
     try:
-        cfg = load_config(args.config, overrides)
+        cfg = load_config(args.config, parse_overrides(args.set))
     except ConfigError as err:
         raise SystemExit(f"eso-offboard paper: {err}") from None
     window = (10.0, 20.0) if args.duration >= 20.0 else (args.duration / 2, args.duration)

@@ -75,18 +75,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
-def _overrides(items: list[str]) -> dict[str, Any]:
-    import yaml
-
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--set {item!r}: expected KEY=VALUE")
-        out[key.strip()] = yaml.safe_load(value)
-    return out
-
-
 def _fmt_issues(s: dict[str, Any]) -> list[str]:
     integ = s.get("integrity") or {}
     lines = []
@@ -123,14 +111,14 @@ def _table(summaries: list[dict[str, Any]]) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from eso_offboard.config import ConfigError, load_config
+    from eso_offboard.config import ConfigError, load_config, parse_overrides
     from eso_offboard.replay.batch import STATUS_ERROR, STATUS_NO_POSITION, STATUS_UNREADABLE, replay_files
 
     if args.jobs < 1:
         print("eso-offboard replay: --jobs must be at least 1", file=sys.stderr)
         return EXIT_USAGE
     try:
-        overrides = _overrides(args.set)
+        overrides = parse_overrides(args.set)
         if args.reference:
             overrides["replay.reference"] = True
         cfg = load_config(args.config, overrides or None)

@@ -63,14 +63,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def overrides_from(args: argparse.Namespace) -> dict[str, object]:
-    import yaml
+    from eso_offboard.config import parse_overrides
 
-    out: dict[str, object] = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
-        out[key.strip()] = yaml.safe_load(value)
+    out: dict[str, object] = parse_overrides(args.set)
     if args.trajectory:
         out["trajectory.kind"] = args.trajectory
     if args.duration is not None:
