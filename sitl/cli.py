@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
-import threading
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -91,9 +91,11 @@ def run(args: argparse.Namespace) -> int:
     except (ProfileError, FaultError, KeyError, ValueError, OSError) as exc:
         sys.stderr.write(f"mock: {exc}\n")
         return 2
-    done = threading.Event()
+    # The handler only appends to a list: setting a threading.Event from a signal handler can
+    # deadlock when the signal lands while this thread holds the Event's lock inside wait().
+    stop: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: done.set())
+        signal.signal(sig, lambda signum, _frame: stop.append(signum))
     mv.start()
     host, port = mv.address
     targets = ",".join(f"{h}:{p}" for h, p in (args.target or [("127.0.0.1", 14540), ("127.0.0.1", 14550)]))
@@ -103,7 +105,8 @@ def run(args: argparse.Namespace) -> int:
     sys.stdout.write(f"{line} targets={targets}{tcp}\n")
     sys.stdout.flush()
     try:
-        while not done.wait(0.5):
+        while not stop:
+            time.sleep(0.1)  # a signal interrupts the sleep; the loop then sees it within 0.1 s
             if mv.error is not None:
                 sys.stderr.write(f"mock: loop died: {mv.error!r}\n")
                 return 1
