@@ -330,9 +330,13 @@ class Runner:
     def _command(self, now: float, tick: str) -> None:
         sup = self.supervisor
         assert sup is not None
-        if not sup.streaming or not sup.fresh(now) or self.control.sample is None:
-            return
         ctl = self.control
+        if not sup.streaming or not sup.fresh(now) or ctl.sample is None:
+            return
+        if now - ctl.sample_t_s > self.rcfg.stale_s:
+            # The supervisor times freshness from arrival; the sample's own (dated) age can be
+            # larger when it queued on the way. Never command from data older than stale_s (R5).
+            return
         if sup.tracking:
             if self._engaged_t0 != sup.track_t0_s:  # a new engagement: our setpoints fly now
                 self._engaged_t0 = sup.track_t0_s
