@@ -146,3 +146,25 @@ def test_loopback_identifies_vehicle_reads_params_and_guards_setpoints() -> None
         assert len(sat) == 1 and sat[0].target_system == 7 and sat[0].thrust == 0.5
 
     asyncio.run(go())
+
+
+@given(
+    st.integers(0, 2**32 - 1),
+    st.tuples(*[st.floats(-1e4, 1e4, allow_nan=False, width=32)] * 6),
+    st.integers(1, 255),
+)
+def test_fast_position_path_decodes_what_pymavlink_decodes(t_ms, v, sysid):
+    from eso_offboard.link.mavlink import Codec, mavlink2
+
+    tx = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=1)
+    frame = tx.local_position_ned_encode(t_ms, *v).pack(tx)
+    codec = Codec(1, 191, lambda b: None)
+    fast = codec.position_frame(frame)
+    (msg,) = codec.feed(frame)
+    assert fast == (sysid, (msg.time_boot_ms, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
+    # anything else takes pymavlink's path: a bad CRC, two frames, another message, a MAVLink 1 frame
+    bad = frame[:-1] + bytes([frame[-1] ^ 1])
+    assert codec.position_frame(bad) is None and codec.position_frame(frame + frame) is None
+    hb = tx.heartbeat_encode(2, 12, 0, 0, 0).pack(tx)
+    assert codec.position_frame(hb) is None
+    assert codec.position_frame(tx.local_position_ned_encode(t_ms, *v).pack(tx, force_mavlink1=True)) is None

@@ -52,6 +52,15 @@ _INT_PARAM_TYPES = {
 ATTITUDE_TYPE_MASK = 0b0000_0111
 
 
+_SAT = mavlink2.MAVLink_set_attitude_target_message
+_SAT_PAYLOAD = struct.Struct(_SAT.unpacker.format)  # wire order: time, q[4], rates[3], thrust, ids, mask
+_SAT_CRC_EXTRA = bytes((_SAT.crc_extra,))
+_V2_HEADER = struct.Struct("<BBBBBBBHB")
+_LPN = mavlink2.MAVLink_local_position_ned_message
+_LPN_PAYLOAD = struct.Struct(_LPN.unpacker.format)  # time_boot_ms, x, y, z, vx, vy, vz
+_LPN_CRC_EXTRA = bytes((_LPN.crc_extra,))  # magic, len, incompat, compat, seq, sys, comp, msgid (24 bit)
+
+
 class Codec:
     """pymavlink framing with robust parsing and a bounded receive buffer."""
 
@@ -87,6 +96,51 @@ class Codec:
 
     def send(self, msg: Any) -> None:
         self.mav.send(msg)
+
+    def position_frame(self, data: bytes) -> tuple[int, tuple[Any, ...]] | None:
+        """``(source system, LOCAL_POSITION_NED fields)`` if ``data`` is exactly one unsigned
+        MAVLink 2 LOCAL_POSITION_NED frame with a valid CRC and no partial frame is buffered;
+        else None (the datagram then goes through pymavlink's parser). The fast path of the
+        sample-to-setpoint latency (QUALITY.md S2); a test checks it against pymavlink."""
+        n = len(data)
+        if n < 12 or data[0] != 0xFD or data[2] != 0 or data[7] != _LPN.id or data[8] or data[9]:
+            return None
+        plen = data[1]
+        if n != plen + 12 or plen > _LPN_PAYLOAD.size or self.mav.buf_len():
+            return None
+        crc = mavlink2.x25crc(data[1 : 10 + plen])
+        crc.accumulate(_LPN_CRC_EXTRA)
+        if crc.crc != data[10 + plen] | data[11 + plen] << 8:
+            return None
+        payload = data[10 : 10 + plen] + bytes(_LPN_PAYLOAD.size - plen)  # MAVLink 2 zero truncation
+        return data[5], _LPN_PAYLOAD.unpack(payload)
+
+    def send_attitude_target(
+        self, time_boot_ms: int, target: tuple[int, int], type_mask: int, q: Quat, thrust: float
+    ) -> None:
+        """SET_ATTITUDE_TARGET framed directly (body rates 0): the same bytes pymavlink's
+        ``set_attitude_target_encode(...).pack()`` makes (a test compares them), in a fifth of
+        the time; this is on the sample-to-setpoint latency path (QUALITY.md S2)."""
+        mav = self.mav
+        if mav.signing.sign_outgoing:  # signing needs pymavlink's packer
+            msg = mav.set_attitude_target_encode(time_boot_ms, *target, type_mask, q, 0.0, 0.0, 0.0, thrust)
+            self.send(msg)
+            return
+        payload = _SAT_PAYLOAD.pack(time_boot_ms, *q, 0.0, 0.0, 0.0, thrust, target[0], target[1], type_mask)
+        n = len(payload)
+        while n > 1 and payload[n - 1] == 0:  # MAVLink 2 drops trailing zero bytes
+            n -= 1
+        mid = _SAT.id
+        head = (0xFD, n, 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF, mid >> 16)
+        frame = _V2_HEADER.pack(*head)
+        frame += payload[:n]
+        crc = mavlink2.x25crc(frame[1:])
+        crc.accumulate(_SAT_CRC_EXTRA)
+        frame += struct.pack("<H", crc.crc)
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(frame)
+        self._sink(frame)
 
 
 class TlogWriter:
@@ -184,6 +238,21 @@ class VehicleLink:
     # -- receive ---------------------------------------------------------------------------
     def _on_bytes(self, data: bytes) -> None:
         t_s = self.clock()
+        fast = self.codec.position_frame(data)
+        if fast is not None:
+            self.stats.rx_msgs += 1
+            if self._tlog is not None:
+                self._tlog.write(data)
+            src, (t_ms, x, y, z, vx, vy, vz) = fast
+            if self.target_system is None:
+                return  # identified by HEARTBEAT only
+            if src != self.target_system:
+                self.stats.foreign_msgs += 1
+                return
+            counts = self.stats.counts
+            counts["LOCAL_POSITION_NED"] = counts.get("LOCAL_POSITION_NED", 0) + 1
+            self._position(PositionSample(t_ms, (x, y, z), (vx, vy, vz)), t_s)
+            return
         for msg in self.codec.feed(data):
             self.stats.rx_msgs += 1
             if self._tlog is not None:
@@ -206,10 +275,8 @@ class VehicleLink:
             return
         self.stats.counts[mtype] = self.stats.counts.get(mtype, 0) + 1
         if mtype == "LOCAL_POSITION_NED":
-            self.last_time_boot_ms = msg.time_boot_ms
-            self.on_position(
-                PositionSample(msg.time_boot_ms, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz)), t_s
-            )
+            pos, vel = (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz)
+            self._position(PositionSample(msg.time_boot_ms, pos, vel), t_s)
         elif mtype == "ATTITUDE_QUATERNION":
             self.on_attitude(AttitudeSample(msg.time_boot_ms, (msg.q1, msg.q2, msg.q3, msg.q4)), t_s)
         elif mtype == "HEARTBEAT":
@@ -231,6 +298,10 @@ class VehicleLink:
                 fut.set_result(self._param_value(msg))
         elif mtype == "STATUSTEXT":
             self.on_statustext(str(msg.text), t_s)
+
+    def _position(self, sample: PositionSample, t_s: float) -> None:
+        self.last_time_boot_ms = sample.time_boot_ms
+        self.on_position(sample, t_s)
 
     def _param_value(self, msg: Any) -> float:
         value = float(msg.param_value)
@@ -277,18 +348,9 @@ class VehicleLink:
             self.stats.setpoints_blocked += 1
             return False
         q, thr = checked
-        self._send(
-            self.codec.mav.set_attitude_target_encode(
-                self.time_boot_ms(),
-                self.target_system,
-                self.target_component,
-                ATTITUDE_TYPE_MASK,
-                q,
-                0.0,
-                0.0,
-                0.0,
-                thr,
-            )
+        self.stats.tx_msgs += 1
+        self.codec.send_attitude_target(
+            self.time_boot_ms(), (self.target_system, self.target_component), ATTITUDE_TYPE_MASK, q, thr
         )
         self.stats.setpoints_sent += 1
         return True
