@@ -79,6 +79,19 @@ class MiniClient:
     def attitude_target(self, q: tuple[float, ...], thrust: float, type_mask: int = 7) -> None:
         self.send(self.mav.set_attitude_target_encode(0, 1, 1, type_mask, list(q), 0.0, 0.0, 0.0, thrust))
 
+    def stream_attitude(
+        self, seconds: float, thrust: float, q: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0)
+    ) -> float:
+        """Send attitude targets at ~50 Hz for ``seconds``, reading meanwhile; returns the
+        monotonic time of the last one sent."""
+        end = time.monotonic() + seconds
+        last = time.monotonic()
+        while time.monotonic() < end:
+            self.attitude_target(q, thrust)
+            last = time.monotonic()
+            self.pump(0.02)
+        return last
+
     def position_target(
         self,
         pos: tuple[float, float, float],

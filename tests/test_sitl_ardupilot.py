@@ -30,15 +30,6 @@ def _guided_armed(cli: MiniClient) -> None:
     assert cli.command(400, 1.0).result == 0
 
 
-def _stream(cli: MiniClient, seconds: float, thrust: float, q=(1.0, 0.0, 0.0, 0.0)) -> float:
-    end = time.monotonic() + seconds
-    last = time.monotonic()
-    while time.monotonic() < end:
-        cli.attitude_target(q, thrust)
-        last = time.monotonic()
-        cli.pump(0.02)
-    return last
-
 
 def test_heartbeat_and_param_encoding(ardu) -> None:
     mv, cli = ardu
@@ -58,16 +49,16 @@ def test_guided_attitude_thrust_is_throttle_with_guid_options_bit3(ardu) -> None
     mv, cli = ardu
     mv.set_param("GUID_OPTIONS", 8)
     _guided_armed(cli)
-    _stream(cli, 1.2, 0.65)
+    cli.stream_attitude(1.2, 0.65)
     s = mv.snapshot()
     assert s.mode == "GUIDED" and s.pos_ned_m[2] < -0.3 and s.vel_ned_m_s[2] < -1.0  # accelerating up
     a_up = -s.acc_ned_m_s2[2]
     assert a_up == pytest.approx((0.65 - 0.5) / 0.5 * 9.8, rel=0.1)  # T/W 2: throttle is thrust
-    _stream(cli, 1.0, 0.30)
+    cli.stream_attitude(1.0, 0.30)
     s = mv.snapshot()
     assert s.acc_ned_m_s2[2] == pytest.approx((0.5 - 0.30) / 0.5 * 9.8, rel=0.1)
     # angle boost: a 20 deg bank with throttle 0.5 keeps the vertical force (ATC_ANGLE_BOOST=1)
-    _stream(cli, 1.0, 0.5, rot.from_euler(math.radians(20.0), 0.0, 0.0))
+    cli.stream_attitude(1.0, 0.5, rot.from_euler(math.radians(20.0), 0.0, 0.0))
     s = mv.snapshot()
     assert abs(s.acc_ned_m_s2[2]) < 0.5
     assert s.acc_ned_m_s2[1] == pytest.approx(9.8 * math.tan(math.radians(20.0)), rel=0.15)
@@ -77,16 +68,16 @@ def test_guided_thrust_is_climb_rate_without_bit3(ardu) -> None:
     mv, cli = ardu
     assert mv.param("GUID_OPTIONS") == 0
     _guided_armed(cli)
-    _stream(cli, 2.0, 0.7)  # (0.7 - 0.5) * 2 * WPNAV_SPEED_UP 2.5 m/s = 1.0 m/s up
+    cli.stream_attitude(2.0, 0.7)  # (0.7 - 0.5) * 2 * WPNAV_SPEED_UP 2.5 m/s = 1.0 m/s up
     s = mv.snapshot()
     assert s.vel_ned_m_s[2] == pytest.approx(-1.0, abs=0.2)
-    _stream(cli, 1.0, 0.5)  # 0.5 = hold altitude
+    cli.stream_attitude(1.0, 0.5)  # 0.5 = hold altitude
     s = mv.snapshot()
     assert abs(s.vel_ned_m_s[2]) < 0.15
     z_hold = s.pos_ned_m[2]
-    _stream(cli, 0.7, 0.5)
+    cli.stream_attitude(0.7, 0.5)
     assert abs(mv.snapshot().pos_ned_m[2] - z_hold) < 0.15
-    _stream(cli, 1.2, 0.3)  # (0.3 - 0.5) * 2 * WPNAV_SPEED_DN 1.5 m/s = 0.6 m/s down
+    cli.stream_attitude(1.2, 0.3)  # (0.3 - 0.5) * 2 * WPNAV_SPEED_DN 1.5 m/s = 0.6 m/s down
     assert mv.snapshot().vel_ned_m_s[2] == pytest.approx(0.6, abs=0.15)
 
 
@@ -94,9 +85,9 @@ def test_guid_timeout_levels_and_holds_altitude(ardu) -> None:
     mv, cli = ardu
     mv.set_param("GUID_TIMEOUT", 0.5)
     _guided_armed(cli)
-    _stream(cli, 1.5, 0.75)  # climb first
+    cli.stream_attitude(1.5, 0.75)  # climb first
     tilted = rot.from_euler(math.radians(15.0), 0.0, math.radians(30.0))
-    _stream(cli, 0.5, 0.5, tilted)
+    cli.stream_attitude(0.5, 0.5, tilted)
     assert math.degrees(rot.tilt_of(mv.snapshot().q_wxyz)) > 10.0
     # no more targets: levelling starts once GUID_TIMEOUT has passed (mock clock), not before
     end = time.monotonic() + 3.0
@@ -119,7 +110,7 @@ def test_non_unit_quaternion_and_throttle_ignore_are_rejected(ardu) -> None:
     mv.set_param("GUID_OPTIONS", 8)
     _guided_armed(cli)
     cli.received["STATUSTEXT"].clear()
-    _stream(cli, 0.5, 0.9, (1.01, 0.0, 0.0, 0.0))
+    cli.stream_attitude(0.5, 0.9, (1.01, 0.0, 0.0, 0.0))
     s = mv.snapshot()
     assert s.landed and s.thrust_n < 1.0
     texts = [m.text for _, m in cli.received["STATUSTEXT"]]

@@ -28,16 +28,6 @@ def px4():
     assert mv.error is None
 
 
-def _stream_attitude(cli: MiniClient, seconds: float, thrust: float, q=(1.0, 0.0, 0.0, 0.0)) -> float:
-    """Send attitude targets at 50 Hz for ``seconds``; returns the monotonic time of the last one."""
-    end = time.monotonic() + seconds
-    last = time.monotonic()
-    while time.monotonic() < end:
-        cli.attitude_target(q, thrust)
-        last = time.monotonic()
-        cli.pump(0.02)
-    return last
-
 
 def test_heartbeat_ack_addressing_and_offboard_needs_one_second_of_stream(px4) -> None:
     mv, cli = px4
@@ -46,7 +36,7 @@ def test_heartbeat_ack_addressing_and_offboard_needs_one_second_of_stream(px4) -
     assert cli.last["HEARTBEAT"].get_srcComponent() == 1
     ack = cli.command(400, 1.0)
     assert (ack.result, ack.target_system, ack.target_component) == (0, 255, 190)
-    _stream_attitude(cli, 0.3, 0.3)
+    cli.stream_attitude(0.3, 0.3)
     ack = cli.command(176, 1.0, 6.0)  # too early: streamed only 0.3 s
     assert ack.result == 1  # TEMPORARILY_REJECTED
     cli.pump(0.1)  # the STATUSTEXT follows the ACK
@@ -54,7 +44,7 @@ def test_heartbeat_ack_addressing_and_offboard_needs_one_second_of_stream(px4) -
         b"Offboard" in m.text.encode() if isinstance(m.text, str) else b"Offboard" in m.text
         for _, m in cli.received["STATUSTEXT"]
     )
-    _stream_attitude(cli, 0.9, 0.3)
+    cli.stream_attitude(0.9, 0.3)
     assert cli.command(176, 1.0, 6.0).result == 0
     hb = cli.wait_for("HEARTBEAT", 2.0, lambda m: m.custom_mode == OFFBOARD)
     assert hb.base_mode == 157
@@ -66,9 +56,9 @@ def test_offboard_loss_after_com_of_loss_t_goes_to_com_obl_rc_act(px4) -> None:
     mv.set_param("COM_OF_LOSS_T", 0.5)
     mv.set_param("COM_OBL_RC_ACT", 4)  # Land
     cli.command(400, 1.0)
-    _stream_attitude(cli, 1.2, 0.7)
+    cli.stream_attitude(1.2, 0.7)
     assert cli.command(176, 1.0, 6.0).result == 0
-    last_sent = _stream_attitude(cli, 1.0, 0.55)  # climbing, in offboard
+    last_sent = cli.stream_attitude(1.0, 0.55)  # climbing, in offboard
     assert mv.snapshot().mode == "OFFBOARD" and not mv.snapshot().landed
     while mv.snapshot().mode == "OFFBOARD" and time.monotonic() - last_sent < 3.0:
         time.sleep(0.005)
@@ -86,10 +76,10 @@ def test_messages_before_loss_keep_offboard(px4) -> None:
     """A 0.4 s gap (under COM_OF_LOSS_T = 1 s) is no loss."""
     mv, cli = px4
     cli.command(400, 1.0)
-    _stream_attitude(cli, 1.2, 0.6)
+    cli.stream_attitude(1.2, 0.6)
     assert cli.command(176, 1.0, 6.0).result == 0
     cli.pump(0.4)
-    _stream_attitude(cli, 0.3, 0.5)
+    cli.stream_attitude(0.3, 0.5)
     assert mv.snapshot().mode == "OFFBOARD"
 
 
