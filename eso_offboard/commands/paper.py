@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from eso_offboard.commands import add_set_option
+
 _DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "paper.yaml"
 
 
@@ -34,13 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--dt", type=float, default=0.001, metavar="S", help="control period (default 1 ms)")
     p.add_argument("--no-figures", action="store_true", help="write metrics.json only")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a config value (dotted key, YAML value), e.g. --set controller.eps_e_m=0.01",
-    )
+    add_set_option(p, "controller.eps_e_m=0.01")
     p.set_defaults(func=_run)
 
 

@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from eso_offboard.commands import add_set_option
+
 EXIT_OK = 0
 EXIT_USAGE = 2
 EXIT_NO_POSITION = 3
@@ -54,13 +56,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("files", nargs="+", metavar="FILE", help="log files (.tlog, .bin, .ulg)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--config", metavar="YAML", help="configuration file (default: built-in defaults)")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override one config value, e.g. --set replay.gap_reset_s=2 (YAML value syntax)",
-    )
+    add_set_option(p, "replay.gap_reset_s=2")
     p.add_argument("--sysid", type=int, metavar="N", help="tlog: replay system N (default: auto-detect)")
     p.add_argument(
         "--reference",

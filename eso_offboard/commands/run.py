@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from eso_offboard.commands import add_set_option
+
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "default.yaml"
 TRAJECTORIES = ("hover", "helix", "circle", "figure_eight", "waypoints")
 
@@ -32,13 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=DEFAULT_CONFIG if DEFAULT_CONFIG.exists() else None,
         help="YAML config (default configs/default.yaml of the source tree)",
     )
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a config value, e.g. --set runner.rate_hz=100 (YAML value syntax)",
-    )
+    add_set_option(p, "runner.rate_hz=100")
     p.add_argument("--trajectory", choices=TRAJECTORIES, help="override trajectory.kind")
     p.add_argument("--duration", type=float, help="tracking time in s (runner.duration_s)")
     p.add_argument("--engage", choices=("pilot", "auto"), help="who switches to OFFBOARD/GUIDED")
