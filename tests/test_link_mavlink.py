@@ -46,11 +46,23 @@ def _frame(seq: int) -> bytes:
 
 
 def test_r1_random_bytes_and_mutated_frames_never_raise_and_stay_bounded() -> None:
+    """The whole receive path (fast position path, pymavlink's parser, dispatch) on seeded random
+    bytes and mutated frames: 60 s under CI (QUALITY.md R1), 20 000 datagrams otherwise."""
+    import time
+
     rng = random.Random(1)
-    codec = Codec(1, 191, lambda b: None)
-    good = 0
-    sent_good = 0
-    for i in range(20000):
+    link = VehicleLink("udpin://127.0.0.1:0")
+    samples: list[object] = []
+    link.on_position = lambda s, t: samples.append(s)
+    hb = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+    link._on_bytes(hb.heartbeat_encode(2, 12, 0, 0, 0).pack(hb))  # identify the vehicle
+    assert link.target_system == 1
+    budget_s = 60.0 if os.environ.get("CI") else None
+    t_end = time.monotonic() + (budget_s or 0.0)
+    good = sent_good = i = 0
+    worst_s = 0.0
+    while (time.monotonic() < t_end) if budget_s else i < 20000:
+        i += 1
         kind = rng.random()
         if kind < 0.4:
             data = bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 300)))
@@ -62,10 +74,15 @@ def test_r1_random_bytes_and_mutated_frames_never_raise_and_stay_bounded() -> No
             else:
                 sent_good += 1
             data = bytes(data)
-        good += sum(1 for m in codec.feed(data) if m.get_type() == "LOCAL_POSITION_NED")
-        assert codec.mav.buf_len() <= MAX_RX_BUFFER_BYTES
-    assert codec.bad_frames > 1000
+        n = len(samples)
+        t0 = time.monotonic()
+        link._on_bytes(data)
+        worst_s = max(worst_s, time.monotonic() - t0)
+        good += len(samples) - n
+        assert link.codec.mav.buf_len() <= MAX_RX_BUFFER_BYTES
+    assert link.codec.bad_frames > 1000
     assert good >= 0.5 * sent_good  # garbage before a frame can swallow it, but most survive
+    assert worst_s < 0.5  # no stall: every datagram is handled at once, whatever it holds
 
 
 def test_guard_blocks_non_finite_and_out_of_limit_setpoints() -> None:
@@ -154,9 +171,7 @@ def test_loopback_identifies_vehicle_reads_params_and_guards_setpoints() -> None
     st.integers(1, 255),
 )
 def test_fast_position_path_decodes_what_pymavlink_decodes(t_ms, v, sysid):
-    from eso_offboard.link.mavlink import Codec, mavlink2
-
-    tx = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=1)
+    tx = mav2.MAVLink(None, srcSystem=sysid, srcComponent=1)
     frame = tx.local_position_ned_encode(t_ms, *v).pack(tx)
     codec = Codec(1, 191, lambda b: None)
     fast = codec.position_frame(frame)
