@@ -283,8 +283,10 @@ def test_r10_latency_reorder_duplicates_dropped_dt_positive_flight_stable(group_
     assert counts.get("out_of_order", 0) + counts.get("duplicate", 0) > 5, counts
     assert p.dts and min(p.dts) > 0.0
     # Stable, not precise: a constant 50 ms delay is invisible to the sample dating (it only sees
-    # jitter), so the loop acts on 50 ms old positions (measured: ~0.2 m RMS, 0.4 m max in hover).
-    assert r.steady_offset_m < 0.05 and r.max_pos_err_m < 0.6
+    # jitter), so the loop acts on 50 ms old positions (measured: 0.18-0.29 m RMS, 0.4 m max in
+    # hover). The mean of that oscillation over the last 5 s scatters by a few cm (measured
+    # 0.027-0.056 m), so the bias bound has margin: a drifting or diverging flight exceeds both.
+    assert r.steady_offset_m < 0.15 and r.max_pos_err_m < 0.6, (r.steady_offset_m, r.summary())
 
 
 def test_r9_exception_hands_back_once_and_stops(group_b) -> None:  # type: ignore[no-untyped-def]
