@@ -399,33 +399,41 @@ class VehicleLink:
         self, command: int, params: tuple[float, ...], timeout_s: float = 1.0, retries: int = 3
     ) -> int | None:
         """COMMAND_LONG with retries; the MAV_RESULT of the ack, or None without an answer."""
-        for _ in range(retries):
-            fut: asyncio.Future[int] = asyncio.get_running_loop().create_future()
-            self._acks[command] = fut
-            self.send_command(command, params)
-            try:
-                return await asyncio.wait_for(fut, timeout_s)
-            except TimeoutError:
-                continue
-            finally:
-                self._acks.pop(command, None)
-        return None
+        return await self._request(
+            self._acks, command, lambda: self.send_command(command, params), timeout_s, retries
+        )
 
     async def read_param(self, name: str, timeout_s: float = 1.0, retries: int = 3) -> float | None:
-        for _ in range(retries):
-            fut: asyncio.Future[float] = asyncio.get_running_loop().create_future()
-            self._params[name] = fut
+        def send() -> None:
+            mav = self.codec.mav
             self._send(
-                self.codec.mav.param_request_read_encode(
+                mav.param_request_read_encode(
                     self.target_system or 1, self.target_component, name.encode(), -1
                 )
             )
+
+        return await self._request(self._params, name, send, timeout_s, retries)
+
+    @staticmethod
+    async def _request(
+        pending: dict[Any, asyncio.Future[Any]],
+        key: Any,
+        send: Callable[[], None],
+        timeout_s: float,
+        retries: int,
+    ) -> Any:
+        """Send, then wait up to ``timeout_s`` for ``_dispatch`` to resolve ``pending[key]``;
+        ``retries`` tries in all; None without an answer."""
+        for _ in range(retries):
+            fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
+            pending[key] = fut
+            send()
             try:
                 return await asyncio.wait_for(fut, timeout_s)
             except TimeoutError:
                 continue
             finally:
-                self._params.pop(name, None)
+                pending.pop(key, None)
         return None
 
     async def set_message_interval(self, msg_id: int, rate_hz: float) -> int | None:

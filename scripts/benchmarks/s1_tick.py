@@ -1,6 +1,6 @@
 """QUALITY.md S1: one control tick against pymavlink I/O, measured in the same run.
 
-The tick is ``ControlPipeline.step`` as the live runner calls it: Hölder ESO (8) over one
+The tick is ``ControlPipeline.step`` (the library's one-call tick): Hölder ESO (8) over one
 period (4 ms, 250 Hz: one sub-step with the default 5 ms rule), controller (23), saturation,
 force-to-setpoint, helix (24) reference; configs/paper.yaml gains on a 2 kg vehicle with the
 default thrust range and a 35 deg tilt limit. Inputs follow the helix with a 1 cm / 5 cm/s
