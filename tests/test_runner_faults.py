@@ -273,7 +273,10 @@ def test_r13_wall_clock_steps_do_not_trip_any_watchdog(group_b) -> None:  # type
     assert r.exit_code == EXIT_OK and not r.messages
     assert r.runner.handback_requests == 1  # only the end of the trajectory
     gaps = [b[0] - a[0] for a, b in zip(p.sends, p.sends[1:], strict=False)]
-    assert max(gaps) < 0.05
+    # A misfiring watchdog stops the stream for good (stale position: 0.2 s, then hand-back) or
+    # disengages (asserted above); a VM stall of the whole process can delay a few setpoints by
+    # up to ~0.1 s (S3 measured such stalls), which is not a misfire. So: below the stale limit.
+    assert max(gaps) < 0.2, max(gaps)
 
 
 def test_r10_latency_reorder_duplicates_dropped_dt_positive_flight_stable(group_b) -> None:  # type: ignore[no-untyped-def]
