@@ -43,11 +43,49 @@ on ``h``; accuracy does: the effective bandwidth of (12) at error scale ``r`` is
 ``22 r^(alpha-1)`` rad/s for the paper's gains, and ``h`` at or below ~5 ms keeps the implicit
 step's damping error small for errors above a centimetre. The default ``max_substep_s = 5 ms``
 gives one sub-step at 250 Hz and four at 50 Hz.
+
+Bounded Hölder gain (``ball_m = r0``)
+-------------------------------------
+In (8) the injection gains ``|psi|^(alpha-1)`` and ``|psi|^(2alpha-2)`` grow without bound as
+``psi -> 0``; linearised at error scale ``r`` the error system (12) has its poles at
+``r^(alpha-1)`` times the roots of ``s^2 + (k1+k2) s + kappa k3``, natural frequency
+``omega(r) = sqrt(kappa k3) r^(alpha-1)``. A loop whose applied force lags the modelled one by
+``tau_u`` (motor lag, sample delay, half a sample period) supports a bandwidth of order
+``1/tau_u`` only, so at the amplitude ``r*`` where ``omega(r*) ~ 1/tau_u`` the unbounded gain
+settles into a limit cycle. With ``r0 > 0`` the norm is regularised as the controller
+regularises its own (a square added under the power)::
+
+    gamma(psi) = (|psi|^2 + r0^2)^((alpha-1)/2)
+    eta^'   = mu^ + k1 gamma psi
+    mu^'    = sigma^ + g + tau/M + mu~/kappa + (k2/kappa) gamma psi
+    sigma^' = k3 gamma^2 psi
+
+For ``|psi| >> r0`` this is (8) (finite-time convergence towards the ball, Theorem 3 on the
+homogeneous approximation at infinity, degree ``alpha-1``); for ``|psi| << r0`` it is linear
+with the fixed bandwidth ``omega(r0)`` (the homogeneous approximation at 0 has degree 0: the
+field is homogeneous in the bi-limit sense). ``V = (k3/kappa) W(psi) + |sigma~|^2/2`` with
+``W' (r) = gamma(r)^2 r`` generalises (13) and keeps ``V' = -(k3/kappa)(k1+k2) gamma^3 |psi|^2
+<= 0``. ``r0 = 0`` is (8) exactly. The step above is unchanged: the frozen gain is
+``gamma(psi_pred)``.
+
+Applied-force model (``input_lag_s``, ``input_delay_s``)
+-------------------------------------------------------
+The loop passes the commanded thrust (along the measured attitude) as ``tau/M``; the vehicle
+realises its magnitude through the motor lag, and a sample reaches the loop some time after the
+state it carries, so the interval the loop closes at its arrival ends that much after the
+measured one. :meth:`HolderESO.model_input` turns the input into the acceleration actually
+applied over the measured interval (delayed window, first-order lag on the magnitude). The
+mismatch between applied and modelled force is what (7) would otherwise lump into ``sigma``,
+and ``sigma^`` fed back through the controller closes a loop around the lag; with the model,
+only the residual mismatch remains. See :func:`gains_for_loop` for the rule tying both to the
+loop.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -66,9 +104,48 @@ class ESOParams:
     k3: float = bounded(100.0, gt=0.0, doc="disturbance injection gain")
     max_substep_s: float = bounded(0.005, gt=0.0, doc="longest integration sub-step (s)")
     max_substeps: int = bounded(16, ge=1, doc="cap on sub-steps per update")
+    ball_m: float = bounded(0.0, ge=0.0, doc="r0: radius of the linear ball |psi| < r0 (m); 0 = paper")
+    input_lag_s: float = bounded(0.0, ge=0.0, doc="first-order lag of the thrust magnitude in tau/M (s)")
+    input_delay_s: float = bounded(0.0, ge=0.0, le=1.0, doc="age of a sample at its arrival (s)")
 
     def __post_init__(self) -> None:
         check_params(self)
+
+
+def gains_for_loop(
+    motor_lag_s: float,
+    delay_s: float,
+    sample_period_s: float,
+    base: ESOParams | None = None,
+    ball_m: float = 0.02,
+    beta: float = 1.0,
+) -> ESOParams:
+    """Gains for a loop with motor lag ``motor_lag_s``, sample delay ``delay_s`` and sample
+    period ``sample_period_s``, from the shape of ``base`` (its ``alpha``, ``kappa`` and the
+    ratios ``k1 : k2 : sqrt(k3)``).
+
+    Rule: the linear bandwidth inside the ball is ``omega0 = beta / tau_u`` with
+    ``tau_u = motor_lag + delay + period / 2`` (the lag the controller sees between a force
+    and its measurement); the gains are the base gains time-scaled by ``c`` (``k1, k2`` times
+    ``c``, ``k3`` times ``c^2``, which scales every frequency of (12) by ``c``) with ``c`` such
+    that ``omega(r0) = c sqrt(kappa k3) r0^(alpha-1) = omega0``. The ESO input models the
+    nominal lag and delay (``input_lag_s = motor_lag_s``, ``input_delay_s = delay_s``).
+    """
+    b = base if base is not None else ESOParams()
+    if not (motor_lag_s >= 0.0 and delay_s >= 0.0 and sample_period_s > 0.0 and ball_m > 0.0 and beta > 0.0):
+        raise ParamError("gains_for_loop", "need lags >= 0, sample_period_s > 0, ball_m > 0, beta > 0")
+    tau_u = motor_lag_s + delay_s + 0.5 * sample_period_s
+    omega0 = beta / tau_u
+    c = omega0 / (math.sqrt(b.kappa * b.k3) * ball_m ** (b.alpha - 1.0))
+    return dataclasses.replace(
+        b,
+        k1=b.k1 * c,
+        k2=b.k2 * c,
+        k3=b.k3 * c * c,
+        ball_m=ball_m,
+        input_lag_s=motor_lag_s,
+        input_delay_s=delay_s,
+    )
 
 
 def holder_power(v: Sequence[float], beta: float) -> Vec3:
@@ -78,6 +155,16 @@ def holder_power(v: Sequence[float], beta: float) -> Vec3:
     if n2 == 0.0:
         return ZERO3
     f = n2 ** (0.5 * (beta - 1.0))
+    return (f * x, f * y, f * z)
+
+
+def bounded_holder_power(v: Sequence[float], beta: float, r0: float) -> Vec3:
+    """``(|v|^2 + r0^2)^((beta-1)/2) v``: :func:`holder_power` for ``r0 = 0``, linear (gain
+    ``r0^(beta-1)``) for ``|v| << r0``, ``|v|^(beta-1) v`` for ``|v| >> r0``."""
+    if r0 <= 0.0:
+        return holder_power(v, beta)
+    x, y, z = v[0], v[1], v[2]
+    f = (x * x + y * y + z * z + r0 * r0) ** (0.5 * (beta - 1.0))
     return (f * x, f * y, f * z)
 
 
@@ -104,6 +191,9 @@ class HolderESO:
         "_pe",
         "_pm",
         "_k",
+        "_hist",
+        "_lag_mag",
+        "_model_on",
     )
 
     def __init__(self, params: ESOParams | None = None, gravity_m_s2: float = 9.8) -> None:
@@ -115,8 +205,9 @@ class HolderESO:
         # per-update constants, computed once: kappa, 1/kappa, k1+k2, k3, k2/kappa, (alpha-1)/2, ...
         self._k = (
             p.kappa, 1.0 / p.kappa, p.k1 + p.k2, p.k3, p.k2 / p.kappa, 0.5 * (p.alpha - 1.0),
-            p.max_substep_s, p.max_substeps, self.gravity_m_s2,
+            p.max_substep_s, p.max_substeps, self.gravity_m_s2, p.ball_m * p.ball_m,
         )  # fmt: skip
+        self._model_on = p.input_lag_s > 0.0 or p.input_delay_s > 0.0
         self.reset()
 
     def reset(self) -> None:
@@ -127,6 +218,8 @@ class HolderESO:
         self._sx = self._sy = self._sz = 0.0
         self._pe: Vec3 = ZERO3
         self._pm: Vec3 = ZERO3
+        self._hist: deque[tuple[float, float, float, float]] = deque()
+        self._lag_mag: float | None = None
 
     def initialize(
         self, pos_ned_m: Sequence[float], vel_ned_m_s: Sequence[float], sigma_m_s2: Sequence[float] = ZERO3
@@ -139,7 +232,62 @@ class HolderESO:
         self._mx, self._my, self._mz = m
         self._sx, self._sy, self._sz = s
         self._pe, self._pm = e, m
+        self._hist.clear()
+        self._lag_mag = None
         self.initialized = True
+
+    def model_input(self, dt_s: float, accel_input_ned_m_s2: Sequence[float]) -> Vec3:
+        """The acceleration the vehicle applied over the interval, from the input over it.
+
+        ``input_delay_s``: the window is taken that much earlier in the input history (a
+        sample's measurement interval ends ``input_delay_s`` before the update that carries it;
+        before the history starts the oldest input stands). ``input_lag_s``: the magnitude goes
+        through a first-order lag (the motor response); the mean over the interval of the
+        lagged magnitude, exact for a piecewise-constant input, scales the vector. Both 0: the
+        input unchanged. Called once per :meth:`update`; it advances the input history.
+        """
+        p = self.params
+        ux, uy, uz = accel_input_ned_m_s2
+        d = p.input_delay_s
+        if d > 0.0:
+            hist = self._hist
+            hist.append((dt_s, ux, uy, uz))
+            lo, hi = d, d + dt_s  # the window, in time before the end of this interval
+            acc = [0.0, 0.0, 0.0]
+            back = 0.0
+            covered = 0.0
+            for hdt, hx, hy, hz in reversed(hist):
+                a, b = max(lo, back), min(hi, back + hdt)
+                if b > a:
+                    w = b - a
+                    acc[0] += w * hx
+                    acc[1] += w * hy
+                    acc[2] += w * hz
+                    covered += w
+                back += hdt
+                if back >= hi:
+                    break
+            if covered < dt_s:  # before the history: the oldest input
+                w = dt_s - covered
+                _, hx, hy, hz = hist[0]
+                acc[0] += w * hx
+                acc[1] += w * hy
+                acc[2] += w * hz
+            ux, uy, uz = acc[0] / dt_s, acc[1] / dt_s, acc[2] / dt_s
+            total = sum(h[0] for h in hist)
+            while len(hist) > 1 and total - hist[0][0] >= hi:
+                total -= hist.popleft()[0]
+        tau = p.input_lag_s
+        if tau > 0.0:
+            mag = math.sqrt(ux * ux + uy * uy + uz * uz)
+            m0 = mag if self._lag_mag is None else self._lag_mag
+            a = math.exp(-dt_s / tau)
+            mean = mag + (m0 - mag) * (tau / dt_s) * (1.0 - a)
+            self._lag_mag = mag + (m0 - mag) * a
+            if mag > 0.0:
+                k = mean / mag
+                ux, uy, uz = ux * k, uy * k, uz * k
+        return (ux, uy, uz)
 
     def update(
         self,
@@ -165,7 +313,9 @@ class HolderESO:
         if not self.initialized:
             self.initialize((ex1, ey1, ez1), (mx1, my1, mz1))
             return
-        kap, ik, ksum, k3, k2k, gexp, max_h, max_n, grav = self._k
+        kap, ik, ksum, k3, k2k, gexp, max_h, max_n, grav, r0sq = self._k
+        if self._model_on:
+            ux, uy, uz = self.model_input(dt_s, (ux, uy, uz))
         n = math.ceil(dt_s / max_h)
         if n > max_n:
             n = max_n
@@ -202,11 +352,11 @@ class HolderESO:
             px = ex + kap * mx - a_x - kap * b_x - h * (mx - 0.5 * dmx) - hk * (c_x + ux1)
             py = ey + kap * my - a_y - kap * b_y - h * (my - 0.5 * dmy) - hk * (c_y + uy1)
             pz = ez + kap * mz - a_z - kap * b_z - h * (mz - 0.5 * dmz) - hk * (c_z + uz1)
-            n2 = px * px + py * py + pz * pz
+            n2 = px * px + py * py + pz * pz + r0sq
             if n2 == 0.0:
                 gam = 0.0
             else:
-                gam = n2**gexp  # |psi_pred|^(alpha-1)
+                gam = n2**gexp  # (|psi_pred|^2 + r0^2)^((alpha-1)/2)
                 f = 1.0 / (1.0 + hK * gam + c3 * gam * gam)
                 px *= f
                 py *= f
@@ -238,8 +388,8 @@ class HolderESO:
         eh, mh, sh = self.pos_ned_m, self.vel_ned_m_s, self.sigma_m_s2
         g = (0.0, 0.0, self.gravity_m_s2)
         psi = tuple(e[i] - eh[i] + p.kappa * (m[i] - mh[i]) for i in range(3))
-        h1 = holder_power(psi, p.alpha)
-        h2 = holder_power(psi, 2.0 * p.alpha - 1.0)
+        h1 = bounded_holder_power(psi, p.alpha, p.ball_m)
+        h2 = bounded_holder_power(psi, 2.0 * p.alpha - 1.0, p.ball_m)
         deta = tuple(mh[i] + p.k1 * h1[i] for i in range(3))
         dmu = tuple(sh[i] + g[i] + u[i] + (m[i] - mh[i]) / p.kappa + p.k2 / p.kappa * h1[i] for i in range(3))
         dsig = tuple(p.k3 * h2[i] for i in range(3))

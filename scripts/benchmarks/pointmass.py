@@ -175,7 +175,8 @@ def fly(
         if started and k % n_timer == 0:
             command(t, False)
         if started and k % 10 == 0:
-            ref = loop.trajectory.sample(t).pos_ned_m if hasattr(loop, "trajectory") and loop.trajectory else origin
+            traj = getattr(loop, "trajectory", None)
+            ref = traj.sample(t).pos_ned_m if traj is not None else origin
             out.t_s.append(t)
             out.err_ned_m.append((pos[0] - ref[0], pos[1] - ref[1], pos[2] - ref[2]))
         # physics: lags towards the held setpoint, then semi-implicit Euler
@@ -210,7 +211,9 @@ def config(kind: str = "holder", overrides: dict[str, Any] | None = None, path: 
 ISSUE_ROWS = [(0.040, 0.0), (0.040, 1.0), (0.072, 0.0), (0.072, 1.0)]
 
 
-def table(overrides: dict[str, Any] | None = None, rows: list[tuple[float, float]] = ISSUE_ROWS) -> list[dict[str, float]]:
+def table(
+    overrides: dict[str, Any] | None = None, rows: list[tuple[float, float]] = ISSUE_ROWS
+) -> list[dict[str, float]]:
     """The issue-9 point-mass table (hover from 1 cm low, RMS |z error| over [6, 12] s, m)."""
     res = []
     for tau_m, d in rows:
