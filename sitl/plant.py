@@ -53,6 +53,35 @@ class Disturbance:
         self.cfg = d
         self._rng = random.Random(seed)
         self._gust: list[float] = [0.0, 0.0, 0.0]
+        self._wind_gust: list[float] = [0.0, 0.0, 0.0]
+
+    def wind_ned_m_s(self, t_s: float | None, dt_s: float) -> Vec3:
+        """The air velocity: the constant wind plus the OU gust (advanced by ``dt_s`` when armed)."""
+        d = self.cfg
+        wx, wy, wz = d.wind_ned_m_s
+        if d.wind_gust_std_m_s > 0.0 and t_s is not None:
+            a = math.exp(-dt_s / d.wind_gust_time_constant_s)
+            b = d.wind_gust_std_m_s * math.sqrt(1.0 - a * a)
+            g = self._wind_gust
+            for i in range(3):
+                g[i] = a * g[i] + b * self._rng.gauss(0.0, 1.0)
+            wx, wy, wz = wx + g[0], wy + g[1], wz + g[2]
+        return (wx, wy, wz)
+
+    def mass_scale(self, t_s: float | None) -> float:
+        """True mass over the profile's: the payload step (1 before it, and while disarmed)."""
+        d = self.cfg
+        if d.payload_step_frac != 0.0 and t_s is not None and t_s >= d.payload_step_t_s:
+            return 1.0 + d.payload_step_frac
+        return 1.0
+
+    def thrust_scale(self, t_s: float | None) -> float:
+        """Realised over modelled thrust: the constant scale times the battery sag."""
+        d = self.cfg
+        k = d.thrust_scale
+        if d.thrust_sag_frac > 0.0 and t_s is not None:
+            k *= 1.0 - d.thrust_sag_frac * min(1.0, t_s / d.thrust_sag_s)
+        return k
 
     def force_ned_n(self, t_s: float | None, dt_s: float) -> Vec3:
         """The force at disturbance time ``t_s``; None (disarmed) = no external force."""
@@ -143,7 +172,8 @@ class Plant:
         tx, ty, tz = -s.thrust_n * bz[0], -s.thrust_n * bz[1], -s.thrust_n * bz[2]
         # --- aerodynamic drag relative to the air, and the external disturbance ---
         vx, vy, vz = s.vel_ned_m_s
-        wx, wy, wz = p.disturbance.wind_ned_m_s
+        dist = self.disturbance
+        wx, wy, wz = dist.wind_ned_m_s(dist_t_s, dt_s)
         ax_, ay_, az_ = vx - wx, vy - wy, vz - wz
         cl, cq = p.drag_linear_n_s_m, p.drag_quadratic_n_s2_m2
         air = math.sqrt(ax_ * ax_ + ay_ * ay_ + az_ * az_)
@@ -155,12 +185,19 @@ class Plant:
         fd = self.disturbance.force_ned_n(dist_t_s, dt_s)
         s.dist_t_s = dist_t_s
         m, g = p.mass_kg, p.gravity_m_s2
-        # sigma = everything but gravity, thrust and ground reaction, per unit mass;
+        km, kt = dist.mass_scale(dist_t_s), dist.thrust_scale(dist_t_s)
+        # sigma = everything but gravity, the modelled thrust and the ground reaction, per unit of
+        # the profile's mass (a payload or a thrust scale shows in it as the model error it is);
         # tau_d := M sigma + C mu so that sigma = (tau_d - C mu) / M exactly (paper (7)).
-        sig = ((drag[0] + fd[0]) / m, (drag[1] + fd[1]) / m, (drag[2] + fd[2]) / m)
+        mt = m * km
+        acc = [
+            (drag[0] + fd[0] + kt * tx) / mt,
+            (drag[1] + fd[1] + kt * ty) / mt,
+            g + (drag[2] + fd[2] + kt * tz) / mt,
+        ]
+        sig = (acc[0] - tx / m, acc[1] - ty / m, acc[2] - g - tz / m)
         s.sigma_ned_m_s2 = sig
         s.dist_force_ned_n = (m * sig[0] + cl[0] * vx, m * sig[1] + cl[1] * vy, m * sig[2] + cl[2] * vz)
-        acc = [sig[0] + tx / m, sig[1] + ty / m, g + sig[2] + tz / m]
         # --- ground contact (z = 0 is the ground; NED z down) ---
         px, py, pz = s.pos_ned_m
         if s.on_ground:

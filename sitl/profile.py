@@ -1,7 +1,8 @@
 """Vehicle profiles for the mock: plant, sensor and disturbance settings, loaded from YAML.
 
 A profile is a YAML mapping; every key is optional and defaults to the ``realistic`` values
-below. Bundled profiles live in ``sitl/profiles/`` (``realistic``, ``ideal``). Unknown keys, wrong
+below. Bundled profiles live in ``sitl/profiles/``: ``realistic`` (the 2 kg quad), ``ideal``, and the
+vehicle classes ``micro``, ``quad250``, ``quad2kg``, ``hexa8kg``. Unknown keys, wrong
 types and out-of-range values raise :class:`ProfileError` naming the file and the dotted key.
 """
 
@@ -32,6 +33,7 @@ class SensorProfile:
     pos_noise_m: float = 0.01  # standard deviation per axis
     vel_noise_m_s: float = 0.05
     latency_s: float = 0.0  # age of a sample when it is published
+    latency_jitter_s: float = 0.0  # plus a seeded uniform [0, jitter] extra age (order kept)
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,11 @@ class DisturbanceProfile:
     time since the latest arming. ``constant_n``: a fixed force (N, NED). ``wind_ned_m_s``: air
     velocity; the drag acts on the velocity relative to the air. ``gust_std_n`` /
     ``gust_time_constant_s``: a seeded Ornstein-Uhlenbeck force per axis.
+    ``wind_gust_std_m_s`` / ``wind_gust_time_constant_s``: a seeded Ornstein-Uhlenbeck gust on
+    the wind velocity per axis (acting through the drag). ``payload_step_frac``: the mass grows
+    by this fraction at disturbance time ``payload_step_t_s``. ``thrust_scale``: the realised
+    thrust is this times the motor curve's (a hover-thrust error); ``thrust_sag_frac``: it falls
+    linearly by this fraction over ``thrust_sag_s`` after arming (battery sag).
     """
 
     paper: bool = False
@@ -50,6 +57,13 @@ class DisturbanceProfile:
     wind_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
     gust_std_n: float = 0.0
     gust_time_constant_s: float = 1.0
+    wind_gust_std_m_s: float = 0.0
+    wind_gust_time_constant_s: float = 2.0
+    payload_step_frac: float = 0.0
+    payload_step_t_s: float = 0.0
+    thrust_scale: float = 1.0
+    thrust_sag_frac: float = 0.0
+    thrust_sag_s: float = 60.0
 
 
 @dataclass(frozen=True)
@@ -111,6 +125,14 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "paper_scale": (None, None),
     "gust_std_n": (0.0, None),
     "gust_time_constant_s": (1e-3, None),
+    "latency_jitter_s": (0.0, 1.0),
+    "wind_gust_std_m_s": (0.0, None),
+    "wind_gust_time_constant_s": (1e-3, None),
+    "payload_step_frac": (-0.5, 5.0),
+    "payload_step_t_s": (0.0, None),
+    "thrust_scale": (0.1, 10.0),
+    "thrust_sag_frac": (0.0, 0.9),
+    "thrust_sag_s": (1e-3, None),
 }
 
 

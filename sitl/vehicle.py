@@ -336,7 +336,12 @@ class MockVehicle:
                 pn, vn = sensor.pos_noise_m, sensor.vel_noise_m_s
                 pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
                 vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
-                self._pending.append((t + sensor.latency_s, t, pos, vel))  # type: ignore[arg-type]
+                pub = t + sensor.latency_s
+                if sensor.latency_jitter_s > 0.0:  # seeded extra age, never overtaking the previous
+                    pub += self._rng.uniform(0.0, sensor.latency_jitter_s)
+                    if self._pending:
+                        pub = max(pub, self._pending[-1][0])
+                self._pending.append((pub, t, pos, vel))  # type: ignore[arg-type]
             if self.recorder is not None and t >= self._next_truth_s:
                 self._next_truth_s += truth_dt
                 self._truth_row(t)
