@@ -27,6 +27,8 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "s2": ("s2_latency.py", "S2: LOCAL_POSITION_NED in -> SET_ATTITUDE_TARGET out, against the mock"),
     "s3": ("s3_loop.py", "S3: the 250 Hz loop against the mock: jitter, gaps, CPU"),
     "s4": ("s4_replay.py", "S4: tlog replay vs a bare pymavlink.mavutil pass"),
+    "robustness": ("robustness.py", "Issue 9: vehicle x scenario x trajectory x variant against the mock"),
+    "pointmass": ("pointmass.py", "Issue 9: offline point mass with motor lag and sample delay (no mock)"),
 }
 
 

@@ -119,22 +119,30 @@ def gains_for_loop(
     base: ESOParams | None = None,
     ball_m: float = 0.02,
     beta: float = 1.0,
+    delay_margin_s: float = 0.0,
 ) -> ESOParams:
     """Gains for a loop with motor lag ``motor_lag_s``, sample delay ``delay_s`` and sample
     period ``sample_period_s``, from the shape of ``base`` (its ``alpha``, ``kappa`` and the
     ratios ``k1 : k2 : sqrt(k3)``).
 
     Rule: the linear bandwidth inside the ball is ``omega0 = beta / tau_u`` with
-    ``tau_u = motor_lag + delay + period / 2`` (the lag the controller sees between a force
-    and its measurement); the gains are the base gains time-scaled by ``c`` (``k1, k2`` times
+    ``tau_u = motor_lag + delay + delay_margin + period / 2`` (the lag between a force and its
+    measurement, with ``delay_margin_s`` for a delay that may exceed the nominal one); the gains are the base gains time-scaled by ``c`` (``k1, k2`` times
     ``c``, ``k3`` times ``c^2``, which scales every frequency of (12) by ``c``) with ``c`` such
     that ``omega(r0) = c sqrt(kappa k3) r0^(alpha-1) = omega0``. The ESO input models the
     nominal lag and delay (``input_lag_s = motor_lag_s``, ``input_delay_s = delay_s``).
     """
     b = base if base is not None else ESOParams()
-    if not (motor_lag_s >= 0.0 and delay_s >= 0.0 and sample_period_s > 0.0 and ball_m > 0.0 and beta > 0.0):
+    if not (
+        motor_lag_s >= 0.0
+        and delay_s >= 0.0
+        and delay_margin_s >= 0.0
+        and sample_period_s > 0.0
+        and ball_m > 0.0
+        and beta > 0.0
+    ):
         raise ParamError("gains_for_loop", "need lags >= 0, sample_period_s > 0, ball_m > 0, beta > 0")
-    tau_u = motor_lag_s + delay_s + 0.5 * sample_period_s
+    tau_u = motor_lag_s + delay_s + delay_margin_s + 0.5 * sample_period_s
     omega0 = beta / tau_u
     c = omega0 / (math.sqrt(b.kappa * b.k3) * ball_m ** (b.alpha - 1.0))
     return dataclasses.replace(

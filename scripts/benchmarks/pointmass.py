@@ -109,6 +109,7 @@ def fly(
     start_offset_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.01),
     sigma: Callable[[float, tuple[float, float, float]], tuple[float, float, float]] | None = None,
     trajectory: Any = None,
+    known_latency_s: float = 0.0,
 ) -> Flight:
     """Fly a hover at the origin (or ``trajectory``, anchored there) from ``start_offset_ned_m``."""
     loop = _build_loop(cfg)
@@ -159,6 +160,7 @@ def fly(
                 sp = loop.on_sample(s, t, restart=not started, defer_observer=True)
             else:
                 loop.on_sample(s, t, restart=not started)
+                loop.sample_t_s -= known_latency_s  # the loop's dating, told the latency
                 sp = None
             if not started:
                 if trajectory is None:

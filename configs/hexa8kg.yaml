@@ -1,0 +1,45 @@
+# Vehicle-class defaults for an 8 kg hexacopter: sitl/profiles/hexa8kg.yaml has the numbers and
+# their sources (mass 8 kg, thrust-to-weight 1.6, motor lag 90 ms, attitude lag 0.2 s,
+# LOCAL_POSITION_NED 20 ms late). The observer gains follow the rule in
+# eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,
+# alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.02 m is
+# 1 / tau_u, tau_u = motor lag + latency + 30 ms margin + half the 20 ms sample period
+# = 150 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
+# baseline gets 0.8 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
+# e = 0, s = 0: the finite-time controller's own limit cycle at mm scale goes away).
+vehicle:
+  mass_kg: 8
+  hover_thrust: 0.6250
+  thrust_min: 0.05
+  thrust_max: 1.0
+observer:
+  kind: holder
+  holder:
+    alpha: 0.8
+    kappa: 5.0
+    k1: 0.9641
+    k2: 2.8923
+    k3: 1.8589
+    ball_m: 0.02
+    input_lag_s: 0.09
+    input_delay_s: 0.02
+  linear:
+    bandwidth_rad_s: 5.33
+controller:
+  p: 1.2
+  p_diag: [1.5, 1.5, 1.5]
+  lam: 1
+  eps_e_m: 0.05
+  eps_s: 0.2
+limits:
+  max_tilt_deg: 30
+trajectory:
+  kind: helix
+  radius_m: 5
+  omega_rad_s: 0.7
+  climb_rate_m_s: 0.5
+runner:
+  rate_hz: 250.0
+  eso_input: applied     # commanded thrust along the measured attitude
+  ref_lead_s: 0.29      # feed-forward acceleration ahead by the attitude + motor lag
+  ramp_s: 3.0

@@ -1,0 +1,45 @@
+# Vehicle-class defaults for a 250 g-class quadrotor: sitl/profiles/quad250.yaml has the numbers and
+# their sources (mass 0.25 kg, thrust-to-weight 3.5, motor lag 25 ms, attitude lag 0.06 s,
+# LOCAL_POSITION_NED 10 ms late). The observer gains follow the rule in
+# eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,
+# alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.02 m is
+# 1 / tau_u, tau_u = motor lag + latency + 30 ms margin + half the 20 ms sample period
+# = 75 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
+# baseline gets 0.8 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
+# e = 0, s = 0: the finite-time controller's own limit cycle at mm scale goes away).
+vehicle:
+  mass_kg: 0.25
+  hover_thrust: 0.2857
+  thrust_min: 0.05
+  thrust_max: 1.0
+observer:
+  kind: holder
+  holder:
+    alpha: 0.8
+    kappa: 5.0
+    k1: 1.9282
+    k2: 5.7845
+    k3: 7.4357
+    ball_m: 0.02
+    input_lag_s: 0.025
+    input_delay_s: 0.01
+  linear:
+    bandwidth_rad_s: 10.67
+controller:
+  p: 1.2
+  p_diag: [3, 3, 3]
+  lam: 1.5
+  eps_e_m: 0.05
+  eps_s: 0.2
+limits:
+  max_tilt_deg: 45
+trajectory:
+  kind: helix
+  radius_m: 2
+  omega_rad_s: 1
+  climb_rate_m_s: 0.5
+runner:
+  rate_hz: 250.0
+  eso_input: applied     # commanded thrust along the measured attitude
+  ref_lead_s: 0.085      # feed-forward acceleration ahead by the attitude + motor lag
+  ramp_s: 3.0

@@ -1,0 +1,45 @@
+# Vehicle-class defaults for a 2 kg quadrotor (the mock's realistic profile): sitl/profiles/quad2kg.yaml has the numbers and
+# their sources (mass 2 kg, thrust-to-weight 2, motor lag 50 ms, attitude lag 0.1 s,
+# LOCAL_POSITION_NED 20 ms late). The observer gains follow the rule in
+# eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,
+# alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.02 m is
+# 1 / tau_u, tau_u = motor lag + latency + 30 ms margin + half the 20 ms sample period
+# = 110 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
+# baseline gets 0.8 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
+# e = 0, s = 0: the finite-time controller's own limit cycle at mm scale goes away).
+vehicle:
+  mass_kg: 2
+  hover_thrust: 0.5000
+  thrust_min: 0.05
+  thrust_max: 1.0
+observer:
+  kind: holder
+  holder:
+    alpha: 0.8
+    kappa: 5.0
+    k1: 1.3147
+    k2: 3.9440
+    k3: 3.4567
+    ball_m: 0.02
+    input_lag_s: 0.05
+    input_delay_s: 0.02
+  linear:
+    bandwidth_rad_s: 7.27
+controller:
+  p: 1.2
+  p_diag: [3, 3, 3]
+  lam: 1.5
+  eps_e_m: 0.05
+  eps_s: 0.2
+limits:
+  max_tilt_deg: 35
+trajectory:
+  kind: helix
+  radius_m: 5
+  omega_rad_s: 1
+  climb_rate_m_s: 0.5
+runner:
+  rate_hz: 250.0
+  eso_input: applied     # commanded thrust along the measured attitude
+  ref_lead_s: 0.15      # feed-forward acceleration ahead by the attitude + motor lag
+  ramp_s: 3.0

@@ -1,0 +1,372 @@
+"""Robustness matrix: vehicle x scenario x trajectory x variant x seed, flown against the mock.
+
+Each cell is one real-time flight of the live runner against the in-process mock
+(``eso_offboard.runner.mockflight.fly_mock``, PX4 personality), scored with the mock's true
+state over the second half of the trajectory. No paper-phase alignment.
+
+- vehicles: the bundled profiles ``micro``, ``quad250``, ``quad2kg``, ``hexa8kg``, each flown with
+  its class config ``configs/<class>.yaml``;
+- scenarios (mock settings on top of the class profile): ``quiet`` (no disturbance, no sensor
+  noise, the class's lag and latency), ``wind`` (constant wind through the drag), ``gusts``
+  (Ornstein-Uhlenbeck gusts on the wind), ``payload`` (+25 % mass half-way through the
+  trajectory), ``sag`` (thrust falling 15 % over 30 s), ``hover_hi`` / ``hover_lo`` (realised
+  thrust 1.2x / 0.8x the modelled: a +-20 % hover-thrust error), ``paper`` (the paper's
+  ``tau_d`` scaled by mass / 2 kg), ``latency0`` / ``latency40`` (wind, LOCAL_POSITION_NED 0 /
+  40 ms late);
+- trajectories: ``hover``, ``figure8`` (4 m x 2 m lemniscate at ~2 m/s peak), ``helix`` (the
+  class config's helix);
+- variants: ``holder`` (the class config), ``no_eso`` (same controller, no disturbance
+  estimate), ``linear`` (the class's linear-ESO bandwidth), ``cascade`` (the mock's PX4-style
+  position cascade fed position, velocity and acceleration of the reference).
+
+``run(quick)`` returns ``{"cells": [...]}`` (bench.py prints it as one JSON line) and writes a
+heat map of the Hölder ESO's RMS over each baseline's (``bench-out/robustness.png``, or the
+folder in ``ESO_BENCH_OUT``). ``--quick``: every vehicle, the ``quiet`` hover and the ``gusts``
+helix, one seed. Run directly for a chosen sub-matrix (``--help``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import json
+import logging
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+log = logging.getLogger("robustness")
+
+VEHICLES = ("micro", "quad250", "quad2kg", "hexa8kg")
+TRAJECTORIES = ("hover", "figure8", "helix")
+VARIANTS = ("holder", "no_eso", "linear", "cascade")
+WIND = (3.0, -2.0, 0.0)
+SCENARIOS: dict[str, dict[str, Any]] = {
+    "quiet": {"noise": False},
+    "wind": {"dist": {"wind_ned_m_s": WIND}},
+    "gusts": {
+        "dist": {"wind_ned_m_s": (2.0, -1.0, 0.0), "wind_gust_std_m_s": 1.5, "wind_gust_time_constant_s": 2.0}
+    },
+    "payload": {"payload": 0.25},
+    "sag": {"dist": {"thrust_sag_frac": 0.15, "thrust_sag_s": 30.0}},
+    "hover_hi": {"dist": {"thrust_scale": 1.2}},
+    "hover_lo": {"dist": {"thrust_scale": 0.8}},
+    "paper": {"paper": True},
+    "latency0": {"dist": {"wind_ned_m_s": WIND}, "latency_s": 0.0},
+    "latency40": {"dist": {"wind_ned_m_s": WIND}, "latency_s": 0.04},
+}
+QUICK = (("quiet", "hover"), ("gusts", "helix"))
+DURATION_S = {"hover": 12.0, "figure8": 16.0, "helix": 16.0}
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    vehicle: str
+    scenario: str
+    trajectory: str
+    variant: str
+    seed: int
+
+
+def cells_for(
+    vehicles: tuple[str, ...] = VEHICLES,
+    pairs: tuple[tuple[str, str], ...] | None = None,
+    variants: tuple[str, ...] = VARIANTS,
+    seeds: tuple[int, ...] = (1, 2),
+) -> list[Cell]:
+    """Every combination (``pairs``: (scenario, trajectory) pairs, default all of both)."""
+    if pairs is None:
+        pairs = tuple((s, t) for s in SCENARIOS for t in TRAJECTORIES)
+    return [
+        Cell(v, s, t, var, seed) for v in vehicles for s, t in pairs for var in variants for seed in seeds
+    ]
+
+
+def _profile(cell: Cell) -> Any:
+    from sitl.profile import DisturbanceProfile, load_profile
+
+    prof = load_profile(cell.vehicle)
+    sc = SCENARIOS[cell.scenario]
+    dist: dict[str, Any] = dict(sc.get("dist", {}))
+    if sc.get("paper"):
+        dist.update(paper=True, paper_scale=prof.mass_kg / 2.0)
+    sensor = prof.sensor
+    if not sc.get("noise", True):
+        sensor = dataclasses.replace(sensor, pos_noise_m=0.0, vel_noise_m_s=0.0)
+    if "latency_s" in sc:
+        sensor = dataclasses.replace(sensor, latency_s=sc["latency_s"], latency_jitter_s=0.0)
+    return dataclasses.replace(prof, sensor=sensor, disturbance=DisturbanceProfile(**dist))
+
+
+def _config(cell: Cell, duration_s: float) -> Any:
+    from eso_offboard.config import load_config
+
+    over: dict[str, Any] = {
+        "runner.engage": "auto",
+        "runner.auto_arm": True,
+        "runner.duration_s": duration_s,
+    }
+    if cell.trajectory == "hover":
+        over["trajectory.kind"] = "hover"
+    elif cell.trajectory == "figure8":
+        over.update(
+            {"trajectory.kind": "figure_eight", "trajectory.size_x_m": 4.0, "trajectory.size_y_m": 2.0}
+        )
+        over["trajectory.omega_rad_s"] = 0.45  # peak speed sqrt(4^2 + 2^2) * 0.45 = 2.0 m/s
+    if cell.variant == "no_eso":
+        over["observer.kind"] = "none"
+        over["controller.use_disturbance_estimate"] = False
+    elif cell.variant == "linear":
+        over["observer.kind"] = "linear"
+    return load_config(ROOT / "configs" / f"{cell.vehicle}.yaml", over)
+
+
+def _sat_counter(runner: Any) -> dict[str, int]:
+    """Count the ticks whose force was saturated, wrapping whichever tick methods the loop has."""
+    counts = {"ticks": 0, "saturated": 0}
+    loop = runner.control
+
+    def wrap(name: str) -> None:
+        fn = getattr(loop, name, None)
+        if fn is None:
+            return
+
+        def counted(*a: Any, **k: Any) -> Any:
+            out = fn(*a, **k)
+            f, fs = getattr(out, "force_ned_n", None), getattr(out, "force_sat_ned_n", None)
+            if f is not None and fs is not None and getattr(out, "valid", True):
+                counts["ticks"] += 1
+                if math.dist(f, fs) > 1e-6 * (1.0 + math.hypot(*f)):
+                    counts["saturated"] += 1
+            return out
+
+        setattr(loop, name, counted)
+
+    for name in ("command", "on_timer"):
+        wrap(name)
+    return counts
+
+
+async def fly_cell(cell: Cell, duration_s: float | None = None) -> dict[str, Any]:
+    from eso_offboard.runner.mockflight import fly_mock
+
+    dur = duration_s if duration_s is not None else DURATION_S[cell.trajectory]
+    payload = SCENARIOS[cell.scenario].get("payload", 0.0)
+    holder: dict[str, dict[str, int]] = {}
+
+    async def during(runner: Any, mock: Any) -> None:
+        holder["c"] = _sat_counter(runner)
+        if not payload:
+            return
+        while runner._traj_t0 is None:
+            await asyncio.sleep(0.05)
+        await asyncio.sleep(0.5 * dur)  # the payload lands half-way through the trajectory
+        d = mock.plant.disturbance
+        d.cfg = dataclasses.replace(
+            d.cfg, payload_step_frac=payload, payload_step_t_s=mock.snapshot().dist_t_s
+        )
+
+    r = await fly_mock(
+        _config(cell, dur),
+        profile=_profile(cell),
+        disturbance=None,
+        seed=cell.seed,
+        setpoint="position" if cell.variant == "cascade" else "attitude",
+        align_paper_phase=False,
+        during=during,
+    )
+    c = holder.get("c", {"ticks": 0, "saturated": 0})
+    sat = None if cell.variant == "cascade" or not c["ticks"] else round(c["saturated"] / c["ticks"], 4)
+    out = dataclasses.asdict(cell)
+    ok = r.exit_code == 0 and len(r.errors) > 50
+    out.update(
+        rms_pos_err_m=round(r.rms_pos_err_m, 7) if ok else None,
+        max_pos_err_m=round(r.max_pos_err_m, 7) if ok else None,
+        saturated_fraction=sat,
+    )
+    if not ok:
+        out["error"] = f"exit {r.exit_code}, {len(r.errors)} scored samples: {r.messages[-3:]}"
+    return out
+
+
+async def _fly_many(cells: list[Cell], concurrency: int) -> list[dict[str, Any]]:
+    sem = asyncio.Semaphore(concurrency)
+
+    async def one(cell: Cell) -> dict[str, Any]:
+        async with sem:
+            return await fly_cell(cell)
+
+    return list(await asyncio.gather(*(one(c) for c in cells)))
+
+
+def _worker(cells: list[Cell], concurrency: int) -> list[dict[str, Any]]:
+    logging.basicConfig(level=logging.WARNING)
+    return asyncio.run(_fly_many(cells, concurrency))
+
+
+def fly_matrix(cells: list[Cell], jobs: int = 2, concurrency: int = 4) -> list[dict[str, Any]]:
+    """Fly ``cells`` in ``jobs`` processes, ``concurrency`` flights at a time in each."""
+    if jobs <= 1:
+        return _worker(cells, concurrency)
+    chunks = [cells[i::jobs] for i in range(jobs)]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        parts = list(pool.map(_worker, chunks, [concurrency] * jobs))
+    by_key = {json.dumps(dataclasses.asdict(c), sort_keys=True): None for c in cells}
+    flat = [row for part in parts for row in part]
+    order = list(by_key)
+    flat.sort(
+        key=lambda r: order.index(json.dumps({k: r[k] for k in dataclasses.asdict(cells[0])}, sort_keys=True))
+    )
+    return flat
+
+
+# -- verdicts ------------------------------------------------------------------------------
+def mean_rms(rows: list[dict[str, Any]]) -> dict[tuple[str, str, str, str], float]:
+    """Mean RMS over seeds per (vehicle, scenario, trajectory, variant) (NaN if a flight failed)."""
+    acc: dict[tuple[str, str, str, str], list[float]] = {}
+    for r in rows:
+        key = (r["vehicle"], r["scenario"], r["trajectory"], r["variant"])
+        v = r["rms_pos_err_m"]
+        acc.setdefault(key, []).append(math.nan if v is None else float(v))
+    return {k: sum(v) / len(v) for k, v in acc.items()}
+
+
+def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Issue 9 point 2 per cell: the Hölder ESO against each baseline (ratios and pass/fail)."""
+    m = mean_rms(rows)
+    out = []
+    for (veh, sc, tr, var), h in sorted(m.items()):
+        if var != "holder":
+            continue
+        cell: dict[str, Any] = {"vehicle": veh, "scenario": sc, "trajectory": tr, "holder_rms_m": h}
+        checks = []
+        for base in ("no_eso", "linear", "cascade"):
+            b = m.get((veh, sc, tr, base))
+            if b is None:
+                continue
+            cell[f"vs_{base}"] = h / b if b > 0 else math.inf
+            if base == "no_eso" and sc != "quiet":
+                checks.append(("half of no_eso", h <= 0.5 * b))
+            if base == "cascade":
+                checks.append(("below cascade", h < b))
+            if base == "linear":
+                checks.append(("within 10 % of linear", h <= 1.1 * b))
+        if sc == "quiet" and tr == "hover":
+            checks.append(("quiet hover < 2 mm", h < 0.002))
+        cell["failed"] = [name for name, ok in checks if not ok]
+        out.append(cell)
+    return out
+
+
+def _log_ratio(a: float | None, b: float | None) -> float:
+    if a is None or b is None or not (a > 0.0 and b > 0.0) or not math.isfinite(a / b):
+        return math.nan
+    return math.log2(a / b)
+
+
+def heatmap(rows: list[dict[str, Any]], path: Path) -> Path | None:
+    """Heat map of log2(holder RMS / baseline RMS) per cell, one panel per baseline."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        log.warning("matplotlib missing: no heat map")
+        return None
+    m = mean_rms(rows)
+    keys = sorted(
+        {(v, s, t) for v, s, t, _ in m},
+        key=lambda k: (VEHICLES.index(k[0]), list(SCENARIOS).index(k[1]), TRAJECTORIES.index(k[2])),
+    )
+    bases = [b for b in ("no_eso", "linear", "cascade") if any(k[3] == b for k in m)]
+    if not keys or not bases:
+        return None
+    fig, ax = plt.subplots(1, 1, figsize=(2.2 + 1.1 * len(bases), 0.9 + 0.28 * len(keys)))
+    data = [[_log_ratio(m.get((v, s, t, "holder")), m.get((v, s, t, b))) for b in bases] for v, s, t in keys]
+    im = ax.imshow(data, cmap="RdYlGn_r", vmin=-4, vmax=4, aspect="auto")
+    for i, row in enumerate(data):
+        for j, x in enumerate(row):
+            if math.isfinite(x):
+                ax.text(j, i, f"{2**x:.2f}", ha="center", va="center", fontsize=7)
+    ax.set_xticks(range(len(bases)), [f"holder / {b}" for b in bases])
+    ax.set_yticks(range(len(keys)), [f"{v} {s} {t}" for v, s, t in keys], fontsize=7)
+    ax.set_title("RMS position error ratio (green: Hölder ESO better)", fontsize=9)
+    fig.colorbar(im, ax=ax, label="log2 ratio")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def table_md(rows: list[dict[str, Any]]) -> str:
+    """A markdown table: mean RMS (cm) per variant and the failed checks, per cell."""
+    m = mean_rms(rows)
+    lines = [
+        "| vehicle | scenario | trajectory | holder | no_eso | linear | cascade | fails |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for v in verdicts(rows):
+        key = (v["vehicle"], v["scenario"], v["trajectory"])
+        cm = [m.get((*key, var)) for var in VARIANTS]
+        cells = " | ".join("-" if x is None else f"{100 * x:.2f}" for x in cm)
+        lines.append(f"| {key[0]} | {key[1]} | {key[2]} | {cells} | {', '.join(v['failed']) or 'none'} |")
+    return "\n".join(lines)
+
+
+def run(quick: bool) -> dict[str, Any]:
+    cells = cells_for(pairs=QUICK, seeds=(1,)) if quick else cells_for()
+    t0 = time.monotonic()
+    rows = fly_matrix(
+        cells,
+        jobs=int(os.environ.get("ESO_BENCH_JOBS", "2")),
+        concurrency=int(os.environ.get("ESO_BENCH_CONCURRENCY", "4")),
+    )
+    out_dir = Path(os.environ.get("ESO_BENCH_OUT", "bench-out"))
+    png = heatmap(rows, out_dir / "robustness.png")
+    print(table_md(rows), file=sys.stderr)
+    print(
+        f"robustness: {len(rows)} flights in {time.monotonic() - t0:.0f} s; heat map {png}", file=sys.stderr
+    )
+    return {"cells": rows}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--vehicles", default=",".join(VEHICLES))
+    ap.add_argument("--scenarios", default=",".join(SCENARIOS))
+    ap.add_argument("--trajectories", default=",".join(TRAJECTORIES))
+    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--seeds", default="1,2")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--concurrency", type=int, default=4)
+    ap.add_argument("--out", type=Path, default=Path("bench-out"))
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    split = lambda s: tuple(x for x in s.split(",") if x)  # noqa: E731
+    pairs = tuple((s, t) for s in split(a.scenarios) for t in split(a.trajectories))
+    cells = cells_for(split(a.vehicles), pairs, split(a.variants), tuple(int(x) for x in split(a.seeds)))
+    t0 = time.monotonic()
+    rows = fly_matrix(cells, a.jobs, a.concurrency)
+    a.out.mkdir(parents=True, exist_ok=True)
+    (a.out / "robustness.json").write_text(json.dumps({"cells": rows}))
+    png = heatmap(rows, a.out / "robustness.png")
+    print(table_md(rows), file=sys.stderr)
+    print(f"{len(rows)} flights in {time.monotonic() - t0:.0f} s; heat map {png}", file=sys.stderr)
+    if a.json:
+        print(json.dumps({"cells": rows}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
