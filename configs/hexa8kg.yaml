@@ -3,9 +3,9 @@
 # LOCAL_POSITION_NED 20 ms late). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,
 # alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.02 m is
-# 1 / tau_u, tau_u = motor lag + latency + 30 ms margin + half the 20 ms sample period
-# = 150 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
-# baseline gets 0.8 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
+# 1.5 / tau_u, tau_u = motor lag + latency + 20 ms margin + half the 20 ms sample period
+# = 140 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
+# baseline gets 1.2 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
 # e = 0, s = 0: the finite-time controller's own limit cycle at mm scale goes away).
 vehicle:
   mass_kg: 8
@@ -17,14 +17,14 @@ observer:
   holder:
     alpha: 0.8
     kappa: 5.0
-    k1: 0.9641
-    k2: 2.8923
-    k3: 1.8589
+    k1: 1.5494
+    k2: 4.6483
+    k3: 4.8014
     ball_m: 0.02
     input_lag_s: 0.09
     input_delay_s: 0.02
   linear:
-    bandwidth_rad_s: 5.33
+    bandwidth_rad_s: 8.57
 controller:
   p: 1.2
   p_diag: [1.5, 1.5, 1.5]

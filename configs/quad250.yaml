@@ -3,9 +3,9 @@
 # LOCAL_POSITION_NED 10 ms late). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,
 # alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.02 m is
-# 1 / tau_u, tau_u = motor lag + latency + 30 ms margin + half the 20 ms sample period
-# = 75 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
-# baseline gets 0.8 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
+# 1.5 / tau_u, tau_u = motor lag + latency + 20 ms margin + half the 20 ms sample period
+# = 65 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
+# baseline gets 1.2 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
 # e = 0, s = 0: the finite-time controller's own limit cycle at mm scale goes away).
 vehicle:
   mass_kg: 0.25
@@ -17,14 +17,14 @@ observer:
   holder:
     alpha: 0.8
     kappa: 5.0
-    k1: 1.9282
-    k2: 5.7845
-    k3: 7.4357
+    k1: 3.3372
+    k2: 10.0116
+    k3: 22.2740
     ball_m: 0.02
     input_lag_s: 0.025
     input_delay_s: 0.01
   linear:
-    bandwidth_rad_s: 10.67
+    bandwidth_rad_s: 18.46
 controller:
   p: 1.2
   p_diag: [3, 3, 3]

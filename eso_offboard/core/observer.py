@@ -118,8 +118,8 @@ def gains_for_loop(
     sample_period_s: float,
     base: ESOParams | None = None,
     ball_m: float = 0.02,
-    beta: float = 1.0,
-    delay_margin_s: float = 0.0,
+    beta: float = 1.5,
+    delay_margin_s: float = 0.02,
 ) -> ESOParams:
     """Gains for a loop with motor lag ``motor_lag_s``, sample delay ``delay_s`` and sample
     period ``sample_period_s``, from the shape of ``base`` (its ``alpha``, ``kappa`` and the

@@ -110,6 +110,7 @@ def fly(
     sigma: Callable[[float, tuple[float, float, float]], tuple[float, float, float]] | None = None,
     trajectory: Any = None,
     known_latency_s: float = 0.0,
+    ramp_s: float = 3.0,
 ) -> Flight:
     """Fly a hover at the origin (or ``trajectory``, anchored there) from ``start_offset_ned_m``."""
     loop = _build_loop(cfg)
@@ -166,7 +167,7 @@ def fly(
                 if trajectory is None:
                     loop.hold(origin, 0.0)
                 else:
-                    loop.track(trajectory, origin, t, 0.0)
+                    loop.track(trajectory, origin, t, 0.0, ramp_s=ramp_s)
                 loop.start_estimation()
                 started = True
             if sp is None:
