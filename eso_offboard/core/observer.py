@@ -121,16 +121,28 @@ def gains_for_loop(
     beta: float = 1.5,
     delay_margin_s: float = 0.02,
 ) -> ESOParams:
-    """Gains for a loop with motor lag ``motor_lag_s``, sample delay ``delay_s`` and sample
-    period ``sample_period_s``, from the shape of ``base`` (its ``alpha``, ``kappa`` and the
-    ratios ``k1 : k2 : sqrt(k3)``).
+    """Gains of (8) with the bounded gain for a loop with motor lag ``motor_lag_s``, nominal
+    sample delay ``delay_s`` and sample period ``sample_period_s``, keeping the shape of ``base``
+    (its ``alpha``, ``kappa`` and the ratios ``k1 : k2 : sqrt(k3)``).
 
-    Rule: the linear bandwidth inside the ball is ``omega0 = beta / tau_u`` with
-    ``tau_u = motor_lag + delay + delay_margin + period / 2`` (the lag between a force and its
-    measurement, with ``delay_margin_s`` for a delay that may exceed the nominal one); the gains are the base gains time-scaled by ``c`` (``k1, k2`` times
-    ``c``, ``k3`` times ``c^2``, which scales every frequency of (12) by ``c``) with ``c`` such
-    that ``omega(r0) = c sqrt(kappa k3) r0^(alpha-1) = omega0``. The ESO input models the
-    nominal lag and delay (``input_lag_s = motor_lag_s``, ``input_delay_s = delay_s``).
+    Derivation. Inside the ball the error system (12) is linear with characteristic polynomial
+    ``s^2 + (k1+k2) gamma0 s + kappa k3 gamma0^2``, ``gamma0 = r0^(alpha-1)``: natural frequency
+    ``omega(r0) = sqrt(kappa k3) r0^(alpha-1)``, damping ``(k1+k2) / (2 sqrt(kappa k3))``
+    (independent of ``r0``). Outside it ``omega(|psi|) < omega(r0)``: the ball's edge is where
+    the observer is fastest. The loop around the lag (``sigma^`` fed back through the force the
+    vehicle realises late) tolerates a bandwidth of order ``1 / tau_u``, ``tau_u`` the lag
+    between a force and its measurement that the input model does not remove, so the rule is
+
+        tau_u  = motor_lag + delay + delay_margin + period / 2
+        omega0 = beta / tau_u
+        c      = omega0 / (sqrt(kappa k3) r0^(alpha-1))         (base gains)
+        k1, k2, k3 -> c k1, c k2, c^2 k3
+
+    The substitution ``t -> t / c``, ``sigma~ -> c sigma~`` maps (12) with the base gains onto
+    (12) with the scaled ones, so the scaling multiplies every frequency by ``c`` and keeps the
+    damping and the homogeneity of (12). ``delay_margin_s`` covers a delay above the nominal
+    one; the ESO input models the nominal lag and delay (``input_lag_s = motor_lag_s``,
+    ``input_delay_s = delay_s``).
     """
     b = base if base is not None else ESOParams()
     if not (
