@@ -20,8 +20,6 @@ thrust than ``1 / tw`` (``hover_error``).
 started 1 cm low, no noise, no disturbance, for each observer.
 """
 
-from __future__ import annotations
-
 import dataclasses
 import math
 import sys

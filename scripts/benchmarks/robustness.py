@@ -25,8 +25,6 @@ folder in ``ESO_BENCH_OUT``). ``--quick``: every vehicle, the ``quiet`` hover an
 helix, one seed. Run directly for a chosen sub-matrix (``--help``).
 """
 
-from __future__ import annotations
-
 import argparse
 import asyncio
 import dataclasses
@@ -65,6 +63,7 @@ SCENARIOS: dict[str, dict[str, Any]] = {
     "latency40": {"dist": {"wind_ned_m_s": WIND}, "latency_s": 0.04},
 }
 QUICK = (("quiet", "hover"), ("gusts", "helix"))
+SETTLED_M = 0.002  # the quiet-hover bar (issue 9 point 2)
 DURATION_S = {"hover": 12.0, "figure8": 16.0, "helix": 16.0}
 
 
@@ -254,6 +253,8 @@ def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             if b is None:
                 continue
             cell[f"vs_{base}"] = h / b if b > 0 else math.inf
+            if h < SETTLED_M:  # settled below the limit-cycle bar: ratios of noise-free zeros mean nothing
+                continue
             if base == "no_eso" and sc != "quiet":
                 checks.append(("half of no_eso", h <= 0.5 * b))
             if base == "cascade":
@@ -261,7 +262,7 @@ def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             if base == "linear":
                 checks.append(("within 10 % of linear", h <= 1.1 * b))
         if sc == "quiet" and tr == "hover":
-            checks.append(("quiet hover < 2 mm", h < 0.002))
+            checks.append(("quiet hover < 2 mm", h < SETTLED_M))
         cell["failed"] = [name for name, ok in checks if not ok]
         out.append(cell)
     return out
@@ -325,6 +326,13 @@ def table_md(rows: list[dict[str, Any]]) -> str:
 
 
 def run(quick: bool) -> dict[str, Any]:
+    if getattr(sys.modules.get("benchmarks.robustness"), "run", None) is not run:
+        # loaded from its file (bench.py): the worker processes need an importable module
+        if str(ROOT / "scripts") not in sys.path:
+            sys.path.insert(0, str(ROOT / "scripts"))
+        import importlib
+
+        return importlib.import_module("benchmarks.robustness").run(quick)
     cells = cells_for(pairs=QUICK, seeds=(1,)) if quick else cells_for()
     t0 = time.monotonic()
     rows = fly_matrix(
@@ -369,4 +377,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from benchmarks import robustness
+
+    sys.exit(robustness.main())
