@@ -274,6 +274,10 @@ def _log_ratio(a: float | None, b: float | None) -> float:
     return math.log2(a / b)
 
 
+def _settled(a: float | None, b: float | None) -> bool:
+    return a is not None and b is not None and a < SETTLED_M and b < SETTLED_M
+
+
 def heatmap(rows: list[dict[str, Any]], path: Path) -> Path | None:
     """Heat map of log2(holder RMS / baseline RMS) per cell, one panel per baseline."""
     try:
@@ -294,10 +298,17 @@ def heatmap(rows: list[dict[str, Any]], path: Path) -> Path | None:
         return None
     fig, ax = plt.subplots(1, 1, figsize=(2.2 + 1.1 * len(bases), 0.9 + 0.28 * len(keys)))
     data = [[_log_ratio(m.get((v, s, t, "holder")), m.get((v, s, t, b))) for b in bases] for v, s, t in keys]
+    settled = [[_settled(m.get((v, s, t, "holder")), m.get((v, s, t, b))) for b in bases] for v, s, t in keys]
+    data = [
+        [math.nan if st else x for x, st in zip(row, srow, strict=True)]
+        for row, srow in zip(data, settled, strict=True)
+    ]
     im = ax.imshow(data, cmap="RdYlGn_r", vmin=-4, vmax=4, aspect="auto")
     for i, row in enumerate(data):
         for j, x in enumerate(row):
-            if math.isfinite(x):
+            if settled[i][j]:
+                ax.text(j, i, "both < 2 mm", ha="center", va="center", fontsize=6, color="gray")
+            elif math.isfinite(x):
                 ax.text(j, i, f"{2**x:.2f}", ha="center", va="center", fontsize=7)
     ax.set_xticks(range(len(bases)), [f"holder / {b}" for b in bases])
     ax.set_yticks(range(len(keys)), [f"{v} {s} {t}" for v, s, t in keys], fontsize=7)
