@@ -2,7 +2,8 @@
 # their sources (mass 8 kg, thrust-to-weight 1.6, motor lag 90 ms, attitude lag 0.2 s,
 # LOCAL_POSITION_NED 20 ms late). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,
-# alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.02 m is
+# alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.4503 m (the residual's
+# noise scale sqrt(3) (pos noise + kappa vel noise), observer.ball_for_noise) is
 # 1.5 / tau_u, tau_u = motor lag + latency + 20 ms margin + half the 20 ms sample period
 # = 140 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
 # baseline gets 1.2 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
@@ -17,10 +18,10 @@ observer:
   holder:
     alpha: 0.8
     kappa: 5.0
-    k1: 1.5494
-    k2: 4.6483
-    k3: 4.8014
-    ball_m: 0.02
+    k1: 2.8884
+    k2: 8.6653
+    k3: 16.6862
+    ball_m: 0.4503
     input_lag_s: 0.09
     input_delay_s: 0.02
   linear:

@@ -2,7 +2,8 @@
 # their sources (mass 0.03 kg, thrust-to-weight 2, motor lag 25 ms, attitude lag 0.14 s,
 # LOCAL_POSITION_NED 10 ms late). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,
-# alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.02 m is
+# alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.2685 m (the residual's
+# noise scale sqrt(3) (pos noise + kappa vel noise), observer.ball_for_noise) is
 # 1.5 / tau_u, tau_u = motor lag + latency + 20 ms margin + half the 20 ms sample period
 # = 65 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
 # baseline gets 1.2 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
@@ -17,10 +18,10 @@ observer:
   holder:
     alpha: 0.8
     kappa: 5.0
-    k1: 3.3372
-    k2: 10.0116
-    k3: 22.2740
-    ball_m: 0.02
+    k1: 5.6101
+    k2: 16.8302
+    k3: 62.9453
+    ball_m: 0.2685
     input_lag_s: 0.025
     input_delay_s: 0.01
   linear:

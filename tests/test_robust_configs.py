@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from eso_offboard.config import load_config
-from eso_offboard.core.observer import ESOParams, gains_for_loop
+from eso_offboard.core.observer import ESOParams, ball_for_noise, gains_for_loop
 from sitl.profile import load_profile
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,7 +24,7 @@ def test_class_config_follows_the_gain_rule_from_its_profile(name: str) -> None:
         prof.sensor.latency_s,
         1.0 / prof.sensor.rate_hz,
         base=ESOParams(alpha=h.alpha, kappa=h.kappa, k1=5.0, k2=15.0, k3=50.0),
-        ball_m=h.ball_m,
+        ball_m=ball_for_noise(h.kappa, prof.sensor.pos_noise_m, prof.sensor.vel_noise_m_s),
     )
     for key in ("k1", "k2", "k3", "ball_m", "input_lag_s", "input_delay_s"):
         assert getattr(h, key) == pytest.approx(getattr(rule, key), rel=1e-3), key

@@ -168,6 +168,16 @@ def gains_for_loop(
     )
 
 
+def ball_for_noise(kappa_s: float, pos_noise_m: float, vel_noise_m_s: float) -> float:
+    """The ball radius ``r0`` for a measurement with per-axis noise ``pos_noise_m`` and
+    ``vel_noise_m_s``: ``sqrt(3) (pos_noise + kappa vel_noise)``, the size of the residual
+    ``psi = eta~ + kappa mu~`` that the noise alone produces. Inside it the residual is mostly
+    noise, and the growing Hölder gain would amplify exactly that; outside it (8) acts."""
+    if not (kappa_s > 0.0 and pos_noise_m >= 0.0 and vel_noise_m_s >= 0.0):
+        raise ParamError("ball_for_noise", "need kappa > 0 and noise levels >= 0")
+    return math.sqrt(3.0) * (pos_noise_m + kappa_s * vel_noise_m_s)
+
+
 def holder_power(v: Sequence[float], beta: float) -> Vec3:
     """``|v|^(beta-1) v`` (magnitude ``|v|^beta``, direction of ``v``); exactly 0 at ``v = 0``."""
     x, y, z = v[0], v[1], v[2]

@@ -22,6 +22,7 @@ started 1 cm low, no noise, no disturbance, for each observer.
 
 import dataclasses
 import math
+import random
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -50,6 +51,9 @@ class PointMass:
     timer_hz: float = 250.0
     physics_hz: float = 1000.0
     g: float = 9.8
+    pos_noise_m: float = 0.0  # standard deviation per axis of the samples
+    vel_noise_m_s: float = 0.0
+    seed: int = 0
 
 
 @dataclass
@@ -112,6 +116,7 @@ def fly(
 ) -> Flight:
     """Fly a hover at the origin (or ``trajectory``, anchored there) from ``start_offset_ned_m``."""
     loop = _build_loop(cfg)
+    rng = random.Random(plant.seed)
     g, tw = plant.g, plant.tw
     dt = 1.0 / plant.physics_hz
     n_sample = round(plant.physics_hz / plant.sample_hz)
@@ -151,7 +156,10 @@ def fly(
         t = k * dt
         if k % n_sample == 0:
             # the true state at t, measured now and delivered n_delay ms later
-            pending.append((k + n_delay, PositionSample(int(round(t * 1000)), tuple(pos), tuple(vel))))  # type: ignore[arg-type]
+            pn, vn = plant.pos_noise_m, plant.vel_noise_m_s
+            p_m = tuple(x + rng.gauss(0.0, pn) for x in pos) if pn > 0 else tuple(pos)
+            v_m = tuple(x + rng.gauss(0.0, vn) for x in vel) if vn > 0 else tuple(vel)
+            pending.append((k + n_delay, PositionSample(int(round(t * 1000)), p_m, v_m)))  # type: ignore[arg-type]
             loop.on_attitude(_quat_from_body_z(bz), t)
         while pending and pending[0][0] <= k:
             _, s = pending.pop(0)

@@ -1,0 +1,47 @@
+"""A reduced robustness matrix against the mock, each cell asserted as issue 9 point 2 states it.
+
+Flies ``scripts/benchmarks/robustness.py`` cells (real time, PX4 personality, the class config
+per vehicle, no paper-phase alignment): the Hölder ESO at most half the error of the same
+controller without it where a disturbance is present, below the mock's PX4-style cascade, within
+10 % of the class's linear ESO, and below 2 mm RMS in the quiet hover.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from benchmarks import robustness as rb  # noqa: E402
+
+
+def _fly(cells: list[rb.Cell]) -> list[dict]:
+    async def go() -> list[dict]:
+        return list(await asyncio.gather(*(rb.fly_cell(c) for c in cells)))
+
+    return asyncio.run(go())
+
+
+@pytest.mark.timeout(150)
+@pytest.mark.parametrize(
+    ("vehicle", "scenario", "trajectory"),
+    [("micro", "gusts", "helix"), ("hexa8kg", "payload", "hover")],
+)
+def test_disturbed_cell_beats_every_baseline(vehicle: str, scenario: str, trajectory: str) -> None:
+    rows = _fly(rb.cells_for((vehicle,), ((scenario, trajectory),), rb.VARIANTS, (1,)))
+    for r in rows:
+        assert r["rms_pos_err_m"] is not None, r
+    (v,) = rb.verdicts(rows)
+    assert not v["failed"], (v, rows)
+
+
+@pytest.mark.timeout(120)
+def test_quiet_hover_settles_below_2_mm_on_every_class() -> None:
+    rows = _fly(rb.cells_for(rb.VEHICLES, (("quiet", "hover"),), ("holder",), (1,)))
+    for r in rows:
+        assert r["rms_pos_err_m"] is not None and r["rms_pos_err_m"] < rb.SETTLED_M, r
