@@ -1,9 +1,9 @@
-# Vehicle-class defaults for a 2 kg quadrotor like the mock's realistic profile (QUALITY.md Q2):
-# thrust-to-weight 2 (hover thrust 0.5), attitude loop ~0.1 s, tilt limit 35 deg, position
-# estimate 50 Hz with 1 cm / 5 cm/s noise. The paper's gains (configs/paper.yaml) assume the force
-# is applied instantly and measured exactly; on this vehicle they oscillate (the attitude lag)
-# and amplify the sensor noise. Every change below was chosen by a measured comparison: see the
-# README "runner" section and tests/test_flight_quality.py.
+# Flight defaults for a 2 kg quadrotor (thrust-to-weight 2, attitude loop ~0.1 s)
+# Thrust-to-weight 2 (hover thrust 0.5), attitude loop ~0.1 s, tilt limit 35 deg, position
+# estimate 50 Hz with 1 cm / 5 cm/s noise: the mock's realistic profile. The paper's gains
+# (configs/paper.yaml) assume the force is applied instantly and measured exactly; on this vehicle
+# they oscillate (the attitude lag) and amplify the sensor noise. Every change below was chosen by
+# a measured comparison: see docs/runner.md and tests/test_flight_quality.py.
 vehicle:
   mass_kg: 2.0
   hover_thrust: 0.5
@@ -25,8 +25,11 @@ limits:
   max_tilt_deg: 35.0
 trajectory:
   kind: helix
-runner:
-  rate_hz: 250.0
+loop:
   eso_input: applied   # commanded thrust along the measured attitude
   ref_lead_s: 0.1      # feed-forward acceleration 0.1 s ahead (the attitude time constant)
   ramp_s: 3.0
+supervisor:
+  duration_s: 30.0     # tracking time, ramp included; the helix climbs 0.5 m/s
+runner:
+  rate_hz: 250.0

@@ -1,5 +1,5 @@
-# Wang & Sanyal, Section V: the simulated multirotor, the ESO (8) and controller (23) gains and
-# the helix reference (24). Used by `eso-offboard paper`. All units SI, frames NED.
+# The paper's Section V (Wang & Sanyal): plant, ESO (8) and controller (23) gains, helix (24)
+# Used by `eso-offboard paper`. All units SI, frames NED.
 vehicle:
   mass_kg: 2.0          # M
   gravity_m_s2: 9.8     # g = (0, 0, 9.8) in NED

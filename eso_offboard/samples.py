@@ -15,6 +15,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from enum import Enum
 
+from eso_offboard.core.params import bounded
 from eso_offboard.core.vec3 import Quat, Vec3
 
 
@@ -86,14 +87,15 @@ class Verdict(Enum):
 
 @dataclass(frozen=True, slots=True)
 class GateLimits:
-    """Plausibility limits for position samples (see :class:`SampleGate`)."""
+    """Plausibility limits for position samples (the ``gate`` config section, live and replay
+    alike; see :class:`SampleGate`)."""
 
-    max_abs_pos_m: float = 10_000.0
-    max_abs_vel_m_s: float = 100.0
-    max_accel_m_s2: float = 50.0  # bounds the position jump allowed between two samples
-    jump_margin_m: float = 0.5
-    gap_reset_s: float = 1.0  # a longer gap restarts the observer
-    reboot_back_s: float = 2.0  # time going back by more than this is a reboot, not reordering
+    max_abs_pos_m: float = bounded(10_000.0, gt=0.0, doc="plausibility bound on |position| (m)")
+    max_abs_vel_m_s: float = bounded(100.0, gt=0.0, doc="plausibility bound on |velocity| (m/s)")
+    max_accel_m_s2: float = bounded(50.0, gt=0.0, doc="bounds the position jump between samples")
+    jump_margin_m: float = bounded(0.5, ge=0.0, doc="position jump allowed on top of the motion bound")
+    gap_reset_s: float = bounded(1.0, gt=0.0, doc="a longer gap restarts the observer (s)")
+    reboot_back_s: float = bounded(2.0, gt=0.0, doc="time going back by more than this is a reboot (s)")
 
 
 @dataclass(slots=True)

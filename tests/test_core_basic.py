@@ -6,7 +6,7 @@ import pytest
 
 from eso_offboard import (
     ControllerParams,
-    ControlPipeline,
+    ControlLoop,
     ESOParams,
     FiniteTimeController,
     ForceLimits,
@@ -14,6 +14,7 @@ from eso_offboard import (
     HolderESO,
     LinearESO,
     LinearESOParams,
+    LoopConfig,
     ThrustModel,
     TrajectorySample,
     attitude_thrust_from_force,
@@ -87,20 +88,23 @@ def test_saturation_and_setpoint_basic():
     assert force_from_attitude_thrust(q, thr, model) == pytest.approx((0.0, 0.0, -19.6))
 
 
-def test_pipeline_step_outputs():
+def test_loop_sample_tick_outputs():
+    from eso_offboard.samples import PositionSample
+
     model = ThrustModel(hover_thrust=0.5, mass_kg=2.0)
-    pipe = ControlPipeline(
+    loop = ControlLoop(
         HolderESO(ESOParams()),
         FiniteTimeController(ControllerParams(), 2.0),
         ForceLimits(max_thrust_n=39.2, min_thrust_n=1.0),
         model,
-        Helix(),
+        LoopConfig(eso_input="command"),
     )
-    out = pipe.step(0.004, 0.0, (5.0, 0.0, 0.0), (0.0, 5.0, -0.5))
-    assert out.ref.pos_ned_m == pytest.approx((5.0, 0.0, 0.0))
-    assert abs(math.hypot(*out.q_wxyz) - 1.0) < 1e-12 and 0.0 <= out.thrust_norm <= 1.0
-    out2 = pipe.step(0.004, 0.004, (5.0, 0.02, -0.002), (0.0, 5.0, -0.5))
-    assert all(math.isfinite(x) for x in out2.force_sat_ned_n + out2.sigma_m_s2)
+    loop.trajectory = Helix()
+    out = loop.on_sample(PositionSample(0, (5.0, 0.0, 0.0), (0.0, 5.0, -0.5)), 0.0, restart=True)
+    assert out.valid and out.ref.pos_ned_m == pytest.approx((5.0, 0.0, 0.0))
+    assert abs(math.hypot(*out.q_wxyz) - 1.0) < 1e-12 and 0.0 <= out.thrust <= 1.0
+    out2 = loop.on_sample(PositionSample(4, (5.0, 0.02, -0.002), (0.0, 5.0, -0.5)), 0.004)
+    assert out2.valid and all(math.isfinite(x) for x in out2.force_sat_ned_n + out2.sigma_m_s2)
 
 
 def test_public_api_and_core_purity():

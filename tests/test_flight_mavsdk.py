@@ -4,17 +4,15 @@ Offboard/Telemetry/Action plugins against the mock's PX4 personality (~30 s)."""
 from __future__ import annotations
 
 import asyncio
-from pathlib import Path
 
 import pytest
 
 pytest.importorskip("mavsdk")
 
 from eso_offboard.config import load_config  # noqa: E402
-from eso_offboard.link.mavsdk_backend import MavsdkLink, euler_deg_from_q  # noqa: E402
+from eso_offboard.link.mavsdk_backend import euler_deg_from_q  # noqa: E402
+from eso_offboard.runner.assemble import build_link  # noqa: E402
 from eso_offboard.runner.mockflight import fly_mock  # noqa: E402
-
-CONFIG = Path(__file__).resolve().parents[1] / "configs" / "default.yaml"
 
 
 def test_euler_conversion_matches_known_attitudes() -> None:
@@ -27,8 +25,9 @@ def test_euler_conversion_matches_known_attitudes() -> None:
 
 @pytest.mark.timeout(90)
 def test_mavsdk_backend_flies_the_helix_through_the_same_supervisor() -> None:
-    cfg = load_config(CONFIG, {"runner.engage": "auto", "runner.auto_arm": True, "runner.duration_s": 14.0})
-    r = asyncio.run(fly_mock(cfg, link_factory=MavsdkLink))
+    over = {"supervisor.engage": "auto", "supervisor.auto_arm": True, "supervisor.duration_s": 14.0}
+    cfg = load_config("default", over)
+    r = asyncio.run(fly_mock(cfg, link_factory=lambda c, url: build_link(c, url, backend="mavsdk")))
     assert r.exit_code == 0, r.messages
     assert r.rms_pos_err_m < 0.15, r.summary()  # measured ~0.07 m: arrival-stamped samples
     assert r.mock.snapshot().mode == "AUTO.LOITER"  # handed back (Hold) at the end

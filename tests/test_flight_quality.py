@@ -14,8 +14,8 @@ import pytest
 from eso_offboard.config import load_config
 from eso_offboard.runner.mockflight import FlightResult, fly_mock
 
-CONFIG = Path(__file__).resolve().parents[1] / "configs" / "default.yaml"
-BASE = {"runner.engage": "auto", "runner.auto_arm": True}
+CONFIG = "default"
+BASE = {"supervisor.engage": "auto", "supervisor.auto_arm": True}
 
 
 def cfg(**over: object):
@@ -29,14 +29,14 @@ async def _gather(*flights) -> list[FlightResult]:
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_q2_paper_helix_with_eso_beats_baseline_and_autopilot_cascade(autopilot: str) -> None:
-    d = {"runner.duration_s": 16.0}
+    d = {"supervisor.duration_s": 16.0}
     eso, no_eso, cascade = asyncio.run(
         _gather(
             fly_mock(cfg(**d), autopilot=autopilot, seed=1),
             fly_mock(cfg(**d, **{"controller.use_disturbance_estimate": False}), autopilot=autopilot, seed=2),
             # 8 s is plenty for a baseline 100x worse, and it ends before the scored half of the others
             # (fewer mocks sharing the CPU while they are scored)
-            fly_mock(cfg(**{"runner.duration_s": 8.0}), autopilot=autopilot, seed=3, setpoint="position"),
+            fly_mock(cfg(**{"supervisor.duration_s": 8.0}), autopilot=autopilot, seed=3, setpoint="position"),
         )
     )
     for r in (eso, no_eso, cascade):
@@ -50,7 +50,7 @@ def test_q2_paper_helix_with_eso_beats_baseline_and_autopilot_cascade(autopilot:
 @pytest.mark.timeout(120)
 def test_q3_hover_constant_side_force_and_hover_thrust_error(tmp_path: Path) -> None:
     # 6 N side force; the controller believes hover thrust 0.6 while the vehicle hovers at 0.5 (20 %).
-    c = cfg(**{"trajectory.kind": "hover", "runner.duration_s": 12.0, "vehicle.hover_thrust": 0.6})
+    c = cfg(**{"trajectory.kind": "hover", "supervisor.duration_s": 12.0, "vehicle.hover_thrust": 0.6})
     side = {"paper": False, "constant_n": [6.0, 0.0, 0.0]}
     flights = (
         fly_mock(c, autopilot=ap, disturbance=side, record_dir=tmp_path / ap) for ap in ("px4", "ardupilot")

@@ -51,7 +51,7 @@ def test_r1_random_bytes_and_mutated_frames_never_raise_and_stay_bounded() -> No
     import time
 
     rng = random.Random(1)
-    link = VehicleLink("udpin://127.0.0.1:0")
+    link = VehicleLink("udpin://127.0.0.1:0", guard=SetpointGuard())
     samples: list[object] = []
     link.on_position = lambda s, t: samples.append(s)
     hb = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
@@ -123,7 +123,7 @@ def test_loopback_identifies_vehicle_reads_params_and_guards_setpoints() -> None
         ap = mav2.MAVLink(None, srcSystem=7, srcComponent=1)
         parser = mav2.MAVLink(None)
         parser.robust_parsing = True
-        link = VehicleLink(f"udpout://127.0.0.1:{port}")
+        link = VehicleLink(f"udpout://127.0.0.1:{port}", guard=SetpointGuard())
         await link.open()
         loop = asyncio.get_running_loop()
 

@@ -1,4 +1,4 @@
-"""The README's library example runs as printed and does what it claims."""
+"""The library examples of docs/library.md run as printed and do what they claim."""
 
 import contextlib
 import io
@@ -8,14 +8,11 @@ from pathlib import Path
 
 import pytest
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+DOC = Path(__file__).resolve().parents[1] / "docs" / "library.md"
 
 
 def _library_blocks():
-    text = README.read_text()
-    section = text[text.index("### Library") :]
-    section = section[: section.index("<!-- /section:usage -->")]
-    return re.findall(r"```python\n(.*?)```", section, re.S)
+    return re.findall(r"```python\n(.*?)```", DOC.read_text(), re.S)
 
 
 def test_simulator_loop_example_tracks_the_helix_and_estimates_the_wind():
@@ -30,10 +27,10 @@ def test_simulator_loop_example_tracks_the_helix_and_estimates_the_wind():
     assert ns["eso"].sigma_m_s2 == pytest.approx(wind_accel, abs=1e-3)
 
 
-def test_pipeline_example_runs(monkeypatch):
-    monkeypatch.chdir(README.parent)
+def test_loop_example_runs():
     code = _library_blocks()[1]
     ns: dict = {}
-    exec(compile(code, "README.md:pipeline-example", "exec"), ns)
-    out = ns["out"]
-    assert abs(math.sqrt(sum(x * x for x in out.q_wxyz)) - 1.0) < 1e-12 and 0.0 <= out.thrust_norm <= 1.0
+    exec(compile(code, "docs/library.md:loop-example", "exec"), ns)
+    sp = ns["sp"]
+    assert sp.valid and abs(math.sqrt(sum(x * x for x in sp.q_wxyz)) - 1.0) < 1e-12
+    assert 0.0 <= sp.thrust <= 1.0

@@ -53,7 +53,7 @@ def test_all_shared_logs_in_one_call_with_a_summary_table(tmp_path, capsys) -> N
     summary = json.loads((out / "summary.json").read_text())
     assert [Path(s["file"]).name for s in summary["logs"]] == [p.name for p in ALL]
     assert [s["status"] for s in summary["logs"]] == ["ok", "ok", "no_position", "ok", "ok"]
-    assert summary["replay_config"]["gap_reset_s"] == 1.0
+    assert summary["replay_config"]["gate"]["gap_reset_s"] == 1.0
     names = set(_files(out))
     assert names == {"summary.json"} | {f"{p.stem}.csv" for p in ALL if "no_position" not in p.name}
     header = (out / "dronekit_flight_cut.csv").read_text().splitlines()[0].split(",")
@@ -72,8 +72,8 @@ def test_missing_file_is_status_4_and_the_others_still_replay(tmp_path, capsys) 
 def test_bad_config_is_status_2_naming_the_key(tmp_path, capsys) -> None:
     code = main(["replay", str(ALL[1]), "--out", str(tmp_path / "o"), "--set", "replay.gap_rest_s=2"])
     assert code == 2 and "replay.gap_rest_s: unknown key" in capsys.readouterr().err
-    code = main(["replay", str(ALL[1]), "--out", str(tmp_path / "o"), "--set", "replay.gap_reset_s=-1"])
-    assert code == 2 and "replay.gap_reset_s" in capsys.readouterr().err
+    code = main(["replay", str(ALL[1]), "--out", str(tmp_path / "o"), "--set", "gate.gap_reset_s=-1"])
+    assert code == 2 and "gate.gap_reset_s" in capsys.readouterr().err
     assert main(["replay", str(ALL[1]), "--out", str(tmp_path / "o"), "--jobs", "0"]) == 2
 
 

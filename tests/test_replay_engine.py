@@ -98,7 +98,7 @@ def test_gap_resets_the_observer_configurably(tmp_path, flight) -> None:
     s = _run(tmp_path, data).summary
     assert s["gaps"]["count"] == 1 and s["gaps"]["max_s"] == pytest.approx(1.52, abs=0.001)
     assert s["resets"]["gap"] == 1
-    r = _run(tmp_path, data, **{"replay.gap_reset_s": 2.0})
+    r = _run(tmp_path, data, **{"gate.gap_reset_s": 2.0})
     assert r.summary["gaps"]["count"] == 0 and r.summary["resets"]["gap"] == 0
     assert r.columns["segment"][-1] == 1
 

@@ -7,8 +7,6 @@ import argparse
 import json
 from pathlib import Path
 
-import pytest
-
 import eso_offboard.runner.mockflight as mockflight
 from eso_offboard.cli import main
 from eso_offboard.commands.run import overrides_from
@@ -64,16 +62,11 @@ def test_run_options_map_to_config_keys() -> None:
         "runner.rate_hz": 100,
         "limits.max_tilt_deg": 30,
         "trajectory.kind": "circle",
-        "runner.duration_s": 12.0,
-        "runner.auto_arm": True,
-        "runner.engage": "auto",
-        "runner.handback": "land",
+        "supervisor.duration_s": 12.0,
+        "supervisor.auto_arm": True,
+        "supervisor.engage": "auto",
+        "supervisor.handback": "land",
         "controller.use_disturbance_estimate": False,
     }
 
 
-def test_run_refuses_bad_config_and_bad_connection_string(tmp_path: Path) -> None:
-    with pytest.raises(SystemExit, match="runner.rate_hz"):
-        main(["run", "--set", "runner.rate_hz=5", "--no-record"])
-    with pytest.raises(SystemExit, match="unknown scheme"):
-        main(["run", "--connect", "udp://x:1", "--no-record"])

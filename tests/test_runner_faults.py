@@ -12,7 +12,6 @@ import math
 import os
 import signal
 import time
-from pathlib import Path
 from typing import Any
 
 import pytest
@@ -22,16 +21,16 @@ from eso_offboard.runner.mockflight import FlightResult, fly_mock
 from eso_offboard.runner.runner import EXIT_DISENGAGED, EXIT_ERROR, EXIT_OK, EXIT_REFUSED, Runner
 from eso_offboard.runner.supervisor import State
 
-CONFIG = Path(__file__).resolve().parents[1] / "configs" / "default.yaml"
+CONFIG = "default"
 OFFBOARD = 6 << 16
 
 
 def cfg(**over: Any):
     base = {
-        "runner.engage": "auto",
-        "runner.auto_arm": True,
+        "supervisor.engage": "auto",
+        "supervisor.auto_arm": True,
         "trajectory.kind": "hover",
-        "runner.duration_s": 8.0,
+        "supervisor.duration_s": 8.0,
     }
     return load_config(CONFIG, {**base, **over})
 
@@ -52,7 +51,7 @@ class Probe:
             ok = send(q, thrust)
             if ok:
                 now = time.monotonic()
-                self.sends.append((now, tuple(q), thrust, now - runner.control.sample_t_s))
+                self.sends.append((now, tuple(q), thrust, now - runner.loop.sample_t_s))
             return ok
 
         def probe_hb(mode, t):  # type: ignore[no-untyped-def]
@@ -68,7 +67,7 @@ class Probe:
 
 async def tracking(runner: Runner, timeout_s: float = 30.0) -> None:
     t0 = time.monotonic()
-    while runner._traj_t0 is None:
+    while runner.supervisor is None or runner.supervisor.track_start_s is None:
         if time.monotonic() - t0 > timeout_s:
             sup = runner.supervisor
             raise AssertionError(f"never started tracking: {sup and sup.messages}")
@@ -123,7 +122,7 @@ def group_a() -> dict[str, tuple[FlightResult, Probe]]:
     async def reboot(runner: Runner, mock: Any) -> None:
         await fault_after(probes["reboot"], "reboot")(runner, mock)
         await asyncio.sleep(5.0)  # the stream pauses (stale), then time_boot_ms restarts
-        probes["reboot"].engages_after = runner.engage_requests  # type: ignore[attr-defined]
+        probes["reboot"].engages_after = runner.supervisor.engage_requests  # type: ignore[attr-defined]
         runner.request_stop("test done")
 
     results = run_all(
@@ -134,7 +133,7 @@ def group_a() -> dict[str, tuple[FlightResult, Probe]]:
             cfg(), autopilot="ardupilot", params={"GUID_OPTIONS": 0.0}, during=attach_only(probes["r8_guid"])
         ),
         fly_mock(
-            cfg(**{"runner.auto_arm": False, "runner.precondition_timeout_s": 2.0}),
+            cfg(**{"supervisor.auto_arm": False, "supervisor.precondition_timeout_s": 2.0}),
             during=attach_only(probes["r8_disarmed"]),
         ),
         fly_mock(
@@ -147,9 +146,9 @@ def group_a() -> dict[str, tuple[FlightResult, Probe]]:
 def test_r5_position_stall_detected_hands_back_once_and_stops(group_a) -> None:  # type: ignore[no-untyped-def]
     r, p = group_a["r5"]
     assert r.exit_code == EXIT_DISENGAGED and "stale" in r.messages[-1]
-    assert r.runner.handback_requests == 1
+    assert r.runner.supervisor.handbacks == 1
     assert all(age <= 0.2 for _, _, _, age in p.sends)  # never a setpoint from stale data
-    last_sample = r.runner.control.sample_t_s
+    last_sample = r.runner.loop.sample_t_s
     assert max(t for t, *_ in p.sends) - last_sample <= 0.2 + 0.004 + 0.01  # threshold + 1 tick
     assert r.mock.snapshot().mode == "AUTO.LOITER"  # the hold we asked for
 
@@ -159,28 +158,28 @@ def test_r6_mode_switch_stops_setpoints_at_once_and_never_reengages(group_a) -> 
     assert r.exit_code == EXIT_DISENGAGED and "POSCTL" in r.messages[-1]
     t_hb = min(t for t, mode in p.heartbeats if t > p.t_fault and mode != OFFBOARD)
     assert p.sends_after(t_hb) == 0
-    assert r.runner.engage_requests == 1 and r.mock.snapshot().mode == "POSCTL"
+    assert r.runner.supervisor.engage_requests == 1 and r.mock.snapshot().mode == "POSCTL"
 
 
 def test_r7_reboot_resets_observer_and_disengages(group_a) -> None:  # type: ignore[no-untyped-def]
     r, p = group_a["reboot"]
     assert any("rebooted" in m for m in r.messages), r.messages
     assert r.runner.gate.counts  # the post-reboot samples were accepted as a restart
-    assert not r.runner.control.estimating and not r.runner.control.observer.initialized
-    assert p.engages_after == 1 and r.runner.engage_requests == 1
+    assert not r.runner.loop.estimating and not r.runner.loop.observer.initialized
+    assert p.engages_after == 1 and r.runner.supervisor.engage_requests == 1
 
 
 def test_r8_ardupilot_without_guid_options_bit3_refused_without_mode_request(group_a) -> None:  # type: ignore[no-untyped-def]
     r, p = group_a["r8_guid"]
     assert r.exit_code == EXIT_REFUSED and "GUID_OPTIONS = 8" in r.messages[-1]
-    assert r.runner.engage_requests == 0 and not p.sends
+    assert r.runner.supervisor.engage_requests == 0 and not p.sends
     assert r.mock.snapshot().mode == "STABILIZE" and not r.mock.snapshot().armed
 
 
 def test_r8_disarmed_vehicle_refused_without_mode_request(group_a) -> None:  # type: ignore[no-untyped-def]
     r, p = group_a["r8_disarmed"]
     assert r.exit_code == EXIT_REFUSED and "disarmed" in r.messages[-1]
-    assert r.runner.engage_requests == 0 and r.mock.snapshot().mode != "OFFBOARD"
+    assert r.runner.supervisor.engage_requests == 0 and r.mock.snapshot().mode != "OFFBOARD"
 
 
 def test_r2_implausible_samples_rejected_and_counted_flight_continues(group_a) -> None:  # type: ignore[no-untyped-def]
@@ -202,10 +201,10 @@ def group_b() -> dict[str, tuple[FlightResult, Probe]]:
         hb.attach(runner)
         await tracking(runner)
         hb.t_fault = time.monotonic()
-        mock.inject("heartbeat_stop@0+4")
+        mock.inject("packet_loss:direction=out,probability=1.0@0+4")  # the vehicle falls silent
         await asyncio.sleep(8.0)  # lost after 3 s, back after 4 s, then 4 s more
         hb.state_after_return = runner.state  # type: ignore[attr-defined]
-        hb.engages_after_return = runner.engage_requests  # type: ignore[attr-defined]
+        hb.engages_after_return = runner.supervisor.engage_requests  # type: ignore[attr-defined]
         runner.request_engage()
         t0 = time.monotonic()
         while runner.state is not State.ENGAGED and time.monotonic() - t0 < 8.0:
@@ -235,12 +234,12 @@ def group_b() -> dict[str, tuple[FlightResult, Probe]]:
             raise RuntimeError("injected controller failure")
 
         probes["exc"].t_fault = time.monotonic()
-        runner.control.command = boom  # type: ignore[method-assign]
+        runner.loop.on_timer = boom  # type: ignore[method-assign]
 
     async def r10(runner: Runner, mock: Any) -> None:
         await asyncio.sleep(0)
         probes["r10"].attach(runner)
-        runner.control.observer = DtLogger(runner.control.observer, probes["r10"].dts)
+        runner.loop.observer = DtLogger(runner.loop.observer, probes["r10"].dts)
 
     faults = [
         "packet_delay:direction=out,delay_s=0.05",
@@ -251,7 +250,7 @@ def group_b() -> dict[str, tuple[FlightResult, Probe]]:
         results = run_all(
             fly_mock(cfg(), during=heartbeat_loss, runner_kw={"exit_on_disengage": False}),
             fly_mock(cfg(), during=wall_clock_steps),
-            fly_mock(cfg(**{"runner.duration_s": 10.0}), faults=faults, during=r10),
+            fly_mock(cfg(**{"supervisor.duration_s": 10.0}), faults=faults, during=r10),
             fly_mock(cfg(), during=exception),
         )
     finally:
@@ -259,19 +258,19 @@ def group_b() -> dict[str, tuple[FlightResult, Probe]]:
     return dict(zip(probes, zip(results, probes.values(), strict=True), strict=True))
 
 
-def test_r7_heartbeat_loss_disengages_and_reengage_needs_request(group_b) -> None:  # type: ignore[no-untyped-def]
+def test_r7_vehicle_silence_disengages_and_reengage_needs_request(group_b) -> None:  # type: ignore[no-untyped-def]
     r, p = group_b["hb"]
-    assert any("heartbeat lost" in m for m in r.messages)
+    assert any("no message from the vehicle for 3 s" in m for m in r.messages), r.messages
     assert p.state_after_return is State.IDLE and p.engages_after_return == 1
     lost = [t for t, *_ in p.sends if p.t_fault + 3.0 + 0.1 < t < p.t_fault + 7.0]
     assert not lost  # not streaming while disengaged
-    assert p.reengaged and r.runner.engage_requests == 2
+    assert p.reengaged and r.runner.supervisor.engage_requests == 2
 
 
 def test_r13_wall_clock_steps_do_not_trip_any_watchdog(group_b) -> None:  # type: ignore[no-untyped-def]
     r, p = group_b["r13"]
     assert r.exit_code == EXIT_OK and not r.messages
-    assert r.runner.handback_requests == 1  # only the end of the trajectory
+    assert r.runner.supervisor.handbacks == 1  # only the end of the trajectory
     gaps = [b[0] - a[0] for a, b in zip(p.sends, p.sends[1:], strict=False)]
     # A misfiring watchdog stops the stream for good (stale position: 0.2 s, then hand-back) or
     # disengages (asserted above); a VM stall of the whole process can delay a few setpoints by
@@ -294,7 +293,7 @@ def test_r10_latency_reorder_duplicates_dropped_dt_positive_flight_stable(group_
 
 def test_r9_exception_hands_back_once_and_stops(group_b) -> None:  # type: ignore[no-untyped-def]
     r, p = group_b["exc"]
-    assert r.exit_code == EXIT_ERROR and r.runner.handback_requests == 1
+    assert r.exit_code == EXIT_ERROR and r.runner.supervisor.handbacks == 1
     assert p.sends_after(p.t_fault + 0.01) == 0
     assert r.runner.finished_s - p.t_fault < 1.0
     assert r.mock.snapshot().mode == "AUTO.LOITER"
@@ -312,7 +311,7 @@ def test_r9_sigint_hands_back_once_and_exits_within_1s() -> None:
         os.kill(os.getpid(), signal.SIGINT)
 
     (r,) = run_all(fly_mock(cfg(), during=interrupt, runner_kw={"install_signals": True}))
-    assert r.exit_code == EXIT_OK and r.runner.handback_requests == 1
+    assert r.exit_code == EXIT_OK and r.runner.supervisor.handbacks == 1
     assert r.runner.finished_s - probe.t_fault < 1.0
     assert probe.sends_after(probe.t_fault + 0.01) == 0
     assert r.mock.snapshot().mode == "AUTO.LOITER"

@@ -1,12 +1,16 @@
-"""The supervisor state machine on an injected clock (QUALITY.md R5-R9, R13 at the logic level)."""
+"""The supervisor state machine on an injected clock: every mode and reference decision (R5-R9,
+R13, R16, R18 at the logic level)."""
 
 from __future__ import annotations
 
-from eso_offboard.runner.adapters import ArduPilotAdapter, ParamCheck, Px4Adapter, px4_custom_mode
+from eso_offboard.autopilot import CommandResult, ParamCheck, autopilot_for
+from eso_offboard.autopilot.px4 import custom_mode
+from eso_offboard.core.fence import FenceConfig
 from eso_offboard.runner.supervisor import ActionKind, State, Supervisor, SupervisorConfig
 from eso_offboard.samples import ModeSample, PositionSample
 
-POSCTL, OFFBOARD = px4_custom_mode(3), px4_custom_mode(6)
+PX4, ARDUPILOT = autopilot_for("px4"), autopilot_for("ardupilot")
+POSCTL, OFFBOARD = custom_mode(3), custom_mode(6)
 OK = ParamCheck(problems=())
 
 
@@ -14,8 +18,8 @@ def hb(custom: int = POSCTL, armed: bool = True, autopilot: int = 12) -> ModeSam
     return ModeSample(0, autopilot, 1 | (128 if armed else 0), custom, 4)
 
 
-def pos(ms: int) -> PositionSample:
-    return PositionSample(ms, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0))
+def pos(ms: int, p=(0.0, 0.0, -2.0)) -> PositionSample:
+    return PositionSample(ms, p, (0.0, 0.0, 0.0))
 
 
 class Sim:
@@ -26,6 +30,7 @@ class Sim:
         self.actions: list = []
         self.positions = True
         self.heartbeats = True
+        self.where = (0.0, 0.0, -2.0)
         self.streamed: list[float] = []
 
     def run(self, duration_s: float, dt: float = 0.004) -> None:
@@ -37,7 +42,8 @@ class Sim:
             if self.heartbeats and k % 250 == 0:
                 new += self.sup.on_heartbeat(hb(self.mode, self.armed), self.t)
             if self.positions and k % 5 == 0:
-                new += self.sup.on_position(pos(int(self.t * 1000)), self.t)
+                self.sup.on_alive(self.t)
+                new += self.sup.on_position(pos(int(self.t * 1000), self.where), self.t)
             new += self.sup.tick(self.t)
             if self.sup.streaming:
                 self.streamed.append(self.t)
@@ -49,8 +55,8 @@ class Sim:
         return [a.kind for a in self.actions]
 
 
-def make(auto: bool = True, **kw) -> Sim:
-    sup = Supervisor(Px4Adapter(), SupervisorConfig(auto_engage=auto, **kw))
+def make(auto: bool = True, sup_kw: dict | None = None, **kw) -> Sim:
+    sup = Supervisor(PX4, SupervisorConfig(engage="auto" if auto else "pilot", **kw), **(sup_kw or {}))
     sup.on_params(OK, 0.0)
     return Sim(sup)
 
@@ -67,8 +73,27 @@ def test_streams_at_least_prestream_before_the_engage_request() -> None:
     sim.run(4.0)
     first_stream = sim.streamed[0]
     assert sim.kinds().count(ActionKind.ENGAGE) == 1
-    engage_t = sim.sup.track_t0_s
+    engage_t = sim.sup.engaged_s
     assert engage_t is not None and engage_t - first_stream >= 1.0
+    kinds = sim.kinds()
+    # hold where streaming began, engage, then restart the observer and track from the hover point
+    assert kinds[:2] == [ActionKind.HOLD, ActionKind.ENGAGE]
+    assert kinds[2:4] == [ActionKind.START_ESTIMATION, ActionKind.TRACK]
+    assert sim.actions[3].pos_ned_m == sim.actions[0].pos_ned_m == (0.0, 0.0, -2.0)
+
+
+def test_tracking_waits_for_the_gate_and_ends_after_the_duration_with_a_handback() -> None:
+    opened = []
+    sim = make(sup_kw={"duration_s": 5.0, "track_gate": lambda now: bool(opened)})
+    sim.run(4.0)
+    assert sim.sup.state is State.ENGAGED and ActionKind.TRACK not in sim.kinds()
+    opened.append(True)
+    sim.run(0.1)
+    t0 = sim.sup.track_start_s
+    assert t0 is not None and ActionKind.TRACK in sim.kinds()
+    sim.run(6.0)
+    assert sim.kinds().count(ActionKind.HANDBACK) == 1 and sim.sup.state is State.DONE
+    assert sim.actions[-1].reason == "trajectory finished" and sim.actions[-1].handback == "hold"
 
 
 def test_r6_mode_change_stops_streaming_and_never_reengages() -> None:
@@ -92,12 +117,22 @@ def test_r5_stale_position_hands_back_once_within_threshold_plus_tick() -> None:
     assert sim.sup.state is State.IDLE
 
 
-def test_r7_heartbeat_lost_resets_and_needs_explicit_request() -> None:
+def test_r4_liveness_is_any_message_and_a_missing_heartbeat_hands_back_later() -> None:
     sim = engaged_sim()
-    sim.heartbeats = False
+    sim.heartbeats = False  # positions keep coming: the vehicle is alive, only its mode is unknown
+    sim.run(8.0)
+    assert sim.sup.state is State.ENGAGED and ActionKind.RESET_OBSERVER not in sim.kinds()
+    sim.run(3.0)
+    assert sim.kinds().count(ActionKind.HANDBACK) == 1 and sim.sup.state is State.IDLE
+    assert "HEARTBEAT" in sim.sup.messages[-1]
+
+
+def test_r7_vehicle_lost_resets_and_needs_explicit_request() -> None:
+    sim = engaged_sim()
+    sim.heartbeats = sim.positions = False
     sim.run(4.0)
     assert ActionKind.RESET_OBSERVER in sim.kinds() and sim.sup.state is State.IDLE
-    sim.heartbeats = True
+    sim.heartbeats = sim.positions = True
     sim.mode = POSCTL
     sim.run(5.0)
     assert sim.sup.state is State.IDLE and sim.kinds().count(ActionKind.ENGAGE) == 1
@@ -110,6 +145,7 @@ def test_r7_reboot_resets_observer_and_disengages() -> None:
     sim = engaged_sim()
     acts = sim.sup.on_position(pos(10), sim.t, reboot=True)
     assert [a.kind for a in acts] == [ActionKind.RESET_OBSERVER]
+    assert sim.sup.messages[-1].startswith("vehicle rebooted")
     assert sim.sup.state is State.IDLE and not sim.sup.streaming
 
 
@@ -122,9 +158,8 @@ def test_r8_disarmed_vehicle_is_never_asked_to_engage() -> None:
 
 
 def test_r8_ardupilot_without_guid_options_bit3_is_refused_before_streaming() -> None:
-    ad = ArduPilotAdapter()
-    check = ad.check_params({"GUID_OPTIONS": 0.0, "ATC_ANGLE_BOOST": 1.0}, 3.0)
-    sup = Supervisor(ad, SupervisorConfig(auto_engage=True))
+    check = ARDUPILOT.check_params({"GUID_OPTIONS": 0.0, "ATC_ANGLE_BOOST": 1.0})
+    sup = Supervisor(ARDUPILOT, SupervisorConfig(engage="auto"))
     sup.on_params(check, 0.0)
     sim = Sim(sup, mode=5)
     sim.run(3.0)
@@ -133,9 +168,47 @@ def test_r8_ardupilot_without_guid_options_bit3_is_refused_before_streaming() ->
 
 
 def test_r8_px4_offboard_loss_timeout_must_be_sane() -> None:
-    check = Px4Adapter().check_params({"COM_OF_LOSS_T": 10.0}, 3.0)
+    check = PX4.check_params({"COM_OF_LOSS_T": 10.0})
     assert check.problems and "COM_OF_LOSS_T" in check.problems[0]
-    assert not Px4Adapter().check_params({"COM_OF_LOSS_T": 1.0}, 3.0).problems
+    assert not PX4.check_params({"COM_OF_LOSS_T": 1.0}).problems
+
+
+def test_a_refused_mode_request_names_the_answer() -> None:
+    sim = make()
+    sim.run(2.4)
+    assert sim.sup.state is State.ENGAGING
+    sim.sup.on_engage_result(CommandResult.TEMPORARILY_REJECTED, sim.t)
+    assert sim.sup.state is State.REFUSED and "TEMPORARILY_REJECTED" in sim.sup.messages[-1]
+
+
+def test_r16_another_offboard_sender_blocks_engaging_and_hands_back() -> None:
+    sim = make()
+    sim.sup.on_other_sender("system 1 component 190 at 127.0.0.1:5000", sim.t)
+    sim.run(1.5)
+    assert ActionKind.ENGAGE not in sim.kinds()
+    sim.run(2.0)  # it stopped 3.5 s ago: engaging is allowed again
+    assert sim.sup.state is State.ENGAGED
+    acts = sim.sup.on_other_sender("system 1 component 190 at 127.0.0.1:5000", sim.t)
+    assert [a.kind for a in acts] == [ActionKind.HANDBACK] and sim.sup.state is State.IDLE
+    assert "component 190" in sim.sup.messages[-1]
+
+
+def test_r18_position_outside_the_fence_hands_back_and_engaging_outside_is_refused() -> None:
+    fence = FenceConfig(max_alt_m=10.0, min_alt_m=0.5, radius_m=5.0, margin_m=1.0)
+    sim = make(sup_kw={"fence": fence})
+    sim.run(4.0)
+    assert sim.sup.state is State.ENGAGED
+    sim.where = (5.5, 0.0, -2.0)  # 0.5 m outside: within the margin
+    sim.run(0.2)
+    assert sim.sup.state is State.ENGAGED
+    sim.where = (6.5, 0.0, -2.0)
+    sim.run(0.2)
+    assert sim.sup.state is State.IDLE and "fence" in sim.sup.messages[-1]
+    assert sim.kinds().count(ActionKind.HANDBACK) == 1
+    low = make(sup_kw={"fence": fence}, precondition_timeout_s=2.0)
+    low.where = (0.0, 0.0, -0.1)  # on the ground, below min_alt_m
+    low.run(4.0)
+    assert ActionKind.ENGAGE not in low.kinds() and "outside the fence" in low.sup.messages[-1]
 
 
 def test_r9_stop_hands_back_once() -> None:

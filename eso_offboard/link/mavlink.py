@@ -27,6 +27,7 @@ from typing import Any
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
+from eso_offboard.autopilot import Autopilot, CommandResult  # noqa: E402
 from eso_offboard.core.vec3 import Quat, Vec3  # noqa: E402
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
 from eso_offboard.link.guard import SetpointGuard  # noqa: E402
@@ -39,7 +40,6 @@ MAX_RX_BUFFER_BYTES = 4096  # > 1 full MAVLink 2 frame (280 bytes) many times ov
 MSG_ID_LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 MSG_ID_ATTITUDE_QUATERNION = mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 CMD_SET_MESSAGE_INTERVAL = mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL
-MAV_RESULT_ACCEPTED = mavlink2.MAV_RESULT_ACCEPTED
 _INT_PARAM_TYPES = {
     mavlink2.MAV_PARAM_TYPE_INT8,
     mavlink2.MAV_PARAM_TYPE_INT16,
@@ -186,12 +186,12 @@ class VehicleLink:
         source_system: int = 1,
         source_component: int = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER,
         clock: Callable[[], float] = time.monotonic,
-        guard: SetpointGuard | None = None,
+        guard: SetpointGuard,
         tlog_path: Path | None = None,
     ) -> None:
         self.endpoint = parse_endpoint(endpoint) if isinstance(endpoint, str) else endpoint
         self.clock = clock
-        self.guard = guard or SetpointGuard()
+        self.guard = guard
         self.stats = LinkStats()
         self.transport: Transport | None = None
         self.codec = Codec(source_system, source_component, self._send_bytes)
@@ -211,6 +211,8 @@ class VehicleLink:
         self.on_position: Callable[[PositionSample, float], None] = lambda s, t: None
         self.on_attitude: Callable[[AttitudeSample, float], None] = lambda s, t: None
         self.on_statustext: Callable[[str, float], None] = lambda s, t: None
+        self.on_alive: Callable[[float], None] = lambda t: None
+        self.on_other_sender: Callable[[str, float], None] = lambda who, t: None
 
     # -- lifecycle -------------------------------------------------------------------------
     async def open(self) -> None:
@@ -227,6 +229,15 @@ class VehicleLink:
         if self._tlog is not None:
             self._tlog.close()
             self._tlog = None
+
+    @property
+    def local_url(self) -> str:
+        """The endpoint as opened (with the port actually bound for ``...:0``)."""
+        t, ep = self.transport, self.endpoint
+        if t is None or ep.scheme == "serial" or not getattr(t, "local_address", None):
+            return str(ep)
+        host, port = t.local_address[:2]
+        return f"{ep.scheme}://{host}:{port}" if ep.scheme.endswith("in") else f"{ep} (from {host}:{port})"
 
     async def wait_vehicle(self, timeout_s: float) -> bool:
         try:
@@ -251,6 +262,7 @@ class VehicleLink:
                 return
             counts = self.stats.counts
             counts["LOCAL_POSITION_NED"] = counts.get("LOCAL_POSITION_NED", 0) + 1
+            self.on_alive(t_s)
             self._position(PositionSample(t_ms, (x, y, z), (vx, vy, vz)), t_s)
             return
         for msg in self.codec.feed(data):
@@ -274,6 +286,7 @@ class VehicleLink:
             self.stats.foreign_msgs += 1
             return
         self.stats.counts[mtype] = self.stats.counts.get(mtype, 0) + 1
+        self.on_alive(t_s)
         if mtype == "LOCAL_POSITION_NED":
             pos, vel = (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz)
             self._position(PositionSample(msg.time_boot_ms, pos, vel), t_s)
@@ -389,6 +402,10 @@ class VehicleLink:
             msg = self.codec.mav.named_value_float_encode(self.time_boot_ms(), name.encode()[:10], value)
             self._send(msg)
 
+    def send_statustext(self, text: str, severity: int = 6) -> None:
+        """STATUSTEXT (severity: MAV_SEVERITY, 6 = INFO); at most 50 characters."""
+        self._send(self.codec.mav.statustext_encode(severity, text.encode()[:50]))
+
     def send_command(self, command: int, params: tuple[float, ...]) -> None:
         p = (*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[:7]
         self._send(
@@ -436,26 +453,26 @@ class VehicleLink:
                 pending.pop(key, None)
         return None
 
-    async def set_message_interval(self, msg_id: int, rate_hz: float) -> int | None:
-        return await self.command(CMD_SET_MESSAGE_INTERVAL, (float(msg_id), 1e6 / rate_hz))
+    async def set_message_interval(self, msg_id: int, rate_hz: float) -> CommandResult:
+        result = await self.command(CMD_SET_MESSAGE_INTERVAL, (float(msg_id), 1e6 / rate_hz))
+        return CommandResult.from_mav_result(result)
 
-    # -- autopilot actions (``adapter``: an :mod:`eso_offboard.runner.adapters` adapter) -----
-    async def engage(self, adapter: Any) -> bool | None:
-        """Request OFFBOARD / GUIDED: True accepted, False refused, None no answer."""
-        cmd, params = adapter.engage_command()
-        result = await self.command(cmd, params, timeout_s=1.0, retries=2)
-        return None if result is None else result == MAV_RESULT_ACCEPTED
+    # -- autopilot actions (the sequences come from the autopilot module) ---------------------
+    async def engage(self, autopilot: Autopilot) -> CommandResult:
+        """Request OFFBOARD / GUIDED."""
+        cmd, params = autopilot.engage_command()
+        return CommandResult.from_mav_result(await self.command(cmd, params, timeout_s=1.0, retries=2))
 
-    async def handback(self, adapter: Any, kind: str) -> bool:
+    async def handback(self, autopilot: Autopilot, kind: str) -> CommandResult:
         """Request hold / land once (re-sent only without an answer, within ~0.6 s)."""
-        cmd, params = adapter.handback_command(kind)
-        return await self.command(cmd, params, timeout_s=0.3, retries=2) == MAV_RESULT_ACCEPTED
+        cmd, params = autopilot.handback_command(kind)
+        return CommandResult.from_mav_result(await self.command(cmd, params, timeout_s=0.3, retries=2))
 
-    async def takeoff(self, adapter: Any, altitude_m: float) -> str | None:
-        """Arm and take off; None on success, else what failed."""
-        for cmd, params in adapter.takeoff_commands(altitude_m):
-            result = await self.command(cmd, params, timeout_s=1.0, retries=3)
-            if result != MAV_RESULT_ACCEPTED:
-                return f"command {cmd} result {result}"
+    async def takeoff(self, autopilot: Autopilot, altitude_m: float) -> tuple[CommandResult, str]:
+        """Arm and take off: the first result that is not ACCEPTED and its command."""
+        for cmd, params in autopilot.takeoff_commands(altitude_m):
+            result = CommandResult.from_mav_result(await self.command(cmd, params, timeout_s=1.0, retries=3))
+            if not result.accepted:
+                return result, f"command {cmd}: {result.name}"
             await asyncio.sleep(0.2)
-        return None
+        return CommandResult.ACCEPTED, ""

@@ -7,7 +7,7 @@ import csv
 import time
 from pathlib import Path
 
-from eso_offboard.runner.control import Command
+from eso_offboard.core.loop import Setpoint
 
 COLUMNS = (
     "t_s",
@@ -60,8 +60,9 @@ class StateRecord:
         self._w = csv.writer(self._f)
         self._w.writerow(COLUMNS)
 
-    def write(self, tick: str, state: str, c: Command) -> None:
+    def write(self, tick: str, state: str, c: Setpoint) -> None:
         r = c.ref
+        assert r is not None
         self._w.writerow(
             (
                 f"{c.t_s:.6f}",

@@ -45,26 +45,26 @@ async def hover_and_measure(
     Returns the runner plus the process CPU time and wall time of the measured window."""
     sys.path.insert(0, str(ROOT))
     from eso_offboard.config import load_config
-    from eso_offboard.link.mavlink import VehicleLink
+    from eso_offboard.runner.assemble import build_link
     from eso_offboard.runner.runner import Runner
 
     cfg = load_config(
         ROOT / "configs" / "default.yaml",
         {
-            "runner.engage": "auto",
-            "runner.auto_arm": True,
+            "supervisor.engage": "auto",
+            "supervisor.auto_arm": True,
             "trajectory.kind": "hover",
-            "runner.duration_s": 3600.0,
+            "supervisor.duration_s": 3600.0,
             **overrides,
         },
     )
-    link = link or VehicleLink(connect)
+    link = link or build_link(cfg, connect)
     runner = Runner(cfg, link)
     out: dict[str, Any] = {"runner": runner}
 
     async def measure() -> None:
         t0 = time.monotonic()
-        while runner._traj_t0 is None:
+        while runner.supervisor is None or runner.supervisor.track_start_s is None:
             if time.monotonic() - t0 > 30.0:
                 raise RuntimeError(f"never engaged: {runner.supervisor and runner.supervisor.messages}")
             await asyncio.sleep(0.05)

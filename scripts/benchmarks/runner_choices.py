@@ -21,9 +21,9 @@ sys.path.insert(0, str(ROOT))
 
 VARIANTS: dict[str, dict[str, object]] = {
     "default (configs/default.yaml)": {},
-    "ESO fed the command, not the applied force": {"runner.eso_input": "command"},
-    "no feed-forward lead (ref_lead_s 0)": {"runner.ref_lead_s": 0.0},
-    "no state prediction between samples": {"runner.predict": False},
+    "ESO fed the command, not the applied force": {"loop.eso_input": "command"},
+    "no feed-forward lead (ref_lead_s 0)": {"loop.ref_lead_s": 0.0},
+    "no state prediction between samples": {"loop.predict": False},
     "timer at 50 Hz (sample ticks only, ~)": {"runner.rate_hz": 50.0},
     "paper gains (P 12, lambda 1.8, k 10/30/100)": {
         "controller.p_diag": [12.0, 12.0, 12.0],
@@ -46,7 +46,7 @@ def run(quick: bool) -> dict[str, float]:
     from eso_offboard.runner.mockflight import fly_mock
 
     duration = 10.0 if quick else 16.0
-    base = {"runner.engage": "auto", "runner.auto_arm": True, "runner.duration_s": duration}
+    base = {"supervisor.engage": "auto", "supervisor.auto_arm": True, "supervisor.duration_s": duration}
     names = list(VARIANTS)
     out: dict[str, float] = {}
 

@@ -1,15 +1,16 @@
 """QUALITY.md S1: one control tick against pymavlink I/O, measured in the same run.
 
-The tick is ``ControlPipeline.step`` (the library's one-call tick): Hölder ESO (8) over one
-period (4 ms, 250 Hz: one sub-step with the default 5 ms rule), controller (23), saturation,
-force-to-setpoint, helix (24) reference; configs/paper.yaml gains on a 2 kg vehicle with the
-default thrust range and a 35 deg tilt limit. Inputs follow the helix with a 1 cm / 5 cm/s
-offset pattern so every branch is realistic.
+The tick is :meth:`ControlLoop.on_sample <eso_offboard.core.loop.ControlLoop.on_sample>` (the
+loop the runner, the replay and the paper simulation all drive): sample dating, the input mean,
+Hölder ESO (8) over one period (4 ms, 250 Hz: one sub-step with the default 5 ms rule),
+controller (23), saturation, force-to-setpoint, helix (24) reference; the bundled ``paper`` gains
+on a 2 kg vehicle with the default thrust range and a 35 deg tilt limit. Inputs follow the helix
+with a 1 cm / 5 cm/s offset pattern so every branch is realistic.
 
 The baseline: pymavlink 2.4 (MAVLink 2) decoding one LOCAL_POSITION_NED frame
 (``MAVLink.parse_buffer``, robust parsing on) plus building and packing one
 SET_ATTITUDE_TARGET. Also timed, as extra figures: the live runner's own ticks
-(``eso_offboard.runner.control.ControlLoop`` with ``configs/default.yaml``): a *sample tick*
+(the same loop with the bundled ``default`` config, as the runner builds it): a *sample tick*
 (attitude in, accepted 50 Hz sample in, setpoint out, ESO advanced over the 20 ms interval) and a
 *timer tick* (state predicted to now, setpoint out). All are timed per call with
 ``time.perf_counter_ns`` (the ~50 ns timer
@@ -29,30 +30,31 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _tick_fn(dt_s: float):
     from eso_offboard.config import load_config
-    from eso_offboard.factory import build_pipeline
+    from eso_offboard.factory import build_loop
+    from eso_offboard.samples import PositionSample
 
-    cfg = load_config(ROOT / "configs" / "paper.yaml", {"observer.holder.max_substep_s": 0.005})
-    pipe = build_pipeline(cfg)
-    inputs = []
+    cfg = load_config("paper", {"observer.holder.max_substep_s": 0.005, "loop.eso_input": "command"})
+    loop = build_loop(cfg)
+    dt_ms = round(dt_s * 1000)
+    samples = []
     for k in range(1000):
         t = k * dt_s
         off = 0.01 * math.sin(7.0 * t)
-        inputs.append(
-            (
-                t,
-                (5 * math.cos(t) + off, 5 * math.sin(t) - off, -0.5 * t),
-                (-5 * math.sin(t), 5 * math.cos(t) + 5 * off, -0.5),
-            )
-        )
-    pipe.step(dt_s, 0.0, inputs[0][1], inputs[0][2])
-    state = {"k": 0}
+        pos = (5 * math.cos(t) + off, 5 * math.sin(t) - off, -0.5 * t)
+        vel = (-5 * math.sin(t), 5 * math.cos(t) + 5 * off, -0.5)
+        samples.append((t, PositionSample(k * dt_ms, pos, vel)))
+    loop.on_sample(samples[0][1], 0.0, restart=True)
+    state = {"k": 0, "base_ms": 0}
 
     def tick() -> int:
-        k = state["k"] = (state["k"] + 1) % len(inputs)
-        t, pos, vel = inputs[k]
-        step = pipe.step
+        k = state["k"] = state["k"] + 1
+        if k % len(samples) == 0:  # wrap around: the helix again, time still increasing
+            state["base_ms"] += len(samples) * dt_ms
+        t, s = samples[k % len(samples)]
+        s = PositionSample(s.time_boot_ms + state["base_ms"], s.pos_ned_m, s.vel_ned_m_s)
+        on_sample = loop.on_sample
         t0 = time.perf_counter_ns()
-        step(dt_s, t, pos, vel)
+        on_sample(s, t)
         return time.perf_counter_ns() - t0
 
     return tick
@@ -61,10 +63,10 @@ def _tick_fn(dt_s: float):
 def _runner_fns():
     from eso_offboard.config import load_config
     from eso_offboard.core.vec3 import Vec3
-    from eso_offboard.runner.build import control_loop
+    from eso_offboard.runner.assemble import build_live_loop
     from eso_offboard.samples import PositionSample
 
-    loop = control_loop(load_config(ROOT / "configs" / "default.yaml"))
+    loop = build_live_loop(load_config("default"))
     loop.hold((5.0, 0.0, -2.0), 0.0)
     q = (0.9998, 0.01, -0.015, 0.005)
     state = {"k": 0}
@@ -79,22 +81,21 @@ def _runner_fns():
     t, s = sample(0)
     loop.on_sample(s, t, restart=True)
     loop.start_estimation()
-    loop.command(t)
+    loop.on_timer(t)
 
     def sample_tick() -> int:
         k = state["k"] = state["k"] + 1
         t, s = sample(k)
         t0 = time.perf_counter_ns()
         loop.on_attitude(q, t)
-        loop.on_sample(s, t, restart=False)
-        loop.command(t, defer_observer=True)
+        loop.on_sample(s, t, defer_observer=True)
         loop.update_observer()
         return time.perf_counter_ns() - t0
 
     def timer_tick() -> int:
         now = 0.02 * state["k"] + 0.008
         t0 = time.perf_counter_ns()
-        loop.command(now)
+        loop.on_timer(now)
         return time.perf_counter_ns() - t0
 
     return sample_tick, timer_tick

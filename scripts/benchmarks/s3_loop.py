@@ -19,10 +19,11 @@ from live_mock import hover_and_measure, percentile, start_mock  # noqa: E402
 
 def run(quick: bool) -> dict[str, float]:
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-    from eso_offboard.link.mavlink import VehicleLink
+    from eso_offboard.config import load_config
+    from eso_offboard.runner.assemble import build_link
 
     async def go() -> dict:
-        link = VehicleLink("udpin://127.0.0.1:0")
+        link = build_link(load_config("default"), "udpin://127.0.0.1:0")
         await link.open()
         mock = start_mock(link.transport.local_address[1])
         try:

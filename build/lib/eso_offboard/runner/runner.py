@@ -1,0 +1,478 @@
+"""The live runner: link + supervisor + control loop on one asyncio event loop.
+
+The runner decides nothing: it pumps events from the link into the gate, the loop and the
+supervisor, and carries out the supervisor's actions.
+
+Timing: a small thread keeps the fixed-rate clock (absolute deadlines ``t0 + k T`` slept with
+``time.sleep``, which is finer than the event loop's millisecond timeouts) and posts each tick to
+the loop with ``call_soon_threadsafe``; every piece of state is touched on the loop thread only.
+A timer tick runs the supervisor's timeouts and sends a setpoint from the state predicted to now.
+A fresh ``LOCAL_POSITION_NED`` is handled inside the datagram callback: gate, setpoint, send, then
+the ESO update, before the callback returns, so its latency does not wait for the timer.
+Nothing in either path blocks.
+
+Every timeout reads the injected monotonic clock (``time.monotonic`` by default); wall time only
+names the record folder and stamps tlog frames.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import gc
+import logging
+import math
+import os
+import signal
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from eso_offboard.autopilot import Autopilot, CommandResult, UnsupportedAutopilot, autopilot_for
+from eso_offboard.config import Config
+from eso_offboard.core.attitude import yaw_from_quat
+from eso_offboard.core.fence import FencedTrajectory
+from eso_offboard.core.loop import Setpoint
+from eso_offboard.factory import build_trajectory
+from eso_offboard.link.protocol import Link
+from eso_offboard.runner.assemble import build_gate, build_live_loop, build_supervisor
+from eso_offboard.runner.record import StateRecord
+from eso_offboard.runner.supervisor import Action, ActionKind, State, Supervisor
+from eso_offboard.runner.telemetry import MAV_SEVERITY_WARNING, GroundStation, StatusLine, format_status
+from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, Verdict
+
+log = logging.getLogger(__name__)
+
+EXIT_OK, EXIT_ERROR, EXIT_NO_VEHICLE, EXIT_REFUSED, EXIT_DISENGAGED = 0, 1, 2, 3, 4
+
+
+class FixedRateTimer:
+    """Calls ``post(k)`` on the event loop at ``t0 + k * period_s`` (skipping missed deadlines)."""
+
+    def __init__(
+        self, loop: asyncio.AbstractEventLoop, period_s: float, post: Callable[[], None], priority: int = 0
+    ) -> None:
+        self.loop, self.period_s, self.post, self.priority = loop, period_s, post, priority
+        self.missed = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="eso-timer", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def _run(self) -> None:
+        set_realtime(self.priority)
+        period = self.period_s
+        t0 = time.monotonic()
+        k = 0
+        while not self._stop.is_set():
+            k += 1
+            deadline = t0 + k * period
+            delay = deadline - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            elif -delay > period:
+                skipped = int(-delay / period)
+                self.missed += skipped
+                k += skipped
+            try:
+                self.loop.call_soon_threadsafe(self.post)
+            except RuntimeError:  # loop closed
+                return
+
+
+def set_realtime(priority: int) -> None:
+    """Give the calling thread SCHED_FIFO ``priority`` (0: leave it alone). Needs CAP_SYS_NICE
+    (root, or ``setcap cap_sys_nice+ep`` on the interpreter); without it a warning, no failure."""
+    if priority <= 0:
+        return
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        log.warning("realtime priority %d not granted (%s): running with normal scheduling", priority, exc)
+
+
+class Runner:
+    """One flight: connect, supervise, control, hand back. ``await run()`` returns an exit code.
+
+    ``link`` implements :class:`~eso_offboard.link.protocol.Link`. ``setpoint = "attitude"`` flies
+    our controller; ``"position"`` streams the reference as SET_POSITION_TARGET_LOCAL_NED for the
+    autopilot's own cascade (the baseline). ``track_gate(now)``: tracking starts only once it is
+    true (e.g. to align a disturbance's phase in simulation).
+    """
+
+    def __init__(
+        self,
+        cfg: Config,
+        link: Link,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        record_dir: Path | None = None,
+        status: StatusLine | None = None,
+        setpoint: str = "attitude",
+        autopilot: str | None = None,
+        install_signals: bool = False,
+        exit_on_disengage: bool = True,
+        vehicle_timeout_s: float = 10.0,
+        track_gate: Callable[[float], bool] | None = None,
+        on_open: Callable[[str], None] | None = None,
+    ) -> None:
+        if setpoint not in ("attitude", "position"):
+            raise ValueError(f"setpoint must be 'attitude' or 'position', got {setpoint!r}")
+        self.cfg, self.rcfg, self.link, self.clock = cfg, cfg.runner, link, clock
+        self.setpoint = setpoint
+        self.autopilot_name = autopilot
+        self.install_signals = install_signals
+        self.exit_on_disengage = exit_on_disengage
+        self.vehicle_timeout_s = vehicle_timeout_s
+        self.track_gate = track_gate
+        self.on_open = on_open
+        self.open_error = ""  # why the link could not be opened
+        self.status = status or StatusLine(enabled=False)
+        self.loop = build_live_loop(cfg)
+        self.gate = build_gate(cfg)
+        self.trajectory = build_trajectory(cfg)
+        self.gcs = GroundStation(link, self.rcfg.gcs_rate_hz)
+        self.autopilot: Autopilot | None = None
+        self.supervisor: Supervisor | None = None
+        self.record = StateRecord(record_dir / "states.csv") if record_dir else None
+        self.exit_code: int | None = None
+        self.finished_s: float | None = None  # monotonic time run() returned
+        self.timer_ticks: deque[float] = deque(maxlen=100_000)  # loop-side time of each timer tick
+        self.sample_ticks = 0
+        self.setpoints = 0  # sent
+        self.blocked = 0  # refused by the link's guard
+        self.handback_failed = False
+        self._stopped_idle = False
+        self._yaw = 0.0
+        self._done: asyncio.Future[int] | None = None
+        self._tasks: set[asyncio.Task[Any]] = set()
+        self._last_status_s = -math.inf
+        self._messages_said = 0
+        self._timer: FixedRateTimer | None = None
+
+    # -- public ----------------------------------------------------------------------------
+    def request_stop(self, reason: str) -> None:
+        sup = self.supervisor
+        if sup is None:
+            self._finish(EXIT_OK)
+            return
+        self._stopped_idle = sup.state is State.IDLE  # stopped while disengaged after a fault
+        self._execute(sup.request_stop(self.clock(), reason))
+
+    def request_engage(self) -> None:
+        if self.supervisor is not None:
+            self._execute(self.supervisor.request_engage(self.clock()))
+
+    def reference_at(self, now_s: float) -> tuple[float, float, float] | None:
+        """The reference position the controller aims at for ``now_s`` (None before streaming)."""
+        ref = self.loop.reference(now_s)
+        return None if ref is None else ref.pos_ned_m
+
+    @property
+    def state(self) -> State:
+        return self.supervisor.state if self.supervisor else State.WAIT_VEHICLE
+
+    async def run(self) -> int:
+        loop = asyncio.get_running_loop()
+        self._done = loop.create_future()
+        link = self.link
+        link.on_heartbeat = self._on_heartbeat
+        link.on_position = self._on_position
+        link.on_attitude = self._on_attitude
+        link.on_alive = self._on_alive
+        link.on_other_sender = self._on_other_sender
+        link.on_statustext = lambda text, t: log.info("vehicle: %s", text)
+        signals = (signal.SIGINT, signal.SIGTERM) if self.install_signals else ()
+        try:
+            try:
+                await link.open()
+            except OSError as exc:
+                self.open_error = f"cannot open {link.endpoint}: {exc.strerror or exc}"
+                log.error("%s", self.open_error)
+                return EXIT_NO_VEHICLE
+            if self.on_open is not None:
+                self.on_open(link.local_url)
+            for sig in signals:
+                loop.add_signal_handler(sig, self.request_stop, sig.name)
+            if self.install_signals:
+                loop.add_signal_handler(signal.SIGUSR1, self.request_engage)
+            waiting = loop.create_task(link.wait_vehicle(self.vehicle_timeout_s))
+            await asyncio.wait((waiting, self._done), return_when=asyncio.FIRST_COMPLETED)
+            if self._done.done():  # stopped (signal) before a vehicle appeared
+                waiting.cancel()
+                return self._done.result()
+            if not waiting.result():
+                log.error("no vehicle heartbeat on %s within %g s", link.endpoint, self.vehicle_timeout_s)
+                return EXIT_NO_VEHICLE
+            if not self._setup_supervisor():
+                return EXIT_REFUSED
+            # Everything allocated so far (pymavlink's dialect tables, numpy, ...) is permanent:
+            # move it out of the collector's reach so a full collection cannot stall a tick.
+            gc.collect()
+            gc.freeze()
+            set_realtime(self.rcfg.realtime_priority)  # the event-loop thread
+            self._timer = FixedRateTimer(
+                loop,
+                1.0 / self.rcfg.rate_hz,
+                self._on_timer,
+                self.rcfg.realtime_priority + 1 if self.rcfg.realtime_priority > 0 else 0,
+            )
+            self._timer.start()
+            self._spawn(self._startup())
+            code = await self._done
+            await self._drain()
+            if code == EXIT_OK and self.handback_failed:
+                code = self.exit_code = EXIT_ERROR
+            return code
+        finally:
+            if self._timer is not None:
+                self._timer.stop()
+            for sig in (*signals, *((signal.SIGUSR1,) if self.install_signals else ())):
+                loop.remove_signal_handler(sig)
+            for t in self._tasks:
+                t.cancel()
+            link.close()
+            if self.record is not None:
+                self.record.close()
+            self.status.end()
+            self.finished_s = self.clock()
+
+    # -- setup -----------------------------------------------------------------------------
+    def _setup_supervisor(self) -> bool:
+        try:
+            detected = autopilot_for(self.link.autopilot)
+        except UnsupportedAutopilot as exc:
+            log.error("%s", exc)
+            return False
+        if self.autopilot_name is not None and self.autopilot_name != detected.name:
+            log.error(
+                "configured autopilot %r but the vehicle reports %r", self.autopilot_name, detected.name
+            )
+            return False
+        self.autopilot = detected
+        self.supervisor = build_supervisor(self.cfg, detected, self.track_gate)
+        if self.link.last_heartbeat is not None and self.link.last_heartbeat_s is not None:
+            self.supervisor.on_heartbeat(self.link.last_heartbeat, self.link.last_heartbeat_s)
+        return True
+
+    async def _startup(self) -> None:
+        link, ap, sup = self.link, self.autopilot, self.supervisor
+        assert ap is not None and sup is not None
+        await link.set_message_interval(32, self.rcfg.position_rate_hz)  # LOCAL_POSITION_NED
+        await link.set_message_interval(31, self.rcfg.attitude_rate_hz)  # ATTITUDE_QUATERNION
+        values = {name: await link.read_param(name) for name in ap.param_names}
+        check = ap.check_params(values)
+        for note in check.notes:
+            log.info("vehicle parameter: %s", note)
+        hover = self.cfg.vehicle.hover_thrust
+        if check.hover_thrust is not None and abs(check.hover_thrust - hover) > 0.05:
+            log.warning(
+                "vehicle hover thrust %.2f differs from vehicle.hover_thrust %.2f in the config "
+                "(the ESO absorbs the difference; calibrate the config)",
+                check.hover_thrust,
+                hover,
+            )
+        model = self.loop.thrust_model
+        if check.angle_boost is not None and check.angle_boost != model.angle_boost:
+            self.loop.thrust_model = dataclasses.replace(model, angle_boost=check.angle_boost)
+        self._execute(sup.on_params(check, self.clock()))
+
+    # -- events (event-loop thread) --------------------------------------------------------
+    def _on_alive(self, t_s: float) -> None:
+        if self.supervisor is not None:
+            self.supervisor.on_alive(t_s)
+
+    def _on_heartbeat(self, mode: ModeSample, t_s: float) -> None:
+        if self.supervisor is not None:
+            self._execute(self.supervisor.on_heartbeat(mode, t_s))
+
+    def _on_other_sender(self, who: str, t_s: float) -> None:
+        if self.supervisor is not None:
+            self._execute(self.supervisor.on_other_sender(who, t_s))
+
+    def _on_attitude(self, s: AttitudeSample, t_s: float) -> None:
+        self.loop.on_attitude(s.q_wxyz, t_s)
+
+    def _on_position(self, s: PositionSample, t_s: float) -> None:
+        sup = self.supervisor
+        if sup is None:
+            return
+        verdict = self.gate.check(s)
+        if not verdict.accepted:
+            return
+        try:
+            sp = self.loop.on_sample(s, t_s, restart=verdict.restarts, defer_observer=True)
+            self._execute(sup.on_position(s, self.loop.sample_t_s, reboot=verdict is Verdict.REBOOT))
+            if self.rcfg.send_on_sample:
+                self.sample_ticks += 1
+                self._send(sp, "sample")
+            self.loop.update_observer()  # after the setpoint left: off the latency path
+        except Exception as exc:
+            self._fail(exc)
+
+    def _on_timer(self) -> None:
+        now = self.clock()
+        self.timer_ticks.append(now)
+        sup = self.supervisor
+        if sup is None or (self._done is not None and self._done.done()):
+            return
+        try:
+            self._execute(sup.tick(now))
+            self._send(self.loop.on_timer(now), "timer")
+            self._show(now)
+        except Exception as exc:
+            self._fail(exc)
+            return
+        if sup.state is State.DONE and not self._pending_handback():
+            self._finish(EXIT_DISENGAGED if self._stopped_idle else EXIT_OK)
+        elif sup.state is State.REFUSED:
+            self._finish(EXIT_REFUSED)
+        elif sup.state is State.IDLE and self.exit_on_disengage and not self._pending_handback():
+            self._finish(EXIT_DISENGAGED)
+
+    def _fail(self, exc: Exception) -> None:
+        """Hand back on any doubt: a bug in a tick stops the flight, it does not fly on."""
+        log.exception("control tick failed")
+        if self.supervisor is not None:
+            self._execute(self.supervisor.request_stop(self.clock(), f"exception: {exc!r}"))
+        self._finish(EXIT_ERROR)
+
+    # -- output ----------------------------------------------------------------------------
+    def _send(self, sp: Setpoint, tick: str) -> None:
+        sup = self.supervisor
+        if not sp.valid or sup is None or not sup.streaming:
+            return
+        if self.setpoint == "attitude":
+            sent = self.link.send_attitude_target(sp.q_wxyz, sp.thrust)
+        else:
+            r = sp.ref
+            assert r is not None
+            sent = self.link.send_position_target(
+                r.pos_ned_m, r.vel_ned_m_s, r.acc_ned_m_s2, self.loop.yaw_rad + r.yaw_rad
+            )
+        if sent:
+            self.setpoints += 1
+        else:
+            self.blocked += 1
+        if self.record is not None:
+            self.record.write(tick, sup.state.value, sp)
+
+    def _show(self, now: float) -> None:
+        sup = self.supervisor
+        assert sup is not None
+        self.gcs.tick(now, self.loop.last)
+        while self._messages_said < len(sup.messages):
+            self.gcs.say(sup.messages[self._messages_said], MAV_SEVERITY_WARNING)
+            self._messages_said += 1
+        if self.status.enabled and now - self._last_status_s >= 0.2:
+            self._last_status_s = now
+            ap = self.autopilot
+            mode = ap.mode_name(sup.mode.custom_mode) if sup.mode and ap else "?"
+            c = self.loop.last
+            err_m = math.dist(c.pos_ned_m, c.ref.pos_ned_m) if c and c.ref else math.nan
+            self.status.show(
+                format_status(
+                    sup.state.value,
+                    mode,
+                    sup.track_time_s(now),
+                    err_m,
+                    self.loop.sigma_m_s2,
+                    self.setpoints,
+                    self.gate.rejected,
+                    self.blocked,
+                    self.loop.clipped,
+                )
+            )
+
+    # -- actions ---------------------------------------------------------------------------
+    def _execute(self, actions: list[Action]) -> None:
+        for a in actions:
+            kind = a.kind
+            if kind is ActionKind.RESET_OBSERVER:
+                log.warning("observer reset: %s", a.reason)
+                self.loop.reset()
+                self.gate.reset()
+            elif kind is ActionKind.START_ESTIMATION:
+                self.loop.start_estimation()
+            elif kind is ActionKind.HOLD:
+                assert a.pos_ned_m is not None
+                q = self.loop.attitude_q
+                self._yaw = yaw_from_quat(q) if q is not None else 0.0
+                self.loop.hold(a.pos_ned_m, self._yaw)
+                self.loop.fence = self.supervisor.fence if self.supervisor else None
+            elif kind is ActionKind.TRACK:
+                assert a.pos_ned_m is not None
+                self._track(a.pos_ned_m)
+            elif kind is ActionKind.ENGAGE:
+                self._spawn(self._engage())
+            elif kind is ActionKind.HANDBACK:
+                log.info("handing back (%s): %s", a.handback, a.reason)
+                self._spawn(self._handback(a.handback), handback=True)
+            elif kind is ActionKind.TAKEOFF:
+                self._spawn(self._takeoff())
+
+    def _track(self, start_ned_m: tuple[float, float, float]) -> None:
+        now = self.clock()
+        sup = self.supervisor
+        assert sup is not None
+        self.loop.track(self.trajectory, start_ned_m, now, self._yaw)
+        fence = sup.fence
+        self.loop.fence = fence
+        log.info("tracking %s from %s for %.1f s", self.cfg.trajectory.kind, start_ned_m, sup.duration_s)
+        if fence is not None and self.loop.trajectory is not None:
+            leaves = FencedTrajectory(self.loop.trajectory, fence).leaves(now, now + sup.duration_s)
+            if leaves is not None:
+                text = (
+                    f"the {self.cfg.trajectory.kind} leaves limits.fence after {leaves - now:.1f} s: clipped"
+                )
+                log.warning(text)
+                self.gcs.say(text, MAV_SEVERITY_WARNING)
+
+    def _spawn(self, coro: Any, handback: bool = False) -> None:
+        task = asyncio.get_running_loop().create_task(coro)
+        task.handback = handback  # type: ignore[attr-defined]
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+
+    def _pending_handback(self) -> bool:
+        return any(getattr(t, "handback", False) and not t.done() for t in self._tasks)
+
+    async def _engage(self) -> None:
+        assert self.autopilot is not None and self.supervisor is not None
+        result = await self.link.engage(self.autopilot)
+        self._execute(self.supervisor.on_engage_result(result, self.clock()))
+
+    async def _handback(self, kind: str) -> None:
+        assert self.autopilot is not None
+        result = await self.link.handback(self.autopilot, kind)
+        if not result.accepted:
+            self.handback_failed = True
+            log.error(
+                "hand-back (%s) not acknowledged (%s): the vehicle falls back to its offboard-loss action",
+                kind,
+                result.name,
+            )
+
+    async def _takeoff(self) -> None:
+        assert self.autopilot is not None and self.supervisor is not None
+        result, detail = await self.link.takeoff(self.autopilot, self.supervisor.cfg.takeoff_alt_m)
+        if result is not CommandResult.ACCEPTED:
+            self._execute(self.supervisor.on_takeoff_failed(detail, self.clock()))
+
+    def _finish(self, code: int) -> None:
+        if self._done is not None and not self._done.done():
+            self.exit_code = code
+            self._done.set_result(code)
+
+    async def _drain(self) -> None:
+        """Let a pending hand-back finish (bounded: exit within 1 s)."""
+        pending = [t for t in self._tasks if not t.done()]
+        if pending:
+            await asyncio.wait(pending, timeout=0.7)

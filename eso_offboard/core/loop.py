@@ -1,0 +1,375 @@
+"""The control loop: position samples and a fixed-rate timer in, setpoints out. Pure.
+
+One object holds everything between an accepted sample and a setpoint, so the live runner, the
+replay, the paper simulation and the benchmarks all run the same code:
+
+- **sample tick** (:meth:`ControlLoop.on_sample`): the sample is dated on the caller's clock, the
+  ESO (8) is advanced over the vehicle's own ``time_boot_ms`` interval since the previous sample
+  with the mean acceleration input applied over that interval (:class:`InputAccumulator`), and a
+  setpoint is computed at once. With ``defer_observer`` the setpoint uses the previous estimate
+  and the ESO update waits for :meth:`ControlLoop.update_observer` (the live runner sends first);
+- **timer tick** (:meth:`ControlLoop.on_timer`): the state is predicted from the last sample to
+  now with the model the ESO uses (``a = sigma^ + g + tau/M``) and a setpoint is computed from the
+  prediction. The ESO itself moves only on measurements.
+
+Every tick returns a :class:`Setpoint` whose ``valid`` says whether it may be flown (a setpoint
+from a sample older than ``stale_s``, before any sample or without a reference is not).
+
+ESO input (``LoopConfig.eso_input``): ``"command"`` feeds ``tau/M`` with the saturated commanded
+force; ``"applied"`` with the commanded thrust along the *measured* attitude
+(:meth:`ControlLoop.on_attitude`), which is what the vehicle applies while its attitude loop lags
+(the command while no fresh attitude is known); ``"external"`` only with what the caller gives to
+:meth:`ControlLoop.set_input` (the replay: the logged thrust).
+
+Sample dating: a sample's measurement time on the caller's clock is its ``time_boot_ms`` plus the
+smallest ``arrival - time_boot`` offset seen so far (the least-delayed sample). Later samples that
+queued on the way are dated back by their extra delay. The bound creeps up by 10 us per sample
+(0.5 ms/s at 50 Hz) so clock drift and a grown base latency are followed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import NamedTuple, Protocol
+
+from eso_offboard.core.controller import FiniteTimeController
+from eso_offboard.core.fence import Fence
+from eso_offboard.core.linear_eso import LinearESO, LinearESOParams
+from eso_offboard.core.observer import ESOParams, HolderESO
+from eso_offboard.core.params import bounded
+from eso_offboard.core.ramp import RampedStart
+from eso_offboard.core.saturation import ForceLimits, saturate_force
+from eso_offboard.core.setpoint import ThrustModel, attitude_thrust_from_force, force_from_attitude_thrust
+from eso_offboard.core.trajectories import Hover, Trajectory, TrajectorySample, anchored
+from eso_offboard.core.vec3 import ZERO3, Quat, Vec3
+from eso_offboard.samples import PositionSample
+
+ESO_INPUTS = ("applied", "command", "external")
+_LEVEL: Quat = (1.0, 0.0, 0.0, 0.0)
+_DATING_CREEP_S = 1e-5
+
+
+class Observer(Protocol):
+    """What :class:`~eso_offboard.core.observer.HolderESO` and
+    :class:`~eso_offboard.core.linear_eso.LinearESO` share."""
+
+    initialized: bool
+
+    def initialize(
+        self, pos_ned_m: Sequence[float], vel_ned_m_s: Sequence[float], sigma_m_s2: Sequence[float] = ZERO3
+    ) -> None: ...
+
+    def reset(self) -> None: ...
+
+    def update(
+        self,
+        dt_s: float,
+        pos_ned_m: Sequence[float],
+        vel_ned_m_s: Sequence[float],
+        accel_input_ned_m_s2: Sequence[float],
+    ) -> None: ...
+
+    @property
+    def sigma_m_s2(self) -> Vec3: ...
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """The ``observer`` config section. ``kind``: ``holder`` (eq. 8), ``linear`` (the
+    bandwidth-parameterised baseline) or ``none`` (no disturbance estimate)."""
+
+    kind: str = bounded("holder", choices=("holder", "linear", "none"))
+    holder: ESOParams = field(default_factory=ESOParams)
+    linear: LinearESOParams = field(default_factory=LinearESOParams)
+
+    def build(self, gravity_m_s2: float) -> Observer | None:
+        """The observer ``kind`` names (None for ``none``)."""
+        if self.kind == "holder":
+            return HolderESO(self.holder, gravity_m_s2=gravity_m_s2)
+        if self.kind == "linear":
+            return LinearESO(self.linear, gravity_m_s2=gravity_m_s2)
+        return None
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """The ``loop`` config section."""
+
+    eso_input: str = bounded("applied", choices=ESO_INPUTS)
+    ref_lead_s: float = bounded(0.0, ge=0.0, le=0.5, doc="feed-forward acceleration taken this far ahead")
+    predict: bool = True  # timer ticks predict the state from the last sample to now
+    stale_s: float = bounded(0.2, gt=0.0, le=2.0, doc="a sample older than this gives no valid setpoint")
+    attitude_max_age_s: float = bounded(0.1, gt=0.0, le=1.0, doc="older attitude: use the command")
+    ramp_s: float = bounded(3.0, ge=0.0, le=60.0, doc="a tracked trajectory is eased in over this time")
+
+
+class Setpoint(NamedTuple):
+    """One tick's result. Only a ``valid`` one may be sent (``reason`` says why not otherwise);
+    an invalid one carries a non-finite thrust so that no guard lets it through."""
+
+    valid: bool
+    reason: str
+    t_s: float
+    q_wxyz: Quat
+    thrust: float
+    force_ned_n: Vec3  # (23), before saturation
+    force_sat_ned_n: Vec3  # after saturation: what the setpoint realises
+    sigma_m_s2: Vec3  # the disturbance estimate used
+    ref: TrajectorySample | None
+    pos_ned_m: Vec3  # the state the controller used (measured, predicted to t_s)
+    vel_ned_m_s: Vec3
+
+
+def _invalid(t_s: float, reason: str) -> Setpoint:
+    return Setpoint(False, reason, t_s, _LEVEL, math.nan, ZERO3, ZERO3, ZERO3, None, ZERO3, ZERO3)
+
+
+class InputAccumulator:
+    """A piecewise-constant acceleration input ``tau/M`` (NED, m/s^2, gravity excluded) and its
+    mean over an interval: eq. (8) takes one ``tau/M`` per update, and the vehicle applied several
+    over the interval between two samples."""
+
+    __slots__ = ("value", "_t_s", "_ix", "_iy", "_iz", "_span_s")
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.value: Vec3 = ZERO3
+        self._t_s: float | None = None
+        self._ix = self._iy = self._iz = 0.0
+        self._span_s = 0.0
+
+    def _advance(self, t_s: float) -> None:
+        last = self._t_s
+        if last is not None and t_s > last:
+            h = t_s - last
+            v = self.value
+            self._ix += v[0] * h
+            self._iy += v[1] * h
+            self._iz += v[2] * h
+            self._span_s += h
+        if last is None or t_s > last:
+            self._t_s = t_s
+
+    def set(self, t_s: float, accel_ned_m_s2: Vec3) -> None:
+        """From ``t_s`` on the input is ``accel_ned_m_s2``."""
+        self._advance(t_s)
+        self.value = accel_ned_m_s2
+
+    def take_mean(self, t_s: float) -> Vec3:
+        """The mean input since the previous take (the current value if no time passed)."""
+        self._advance(t_s)
+        span = self._span_s
+        mean = self.value if span <= 0.0 else (self._ix / span, self._iy / span, self._iz / span)
+        self._ix = self._iy = self._iz = 0.0
+        self._span_s = 0.0
+        return mean
+
+
+class ControlLoop:
+    """Observer (optional) + controller (23) + saturation + force-to-setpoint, driven by samples
+    and timer ticks (module docstring). ``estimating=False`` keeps the ESO off until
+    :meth:`start_estimation` (the live runner: before engagement the autopilot's own controller
+    flies, and our command would teach the ESO a false disturbance)."""
+
+    def __init__(
+        self,
+        observer: Observer | None,
+        controller: FiniteTimeController,
+        limits: ForceLimits,
+        thrust_model: ThrustModel,
+        config: LoopConfig | None = None,
+        *,
+        estimating: bool = True,
+    ) -> None:
+        self.observer = observer
+        self.controller = controller
+        self.limits = limits
+        self.thrust_model = thrust_model
+        self.config = config if config is not None else LoopConfig()
+        self._estimating_default = estimating
+        self._inv_mass = 1.0 / controller.mass_kg
+        self._g = controller.gravity_m_s2
+        self.trajectory: Trajectory | RampedStart | None = None
+        self.yaw_rad = 0.0
+        self.input = InputAccumulator()
+        self.ignored: Counter[str] = Counter()  # samples the loop dropped itself, by reason
+        self.observer_errors = 0
+        self.fence: Fence | None = None  # clips every reference sample
+        self.clipped = 0  # setpoints whose reference the fence clipped
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the observer state, the samples and the input history (gap, reboot, link loss)."""
+        if self.observer is not None:
+            self.observer.reset()
+        self.estimating = self._estimating_default
+        self._pending: tuple[PositionSample | None, PositionSample, Vec3, bool] | None = None
+        self.sample: PositionSample | None = None
+        self.sample_t_s = -math.inf  # when the sample was measured, on the caller's clock
+        self._boot_offset_s: float | None = None
+        self.attitude_q: Quat | None = None
+        self.attitude_t_s = -math.inf
+        self.last: Setpoint | None = None  # the last valid setpoint
+        self.input.reset()
+
+    # -- reference -------------------------------------------------------------------------
+    def hold(self, pos_ned_m: Vec3, yaw_rad: float) -> None:
+        """Hover at ``pos_ned_m`` with yaw ``yaw_rad``."""
+        self.trajectory = Hover(origin_ned_m=pos_ned_m)
+        self.yaw_rad = yaw_rad
+
+    def track(
+        self,
+        trajectory: Trajectory,
+        start_pos_ned_m: Vec3,
+        start_s: float,
+        yaw_rad: float,
+        ramp_s: float | None = None,
+    ) -> None:
+        """Fly ``trajectory`` from ``start_pos_ned_m`` with its clock starting at ``start_s``,
+        eased in over ``ramp_s`` (default ``config.ramp_s``; see :mod:`eso_offboard.core.ramp`)."""
+        ramp = self.config.ramp_s if ramp_s is None else ramp_s
+        traj = anchored(trajectory, start_pos_ned_m, start_s)
+        self.trajectory = RampedStart(traj, start_s, ramp) if ramp > 0.0 else traj
+        self.yaw_rad = yaw_rad
+
+    def start_estimation(self) -> None:
+        """(Re)start the ESO from the latest sample: from now on our setpoints are flown."""
+        self.estimating = True
+        if self.observer is not None:
+            self.observer.reset()
+        if self.sample is not None:
+            self._pending = (None, self.sample, ZERO3, True)
+
+    def reference(self, t_s: float) -> TrajectorySample | None:
+        return None if self.trajectory is None else self.trajectory.sample(t_s)
+
+    # -- inputs ----------------------------------------------------------------------------
+    def on_attitude(self, q_wxyz: Quat, now_s: float) -> None:
+        """The measured attitude (NED -> FRD); a non-finite one is ignored."""
+        if not all(math.isfinite(v) for v in q_wxyz):
+            self.ignored["attitude_non_finite"] += 1
+            return
+        self.attitude_q, self.attitude_t_s = q_wxyz, now_s
+        last = self.last
+        if self.config.eso_input == "applied" and last is not None:
+            self.input.set(now_s, self._applied_accel(last.thrust, last.force_sat_ned_n, now_s))
+
+    def set_input(self, now_s: float, accel_ned_m_s2: Vec3) -> None:
+        """The applied acceleration from ``now_s`` on (for ``eso_input = "external"``)."""
+        self.input.set(now_s, accel_ned_m_s2)
+
+    def on_sample(
+        self, sample: PositionSample, now_s: float, *, restart: bool = False, defer_observer: bool = False
+    ) -> Setpoint:
+        """Take a sample that arrived at ``now_s`` (``restart``: the ESO restarts from it) and
+        answer with a setpoint. A sample not newer than the previous one is dropped (counted in
+        ``ignored``) unless it restarts the loop."""
+        prev = self.sample
+        if not restart and prev is not None and sample.time_boot_ms <= prev.time_boot_ms:
+            why = "duplicate" if sample.time_boot_ms == prev.time_boot_ms else "out_of_order"
+            self.ignored[why] += 1
+            return _invalid(now_s, why)
+        u = self.input.take_mean(now_s)
+        if self._pending is not None:
+            self.update_observer()
+        self._pending = (prev, sample, u, restart)
+        offset = now_s - sample.time_boot_ms * 1e-3
+        bound = self._boot_offset_s
+        if restart or bound is None or offset < bound:
+            bound = offset
+        else:
+            bound = min(offset, bound + _DATING_CREEP_S)
+        self._boot_offset_s = bound
+        self.sample = sample
+        self.sample_t_s = sample.time_boot_ms * 1e-3 + bound
+        if not defer_observer:
+            self.update_observer()
+        return self._command(now_s)
+
+    def update_observer(self) -> None:
+        """Run the queued ESO update (see :meth:`on_sample`); no-op if none is queued. A
+        non-finite input restarts the ESO from the sample (counted in ``observer_errors``)."""
+        pending, self._pending = self._pending, None
+        obs = self.observer
+        if pending is None or obs is None or not self.estimating:
+            return
+        prev, sample, u, restart = pending
+        if restart or prev is None or not obs.initialized:
+            obs.initialize(sample.pos_ned_m, sample.vel_ned_m_s)
+            return
+        try:
+            obs.update(
+                (sample.time_boot_ms - prev.time_boot_ms) * 1e-3, sample.pos_ned_m, sample.vel_ned_m_s, u
+            )
+        except ValueError:
+            self.observer_errors += 1
+            obs.reset()
+            obs.initialize(sample.pos_ned_m, sample.vel_ned_m_s)
+
+    def _applied_accel(self, thrust: float, force_sat: Vec3, now_s: float) -> Vec3:
+        im = self._inv_mass
+        q = self.attitude_q
+        if (
+            self.config.eso_input == "applied"
+            and q is not None
+            and now_s - self.attitude_t_s <= self.config.attitude_max_age_s
+        ):
+            f = force_from_attitude_thrust(q, thrust, self.thrust_model)
+        else:
+            f = force_sat
+        return (f[0] * im, f[1] * im, f[2] * im)
+
+    # -- output ----------------------------------------------------------------------------
+    @property
+    def sigma_m_s2(self) -> Vec3:
+        obs = self.observer
+        return obs.sigma_m_s2 if obs is not None and self.estimating and obs.initialized else ZERO3
+
+    def fresh(self, now_s: float) -> bool:
+        """A sample measured within ``stale_s`` of ``now_s`` (dated, see the module docstring)."""
+        return now_s - self.sample_t_s <= self.config.stale_s
+
+    def on_timer(self, now_s: float) -> Setpoint:
+        """The setpoint for ``now_s`` from the state predicted from the last sample."""
+        self.update_observer()
+        return self._command(now_s)
+
+    def _command(self, now_s: float) -> Setpoint:
+        s = self.sample
+        if s is None:
+            return _invalid(now_s, "no sample")
+        traj = self.trajectory
+        if traj is None:
+            return _invalid(now_s, "no reference")
+        cfg = self.config
+        age = now_s - self.sample_t_s
+        if age > cfg.stale_s:
+            return _invalid(now_s, "stale")
+        sigma = self.sigma_m_s2
+        p, v = s.pos_ned_m, s.vel_ned_m_s
+        if cfg.predict and age > 0.0:
+            u = self.input.value
+            ax, ay, az = sigma[0] + u[0], sigma[1] + u[1], sigma[2] + u[2] + self._g
+            h2 = 0.5 * age * age
+            p = (p[0] + v[0] * age + ax * h2, p[1] + v[1] * age + ay * h2, p[2] + v[2] * age + az * h2)
+            v = (v[0] + ax * age, v[1] + ay * age, v[2] + az * age)
+        ref = traj.sample(now_s)
+        if cfg.ref_lead_s > 0.0:  # feed-forward acceleration from slightly ahead (attitude lag)
+            ref = ref._replace(acc_ned_m_s2=traj.sample(now_s + cfg.ref_lead_s).acc_ned_m_s2)
+        if self.fence is not None:
+            ref, clipped = self.fence.clip(ref)
+            self.clipped += clipped
+        force = self.controller.force_ned_n(p, v, ref, sigma)
+        fs = saturate_force(force, self.limits)
+        q, thrust = attitude_thrust_from_force(fs, self.yaw_rad + ref.yaw_rad, self.thrust_model)
+        if cfg.eso_input != "external":
+            self.input.set(now_s, self._applied_accel(thrust, fs, now_s))
+        sp = Setpoint(True, "", now_s, q, thrust, force, fs, sigma, ref, p, v)
+        self.last = sp
+        return sp

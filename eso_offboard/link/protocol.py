@@ -1,0 +1,64 @@
+"""What the runner needs of a link to the vehicle. The pymavlink link
+(:class:`~eso_offboard.link.mavlink.VehicleLink`) and the MAVSDK backend
+(:class:`~eso_offboard.link.mavsdk_backend.MavsdkLink`) both implement it.
+
+Callbacks are called on the event loop with the arrival time ``t_s`` of the link's monotonic
+clock, and only for the identified (pinned) vehicle.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Protocol
+
+from eso_offboard.autopilot import Autopilot, CommandResult
+from eso_offboard.core.vec3 import Quat, Vec3
+from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample
+
+
+class Link(Protocol):
+    backend: str
+    endpoint: Any
+    local_url: str  # the endpoint as opened (the bound port of udpin://...:0)
+    autopilot: int | None  # HEARTBEAT.autopilot of the identified vehicle
+    last_heartbeat: ModeSample | None
+    last_heartbeat_s: float | None
+
+    on_heartbeat: Callable[[ModeSample, float], None]
+    on_position: Callable[[PositionSample, float], None]
+    on_attitude: Callable[[AttitudeSample, float], None]
+    on_statustext: Callable[[str, float], None]
+    on_alive: Callable[[float], None]  # any message from the vehicle
+    on_other_sender: Callable[[str, float], None]  # someone else sends the vehicle offboard setpoints
+
+    async def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    async def wait_vehicle(self, timeout_s: float) -> bool: ...
+
+    async def set_message_interval(self, msg_id: int, rate_hz: float) -> CommandResult: ...
+
+    async def read_param(self, name: str, timeout_s: float = 1.0, retries: int = 3) -> float | None: ...
+
+    async def engage(self, autopilot: Autopilot) -> CommandResult: ...
+
+    async def handback(self, autopilot: Autopilot, kind: str) -> CommandResult: ...
+
+    async def takeoff(self, autopilot: Autopilot, altitude_m: float) -> tuple[CommandResult, str]:
+        """Arm and take off; the first result that is not ACCEPTED (or ACCEPTED) and what it was."""
+        ...
+
+    def send_attitude_target(self, q_wxyz: Quat, thrust: float) -> bool:
+        """Through the guard; False if it was blocked."""
+        ...
+
+    def send_position_target(
+        self, pos_ned_m: Vec3, vel_ned_m_s: Vec3, acc_ned_m_s2: Vec3, yaw_rad: float
+    ) -> bool: ...
+
+    def send_debug_vect(self, name: str, v: Vec3) -> None: ...
+
+    def send_named_float(self, name: str, value: float) -> None: ...
+
+    def send_statustext(self, text: str, severity: int) -> None: ...

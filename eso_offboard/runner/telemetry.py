@@ -1,0 +1,80 @@
+"""What the runner shows: the ground station (DEBUG_VECT, NAMED_VALUE_FLOAT, STATUSTEXT) and the
+one-line status on a terminal."""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any, TextIO
+
+from eso_offboard.core.loop import Setpoint
+
+MAV_SEVERITY_WARNING, MAV_SEVERITY_NOTICE, MAV_SEVERITY_INFO = 4, 5, 6
+
+
+class GroundStation:
+    """The ESO estimate and the tracking error at ``rate_hz`` (``DEBUG_VECT`` ``eso_sigma`` /
+    ``trk_err``, ``NAMED_VALUE_FLOAT`` ``trk_err_m``), and every supervisor message as STATUSTEXT
+    (ground stations that hide a companion's named values still show those)."""
+
+    def __init__(self, link: Any, rate_hz: float) -> None:
+        self.link = link
+        self.period_s = 1.0 / rate_hz if rate_hz > 0 else math.inf
+        self._last_s = -math.inf
+
+    def tick(self, now_s: float, sp: Setpoint | None) -> None:
+        if sp is None or sp.ref is None or now_s - self._last_s < self.period_s:
+            return
+        self._last_s = now_s
+        err = tuple(a - b for a, b in zip(sp.pos_ned_m, sp.ref.pos_ned_m, strict=True))
+        self.link.send_debug_vect("eso_sigma", sp.sigma_m_s2)
+        self.link.send_debug_vect("trk_err", err)
+        self.link.send_named_float("trk_err_m", math.sqrt(sum(e * e for e in err)))
+
+    def say(self, text: str, severity: int = MAV_SEVERITY_INFO) -> None:
+        """STATUSTEXT, ``eso: `` prefixed, cut into 50-character pieces."""
+        text = f"eso: {text}"
+        for k in range(0, min(len(text), 200), 50):
+            self.link.send_statustext(text[k : k + 50], severity)
+
+
+class StatusLine:
+    """A live one-line status on a terminal (rewritten in place with a carriage return)."""
+
+    def __init__(self, stream: TextIO | None = None, enabled: bool | None = None) -> None:
+        self.stream = stream or sys.stderr
+        self.enabled = self.stream.isatty() if enabled is None else enabled
+        self._width = 0
+
+    def show(self, text: str) -> None:
+        if not self.enabled:
+            return
+        pad = max(0, self._width - len(text))
+        self._width = len(text)
+        self.stream.write("\r" + text + " " * pad)
+        self.stream.flush()
+
+    def end(self) -> None:
+        if self.enabled and self._width:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def format_status(
+    state: str,
+    mode: str,
+    t_s: float,
+    err_m: float,
+    sigma: tuple[float, ...],
+    sent: int,
+    rejected: int,
+    blocked: int,
+    clipped: int,
+) -> str:
+    err = f"{err_m * 100:6.1f} cm" if math.isfinite(err_m) else "   --   "
+    sx, sy, sz = sigma
+    return (
+        f"[{state:>13}] mode {mode:<12} t {t_s:6.1f} s  err {err}  "
+        f"sigma ({sx:+5.2f} {sy:+5.2f} {sz:+5.2f}) m/s2  sent {sent}  rejected {rejected}  "
+        f"blocked {blocked}  clipped {clipped}"
+    )
