@@ -4,6 +4,7 @@ fresh venv outside the checkout with the packaged defaults."""
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import sysconfig
