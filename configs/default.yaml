@@ -1,12 +1,17 @@
-# Flight defaults for a 2 kg quadrotor (thrust-to-weight 2, attitude loop ~0.1 s)
-# Thrust-to-weight 2 (hover thrust 0.5), attitude loop ~0.1 s, tilt limit 35 deg, position
-# estimate 50 Hz with 1 cm / 5 cm/s noise: the mock's realistic profile. The paper's gains
-# (configs/paper.yaml) assume the force is applied instantly and measured exactly; on this vehicle
-# they oscillate (the attitude lag) and amplify the sensor noise. Every change below was chosen by
-# a measured comparison: see docs/runner.md and tests/test_flight_quality.py.
+# Flight defaults: the 2 kg quadrotor class, the same as configs/quad2kg.yaml (the mock's realistic
+# profile). sitl/profiles/quad2kg.yaml has the numbers and
+# their sources (mass 2 kg, thrust-to-weight 2, motor lag 50 ms, attitude lag 0.1 s,
+# LOCAL_POSITION_NED 20 ms late). The observer gains follow the rule in
+# eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,
+# alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.4503 m (the residual's
+# noise scale sqrt(3) (pos noise + kappa vel noise), observer.ball_for_noise) is
+# 1.5 / tau_u, tau_u = motor lag + latency + 20 ms margin + half the 20 ms sample period
+# = 100 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
+# baseline gets 1.2 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
+# e = 0, s = 0: the finite-time controller's own limit cycle at mm scale goes away).
 vehicle:
-  mass_kg: 2.0
-  hover_thrust: 0.5
+  mass_kg: 2
+  hover_thrust: 0.5000
   thrust_min: 0.05
   thrust_max: 1.0
 observer:
@@ -14,22 +19,33 @@ observer:
   holder:
     alpha: 0.8
     kappa: 5.0
-    k1: 5.0      # paper 10
-    k2: 15.0     # paper 30
-    k3: 50.0     # paper 100: half the disturbance gain, less sensor noise in sigma^
+    k1: 4.0438
+    k2: 12.1315
+    k3: 32.7049
+    ball_m: 0.4503
+    input_lag_s: 0.05
+    input_delay_s: 0.02
+  linear:
+    bandwidth_rad_s: 12
 controller:
   p: 1.2
-  p_diag: [3.0, 3.0, 3.0]   # paper 12: softer, stable with a 0.1 s attitude lag
-  lam: 1.5                  # paper 1.8
+  p_diag: [3, 3, 3]
+  lam: 1.5
+  eps_e_m: 0.05
+  eps_s: 0.2
 limits:
-  max_tilt_deg: 35.0
+  max_tilt_deg: 35
 trajectory:
   kind: helix
+  radius_m: 5
+  omega_rad_s: 1
+  climb_rate_m_s: 0.5
 loop:
-  eso_input: applied   # commanded thrust along the measured attitude
-  ref_lead_s: 0.1      # feed-forward acceleration 0.1 s ahead (the attitude time constant)
+  eso_input: applied     # commanded thrust along the measured attitude
+  ref_lead_s: 0.15      # feed-forward acceleration ahead by the attitude + motor lag
   ramp_s: 3.0
+  sample_latency_s: 0.02  # LOCAL_POSITION_NED's nominal age at arrival: samples dated that much earlier
 supervisor:
-  duration_s: 30.0     # tracking time, ramp included; the helix climbs 0.5 m/s
+  duration_s: 30.0
 runner:
   rate_hz: 250.0

@@ -39,8 +39,12 @@ trajectory:
   radius_m: 5
   omega_rad_s: 0.7
   climb_rate_m_s: 0.5
-runner:
-  rate_hz: 250.0
+loop:
   eso_input: applied     # commanded thrust along the measured attitude
   ref_lead_s: 0.29      # feed-forward acceleration ahead by the attitude + motor lag
   ramp_s: 3.0
+  sample_latency_s: 0.02  # LOCAL_POSITION_NED's nominal age at arrival: samples dated that much earlier
+supervisor:
+  duration_s: 30.0
+runner:
+  rate_hz: 250.0

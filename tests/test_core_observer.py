@@ -318,3 +318,69 @@ def test_linear_eso_is_stable_at_any_step_and_has_poles_at_minus_w():
         t += 0.01
         wt = w * t
         assert -o.pos_residual_m[0] == pytest.approx((1 - 2 * wt + wt * wt / 2) * math.exp(-wt), abs=2e-3)
+
+
+# -- bounded Hölder gain and the applied-force model ---------------------------------------
+
+
+def test_bounded_gain_is_8_outside_the_ball_linear_inside_and_8_exactly_at_r0_zero():
+    from eso_offboard.core.observer import bounded_holder_power
+
+    rng = random.Random(21)
+    for _ in range(20):
+        v = _rand3(rng, 1.0)
+        for beta in (P.alpha, 2 * P.alpha - 1):
+            assert bounded_holder_power(v, beta, 0.0) == holder_power(v, beta)
+            big = tuple(1e3 * x for x in v)  # |v| >> r0: (8)
+            for a, b in zip(bounded_holder_power(big, beta, 0.1), holder_power(big, beta), strict=True):
+                assert a == pytest.approx(b, rel=1e-4)
+            tiny = tuple(1e-6 * x for x in v)  # |v| << r0: linear with gain r0^(beta-1)
+            for a, x in zip(bounded_holder_power(tiny, beta, 0.1), tiny, strict=True):
+                assert a == pytest.approx(0.1 ** (beta - 1) * x, rel=1e-6)
+
+
+def test_bounded_gain_keeps_the_lyapunov_decrease_of_13():
+    """V = (k3/kappa) W(psi) + |sigma~|^2/2, W'(r) = gamma(r)^2 r: V' = -(k3/kappa)(k1+k2) gamma^3 |psi|^2."""
+    p = ESOParams(ball_m=0.3)
+    rng = random.Random(8)
+    for _ in range(20):
+        psi, se = _rand3(rng, 1.0), _rand3(rng, 1.0)
+        dpsi, dse = _error_field(psi, se, params=p)
+        n2 = sum(x * x for x in psi)
+        gam = (n2 + p.ball_m**2) ** ((p.alpha - 1) / 2)
+        vdot = sum(p.k3 / p.kappa * gam * gam * psi[i] * dpsi[i] + se[i] * dse[i] for i in range(3))
+        assert vdot == pytest.approx(-(p.k3 / p.kappa) * (p.k1 + p.k2) * gam**3 * n2, rel=1e-9)
+
+
+def test_bounded_observer_converges_exponentially_inside_the_ball():
+    """Inside the ball (12) is linear: the error decays at the rate of its poles, no finite-time
+    extinction; the unbounded observer reaches 1e-9 much sooner from the same start."""
+    p = ESOParams(ball_m=1.0)
+    traj = _run_constant_sigma(0.004, 6.0, (0.01, 0, 0), (0, 0, 0), (0.02, 0, 0), params=p)
+    err = [max(_norm(psi), _norm(se)) for _, psi, se, _ in traj]
+    assert err[-1] < 1e-6 * err[0]
+    paper = _run_constant_sigma(0.004, 6.0, (0.01, 0, 0), (0, 0, 0), (0.02, 0, 0))
+    t_b = next(t for (t, *_), e in zip(traj, err, strict=True) if e < 1e-9)
+    t_p = next(t for (t, psi, se, _) in paper if max(_norm(psi), _norm(se)) < 1e-9)
+    assert t_p < t_b
+
+
+def test_input_model_delays_and_lags_the_applied_force():
+    """input_delay_s shifts the window; input_lag_s filters the magnitude (exact mean of the lag)."""
+    o = HolderESO(ESOParams(input_delay_s=0.02))
+    o.initialize((0, 0, 0), (0, 0, 0))
+    assert o.model_input(0.02, (0.0, 0.0, -9.8)) == pytest.approx((0.0, 0.0, -9.8))
+    assert o.model_input(0.02, (1.0, 0.0, -9.8)) == pytest.approx((0.0, 0.0, -9.8))  # one interval late
+    assert o.model_input(0.01, (2.0, 0.0, -9.8)) == pytest.approx((1.0, 0.0, -9.8))
+    assert o.model_input(0.01, (2.0, 0.0, -9.8)) == pytest.approx((1.0, 0.0, -9.8))
+    assert o.model_input(0.02, (2.0, 0.0, -9.8)) == pytest.approx((2.0, 0.0, -9.8))
+    tau, dt = 0.05, 0.02
+    o = HolderESO(ESOParams(input_lag_s=tau))
+    o.initialize((0, 0, 0), (0, 0, 0))
+    assert o.model_input(dt, (0.0, 0.0, -9.8))[2] == pytest.approx(-9.8)
+    step = o.model_input(dt, (0.0, 0.0, -12.0))[2]  # the mean of 12 + (9.8 - 12) e^(-t/tau) over dt
+    mean = 12.0 + (9.8 - 12.0) * tau / dt * (1 - math.exp(-dt / tau))
+    assert step == pytest.approx(-mean)
+    assert o.model_input(dt, (0.0, 0.0, -12.0))[2] == pytest.approx(
+        -(12.0 + (9.8 - 12.0) * math.exp(-dt / tau) * tau / dt * (1 - math.exp(-dt / tau)))
+    )

@@ -14,10 +14,14 @@ ROOT = Path(__file__).resolve().parents[1]
 CLASSES = ("micro", "quad250", "quad2kg", "hexa8kg")
 
 
+def test_default_is_the_2kg_class() -> None:
+    assert load_config("default") == load_config("quad2kg")
+
+
 @pytest.mark.parametrize("name", CLASSES)
 def test_class_config_follows_the_gain_rule_from_its_profile(name: str) -> None:
     prof = load_profile(name)
-    cfg = load_config(ROOT / "configs" / f"{name}.yaml")
+    cfg = load_config(name)
     h = cfg.observer.holder
     rule = gains_for_loop(
         prof.thrust_time_constant_s,
@@ -28,6 +32,7 @@ def test_class_config_follows_the_gain_rule_from_its_profile(name: str) -> None:
     )
     for key in ("k1", "k2", "k3", "ball_m", "input_lag_s", "input_delay_s"):
         assert getattr(h, key) == pytest.approx(getattr(rule, key), rel=1e-3), key
+    assert cfg.loop.sample_latency_s == pytest.approx(prof.sensor.latency_s)
     assert cfg.vehicle.mass_kg == pytest.approx(prof.mass_kg)
     assert cfg.vehicle.hover_thrust == pytest.approx(1.0 / prof.thrust_to_weight, rel=1e-3)
     assert cfg.limits.max_tilt_deg <= prof.tilt_limit_deg

@@ -16,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
 
-from benchmarks.pointmass import PointMass, config, fly  # noqa: E402
+from benchmarks.pointmass import FORMER_DEFAULT, PointMass, config, fly  # noqa: E402
 
 from eso_offboard.core.observer import ESOParams, gains_for_loop  # noqa: E402
 
@@ -29,7 +29,8 @@ CONTROLLER = {"controller.eps_e_m": 0.05, "controller.eps_s": 0.2}
 def _rule(motor_lag_s: float, delay_s: float) -> dict[str, object]:
     p = gains_for_loop(motor_lag_s, delay_s, 0.02, base=BASE, delay_margin_s=0.03)
     keys = ("k1", "k2", "k3", "ball_m", "input_lag_s", "input_delay_s")
-    return {**CONTROLLER, **{f"observer.holder.{k}": getattr(p, k) for k in keys}}
+    out: dict[str, object] = {f"observer.holder.{k}": getattr(p, k) for k in keys}
+    return {**CONTROLLER, **out, "loop.sample_latency_s": delay_s}
 
 
 @pytest.mark.parametrize("motor_lag_s", [0.02, 0.04, 0.07, 0.1])
@@ -50,27 +51,11 @@ def test_the_heavy_class_config_settles_over_the_whole_range(motor_lag_s, delay_
 
 
 def test_the_unbounded_paper_form_limit_cycles_in_the_same_harness():
-    """The check has teeth: the paper's (8) (no ball, no input model) with the former default
-    gains cycles at 40 ms lag and one sample delay (issue 9: 2.3 cm), and the bounded gain with
-    the same shape but no input model does not remove it on its own."""
-    unbounded = config(
-        "holder", {"observer.holder.k1": 5.0, "observer.holder.k2": 15.0, "observer.holder.k3": 50.0}
-    )
+    """The check has teeth: (8) unbounded, with the former default config (no ball, no input
+    model), cycles at 40 ms lag and one sample delay (issue 9: 2.3 cm); the rule's config does not."""
+    unbounded = config("holder", FORMER_DEFAULT)
     plant = PointMass(tau_m_s=0.04, delay_samples=1)
     rms = fly(unbounded, plant).rms(6.0, 12.0)
     assert rms > 0.01, rms
     ruled = _rule(0.04, 0.02)
     assert fly(config("holder", ruled), plant).rms(6.0, 12.0) < SETTLED_M
-
-
-def test_ball_zero_and_no_input_model_is_the_paper_observer_exactly():
-    """r0 = 0 and no input model: the same trajectory, bit for bit, as the default parameters."""
-    plant = PointMass(tau_m_s=0.04, delay_samples=1)
-    over = {"observer.holder.k1": 5.0, "observer.holder.k2": 15.0, "observer.holder.k3": 50.0}
-    a = fly(config("holder", over), plant, duration_s=3.0)
-    b = fly(
-        config("holder", {**over, "observer.holder.ball_m": 0.0, "observer.holder.input_lag_s": 0.0}),
-        plant,
-        3.0,
-    )
-    assert a.err_ned_m == b.err_ned_m

@@ -24,7 +24,9 @@ force; ``"applied"`` with the commanded thrust along the *measured* attitude
 Sample dating: a sample's measurement time on the caller's clock is its ``time_boot_ms`` plus the
 smallest ``arrival - time_boot`` offset seen so far (the least-delayed sample). Later samples that
 queued on the way are dated back by their extra delay. The bound creeps up by 10 us per sample
-(0.5 ms/s at 50 Hz) so clock drift and a grown base latency are followed.
+(0.5 ms/s at 50 Hz) so clock drift and a grown base latency are followed. A constant latency is
+invisible to that bound: ``sample_latency_s`` (known for the vehicle, or measured with TIMESYNC)
+dates every sample that much earlier, so the timer ticks predict over it.
 """
 
 from __future__ import annotations
@@ -104,6 +106,9 @@ class LoopConfig:
     stale_s: float = bounded(0.2, gt=0.0, le=2.0, doc="a sample older than this gives no valid setpoint")
     attitude_max_age_s: float = bounded(0.1, gt=0.0, le=1.0, doc="older attitude: use the command")
     ramp_s: float = bounded(3.0, ge=0.0, le=60.0, doc="a tracked trajectory is eased in over this time")
+    sample_latency_s: float = bounded(
+        0.0, ge=0.0, le=0.5, doc="known age of the least-delayed sample at arrival: dated that much earlier"
+    )
 
 
 class Setpoint(NamedTuple):
@@ -287,7 +292,7 @@ class ControlLoop:
             bound = min(offset, bound + _DATING_CREEP_S)
         self._boot_offset_s = bound
         self.sample = sample
-        self.sample_t_s = sample.time_boot_ms * 1e-3 + bound
+        self.sample_t_s = sample.time_boot_ms * 1e-3 + bound - self.config.sample_latency_s
         if not defer_observer:
             self.update_observer()
         return self._command(now_s)

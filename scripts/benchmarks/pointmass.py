@@ -20,7 +20,6 @@ thrust than ``1 / tw`` (``hover_error``).
 started 1 cm low, no noise, no disturbance, for each observer.
 """
 
-import dataclasses
 import math
 import random
 import sys
@@ -77,22 +76,10 @@ class Flight:
 
 
 def _build_loop(cfg: Config) -> Any:
-    """The runner's control loop from ``cfg`` (the core loop once it exists, else runner.control)."""
-    from eso_offboard import factory
+    """The runner's control loop from ``cfg``."""
+    from eso_offboard.factory import build_loop
 
-    if hasattr(factory, "build_loop"):
-        return factory.build_loop(cfg)
-    from eso_offboard.runner.control import ControlLoop
-
-    model = factory.build_thrust_model(cfg)
-    return ControlLoop(
-        factory.build_observer(cfg),
-        factory.build_controller(cfg),
-        factory.build_limits(cfg, model),
-        model,
-        eso_input=cfg.runner.eso_input,
-        ref_lead_s=cfg.runner.ref_lead_s,
-    )
+    return build_loop(cfg)
 
 
 def _quat_from_body_z(b: tuple[float, float, float]) -> tuple[float, float, float, float]:
@@ -111,7 +98,6 @@ def fly(
     start_offset_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.01),
     sigma: Callable[[float, tuple[float, float, float]], tuple[float, float, float]] | None = None,
     trajectory: Any = None,
-    known_latency_s: float = 0.0,
     ramp_s: float = 3.0,
 ) -> Flight:
     """Fly a hover at the origin (or ``trajectory``, anchored there) from ``start_offset_ned_m``."""
@@ -144,14 +130,6 @@ def fly(
         if math.dist(f, fs) > 1e-6 * (1.0 + math.hypot(*f)):
             saturated += 1
 
-    def command(now: float, defer: bool) -> None:
-        if hasattr(loop, "on_timer"):
-            sp = loop.on_timer(now) if not defer else None
-            if sp is not None and sp.valid:
-                apply(sp)
-            return
-        apply(loop.command(now, defer_observer=defer))
-
     for k in range(steps + 1):
         t = k * dt
         if k % n_sample == 0:
@@ -163,12 +141,7 @@ def fly(
             loop.on_attitude(_quat_from_body_z(bz), t)
         while pending and pending[0][0] <= k:
             _, s = pending.pop(0)
-            if hasattr(loop, "on_timer"):
-                sp = loop.on_sample(s, t, restart=not started, defer_observer=True)
-            else:
-                loop.on_sample(s, t, restart=not started)
-                loop.sample_t_s -= known_latency_s  # the loop's dating, told the latency
-                sp = None
+            sp = loop.on_sample(s, t, restart=not started, defer_observer=True)
             if not started:
                 if trajectory is None:
                     loop.hold(origin, 0.0)
@@ -176,16 +149,16 @@ def fly(
                     loop.track(trajectory, origin, t, 0.0, ramp_s=ramp_s)
                 loop.start_estimation()
                 started = True
-            if sp is None:
-                command(t, True)
-            elif sp.valid:
+                sp = loop.on_timer(t)
+            if sp.valid:
                 apply(sp)
             loop.update_observer()
         if started and k % n_timer == 0:
-            command(t, False)
+            sp = loop.on_timer(t)
+            if sp.valid:
+                apply(sp)
         if started and k % 10 == 0:
-            traj = getattr(loop, "trajectory", None)
-            ref = traj.sample(t).pos_ned_m if traj is not None else origin
+            ref = loop.trajectory.sample(t).pos_ned_m
             out.t_s.append(t)
             out.err_ned_m.append((pos[0] - ref[0], pos[1] - ref[1], pos[2] - ref[2]))
         # physics: lags towards the held setpoint, then semi-implicit Euler
@@ -217,33 +190,55 @@ def config(kind: str = "holder", overrides: dict[str, Any] | None = None, path: 
     return load_config(path, over)
 
 
+# configs/default.yaml before issue 9 (the issue's tables were measured with it), as overrides on
+# the 2 kg class config (same vehicle and limits)
+FORMER_DEFAULT: dict[str, Any] = {
+    "observer.holder.k1": 5.0,
+    "observer.holder.k2": 15.0,
+    "observer.holder.k3": 50.0,
+    "observer.holder.ball_m": 0.0,
+    "observer.holder.input_lag_s": 0.0,
+    "observer.holder.input_delay_s": 0.0,
+    "observer.linear.bandwidth_rad_s": 10.0,
+    "controller.eps_e_m": 1e-3,
+    "controller.eps_s": 1e-3,
+    "loop.ref_lead_s": 0.1,
+    "loop.sample_latency_s": 0.0,
+}
+
 ISSUE_ROWS = [(0.040, 0.0), (0.040, 1.0), (0.072, 0.0), (0.072, 1.0)]
 
 
 def table(
-    overrides: dict[str, Any] | None = None, rows: list[tuple[float, float]] = ISSUE_ROWS
+    overrides: dict[str, Any] | None = None,
+    rows: list[tuple[float, float]] = ISSUE_ROWS,
+    path: Path = CONFIG,
 ) -> list[dict[str, float]]:
     """The issue-9 point-mass table (hover from 1 cm low, RMS |z error| over [6, 12] s, m)."""
     res = []
     for tau_m, d in rows:
         row: dict[str, float] = {"tau_m_s": tau_m, "delay_samples": d}
         for kind in ("holder", "linear", "none"):
-            f = fly(config(kind, overrides), PointMass(tau_m_s=tau_m, delay_samples=d))
+            f = fly(config(kind, overrides, path), PointMass(tau_m_s=tau_m, delay_samples=d))
             row[kind] = f.rms(6.0, 12.0, axis=2)
         res.append(row)
     return res
 
 
 def run(quick: bool) -> dict[str, float]:
+    """The issue-9 rows with the former default and with the 2 kg class config (same plant)."""
     figures: dict[str, float] = {}
-    for row in table():
-        key = f"pm_tau{int(row['tau_m_s'] * 1000)}ms_d{int(row['delay_samples'])}"
-        for kind in ("holder", "linear", "none"):
-            figures[f"{key}_{kind}_rms_cm"] = round(100.0 * row[kind], 3)
+    for label, over in (("former", FORMER_DEFAULT), ("class", {})):
+        for row in table(over, path=ROOT / "configs" / "quad2kg.yaml"):
+            key = f"pm_{label}_tau{int(row['tau_m_s'] * 1000)}ms_d{int(row['delay_samples'])}"
+            for kind in ("holder", "linear", "none"):
+                figures[f"{key}_{kind}_rms_cm"] = round(100.0 * row[kind], 3)
     return figures
 
 
 if __name__ == "__main__":
-    for row in table():
-        print({k: (round(v * 100, 3) if k in ("holder", "linear", "none") else v) for k, v in row.items()})
-    _ = dataclasses
+    for label, over in (("former configs/default.yaml", FORMER_DEFAULT), ("configs/quad2kg.yaml", {})):
+        print(label)
+        for row in table(over, path=ROOT / "configs" / "quad2kg.yaml"):
+            cm = " | ".join(f"{100 * row[k]:.2f} cm" for k in ("holder", "linear", "none"))
+            print(f"| {1000 * row['tau_m_s']:g} ms | {row['delay_samples']:g} | {cm} |")

@@ -110,9 +110,9 @@ def _config(cell: Cell, duration_s: float) -> Any:
     from eso_offboard.config import load_config
 
     over: dict[str, Any] = {
-        "runner.engage": "auto",
-        "runner.auto_arm": True,
-        "runner.duration_s": duration_s,
+        "supervisor.engage": "auto",
+        "supervisor.auto_arm": True,
+        "supervisor.duration_s": duration_s,
     }
     if cell.trajectory == "hover":
         over["trajectory.kind"] = "hover"
@@ -132,7 +132,7 @@ def _config(cell: Cell, duration_s: float) -> Any:
 def _sat_counter(runner: Any) -> dict[str, int]:
     """Count the ticks whose force was saturated, wrapping whichever tick methods the loop has."""
     counts = {"ticks": 0, "saturated": 0}
-    loop = runner.control
+    loop = runner.loop
 
     def wrap(name: str) -> None:
         fn = getattr(loop, name, None)
@@ -150,7 +150,7 @@ def _sat_counter(runner: Any) -> dict[str, int]:
 
         setattr(loop, name, counted)
 
-    for name in ("command", "on_timer"):
+    for name in ("on_sample", "on_timer"):
         wrap(name)
     return counts
 
