@@ -7,7 +7,8 @@
 # 1.5 / tau_u, tau_u = motor lag + latency + 20 ms margin + half the 20 ms sample period
 # = 65 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
 # baseline gets 1.2 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
-# e = 0, s = 0: the finite-time controller's own limit cycle at mm scale goes away).
+# e = 0, s = 0: the finite-time controller's own limit cycle at mm scale goes away); P and lambda
+# chosen offline per class (docs/robustness.md): quiet at 0-40 ms latency, then the helix.
 vehicle:
   mass_kg: 0.03
   hover_thrust: 0.5000
@@ -29,7 +30,7 @@ observer:
 controller:
   p: 1.2
   p_diag: [2.5, 2.5, 2.5]
-  lam: 1.3
+  lam: 1.5
   eps_e_m: 0.05
   eps_s: 0.2
 limits:
@@ -41,7 +42,7 @@ trajectory:
   climb_rate_m_s: 0.5
 loop:
   eso_input: applied     # commanded thrust along the measured attitude
-  ref_lead_s: 0.165      # feed-forward acceleration ahead by the attitude + motor lag
+  ref_lead_s: 0.14      # feed-forward acceleration taken ahead by the attitude lag
   ramp_s: 3.0
   sample_latency_s: 0.01  # LOCAL_POSITION_NED's nominal age at arrival: samples dated that much earlier
 supervisor:

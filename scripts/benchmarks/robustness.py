@@ -349,7 +349,7 @@ def run(quick: bool) -> dict[str, Any]:
     rows = fly_matrix(
         cells,
         jobs=int(os.environ.get("ESO_BENCH_JOBS", "2")),
-        concurrency=int(os.environ.get("ESO_BENCH_CONCURRENCY", "4")),
+        concurrency=int(os.environ.get("ESO_BENCH_CONCURRENCY", "3")),
     )
     out_dir = Path(os.environ.get("ESO_BENCH_OUT", "bench-out"))
     png = heatmap(rows, out_dir / "robustness.png")
