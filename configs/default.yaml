@@ -1,12 +1,12 @@
 # Flight defaults: the 2 kg quadrotor class, the same as configs/quad2kg.yaml (the mock's realistic
 # profile). sitl/profiles/quad2kg.yaml has the numbers and
 # their sources (mass 2 kg, thrust-to-weight 2, motor lag 50 ms, attitude lag 0.1 s,
-# LOCAL_POSITION_NED 20 ms late). The observer gains follow the rule in
+# LOCAL_POSITION_NED 25 ms late on average). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,
 # alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.4503 m (the residual's
 # noise scale sqrt(3) (pos noise + kappa vel noise), observer.ball_for_noise) is
 # 1.5 / tau_u, tau_u = motor lag + latency + 20 ms margin + half the 20 ms sample period
-# = 100 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
+# = 105 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
 # baseline gets 1.2 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
 # e = 0, s = 0: the finite-time controller's own limit cycle at mm scale goes away); P and lambda
 # chosen offline per class (docs/robustness.md): quiet at 0-40 ms latency, then the helix.
@@ -20,14 +20,14 @@ observer:
   holder:
     alpha: 0.8
     kappa: 5.0
-    k1: 4.0438
-    k2: 12.1315
-    k3: 32.7049
+    k1: 3.8513
+    k2: 11.5538
+    k3: 29.6643
     ball_m: 0.4503
     input_lag_s: 0.05
-    input_delay_s: 0.02
+    input_delay_s: 0.025
   linear:
-    bandwidth_rad_s: 12
+    bandwidth_rad_s: 11.43
 controller:
   p: 1.2
   p_diag: [3, 3, 3]
@@ -45,7 +45,7 @@ loop:
   eso_input: applied     # commanded thrust along the measured attitude
   ref_lead_s: 0.1      # feed-forward acceleration taken ahead by the attitude lag
   ramp_s: 3.0
-  sample_latency_s: 0.02  # LOCAL_POSITION_NED's nominal age at arrival: samples dated that much earlier
+  sample_latency_s: 0.025  # LOCAL_POSITION_NED's nominal age at arrival: samples dated that much earlier
 supervisor:
   duration_s: 30.0
 runner:

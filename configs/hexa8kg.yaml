@@ -1,11 +1,11 @@
 # Vehicle-class defaults for an 8 kg hexacopter: sitl/profiles/hexa8kg.yaml has the numbers and
 # their sources (mass 8 kg, thrust-to-weight 1.6, motor lag 90 ms, attitude lag 0.2 s,
-# LOCAL_POSITION_NED 20 ms late). The observer gains follow the rule in
+# LOCAL_POSITION_NED 25 ms late on average). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,
 # alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.4503 m (the residual's
 # noise scale sqrt(3) (pos noise + kappa vel noise), observer.ball_for_noise) is
 # 1.5 / tau_u, tau_u = motor lag + latency + 20 ms margin + half the 20 ms sample period
-# = 140 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
+# = 145 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
 # baseline gets 1.2 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
 # e = 0, s = 0: the finite-time controller's own limit cycle at mm scale goes away); P and lambda
 # chosen offline per class (docs/robustness.md): quiet at 0-40 ms latency, then the helix.
@@ -19,14 +19,14 @@ observer:
   holder:
     alpha: 0.8
     kappa: 5.0
-    k1: 2.8884
-    k2: 8.6653
-    k3: 16.6862
+    k1: 2.7888
+    k2: 8.3665
+    k3: 15.5553
     ball_m: 0.4503
     input_lag_s: 0.09
-    input_delay_s: 0.02
+    input_delay_s: 0.025
   linear:
-    bandwidth_rad_s: 8.57
+    bandwidth_rad_s: 8.28
 controller:
   p: 1.2
   p_diag: [1.5, 1.5, 1.5]
@@ -44,7 +44,7 @@ loop:
   eso_input: applied     # commanded thrust along the measured attitude
   ref_lead_s: 0.2      # feed-forward acceleration taken ahead by the attitude lag
   ramp_s: 3.0
-  sample_latency_s: 0.02  # LOCAL_POSITION_NED's nominal age at arrival: samples dated that much earlier
+  sample_latency_s: 0.025  # LOCAL_POSITION_NED's nominal age at arrival: samples dated that much earlier
 supervisor:
   duration_s: 30.0
 runner:

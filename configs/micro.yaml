@@ -1,6 +1,6 @@
 # Vehicle-class defaults for a ~30 g micro quadrotor (Crazyflie class): sitl/profiles/micro.yaml has the numbers and
 # their sources (mass 0.03 kg, thrust-to-weight 2, motor lag 25 ms, attitude lag 0.14 s,
-# LOCAL_POSITION_NED 10 ms late). The observer gains follow the rule in
+# LOCAL_POSITION_NED 10 ms late on average). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,
 # alpha 0.8) time-scaled so that the linear bandwidth inside the ball r0 = 0.2685 m (the residual's
 # noise scale sqrt(3) (pos noise + kappa vel noise), observer.ball_for_noise) is

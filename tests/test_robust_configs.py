@@ -23,16 +23,17 @@ def test_class_config_follows_the_gain_rule_from_its_profile(name: str) -> None:
     prof = load_profile(name)
     cfg = load_config(name)
     h = cfg.observer.holder
+    latency = prof.sensor.latency_s + 0.5 * prof.sensor.latency_jitter_s  # the mean age at arrival
     rule = gains_for_loop(
         prof.thrust_time_constant_s,
-        prof.sensor.latency_s,
+        latency,
         1.0 / prof.sensor.rate_hz,
         base=ESOParams(alpha=h.alpha, kappa=h.kappa, k1=5.0, k2=15.0, k3=50.0),
         ball_m=ball_for_noise(h.kappa, prof.sensor.pos_noise_m, prof.sensor.vel_noise_m_s),
     )
     for key in ("k1", "k2", "k3", "ball_m", "input_lag_s", "input_delay_s"):
         assert getattr(h, key) == pytest.approx(getattr(rule, key), rel=1e-3), key
-    assert cfg.loop.sample_latency_s == pytest.approx(prof.sensor.latency_s)
+    assert cfg.loop.sample_latency_s == pytest.approx(latency)
     assert cfg.vehicle.mass_kg == pytest.approx(prof.mass_kg)
     assert cfg.vehicle.hover_thrust == pytest.approx(1.0 / prof.thrust_to_weight, rel=1e-3)
     assert cfg.limits.max_tilt_deg <= prof.tilt_limit_deg
