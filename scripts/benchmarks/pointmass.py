@@ -200,6 +200,7 @@ FORMER_DEFAULT: dict[str, Any] = {
     "observer.holder.input_lag_s": 0.0,
     "observer.holder.input_delay_s": 0.0,
     "observer.linear.bandwidth_rad_s": 10.0,
+    "controller.lam": 1.5,
     "controller.eps_e_m": 1e-3,
     "controller.eps_s": 1e-3,
     "loop.ref_lead_s": 0.1,
