@@ -32,6 +32,7 @@ from eso_offboard.core.vec3 import Quat, Vec3  # noqa: E402
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
 from eso_offboard.link.guard import SetpointGuard  # noqa: E402
 from eso_offboard.link.transport import Transport, open_transport  # noqa: E402
+from eso_offboard.records import RecordFile  # noqa: E402
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -143,19 +144,13 @@ class Codec:
         self._sink(frame)
 
 
-class TlogWriter:
-    """A ``.tlog``: per frame an 8-byte big-endian timestamp (us since the epoch), then the frame."""
-
-    def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self._f = open(path, "wb")  # noqa: SIM115 - closed by close()
+class TlogWriter(RecordFile):
+    """A ``.tlog``: per frame an 8-byte big-endian timestamp (us since the epoch), then the frame;
+    best-effort (:class:`~eso_offboard.records.RecordFile`)."""
 
     def write(self, data: bytes) -> None:
         # Wall time only labels the record (tlog convention); no timeout ever reads it.
-        self._f.write(struct.pack(">Q", int(time.time() * 1e6)) + data)
-
-    def close(self) -> None:
-        self._f.close()
+        super().write(struct.pack(">Q", int(time.time() * 1e6)) + data)
 
 
 @dataclass(slots=True)
@@ -228,7 +223,6 @@ class VehicleLink:
             self.transport.close()
         if self._tlog is not None:
             self._tlog.close()
-            self._tlog = None
 
     @property
     def local_url(self) -> str:
