@@ -4,7 +4,6 @@ fresh venv outside the checkout with the packaged defaults."""
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 import sysconfig
