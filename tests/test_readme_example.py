@@ -1,4 +1,4 @@
-"""The library examples of docs/library.md run as printed and do what they claim."""
+"""The library examples of docs/library.md and the README run as printed and do what they claim."""
 
 import contextlib
 import io
@@ -34,3 +34,10 @@ def test_loop_example_runs():
     sp = ns["sp"]
     assert sp.valid and abs(math.sqrt(sum(x * x for x in sp.q_wxyz)) - 1.0) < 1e-12
     assert 0.0 <= sp.thrust <= 1.0
+
+
+def test_the_readme_example_runs():
+    (code,) = re.findall(r"```python\n(.*?)```", (DOC.parents[1] / "README.md").read_text(), re.S)
+    ns: dict = {}
+    exec(compile(code, "README.md:example", "exec"), ns)
+    assert ns["sp"].valid
