@@ -46,6 +46,7 @@ class ArduPilot:
     mav_autopilot = MAV_AUTOPILOT_ARDUPILOTMEGA
     engaged_mode_name = "GUIDED"
     param_names = ("GUID_OPTIONS", "GUID_TIMEOUT", "MOT_THST_HOVER", "ATC_ANGLE_BOOST")
+    required_params = {"GUID_OPTIONS": float(GUID_OPTIONS_SET_ATTITUDE_TARGET_THROTTLE)}
 
     def is_engaged(self, mode: ModeSample) -> bool:
         return mode.custom_mode in (GUIDED, GUIDED_NOGPS)

@@ -68,6 +68,7 @@ class Autopilot(Protocol):
     mav_autopilot: int  # HEARTBEAT.autopilot (MAV_AUTOPILOT)
     engaged_mode_name: str  # the mode our setpoints fly in, for messages
     param_names: tuple[str, ...]  # read at start-up, handed to check_params
+    required_params: dict[str, float]  # values check_params insists on (a simulator can preset them)
 
     def is_engaged(self, mode: ModeSample) -> bool:
         """The vehicle flies our attitude setpoints in this mode."""

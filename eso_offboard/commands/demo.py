@@ -15,6 +15,7 @@ import json
 import sys
 from pathlib import Path
 
+from eso_offboard.autopilot import names as autopilot_names
 from eso_offboard.commands import CommandError, add_config_options
 
 
@@ -22,7 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="fly the paper helix against the mock with and without the ESO")
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
     add_config_options(p, "default", "observer.kind=linear")
-    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
+    p.add_argument("--autopilot", choices=autopilot_names(), default="px4")
     p.add_argument("--duration", type=float, default=20.0, help="tracking time per flight, s (default 20)")
     p.add_argument("--seed", type=int, default=0, help="mock sensor-noise seed")
     p.add_argument("--no-cascade", action="store_true", help="skip the autopilot-cascade baseline flight")

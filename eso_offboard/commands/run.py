@@ -8,6 +8,7 @@ import logging
 import sys
 from pathlib import Path
 
+from eso_offboard.autopilot import names as autopilot_names
 from eso_offboard.commands import CommandError, add_config_options
 
 TRAJECTORIES = ("hover", "helix", "circle", "figure_eight", "waypoints")
@@ -45,7 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--handback", choices=("hold", "land"), help="mode to hand back to at the end")
     p.add_argument("--no-eso", action="store_true", help="baseline: same gains, no disturbance estimate")
-    p.add_argument("--autopilot", choices=("px4", "ardupilot"), help="refuse to fly anything else")
+    p.add_argument("--autopilot", choices=autopilot_names(), help="refuse to fly anything else")
     p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink")
     p.add_argument(
         "--record-dir",

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from eso_offboard.autopilot import autopilot_for
 from eso_offboard.config import Config
 from eso_offboard.runner.assemble import build_link, tracking_duration_s
 from eso_offboard.runner.runner import Runner
@@ -70,8 +71,7 @@ async def fly_mock(
     """
     from sitl import MockVehicle
 
-    if autopilot == "ardupilot":
-        params = {"GUID_OPTIONS": 8.0, **(params or {})}
+    params = {**autopilot_for(autopilot).required_params, **(params or {})}
     tlog = record_dir / "flight.tlog" if record_dir else None
     if link_factory is None:
         link = build_link(cfg, "udpin://127.0.0.1:0", tlog_path=tlog)
