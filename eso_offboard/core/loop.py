@@ -123,6 +123,11 @@ class Setpoint(NamedTuple):
     vel_ned_m_s: Vec3
 
 
+def _new_setpoint(values: tuple) -> Setpoint:  # type: ignore[type-arg]
+    """``Setpoint(*values)`` without the keyword handling of the generated ``__new__``."""
+    return tuple.__new__(Setpoint, values)  # type: ignore[type-var, return-value]
+
+
 def _invalid(t_s: float, reason: str) -> Setpoint:
     return Setpoint(False, reason, t_s, _LEVEL, math.nan, ZERO3, ZERO3, ZERO3, None, ZERO3, ZERO3)
 
@@ -143,28 +148,35 @@ class InputAccumulator:
         self._ix = self._iy = self._iz = 0.0
         self._span_s = 0.0
 
-    def _advance(self, t_s: float) -> None:
+    def set(self, t_s: float, accel_ned_m_s2: Vec3) -> None:
+        """From ``t_s`` on the input is ``accel_ned_m_s2``."""
         last = self._t_s
-        if last is not None and t_s > last:
+        if last is None:
+            self._t_s = t_s
+        elif t_s > last:
             h = t_s - last
             v = self.value
             self._ix += v[0] * h
             self._iy += v[1] * h
             self._iz += v[2] * h
             self._span_s += h
-        if last is None or t_s > last:
             self._t_s = t_s
-
-    def set(self, t_s: float, accel_ned_m_s2: Vec3) -> None:
-        """From ``t_s`` on the input is ``accel_ned_m_s2``."""
-        self._advance(t_s)
         self.value = accel_ned_m_s2
 
     def take_mean(self, t_s: float) -> Vec3:
         """The mean input since the previous take (the current value if no time passed)."""
-        self._advance(t_s)
-        span = self._span_s
-        mean = self.value if span <= 0.0 else (self._ix / span, self._iy / span, self._iz / span)
+        last = self._t_s
+        if last is None or t_s <= last:
+            if last is None:
+                self._t_s = t_s
+            span = self._span_s
+            mean = self.value if span <= 0.0 else (self._ix / span, self._iy / span, self._iz / span)
+        else:
+            h = t_s - last
+            v = self.value
+            span = self._span_s + h
+            mean = ((self._ix + v[0] * h) / span, (self._iy + v[1] * h) / span, (self._iz + v[2] * h) / span)
+            self._t_s = t_s
         self._ix = self._iy = self._iz = 0.0
         self._span_s = 0.0
         return mean
@@ -202,6 +214,18 @@ class ControlLoop:
         self.fence: Fence | None = None  # clips every reference sample
         self.clipped = 0  # setpoints whose reference the fence clipped
         self.reset()
+
+    @property
+    def config(self) -> LoopConfig:
+        return self._config
+
+    @config.setter
+    def config(self, config: LoopConfig) -> None:
+        self._config = config
+        # the hot path reads these (a frozen dataclass attribute costs a dict lookup each time)
+        self._stale_s, self._predict, self._lead_s = config.stale_s, config.predict, config.ref_lead_s
+        self._external = config.eso_input == "external"
+        self._applied = config.eso_input == "applied"
 
     def reset(self) -> None:
         """Forget the observer state, the samples and the input history (gap, reboot, link loss)."""
@@ -257,7 +281,7 @@ class ControlLoop:
             return
         self.attitude_q, self.attitude_t_s = q_wxyz, now_s
         last = self.last
-        if self.config.eso_input == "applied" and last is not None:
+        if self._applied and last is not None:
             self.input.set(now_s, self._applied_accel(last.thrust, last.force_sat_ned_n, now_s))
 
     def set_input(self, now_s: float, accel_ned_m_s2: Vec3) -> None:
@@ -278,7 +302,10 @@ class ControlLoop:
         u = self.input.take_mean(now_s)
         if self._pending is not None:
             self.update_observer()
-        self._pending = (prev, sample, u, restart)
+        if defer_observer:
+            self._pending = (prev, sample, u, restart)
+        else:
+            self._update(prev, sample, u, restart)
         offset = now_s - sample.time_boot_ms * 1e-3
         bound = self._boot_offset_s
         if restart or bound is None or offset < bound:
@@ -288,18 +315,19 @@ class ControlLoop:
         self._boot_offset_s = bound
         self.sample = sample
         self.sample_t_s = sample.time_boot_ms * 1e-3 + bound
-        if not defer_observer:
-            self.update_observer()
         return self._command(now_s)
 
     def update_observer(self) -> None:
         """Run the queued ESO update (see :meth:`on_sample`); no-op if none is queued. A
         non-finite input restarts the ESO from the sample (counted in ``observer_errors``)."""
         pending, self._pending = self._pending, None
+        if pending is not None:
+            self._update(*pending)
+
+    def _update(self, prev: PositionSample | None, sample: PositionSample, u: Vec3, restart: bool) -> None:
         obs = self.observer
-        if pending is None or obs is None or not self.estimating:
+        if obs is None or not self.estimating:
             return
-        prev, sample, u, restart = pending
         if restart or prev is None or not obs.initialized:
             obs.initialize(sample.pos_ned_m, sample.vel_ned_m_s)
             return
@@ -315,11 +343,7 @@ class ControlLoop:
     def _applied_accel(self, thrust: float, force_sat: Vec3, now_s: float) -> Vec3:
         im = self._inv_mass
         q = self.attitude_q
-        if (
-            self.config.eso_input == "applied"
-            and q is not None
-            and now_s - self.attitude_t_s <= self.config.attitude_max_age_s
-        ):
+        if self._applied and q is not None and now_s - self.attitude_t_s <= self._config.attitude_max_age_s:
             f = force_from_attitude_thrust(q, thrust, self.thrust_model)
         else:
             f = force_sat
@@ -347,29 +371,29 @@ class ControlLoop:
         traj = self.trajectory
         if traj is None:
             return _invalid(now_s, "no reference")
-        cfg = self.config
         age = now_s - self.sample_t_s
-        if age > cfg.stale_s:
+        if age > self._stale_s:
             return _invalid(now_s, "stale")
-        sigma = self.sigma_m_s2
+        obs = self.observer
+        sigma = obs.sigma_m_s2 if obs is not None and self.estimating and obs.initialized else ZERO3
         p, v = s.pos_ned_m, s.vel_ned_m_s
-        if cfg.predict and age > 0.0:
+        if self._predict and age > 0.0:
             u = self.input.value
             ax, ay, az = sigma[0] + u[0], sigma[1] + u[1], sigma[2] + u[2] + self._g
             h2 = 0.5 * age * age
             p = (p[0] + v[0] * age + ax * h2, p[1] + v[1] * age + ay * h2, p[2] + v[2] * age + az * h2)
             v = (v[0] + ax * age, v[1] + ay * age, v[2] + az * age)
         ref = traj.sample(now_s)
-        if cfg.ref_lead_s > 0.0:  # feed-forward acceleration from slightly ahead (attitude lag)
-            ref = ref._replace(acc_ned_m_s2=traj.sample(now_s + cfg.ref_lead_s).acc_ned_m_s2)
+        if self._lead_s > 0.0:  # feed-forward acceleration from slightly ahead (attitude lag)
+            ref = ref._replace(acc_ned_m_s2=traj.sample(now_s + self._lead_s).acc_ned_m_s2)
         if self.fence is not None:
             ref, clipped = self.fence.clip(ref)
             self.clipped += clipped
         force = self.controller.force_ned_n(p, v, ref, sigma)
         fs = saturate_force(force, self.limits)
         q, thrust = attitude_thrust_from_force(fs, self.yaw_rad + ref.yaw_rad, self.thrust_model)
-        if cfg.eso_input != "external":
+        if not self._external:
             self.input.set(now_s, self._applied_accel(thrust, fs, now_s))
-        sp = Setpoint(True, "", now_s, q, thrust, force, fs, sigma, ref, p, v)
+        sp = _new_setpoint((True, "", now_s, q, thrust, force, fs, sigma, ref, p, v))
         self.last = sp
         return sp
