@@ -34,7 +34,9 @@ def test_a_climbing_reference_is_clipped_and_a_vehicle_blown_out_is_handed_back(
     async def go():
         return await asyncio.gather(
             fly_mock(climb, disturbance="none", during=watch),
-            fly_mock(blown, disturbance={"constant_n": [25.0, 0.0, 0.0]}, runner_kw={"exit_on_disengage": True}),
+            fly_mock(
+                blown, disturbance={"constant_n": [25.0, 0.0, 0.0]}, runner_kw={"exit_on_disengage": True}
+            ),
         )
 
     clipped, out = asyncio.run(go())
