@@ -166,7 +166,7 @@ async def fly_cell(cell: Cell, duration_s: float | None = None) -> dict[str, Any
         holder["c"] = _sat_counter(runner)
         if not payload:
             return
-        while runner._traj_t0 is None:
+        while getattr(runner.supervisor, "track_start_s", None) is None:
             await asyncio.sleep(0.05)
         await asyncio.sleep(0.5 * dur)  # the payload lands half-way through the trajectory
         d = mock.plant.disturbance
@@ -279,7 +279,8 @@ def _settled(a: float | None, b: float | None) -> bool:
 
 
 def heatmap(rows: list[dict[str, Any]], path: Path) -> Path | None:
-    """Heat map of log2(holder RMS / baseline RMS) per cell, one panel per baseline."""
+    """Heat map of holder RMS / baseline RMS: one panel per baseline, a row per vehicle and
+    scenario, a column per trajectory (green: the Hölder ESO better; grey text: both < 2 mm)."""
     try:
         import matplotlib
 
@@ -289,34 +290,53 @@ def heatmap(rows: list[dict[str, Any]], path: Path) -> Path | None:
         log.warning("matplotlib missing: no heat map")
         return None
     m = mean_rms(rows)
-    keys = sorted(
-        {(v, s, t) for v, s, t, _ in m},
-        key=lambda k: (VEHICLES.index(k[0]), list(SCENARIOS).index(k[1]), TRAJECTORIES.index(k[2])),
+    vs = sorted(
+        {(v, s) for v, s, _, _ in m},
+        key=lambda k: (VEHICLES.index(k[0]) if k[0] in VEHICLES else 99, list(SCENARIOS).index(k[1])),
     )
+    trajs = [t for t in TRAJECTORIES if any(k[2] == t for k in m)]
     bases = [b for b in ("no_eso", "linear", "cascade") if any(k[3] == b for k in m)]
-    if not keys or not bases:
+    if not vs or not bases or not trajs:
         return None
-    fig, ax = plt.subplots(1, 1, figsize=(2.2 + 1.1 * len(bases), 0.9 + 0.28 * len(keys)))
-    data = [[_log_ratio(m.get((v, s, t, "holder")), m.get((v, s, t, b))) for b in bases] for v, s, t in keys]
-    settled = [[_settled(m.get((v, s, t, "holder")), m.get((v, s, t, b))) for b in bases] for v, s, t in keys]
-    data = [
-        [math.nan if st else x for x, st in zip(row, srow, strict=True)]
-        for row, srow in zip(data, settled, strict=True)
-    ]
-    im = ax.imshow(data, cmap="RdYlGn_r", vmin=-4, vmax=4, aspect="auto")
-    for i, row in enumerate(data):
-        for j, x in enumerate(row):
-            if settled[i][j]:
-                ax.text(j, i, "both < 2 mm", ha="center", va="center", fontsize=6, color="gray")
-            elif math.isfinite(x):
-                ax.text(j, i, f"{2**x:.2f}", ha="center", va="center", fontsize=7)
-    ax.set_xticks(range(len(bases)), [f"holder / {b}" for b in bases])
-    ax.set_yticks(range(len(keys)), [f"{v} {s} {t}" for v, s, t in keys], fontsize=7)
-    ax.set_title("RMS position error ratio (green: Hölder ESO better)", fontsize=9)
-    fig.colorbar(im, ax=ax, label="log2 ratio")
-    fig.tight_layout()
+    fig, axes = plt.subplots(
+        1, len(bases), figsize=(2.0 + 2.3 * len(bases), 1.2 + 0.24 * len(vs)), sharey=True, squeeze=False
+    )
+    im = None
+    for ax, b in zip(axes[0], bases, strict=True):
+        data, text = [], []
+        for v, s in vs:
+            drow, trow = [], []
+            for t in trajs:
+                h, x = m.get((v, s, t, "holder")), m.get((v, s, t, b))
+                if _settled(h, x):
+                    drow.append(math.nan)
+                    trow.append("<2mm")
+                else:
+                    r = _log_ratio(h, x)
+                    drow.append(r)
+                    trow.append(f"{2**r:.2f}" if math.isfinite(r) else "-")
+            data.append(drow)
+            text.append(trow)
+        im = ax.imshow(data, cmap="RdYlGn_r", vmin=-4, vmax=4, aspect="auto")
+        for i, trow in enumerate(text):
+            for j, label in enumerate(trow):
+                ax.text(
+                    j,
+                    i,
+                    label,
+                    ha="center",
+                    va="center",
+                    fontsize=6,
+                    color="gray" if label == "<2mm" else "k",
+                )
+        ax.set_xticks(range(len(trajs)), trajs, fontsize=7)
+        ax.set_title(f"holder / {b}", fontsize=8)
+    axes[0][0].set_yticks(range(len(vs)), [f"{v} {s}" for v, s in vs], fontsize=6)
+    fig.suptitle("RMS position error, Hölder ESO over each baseline (green: ESO better)", fontsize=8)
+    if im is not None:
+        fig.colorbar(im, ax=axes[0].tolist(), label="log2 ratio", shrink=0.5)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
 
