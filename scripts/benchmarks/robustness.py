@@ -248,9 +248,13 @@ def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             continue
         cell: dict[str, Any] = {"vehicle": veh, "scenario": sc, "trajectory": tr, "holder_rms_m": h}
         checks = []
+        if not math.isfinite(h):
+            cell["failed"] = ["holder flight failed"]
+            out.append(cell)
+            continue
         for base in ("no_eso", "linear", "cascade"):
             b = m.get((veh, sc, tr, base))
-            if b is None:
+            if b is None or not math.isfinite(b):  # not flown, or the flight failed: no verdict
                 continue
             cell[f"vs_{base}"] = h / b if b > 0 else math.inf
             if h < SETTLED_M:  # settled below the limit-cycle bar: ratios of noise-free zeros mean nothing
