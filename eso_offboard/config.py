@@ -33,6 +33,7 @@ from typing import Any
 from eso_offboard.core.controller import ControllerParams
 from eso_offboard.core.loop import LoopConfig, ObserverConfig
 from eso_offboard.core.params import ParamError, check_params
+from eso_offboard.core.reference import ReferenceConfig
 from eso_offboard.core.saturation import LimitsConfig
 from eso_offboard.core.setpoint import ThrustModel
 from eso_offboard.core.trajectories import TrajectoryConfig
@@ -67,6 +68,7 @@ class Config:
     loop: LoopConfig = field(default_factory=LoopConfig)
     gate: GateLimits = field(default_factory=GateLimits)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     runner: RunnerConfig = field(default_factory=RunnerConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
 

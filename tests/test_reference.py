@@ -1,0 +1,135 @@
+"""The live-reference shaper on an injected clock: steps eased in within the vehicle's limits,
+stalls held, the fence applied, bad input refused."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from eso_offboard.config import load_config
+from eso_offboard.core.fence import Fence, FenceConfig
+from eso_offboard.core.params import ParamError
+from eso_offboard.core.reference import ReferenceConfig, ReferenceLimits, ReferenceShaper
+
+LIM = ReferenceConfig().limits(39.2, 0.98, math.radians(35.0), 2.0, 9.8)
+
+
+def run(sh: ReferenceShaper, t0: float, t1: float, dt: float = 0.004) -> list:
+    out = []
+    n = round((t1 - t0) / dt)
+    for k in range(1, n + 1):
+        out.append((t0 + k * dt, sh.sample(t0 + k * dt)))
+    return out
+
+
+def test_limits_come_from_thrust_and_tilt() -> None:
+    lim = ReferenceConfig(accel_share=1.0).limits(39.2, 0.98, math.radians(35.0), 2.0, 9.8)
+    assert lim.accel_horiz_m_s2 == pytest.approx(9.8 * math.tan(math.radians(35.0)))
+    assert lim.accel_up_m_s2 == pytest.approx(39.2 / 2.0 - 9.8)
+    assert lim.accel_down_m_s2 == pytest.approx(9.8 - 0.49)
+    assert LIM.accel_horiz_m_s2 == pytest.approx(0.5 * lim.accel_horiz_m_s2)
+
+
+def test_a_position_step_is_eased_in_within_limits_and_settles() -> None:
+    cfg = ReferenceConfig()
+    sh = ReferenceShaper(cfg, LIM)
+    sh.start((0.0, 0.0, -2.0), 0.0, 0.0)
+    assert sh.set_target(0.0, pos_ned_m=(10.0, 0.0, -4.0), yaw_rad=1.0)
+    first = sh.sample(0.004)
+    assert math.dist(first.pos_ned_m, (0.0, 0.0, -2.0)) < 1e-3  # no step passes through
+    samples = run(sh, 0.004, 15.0)
+    for _, s in samples:
+        assert math.hypot(*s.vel_ned_m_s[:2]) <= cfg.max_speed_m_s + 1e-9
+        assert -cfg.max_climb_m_s - 1e-9 <= s.vel_ned_m_s[2] <= cfg.max_descent_m_s + 1e-9
+        assert math.hypot(*s.acc_ned_m_s2[:2]) <= LIM.accel_horiz_m_s2 + 1e-6
+        assert -LIM.accel_up_m_s2 - 1e-6 <= s.acc_ned_m_s2[2] <= LIM.accel_down_m_s2 + 1e-6
+    xs = [s.pos_ned_m[0] for _, s in samples]
+    assert max(xs) < 10.0 + 0.05  # at most a small overshoot
+    end = samples[-1][1]
+    assert math.dist(end.pos_ned_m, (10.0, 0.0, -4.0)) < 0.02
+    assert math.hypot(*end.vel_ned_m_s) < 0.02
+    assert end.yaw_rad == pytest.approx(1.0, abs=1e-6)
+    # the yaw went at the rate limit, not in a step
+    assert samples[99][1].yaw_rad == pytest.approx(0.4, abs=0.01)
+
+
+def test_velocity_and_feed_forward_are_followed_without_lag_once_matched() -> None:
+    sh = ReferenceShaper(ReferenceConfig(), LIM)
+    sh.start((0.0, 0.0, -2.0), 0.0, 0.0)
+    t = 0.0
+    for _ in range(400):  # a planner at 50 Hz sending a 1 m/s line along north
+        t += 0.02
+        sh.set_target(t, pos_ned_m=(1.0 * t, 0.0, -2.0), vel_ned_m_s=(1.0, 0.0, 0.0))
+    s = sh.sample(t)
+    assert s.pos_ned_m[0] == pytest.approx(t, abs=0.02)
+    assert s.vel_ned_m_s[0] == pytest.approx(1.0, abs=0.01)
+
+
+def test_a_stalled_reference_holds_the_last_position_and_reports_its_age() -> None:
+    cfg = ReferenceConfig(hold_after_s=0.5)
+    sh = ReferenceShaper(cfg, LIM)
+    sh.start((0.0, 0.0, -2.0), 0.0, 0.0)
+    sh.set_target(0.0, pos_ned_m=(0.0, 0.0, -2.0), vel_ned_m_s=(2.0, 0.0, 0.0))
+    sh.sample(0.4)
+    assert not sh.holding
+    run(sh, 0.4, 10.0)
+    assert sh.holding
+    s = sh.sample(10.0)
+    # the velocity target was extrapolated for hold_after_s, then the hold: at rest near x = 1 m
+    assert s.pos_ned_m[0] == pytest.approx(1.0, abs=0.05)
+    assert math.hypot(*s.vel_ned_m_s) < 0.01
+    assert sh.age_s(10.0) == pytest.approx(10.0)
+
+
+def test_velocity_mode_stall_stops_where_the_reference_is() -> None:
+    sh = ReferenceShaper(ReferenceConfig(hold_after_s=0.3), LIM)
+    sh.start((0.0, 0.0, -2.0), 0.0, 0.0)
+    sh.set_target(0.0, vel_ned_m_s=(0.0, 1.0, 0.0))
+    run(sh, 0.0, 8.0)
+    s = sh.sample(8.0)
+    assert 0.0 < s.pos_ned_m[1] < 0.6
+    assert math.hypot(*s.vel_ned_m_s) < 0.01
+
+
+def test_a_target_outside_the_fence_is_clipped_to_it() -> None:
+    fence = Fence(FenceConfig(max_alt_m=10.0, min_alt_m=1.0, radius_m=5.0), (0.0, 0.0, 0.0))
+    sh = ReferenceShaper(ReferenceConfig(), LIM, fence)
+    sh.start((0.0, 0.0, -2.0), 0.0, 0.0)
+    sh.set_target(0.0, pos_ned_m=(50.0, 0.0, -40.0))
+    assert sh.clipped == 1
+    samples = run(sh, 0.0, 20.0)
+    for _, s in samples:
+        assert fence.excess_m(s.pos_ned_m) < 0.05
+    assert math.dist(samples[-1][1].pos_ned_m, (5.0, 0.0, -10.0)) < 0.05
+
+
+def test_non_finite_targets_are_refused_and_change_nothing() -> None:
+    sh = ReferenceShaper(ReferenceConfig(), LIM)
+    sh.start((1.0, 2.0, -3.0), 0.0, 0.0)
+    assert not sh.set_target(0.1, pos_ned_m=(math.nan, 0.0, 0.0))
+    assert not sh.set_target(0.1, vel_ned_m_s=(0.0, math.inf, 0.0))
+    assert not sh.set_target(0.1, yaw_rad=math.nan)
+    assert not sh.set_target(0.1, pos_ned_m=(1.0, 2.0))  # type: ignore[arg-type]
+    assert sh.rejected == 4
+    assert sh.updated_s == 0.0
+    s = sh.sample(2.0)
+    assert math.dist(s.pos_ned_m, (1.0, 2.0, -3.0)) < 1e-9
+
+
+def test_sampling_an_earlier_time_does_not_move_the_state_back() -> None:
+    sh = ReferenceShaper(ReferenceConfig(), LIM)
+    sh.start((0.0, 0.0, 0.0), 0.0, 0.0)
+    sh.set_target(0.0, pos_ned_m=(5.0, 0.0, 0.0))
+    a = sh.sample(1.0)
+    b = sh.sample(0.5)
+    assert a == b
+
+
+def test_config_section_is_loaded_and_bounded() -> None:
+    cfg = load_config(None, {"reference.timeout_s": 2.5})
+    assert cfg.reference.timeout_s == 2.5
+    with pytest.raises(ValueError, match=r"reference\.accel_share"):
+        load_config(None, {"reference.accel_share": 1.5})
+    with pytest.raises(ParamError):
+        ReferenceShaper(ReferenceConfig(omega_rad_s=-1.0), ReferenceLimits(1.0, 1.0, 1.0))
