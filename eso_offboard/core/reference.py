@@ -60,7 +60,12 @@ class ReferenceConfig:
     max_step_s: float = bounded(0.01, gt=0.0, le=0.1, doc="integration sub-step")
 
     def limits(
-        self, max_thrust_n: float, min_thrust_n: float, max_tilt_rad: float, mass_kg: float, gravity_m_s2: float
+        self,
+        max_thrust_n: float,
+        min_thrust_n: float,
+        max_tilt_rad: float,
+        mass_kg: float,
+        gravity_m_s2: float,
     ) -> ReferenceLimits:
         """The acceleration the reference may ask for on a vehicle with these limits."""
         k = self.accel_share
