@@ -36,12 +36,19 @@ from eso_offboard.config import Config
 from eso_offboard.core.attitude import yaw_from_quat
 from eso_offboard.core.fence import FencedTrajectory
 from eso_offboard.core.loop import Setpoint
+from eso_offboard.core.reference import ReferenceShaper
 from eso_offboard.factory import build_trajectory
 from eso_offboard.link.protocol import Link
 from eso_offboard.runner.assemble import build_gate, build_live_loop, build_supervisor
 from eso_offboard.runner.record import StateRecord
 from eso_offboard.runner.supervisor import Action, ActionKind, State, Supervisor
-from eso_offboard.runner.telemetry import MAV_SEVERITY_WARNING, GroundStation, StatusLine, format_status
+from eso_offboard.runner.telemetry import (
+    MAV_SEVERITY_INFO,
+    MAV_SEVERITY_WARNING,
+    GroundStation,
+    StatusLine,
+    format_status,
+)
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, Verdict
 
 log = logging.getLogger(__name__)
@@ -104,7 +111,9 @@ class Runner:
     ``link`` implements :class:`~eso_offboard.link.protocol.Link`. ``setpoint = "attitude"`` flies
     our controller; ``"position"`` streams the reference as SET_POSITION_TARGET_LOCAL_NED for the
     autopilot's own cascade (the baseline). ``track_gate(now)``: tracking starts only once it is
-    true (e.g. to align a disturbance's phase in simulation).
+    true (e.g. to align a disturbance's phase in simulation). ``reference``: a live reference
+    (:class:`~eso_offboard.core.reference.ReferenceShaper`) is flown instead of the configured
+    trajectory, for as long as it keeps coming (``reference.timeout_s``), with no end time.
     """
 
     def __init__(
@@ -122,6 +131,7 @@ class Runner:
         vehicle_timeout_s: float = 10.0,
         track_gate: Callable[[float], bool] | None = None,
         on_open: Callable[[str], None] | None = None,
+        reference: ReferenceShaper | None = None,
     ) -> None:
         if setpoint not in ("attitude", "position"):
             raise ValueError(f"setpoint must be 'attitude' or 'position', got {setpoint!r}")
@@ -133,6 +143,7 @@ class Runner:
         self.vehicle_timeout_s = vehicle_timeout_s
         self.track_gate = track_gate
         self.on_open = on_open
+        self.reference = reference
         self.open_error = ""  # why the link could not be opened
         self.status = status or StatusLine(enabled=False)
         self.loop = build_live_loop(cfg)
@@ -155,6 +166,7 @@ class Runner:
         self._tasks: set[asyncio.Task[Any]] = set()
         self._last_status_s = -math.inf
         self._messages_said = 0
+        self._transitions_said = 0
         self._timer: FixedRateTimer | None = None
 
     # -- public ----------------------------------------------------------------------------
@@ -169,6 +181,11 @@ class Runner:
     def request_engage(self) -> None:
         if self.supervisor is not None:
             self._execute(self.supervisor.request_engage(self.clock()))
+
+    def request_takeoff(self, altitude_m: float) -> None:
+        """Arm and take off to ``altitude_m`` (SITL / the mock only), see the supervisor."""
+        if self.supervisor is not None:
+            self._execute(self.supervisor.request_takeoff(self.clock(), altitude_m))
 
     def reference_at(self, now_s: float) -> tuple[float, float, float] | None:
         """The reference position the controller aims at for ``now_s`` (None before streaming)."""
@@ -258,6 +275,9 @@ class Runner:
             return False
         self.autopilot = detected
         self.supervisor = build_supervisor(self.cfg, detected, self.track_gate)
+        if self.reference is not None:  # a live reference: no end time, a freshness limit
+            self.supervisor.duration_s = math.inf
+            self.supervisor.reference_timeout_s = self.cfg.reference.timeout_s
         if self.link.last_heartbeat is not None and self.link.last_heartbeat_s is not None:
             self.supervisor.on_heartbeat(self.link.last_heartbeat, self.link.last_heartbeat_s)
         return True
@@ -324,6 +344,8 @@ class Runner:
         if sup is None or (self._done is not None and self._done.done()):
             return
         try:
+            if self.reference is not None:
+                sup.on_reference(self.reference.updated_s)
             self._execute(sup.tick(now))
             self._send(self.loop.on_timer(now), "timer")
             self._show(now)
@@ -368,6 +390,9 @@ class Runner:
         sup = self.supervisor
         assert sup is not None
         self.gcs.tick(now, self.loop.last)
+        while self._transitions_said < len(sup.transitions):
+            self.gcs.say(sup.transitions[self._transitions_said], MAV_SEVERITY_INFO)
+            self._transitions_said += 1
         while self._messages_said < len(sup.messages):
             self.gcs.say(sup.messages[self._messages_said], MAV_SEVERITY_WARNING)
             self._messages_said += 1
@@ -416,15 +441,22 @@ class Runner:
                 log.info("handing back (%s): %s", a.handback, a.reason)
                 self._spawn(self._handback(a.handback), handback=True)
             elif kind is ActionKind.TAKEOFF:
-                self._spawn(self._takeoff())
+                self._spawn(self._takeoff(a.altitude_m))
 
     def _track(self, start_ned_m: tuple[float, float, float]) -> None:
         now = self.clock()
         sup = self.supervisor
         assert sup is not None
-        self.loop.track(self.trajectory, start_ned_m, now, self._yaw)
         fence = sup.fence
         self.loop.fence = fence
+        ref = self.reference
+        if ref is not None:  # the live reference starts at rest where we hover
+            ref.fence = fence
+            ref.start(start_ned_m, now, self._yaw)
+            self.loop.trajectory, self.loop.yaw_rad = ref, 0.0
+            log.info("tracking the live reference from %s", start_ned_m)
+            return
+        self.loop.track(self.trajectory, start_ned_m, now, self._yaw)
         log.info("tracking %s from %s for %.1f s", self.cfg.trajectory.kind, start_ned_m, sup.duration_s)
         if fence is not None and self.loop.trajectory is not None:
             leaves = FencedTrajectory(self.loop.trajectory, fence).leaves(now, now + sup.duration_s)
@@ -460,9 +492,10 @@ class Runner:
                 result.name,
             )
 
-    async def _takeoff(self) -> None:
+    async def _takeoff(self, altitude_m: float | None = None) -> None:
         assert self.autopilot is not None and self.supervisor is not None
-        result, detail = await self.link.takeoff(self.autopilot, self.supervisor.cfg.takeoff_alt_m)
+        alt = self.supervisor.cfg.takeoff_alt_m if altitude_m is None else altitude_m
+        result, detail = await self.link.takeoff(self.autopilot, alt)
         if result is not CommandResult.ACCEPTED:
             self._execute(self.supervisor.on_takeoff_failed(detail, self.clock()))
 

@@ -27,7 +27,15 @@ Rules:
   disengaged; engaging again needs :meth:`request_engage`. No HEARTBEAT for ``mode_lost_s``
   (the mode is unknown): hand back;
 - another source sending offboard setpoints to the vehicle: refuse to engage, or hand back;
-- :meth:`request_stop` (signal, exception, end of trajectory): hand back once, streaming off.
+- :meth:`request_stop` (signal, exception, end of trajectory): hand back once, streaming off;
+- ``engage = "request"``: after the prestream, streaming waits (as for the pilot) until
+  :meth:`request_engage` (the Python API, a planner's mode request through the proxy), which
+  then engages under the same preconditions; unmet, the request is refused with the reason and
+  streaming goes on. :meth:`request_takeoff` arms and takes off on request (SITL / mock only);
+- a live reference (``reference_timeout_s`` set): once tracking, no new reference
+  (:meth:`on_reference`) for ``reference_timeout_s``: hand back once.
+
+Every state change is also written to ``transitions`` (for the ground station).
 """
 
 from __future__ import annotations
@@ -76,13 +84,16 @@ class Action:
     reason: str = ""
     pos_ned_m: Vec3 | None = None
     handback: str = ""
+    altitude_m: float | None = None  # TAKEOFF: the altitude requested (None: the configured one)
 
 
 @dataclass(frozen=True)
 class SupervisorConfig:
     """The ``supervisor`` config section."""
 
-    engage: str = bounded("pilot", choices=("pilot", "auto"), doc="who switches to OFFBOARD/GUIDED")
+    engage: str = bounded(
+        "pilot", choices=("pilot", "auto", "request"), doc="who switches to OFFBOARD/GUIDED"
+    )
     auto_arm: bool = False  # arm and take off (SITL / mock only)
     takeoff_alt_m: float = bounded(2.0, gt=0.0, le=100.0)
     handback: str = bounded("hold", choices=("hold", "land"))
@@ -118,6 +129,7 @@ class Supervisor:
         fence: FenceConfig | None = None,
         duration_s: float | None = None,
         track_gate: Callable[[float], bool] | None = None,
+        reference_timeout_s: float | None = None,
     ) -> None:
         self.autopilot = autopilot
         self.cfg = config if config is not None else SupervisorConfig()
@@ -147,6 +159,11 @@ class Supervisor:
         self._lost = False
         self._mode_lost = False
         self.messages: list[str] = []  # user-facing refusals and disengagements, in order
+        self.transitions: list[str] = []  # every state change, "old -> new: reason"
+        self.reference_timeout_s = reference_timeout_s
+        self.reference_s: float | None = None  # when the live reference was last updated
+        self.takeoff_alt_m: float | None = None
+        self._engage_requested = False
 
     @property
     def _prestream_s(self) -> float:
@@ -173,6 +190,7 @@ class Supervisor:
         previous = self.state
         if state is not previous:
             log.info("supervisor: %s -> %s %s", previous.value, state.value, reason)
+            self.transitions.append(f"{previous.value} -> {state.value}" + (f": {reason}" if reason else ""))
         self.state, self.reason, self._since_s = state, reason, now_s
         if state in (State.REFUSED, State.IDLE) and reason:
             self.messages.append(reason)
@@ -299,7 +317,13 @@ class Supervisor:
             return self._go(State.ENGAGED, now_s)
         if result is not CommandResult.NO_ANSWER:
             name = self.autopilot.engaged_mode_name
-            self._go(State.REFUSED, now_s, f"the vehicle rejected the {name} request ({result.name})")
+            text = f"the vehicle rejected the {name} request ({result.name})"
+            if self.cfg.engage == "request":  # the requester may ask again
+                self.messages.append(f"engage refused: {text}")
+                self._go(State.WAIT_PILOT, now_s, text)
+                self._since_s -= self._prestream_s
+            else:
+                self._go(State.REFUSED, now_s, text)
         return []
 
     def on_takeoff_failed(self, reason: str, now_s: float) -> list[Action]:
@@ -311,8 +335,48 @@ class Supervisor:
         """Explicit operator request (the only way out of IDLE)."""
         if self.state is State.IDLE:
             self.ever_engaged = False
+            self._engage_requested = self.cfg.engage == "request"
             self._go(State.WAIT_ESTIMATE, now_s, "engage requested")
+            return []
+        if self.cfg.engage != "request":
+            return []
+        if self.state in (State.WAIT_VEHICLE, State.WAIT_ESTIMATE, State.TAKING_OFF, State.PRESTREAM):
+            self._engage_requested = True  # engages once prestreamed
+            return []
+        if self.state is State.WAIT_PILOT:
+            return self._engage_on_request(now_s)
         return []
+
+    def request_takeoff(self, now_s: float, altitude_m: float) -> list[Action]:
+        """Arm and take off to ``altitude_m`` (SITL / the mock only) before engaging; refused
+        (a message says why) when armed already or not waiting."""
+        if self.state not in (State.WAIT_ESTIMATE, State.PRESTREAM, State.WAIT_PILOT):
+            self.messages.append(f"take-off refused: the supervisor is {self.state.value}")
+            return []
+        if self.mode is not None and self.mode.armed:
+            self.messages.append("take-off refused: the vehicle is armed already")
+            return []
+        if not self.fresh(now_s) or self.last_sample is None:
+            self.messages.append("take-off refused: no fresh position estimate")
+            return []
+        self.takeoff_alt_m = altitude_m
+        self._takeoff_ground_z = self.last_sample.pos_ned_m[2]
+        self._go(State.TAKING_OFF, now_s, f"take-off to {altitude_m:g} m requested")
+        return [Action(ActionKind.TAKEOFF, altitude_m=altitude_m)]
+
+    def on_reference(self, updated_s: float) -> None:
+        """The live reference was last updated at ``updated_s``."""
+        self.reference_s = updated_s
+
+    def _engage_on_request(self, now_s: float) -> list[Action]:
+        self._engage_requested = False
+        missing = self.preconditions(now_s)
+        if missing:
+            self.messages.append("engage refused: " + "; ".join(missing))
+            return []
+        self._go(State.ENGAGING, now_s, "engage requested")
+        self.engage_requests += 1
+        return [Action(ActionKind.ENGAGE)]
 
     def request_stop(self, now_s: float, reason: str) -> list[Action]:
         """Signal, exception or end of the run: hand back once if commanding, stop streaming."""
@@ -356,9 +420,13 @@ class Supervisor:
             return self._tick_prestreamed(now_s)
         if st is State.ENGAGING and now_s - self._since_s > cfg.engage_timeout_s:
             name = self.autopilot.engaged_mode_name
-            self._go(
-                State.REFUSED, now_s, f"{name} not confirmed within {cfg.engage_timeout_s:g} s of the request"
-            )
+            text = f"{name} not confirmed within {cfg.engage_timeout_s:g} s of the request"
+            if cfg.engage == "request":  # the requester may ask again
+                self.messages.append(f"engage refused: {text}")
+                self._go(State.WAIT_PILOT, now_s, text)
+                self._since_s -= self._prestream_s
+            else:
+                self._go(State.REFUSED, now_s, text)
         elif st is State.ENGAGED:
             return self._tick_engaged(now_s)
         return []
@@ -392,14 +460,15 @@ class Supervisor:
     def _tick_taking_off(self, now_s: float) -> list[Action]:
         cfg = self.cfg
         s = self.last_sample
+        alt = self.takeoff_alt_m if self.takeoff_alt_m is not None else cfg.takeoff_alt_m
         if s is not None and self._takeoff_ground_z is not None and self.fresh(now_s):
             climbed = self._takeoff_ground_z - s.pos_ned_m[2]
-            settled = climbed >= cfg.takeoff_alt_m - 0.5 and abs(s.vel_ned_m_s[2]) < 0.5
+            settled = climbed >= alt - 0.5 and abs(s.vel_ned_m_s[2]) < 0.5
             finished = climbed >= 1.0 and self.mode is not None and self.autopilot.takeoff_complete(self.mode)
             if settled or finished:
                 return self._start_prestream(now_s)
         if now_s - self._since_s > cfg.takeoff_timeout_s:
-            reason = f"take-off did not reach {cfg.takeoff_alt_m:g} m within {cfg.takeoff_timeout_s:g} s"
+            reason = f"take-off did not reach {alt:g} m within {cfg.takeoff_timeout_s:g} s"
             self._go(State.REFUSED, now_s, reason)
         return []
 
@@ -408,9 +477,10 @@ class Supervisor:
         if self.mode is not None and self.autopilot.is_engaged(self.mode) and not self._others(now_s):
             return self._go(State.ENGAGED, now_s)  # e.g. ArduPilot already in GUIDED after our take-off
         if self.cfg.engage != "auto":
-            self._go(State.WAIT_PILOT, now_s, f"streaming; waiting for the pilot to switch to {name}")
+            who = "an engage request" if self.cfg.engage == "request" else f"the pilot to switch to {name}"
+            self._go(State.WAIT_PILOT, now_s, f"streaming; waiting for {who}")
             self._since_s -= self._prestream_s  # the stream has already run that long
-            return []
+            return self._engage_on_request(now_s) if self._engage_requested else []
         missing = self.preconditions(now_s)
         if not missing:
             self._go(State.ENGAGING, now_s)
@@ -433,6 +503,15 @@ class Supervisor:
             return [Action(ActionKind.TRACK, pos_ned_m=self.hover_pos_ned_m)]
         if math.isfinite(self.duration_s) and now_s - self.track_start_s >= self.duration_s:
             return self.request_stop(now_s, "trajectory finished")
+        timeout = self.reference_timeout_s
+        if timeout is not None:
+            last = max(self.reference_s if self.reference_s is not None else -math.inf, self.track_start_s)
+            if now_s - last > timeout:
+                return self._handback(
+                    now_s,
+                    f"no new reference for {timeout:g} s (reference.timeout_s): handed back",
+                    State.IDLE,
+                )
         return []
 
     def _start_prestream(self, now_s: float) -> list[Action]:
