@@ -19,6 +19,7 @@ def run(sh: ReferenceShaper, t0: float, t1: float, dt: float = 0.004) -> list:
     out = []
     n = round((t1 - t0) / dt)
     for k in range(1, n + 1):
+        sh.advance(t0 + k * dt)
         out.append((t0 + k * dt, sh.sample(t0 + k * dt)))
     return out
 
@@ -36,6 +37,7 @@ def test_a_position_step_is_eased_in_within_limits_and_settles() -> None:
     sh = ReferenceShaper(cfg, LIM)
     sh.start((0.0, 0.0, -2.0), 0.0, 0.0)
     assert sh.set_target(0.0, pos_ned_m=(10.0, 0.0, -4.0), yaw_rad=1.0)
+    sh.advance(0.004)
     first = sh.sample(0.004)
     assert math.dist(first.pos_ned_m, (0.0, 0.0, -2.0)) < 1e-3  # no step passes through
     samples = run(sh, 0.004, 15.0)
@@ -71,7 +73,7 @@ def test_a_stalled_reference_holds_the_last_position_and_reports_its_age() -> No
     sh = ReferenceShaper(cfg, LIM)
     sh.start((0.0, 0.0, -2.0), 0.0, 0.0)
     sh.set_target(0.0, pos_ned_m=(0.0, 0.0, -2.0), vel_ned_m_s=(2.0, 0.0, 0.0))
-    sh.sample(0.4)
+    sh.advance(0.4)
     assert not sh.holding
     run(sh, 0.4, 10.0)
     assert sh.holding
@@ -117,13 +119,18 @@ def test_non_finite_targets_are_refused_and_change_nothing() -> None:
     assert math.dist(s.pos_ned_m, (1.0, 2.0, -3.0)) < 1e-9
 
 
-def test_sampling_an_earlier_time_does_not_move_the_state_back() -> None:
+def test_sampling_predicts_without_moving_the_state() -> None:
     sh = ReferenceShaper(ReferenceConfig(), LIM)
     sh.start((0.0, 0.0, 0.0), 0.0, 0.0)
     sh.set_target(0.0, pos_ned_m=(5.0, 0.0, 0.0))
-    a = sh.sample(1.0)
-    b = sh.sample(0.5)
-    assert a == b
+    sh.advance(1.0)
+    now = sh.sample(1.0)
+    ahead = sh.sample(1.1)  # a look-ahead (the loop's ref_lead_s)
+    assert sh.t_s == 1.0 and sh.sample(1.0) == now
+    assert ahead.pos_ned_m[0] > now.pos_ned_m[0]
+    assert ahead.acc_ned_m_s2 == now.acc_ned_m_s2
+    sh.advance(0.5)  # an earlier time does not move it back
+    assert sh.sample(1.0) == now
 
 
 def test_config_section_is_loaded_and_bounded() -> None:

@@ -93,9 +93,11 @@ def _wrap(a: float) -> float:
 
 
 class ReferenceShaper:
-    """Live targets in, a smooth feasible reference out (module docstring). Has ``sample(t_s)``
-    like a trajectory, so the control loop flies it as one; ``sample`` advances the state to
-    ``t_s`` (never backwards: an earlier time returns the current state)."""
+    """Live targets in, a smooth feasible reference out (module docstring). The state moves
+    only in :meth:`advance` (the caller's clock; :meth:`set_target` advances to its time first);
+    :meth:`sample` has the signature of a trajectory's, so the control loop flies the shaper as
+    one, and predicts from the state at constant acceleration (a look-ahead sample, as the
+    loop's ``ref_lead_s`` asks for, does not move the state)."""
 
     def __init__(self, config: ReferenceConfig, limits: ReferenceLimits, fence: Fence | None = None) -> None:
         check_params(config)
@@ -157,7 +159,7 @@ class ReferenceShaper:
             return False
         if not self.started:
             self.start(p if p is not None else ZERO3, t_s, yaw_rad if yaw_rad is not None else 0.0)
-        self.sample(t_s)  # the state up to now, under the previous target
+        self.advance(t_s)  # the state up to now, under the previous target
         if self.fence is not None:
             probe = TrajectorySample(p if p is not None else self.pos_ned_m, v, a, 0.0)
             clipped, moved = self.fence.clip(probe)
@@ -184,15 +186,28 @@ class ReferenceShaper:
         return self._held
 
     # -- output ----------------------------------------------------------------------------
-    def sample(self, t_s: float) -> TrajectorySample:
-        """The reference at ``t_s`` (the state advanced to it)."""
+    def advance(self, t_s: float) -> None:
+        """Move the state to ``t_s`` (an earlier time: no change)."""
         if not self.started:
-            return TrajectorySample(self.pos_ned_m, ZERO3, ZERO3, self.yaw_rad)
+            return
         step = self.config.max_step_s
         while t_s > self.t_s:
             h = min(step, t_s - self.t_s)
             self._step(self.t_s + h, h)
-        return TrajectorySample(self.pos_ned_m, self.vel_ned_m_s, self.acc_ned_m_s2, self.yaw_rad)
+
+    def sample(self, t_s: float) -> TrajectorySample:
+        """The reference at ``t_s``, predicted from the state at constant acceleration."""
+        p, v, a = self.pos_ned_m, self.vel_ned_m_s, self.acc_ned_m_s2
+        h = t_s - self.t_s
+        if not self.started or h <= 0.0:
+            return TrajectorySample(p, v, a, self.yaw_rad)
+        h2 = 0.5 * h * h
+        return TrajectorySample(
+            (p[0] + v[0] * h + a[0] * h2, p[1] + v[1] * h + a[1] * h2, p[2] + v[2] * h + a[2] * h2),
+            (v[0] + a[0] * h, v[1] + a[1] * h, v[2] + a[2] * h),
+            a,
+            self.yaw_rad,
+        )
 
     def _target(self, t_s: float) -> tuple[Vec3 | None, Vec3, Vec3]:
         cfg = self.config

@@ -328,6 +328,8 @@ class Runner:
         if not verdict.accepted:
             return
         try:
+            if self.reference is not None:
+                self.reference.advance(t_s)
             sp = self.loop.on_sample(s, t_s, restart=verdict.restarts, defer_observer=True)
             self._execute(sup.on_position(s, self.loop.sample_t_s, reboot=verdict is Verdict.REBOOT))
             if self.rcfg.send_on_sample:
@@ -345,6 +347,7 @@ class Runner:
             return
         try:
             if self.reference is not None:
+                self.reference.advance(now)
                 sup.on_reference(self.reference.updated_s)
             self._execute(sup.tick(now))
             self._send(self.loop.on_timer(now), "timer")
