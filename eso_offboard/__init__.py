@@ -13,7 +13,8 @@ The library surface (all pure, SI units, NED, vectors as 3-tuples):
 - the control loop that drives all of it from samples and a timer: :class:`ControlLoop`
   (:class:`LoopConfig`, :class:`Setpoint`, :class:`InputAccumulator`);
 - configuration: :func:`load_config`, :class:`Config`, :class:`ConfigError`, and
-  :func:`build_loop` (and friends) to assemble the objects a config describes.
+  :func:`build_loop` (and friends) to assemble the objects a config describes;
+- live references on a vehicle: :func:`connect` (:mod:`eso_offboard.api`; imported on first use).
 """
 
 from eso_offboard.config import Config, ConfigError, load_config
@@ -46,6 +47,16 @@ from eso_offboard.samples import PositionSample
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):  # type: ignore[no-untyped-def]
+    # the live API pulls in the runner and asyncio: import it on first use
+    if name in ("connect", "Vehicle", "VehicleError"):
+        from eso_offboard import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'eso_offboard' has no attribute {name!r}")
+
+
 __all__ = [
     "Circle",
     "Config",
@@ -68,6 +79,8 @@ __all__ = [
     "Setpoint",
     "ThrustModel",
     "TrajectorySample",
+    "Vehicle",
+    "VehicleError",
     "Waypoints",
     "anchored",
     "attitude_thrust_from_force",
@@ -77,6 +90,7 @@ __all__ = [
     "build_observer",
     "build_thrust_model",
     "build_trajectory",
+    "connect",
     "eps_s_for_period",
     "force_from_attitude_thrust",
     "load_config",

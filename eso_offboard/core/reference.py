@@ -176,6 +176,15 @@ class ReferenceShaper:
         self.updates += 1
         return True
 
+    def refresh(self, t_s: float) -> None:
+        """Keep the current target alive: as if it were sent again at ``t_s``."""
+        if not self.started:
+            return
+        self.advance(t_s)
+        self._tp, self._tv, self._ta = self._target(t_s)
+        self._target_s = self.updated_s = t_s
+        self._held = False
+
     def age_s(self, now_s: float) -> float:
         """How long ago the latest target was given (``inf`` before any)."""
         return now_s - self.updated_s
