@@ -213,6 +213,7 @@ class VehicleLink:
         self.on_statustext: Callable[[str, float], None] = lambda s, t: None
         self.on_alive: Callable[[float], None] = lambda t: None
         self.on_other_sender: Callable[[str, float], None] = lambda who, t: None
+        self.on_raw: Callable[[bytes], None] | None = None  # every datagram received, as is (proxy)
 
     # -- lifecycle -------------------------------------------------------------------------
     async def open(self) -> None:
@@ -249,6 +250,8 @@ class VehicleLink:
     # -- receive ---------------------------------------------------------------------------
     def _on_bytes(self, data: bytes) -> None:
         t_s = self.clock()
+        if self.on_raw is not None:
+            self.on_raw(data)
         fast = self.codec.position_frame(data)
         if fast is not None:
             self.stats.rx_msgs += 1
@@ -331,6 +334,10 @@ class VehicleLink:
             self.transport.send(data)
         if self._tlog is not None:
             self._tlog.write(data)
+
+    def send_raw(self, data: bytes) -> None:
+        """Bytes to the vehicle as they are (the proxy forwarding a planner's messages)."""
+        self._send_bytes(data)
 
     def _send(self, msg: Any) -> None:
         self.stats.tx_msgs += 1

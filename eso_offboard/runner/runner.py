@@ -149,7 +149,9 @@ class Runner:
         self.loop = build_live_loop(cfg)
         self.gate = build_gate(cfg)
         self.trajectory = build_trajectory(cfg)
-        self.gcs = GroundStation(link, self.rcfg.gcs_rate_hz)
+        self.gcs = GroundStation(
+            link, self.rcfg.gcs_rate_hz, self.loop.limits, cfg.vehicle.mass_kg, cfg.vehicle.gravity_m_s2
+        )
         self.autopilot: Autopilot | None = None
         self.supervisor: Supervisor | None = None
         self.record = StateRecord(record_dir / "states.csv") if record_dir else None

@@ -369,14 +369,23 @@ class Supervisor:
         self.reference_s = updated_s
 
     def _engage_on_request(self, now_s: float) -> list[Action]:
+        """Engage from where the vehicle is now (it may have moved since the prestream began,
+        e.g. a take-off by the planner): the hold point and the fence move there first."""
         self._engage_requested = False
+        actions: list[Action] = []
+        s = self.last_sample
+        if s is not None and self.fresh(now_s) and s.pos_ned_m != self.hover_pos_ned_m:
+            self.hover_pos_ned_m = s.pos_ned_m
+            if self.fence_config.enabled:
+                self.fence = Fence(self.fence_config, s.pos_ned_m)
+            actions.append(Action(ActionKind.HOLD, pos_ned_m=s.pos_ned_m))
         missing = self.preconditions(now_s)
         if missing:
             self.messages.append("engage refused: " + "; ".join(missing))
-            return []
+            return actions
         self._go(State.ENGAGING, now_s, "engage requested")
         self.engage_requests += 1
-        return [Action(ActionKind.ENGAGE)]
+        return [*actions, Action(ActionKind.ENGAGE)]
 
     def request_stop(self, now_s: float, reason: str) -> list[Action]:
         """Signal, exception or end of the run: hand back once if commanding, stop streaming."""

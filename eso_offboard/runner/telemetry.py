@@ -8,8 +8,27 @@ import sys
 from typing import Any, TextIO
 
 from eso_offboard.core.loop import Setpoint
+from eso_offboard.core.saturation import ForceLimits
+from eso_offboard.core.vec3 import Vec3
 
 MAV_SEVERITY_WARNING, MAV_SEVERITY_NOTICE, MAV_SEVERITY_INFO = 4, 5, 6
+HEADROOM_WARN_SHARE = 0.8  # warn when the disturbance alone uses this share of a budget
+HEADROOM_CLEAR_SHARE = 0.7  # and again only after it fell below this
+
+
+def disturbance_share(
+    sigma_m_s2: Vec3, limits: ForceLimits, mass_kg: float, gravity_m_s2: float
+) -> tuple[float, float]:
+    """``(tilt share, thrust share)``: the tilt and the thrust that holding still against the
+    estimated disturbance ``sigma`` takes, ``F = -M (g e3 + sigma)``, as fractions of
+    ``max_tilt_rad`` and of ``max_thrust_n`` (1 or more: the vehicle cannot hold still)."""
+    fx, fy = -mass_kg * sigma_m_s2[0], -mass_kg * sigma_m_s2[1]
+    fz = -mass_kg * (gravity_m_s2 + sigma_m_s2[2])
+    up = -fz
+    tilt = math.atan2(math.hypot(fx, fy), up) if up > 0.0 else math.pi / 2
+    thrust = math.sqrt(fx * fx + fy * fy + fz * fz)
+    tilt_share = tilt / limits.max_tilt_rad if limits.max_tilt_rad > 0.0 else math.inf
+    return tilt_share, thrust / limits.max_thrust_n
 
 
 class GroundStation:
@@ -17,10 +36,21 @@ class GroundStation:
     ``trk_err``, ``NAMED_VALUE_FLOAT`` ``trk_err_m``), and every supervisor message as STATUSTEXT
     (ground stations that hide a companion's named values still show those)."""
 
-    def __init__(self, link: Any, rate_hz: float) -> None:
+    def __init__(
+        self,
+        link: Any,
+        rate_hz: float,
+        limits: ForceLimits | None = None,
+        mass_kg: float = 1.0,
+        gravity_m_s2: float = 9.8,
+    ) -> None:
         self.link = link
         self.period_s = 1.0 / rate_hz if rate_hz > 0 else math.inf
         self._last_s = -math.inf
+        self.limits, self.mass_kg, self.gravity_m_s2 = limits, mass_kg, gravity_m_s2
+        self.headroom: dict[str, float] | None = None  # the latest disturbance shares
+        self.headroom_warnings = 0
+        self._warned = False
 
     def tick(self, now_s: float, sp: Setpoint | None) -> None:
         if sp is None or sp.ref is None or now_s - self._last_s < self.period_s:
@@ -30,6 +60,28 @@ class GroundStation:
         self.link.send_debug_vect("eso_sigma", sp.sigma_m_s2)
         self.link.send_debug_vect("trk_err", err)
         self.link.send_named_float("trk_err_m", math.sqrt(sum(e * e for e in err)))
+        if self.limits is not None:
+            self._headroom(sp.sigma_m_s2)
+
+    def _headroom(self, sigma_m_s2: Vec3) -> None:
+        """NAMED_VALUE_FLOAT ``dist_share`` (the larger share, see :func:`disturbance_share`) and
+        a STATUSTEXT warning once it passes ``HEADROOM_WARN_SHARE`` (again after it fell below
+        ``HEADROOM_CLEAR_SHARE``): the disturbance leaves the controller little to manoeuvre with."""
+        assert self.limits is not None
+        tilt, thrust = disturbance_share(sigma_m_s2, self.limits, self.mass_kg, self.gravity_m_s2)
+        share = max(tilt, thrust)
+        self.headroom = {"tilt_share": tilt, "thrust_share": thrust, "headroom": 1.0 - share}
+        self.link.send_named_float("dist_share", share)
+        if share >= HEADROOM_WARN_SHARE and not self._warned:
+            self._warned = True
+            self.headroom_warnings += 1
+            which = "tilt" if tilt >= thrust else "thrust"
+            self.say(
+                f"disturbance uses {share * 100:.0f}% of the {which} budget: near saturation",
+                MAV_SEVERITY_WARNING,
+            )
+        elif share < HEADROOM_CLEAR_SHARE:
+            self._warned = False
 
     def say(self, text: str, severity: int = MAV_SEVERITY_INFO) -> None:
         """STATUSTEXT, ``eso: `` prefixed, cut into 50-character pieces."""

@@ -1,0 +1,193 @@
+"""The planner side of the proxy: MAVLink endpoints that look like the autopilot.
+
+A planner (a MAVSDK script, a ground station) connects to each ``--serve`` endpoint as it
+would to PX4 or ArduPilot. Everything the vehicle sends is forwarded to every planner as it
+came (:meth:`PlannerLink.forward_to_planners`, fed by the vehicle link's ``on_raw`` hook), so
+HEARTBEAT, telemetry and acks of forwarded commands are the vehicle's own. Of what a planner
+sends, this module takes out:
+
+- SET_POSITION_TARGET_LOCAL_NED: decoded into a :class:`PlannerTarget` (``on_target``), not
+  forwarded: the ESO controller flies it;
+- mode requests: given to ``on_set_mode(request, reply)`` with a :class:`ModeRequest`; it
+  returns True when it answers itself (``reply(MAV_RESULT)`` later sends the COMMAND_ACK; a
+  SET_MODE message has no ack), False to forward the request unchanged;
+- SET_POSITION_TARGET_GLOBAL_INT, SET_ATTITUDE_TARGET, SET_ACTUATOR_CONTROL_TARGET: dropped
+  (counted in ``dropped``): nothing but the ESO controller steers the vehicle;
+
+and forwards every other message to the vehicle (``to_vehicle``). Acks are sent with the
+vehicle's system id and component 1, as if the autopilot answered.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from eso_offboard.link.endpoint import Endpoint, parse_endpoint
+from eso_offboard.link.mavlink import Codec
+from eso_offboard.link.transport import Transport, open_transport
+
+log = logging.getLogger(__name__)
+
+CMD_DO_SET_MODE = 176
+_STEERING = ("SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET", "SET_ACTUATOR_CONTROL_TARGET")
+
+
+@dataclass(frozen=True, slots=True)
+class PlannerTarget:
+    """One SET_POSITION_TARGET_LOCAL_NED as sent (frame and type mask not yet applied)."""
+
+    source: tuple[int, int]  # planner system, component
+    frame: int
+    type_mask: int
+    pos: tuple[float, float, float]
+    vel: tuple[float, float, float]
+    acc: tuple[float, float, float]
+    yaw_rad: float
+    yaw_rate_rad_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class ModeRequest:
+    """``MAV_CMD_DO_SET_MODE`` (COMMAND_LONG / COMMAND_INT: ``params`` are param1..param3:
+    base mode, custom (main) mode, custom sub mode) or a SET_MODE message (``custom_mode`` as in
+    HEARTBEAT, ``params`` empty)."""
+
+    source: tuple[int, int]
+    params: tuple[float, ...] = ()
+    custom_mode: int | None = None
+
+
+@dataclass
+class PlannerStats:
+    rx_msgs: int = 0
+    forwarded_to_vehicle: int = 0
+    forwarded_to_planner: int = 0
+    targets: int = 0
+    mode_requests: int = 0
+    dropped: dict[str, int] = field(default_factory=dict)
+
+
+class _Endpoint:
+    def __init__(self, owner: PlannerLink, endpoint: Endpoint) -> None:
+        self.owner = owner
+        self.endpoint = endpoint
+        self.transport: Transport | None = None
+        self.codec = Codec(1, 1, self._send_bytes)
+        self.last_rx_s: float | None = None
+
+    def _send_bytes(self, data: bytes) -> None:
+        if self.transport is not None:
+            self.transport.send(data)
+
+    def on_bytes(self, data: bytes) -> None:
+        self.owner._from_planner(self, data)
+
+
+class PlannerLink:
+    """The ``--serve`` endpoints (see the module docstring). Callbacks run on the event loop."""
+
+    def __init__(self, urls: list[str], *, clock: Callable[[], float]) -> None:
+        self.endpoints = [_Endpoint(self, parse_endpoint(u)) for u in urls]
+        self.clock = clock
+        self.stats = PlannerStats()
+        self.vehicle_system = 1  # the id acks are sent with (set once the vehicle is identified)
+        self.to_vehicle: Callable[[bytes], None] = lambda data: None
+        self.on_target: Callable[[PlannerTarget, float], None] = lambda t, now: None
+        self.on_set_mode: Callable[[ModeRequest, Callable[[int], None]], bool] = lambda r, reply: False
+        self.on_planner: Callable[[float], None] = lambda now: None  # any message from a planner
+
+    async def open(self) -> None:
+        for ep in self.endpoints:
+            ep.transport = await open_transport(ep.endpoint, ep.on_bytes)
+
+    def close(self) -> None:
+        for ep in self.endpoints:
+            if ep.transport is not None:
+                ep.transport.close()
+
+    @property
+    def last_rx_s(self) -> float | None:
+        """When any planner last sent anything (None: never)."""
+        times = [ep.last_rx_s for ep in self.endpoints if ep.last_rx_s is not None]
+        return max(times) if times else None
+
+    # -- vehicle -> planners -------------------------------------------------------------------
+    def forward_to_planners(self, data: bytes) -> None:
+        for ep in self.endpoints:
+            if ep.transport is not None:
+                ep.transport.send(data)
+        self.stats.forwarded_to_planner += 1
+
+    def send_statustext(self, text: str, severity: int) -> None:
+        self._send_all(lambda mav: mav.statustext_encode(severity, text.encode()[:50]))
+
+    def send_named_float(self, name: str, value: float, time_boot_ms: int) -> None:
+        self._send_all(lambda mav: mav.named_value_float_encode(time_boot_ms, name.encode()[:10], value))
+
+    def send_debug_vect(self, name: str, v: tuple[float, float, float], time_us: int) -> None:
+        self._send_all(lambda mav: mav.debug_vect_encode(name.encode()[:10], time_us, *v))
+
+    def _send_all(self, build: Callable[[Any], Any]) -> None:
+        for ep in self.endpoints:
+            if ep.transport is not None:
+                mav = ep.codec.mav
+                mav.srcSystem, mav.srcComponent = self.vehicle_system, 191
+                mav.send(build(mav))
+
+    # -- planner -> vehicle --------------------------------------------------------------------
+    def _from_planner(self, ep: _Endpoint, data: bytes) -> None:
+        now = self.clock()
+        ep.last_rx_s = now
+        for msg in ep.codec.feed(data):
+            self.stats.rx_msgs += 1
+            self.on_planner(now)
+            if not self._intercepted(ep, msg, now):
+                self.stats.forwarded_to_vehicle += 1
+                self.to_vehicle(bytes(msg.get_msgbuf()))
+
+    def _intercepted(self, ep: _Endpoint, msg: Any, now: float) -> bool:
+        mtype = msg.get_type()
+        if mtype == "SET_POSITION_TARGET_LOCAL_NED":
+            self.stats.targets += 1
+            self.on_target(
+                PlannerTarget(
+                    (msg.get_srcSystem(), msg.get_srcComponent()),
+                    msg.coordinate_frame,
+                    msg.type_mask,
+                    (msg.x, msg.y, msg.z),
+                    (msg.vx, msg.vy, msg.vz),
+                    (msg.afx, msg.afy, msg.afz),
+                    msg.yaw,
+                    msg.yaw_rate,
+                ),
+                now,
+            )
+            return True
+        if mtype in _STEERING:
+            d = self.stats.dropped
+            if mtype not in d:
+                log.warning("planner sent %s: dropped (only the ESO controller steers the vehicle)", mtype)
+            d[mtype] = d.get(mtype, 0) + 1
+            return True
+        if mtype in ("COMMAND_LONG", "COMMAND_INT") and msg.command == CMD_DO_SET_MODE:
+            self.stats.mode_requests += 1
+            src = (msg.get_srcSystem(), msg.get_srcComponent())
+            req = ModeRequest(src, (float(msg.param1), float(msg.param2), float(msg.param3)))
+            return self.on_set_mode(req, lambda result: self._ack(ep, src, msg.command, result))
+        if mtype == "SET_MODE":
+            self.stats.mode_requests += 1
+            req = ModeRequest((msg.get_srcSystem(), msg.get_srcComponent()), (), int(msg.custom_mode))
+            return self.on_set_mode(req, lambda result: None)
+        return False
+
+    def _ack(self, ep: _Endpoint, to: tuple[int, int], command: int, result: int) -> None:
+        if ep.transport is None:
+            return
+        mav = ep.codec.mav
+        mav.srcSystem, mav.srcComponent = self.vehicle_system, 1
+        mav.send(mavlink2.MAVLink_command_ack_message(command, result, 0, 0, to[0], to[1]))
