@@ -100,6 +100,7 @@ class PlannerLink:
         self.on_target: Callable[[PlannerTarget, float], None] = lambda t, now: None
         self.on_set_mode: Callable[[ModeRequest, Callable[[int], None]], bool] = lambda r, reply: False
         self.on_planner: Callable[[float], None] = lambda now: None  # any message from a planner
+        self.on_forwarded_command: Callable[[int, float], None] = lambda command, now: None
 
     async def open(self) -> None:
         for ep in self.endpoints:
@@ -149,6 +150,8 @@ class PlannerLink:
             if not self._intercepted(ep, msg, now):
                 self.stats.forwarded_to_vehicle += 1
                 self.to_vehicle(bytes(msg.get_msgbuf()))
+                if msg.get_type() in ("COMMAND_LONG", "COMMAND_INT"):
+                    self.on_forwarded_command(int(msg.command), now)
 
     def _intercepted(self, ep: _Endpoint, msg: Any, now: float) -> bool:
         mtype = msg.get_type()

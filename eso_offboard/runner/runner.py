@@ -184,6 +184,10 @@ class Runner:
         if self.supervisor is not None:
             self._execute(self.supervisor.request_engage(self.clock()))
 
+    def execute(self, actions: list[Action]) -> None:
+        """Carry out supervisor actions decided outside the runner's own events (the proxy)."""
+        self._execute(actions)
+
     def request_takeoff(self, altitude_m: float) -> None:
         """Arm and take off to ``altitude_m`` (SITL / the mock only), see the supervisor."""
         if self.supervisor is not None:

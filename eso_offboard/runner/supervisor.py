@@ -28,6 +28,7 @@ Rules:
   (the mode is unknown): hand back;
 - another source sending offboard setpoints to the vehicle: refuse to engage, or hand back;
 - :meth:`request_stop` (signal, exception, end of trajectory): hand back once, streaming off;
+  :meth:`release`: streaming off without a hand-back (a planner asked for another mode);
 - ``engage = "request"``: after the prestream, streaming waits (as for the pilot) until
   :meth:`request_engage` (the Python API, a planner's mode request through the proxy), which
   then engages under the same preconditions; unmet, the request is refused with the reason and
@@ -386,6 +387,13 @@ class Supervisor:
         self._go(State.ENGAGING, now_s, "engage requested")
         self.engage_requests += 1
         return [*actions, Action(ActionKind.ENGAGE)]
+
+    def release(self, now_s: float, reason: str) -> list[Action]:
+        """Someone with the right to (the planner behind the proxy) asked the vehicle for another
+        mode: stop streaming at once, without a hand-back that would override their request."""
+        if self.state in _COMMANDING:
+            return self._go(State.IDLE, now_s, reason)
+        return []
 
     def request_stop(self, now_s: float, reason: str) -> list[Action]:
         """Signal, exception or end of the run: hand back once if commanding, stop streaming."""

@@ -1,0 +1,210 @@
+"""The proxy: one vehicle link, one or more planner endpoints, the runner and supervisor between.
+
+Traffic is forwarded both ways as a MAVLink router would (:mod:`eso_offboard.link.planner`);
+what is taken out of the planner's stream:
+
+- SET_POSITION_TARGET_LOCAL_NED becomes a target of the live reference
+  (:class:`~eso_offboard.core.reference.ReferenceShaper`) once engaged, read in the frame the
+  identified autopilot would use (:mod:`eso_offboard.proxy.frames`); the ESO controller flies it
+  with SET_ATTITUDE_TARGET. Before engagement targets are only counted: the supervisor streams
+  its own hold setpoints.
+- A request for OFFBOARD (PX4) / GUIDED (ArduPilot) goes to the supervisor
+  (``engage = "request"``): the planner gets COMMAND_ACK ACCEPTED once our setpoints fly, or
+  TEMPORARILY_REJECTED with the reason as STATUSTEXT. Any other mode request is forwarded to the
+  vehicle: the mode change stops our stream (the supervisor's rule), the vehicle acks it.
+- HEARTBEAT, telemetry and acks of forwarded commands are the vehicle's own, so the planner sees
+  the true mode. The supervisor's transitions, refusals and the disturbance headroom reach the
+  planner as STATUSTEXT / NAMED_VALUE_FLOAT too.
+
+A planner that stops sending (crashed, disconnected) leaves a stale reference: it is held, then
+handed back after ``reference.timeout_s``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+from typing import Any
+
+from eso_offboard.api import build_reference, live_config
+from eso_offboard.config import Config
+from eso_offboard.core.attitude import yaw_from_quat
+from eso_offboard.link.planner import ModeRequest, PlannerLink, PlannerTarget
+from eso_offboard.proxy.frames import FrameError, target_from
+from eso_offboard.runner.assemble import build_link
+from eso_offboard.runner.runner import Runner
+from eso_offboard.runner.supervisor import State
+from eso_offboard.runner.telemetry import MAV_SEVERITY_WARNING
+from eso_offboard.samples import ModeSample
+
+log = logging.getLogger(__name__)
+
+MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 2
+# MAV_CMD_NAV_LOITER_UNLIM, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF, DO_REPOSITION
+_MODE_CHANGING = (17, 20, 21, 22, 192)
+
+
+class _Tee:
+    """The ground-station messages to the vehicle link and to every planner."""
+
+    def __init__(self, link: Any, planner: PlannerLink) -> None:
+        self.link, self.planner = link, planner
+
+    def send_statustext(self, text: str, severity: int = 6) -> None:
+        self.link.send_statustext(text, severity)
+        self.planner.send_statustext(text, severity)
+
+    def send_named_float(self, name: str, value: float) -> None:
+        self.link.send_named_float(name, value)
+        if math.isfinite(value):
+            self.planner.send_named_float(name, value, self.link.time_boot_ms())
+
+    def send_debug_vect(self, name: str, v: tuple[float, float, float]) -> None:
+        self.link.send_debug_vect(name, v)
+        if all(math.isfinite(x) for x in v):
+            self.planner.send_debug_vect(name, v, int(self.link.clock() * 1e6))
+
+
+class Proxy:
+    """``await run()`` until stopped (``request_stop``); returns the runner's exit status."""
+
+    def __init__(
+        self,
+        cfg: Config,
+        vehicle_url: str,
+        serve_urls: list[str],
+        *,
+        autopilot: str | None = None,
+        vehicle_timeout_s: float = 10.0,
+        install_signals: bool = False,
+        tlog_path: Any = None,
+        runner_kw: dict[str, Any] | None = None,
+    ) -> None:
+        self.cfg = live_config(cfg)
+        self.reference = build_reference(self.cfg)
+        self.link = build_link(self.cfg, vehicle_url, tlog_path=tlog_path)
+        self.runner = Runner(
+            self.cfg,
+            self.link,
+            autopilot=autopilot,
+            exit_on_disengage=False,
+            vehicle_timeout_s=vehicle_timeout_s,
+            install_signals=install_signals,
+            reference=self.reference,
+            **(runner_kw or {}),
+        )
+        self.clock = self.runner.clock
+        self.planner = PlannerLink(serve_urls, clock=self.clock)
+        self.link.on_raw = self.planner.forward_to_planners
+        self.planner.to_vehicle = self.link.send_raw
+        self.planner.on_target = self._on_target
+        self.planner.on_set_mode = self._on_set_mode
+        self.planner.on_forwarded_command = self._on_forwarded_command
+        self.runner.gcs.link = _Tee(self.link, self.planner)
+        self.targets_flown = 0
+        self.targets_before_engage = 0
+        self.target_errors: dict[str, int] = {}
+        self.engage_replies: list[tuple[float, int]] = []  # (time, MAV_RESULT) sent to planners
+        self._tasks: set[asyncio.Task[Any]] = set()
+
+    def request_stop(self, reason: str = "proxy stopped") -> None:
+        self.runner.request_stop(reason)
+
+    async def run(self) -> int:
+        await self.planner.open()
+        try:
+            return await self.runner.run()
+        finally:
+            for t in self._tasks:
+                t.cancel()
+            self.planner.close()
+
+    # -- planner targets -------------------------------------------------------------------------
+    def _on_target(self, t: PlannerTarget, now_s: float) -> None:
+        runner, sup = self.runner, self.runner.supervisor
+        if sup is None or runner.autopilot is None or not sup.tracking:
+            self.targets_before_engage += 1
+            return
+        loop = runner.loop
+        s = loop.sample
+        q = loop.attitude_q or (1.0, 0.0, 0.0, 0.0)
+        if s is None:
+            return
+        ref = self.reference
+        try:
+            target = target_from(
+                runner.autopilot.name,
+                t.frame,
+                t.type_mask,
+                t.pos,
+                t.vel,
+                t.acc,
+                t.yaw_rad,
+                vehicle_pos_ned_m=s.pos_ned_m,
+                vehicle_q_wxyz=q,
+                vehicle_yaw_rad=yaw_from_quat(q),
+                ref_pos_ned_m=ref.pos_ned_m,
+            )
+        except FrameError as err:
+            reason = str(err)
+            if reason not in self.target_errors:
+                log.warning("planner target refused: %s", reason)
+                runner.gcs.say(f"target refused: {reason}", MAV_SEVERITY_WARNING)
+            self.target_errors[reason] = self.target_errors.get(reason, 0) + 1
+            return
+        if ref.set_target(now_s, *target):
+            self.targets_flown += 1
+
+    # -- planner mode requests -------------------------------------------------------------------
+    def _asks_engage(self, req: ModeRequest) -> bool:
+        ap = self.runner.autopilot
+        assert ap is not None
+        if req.custom_mode is not None:  # SET_MODE: the HEARTBEAT encoding
+            return ap.is_engaged(ModeSample(0, ap.mav_autopilot, 1, req.custom_mode, 4))
+        _, params = ap.engage_command()
+        return len(req.params) >= 2 and int(req.params[1]) == int(params[1]) and int(req.params[0]) & 1 == 1
+
+    def _on_forwarded_command(self, command: int, now_s: float) -> None:
+        """A mode-changing command from the planner went to the vehicle while we fly: let go at
+        once (the heartbeat would tell us within a second; a hand-back must not override it)."""
+        sup = self.runner.supervisor
+        if sup is not None and command in _MODE_CHANGING:
+            self.runner.execute(sup.release(now_s, f"the planner sent command {command}: stopped streaming"))
+
+    def _on_set_mode(self, req: ModeRequest, reply: Any) -> bool:
+        runner, sup = self.runner, self.runner.supervisor
+        if sup is None or runner.autopilot is None:
+            return False
+        if not self._asks_engage(req):  # forwarded: the vehicle decides and acks
+            text = "the planner requested another mode: stopped streaming, not handing back"
+            runner.execute(sup.release(self.clock(), text))
+            return False
+        if sup.tracking:
+            self._reply(reply, MAV_RESULT_ACCEPTED)
+            return True
+        runner.request_engage()
+        task = asyncio.get_running_loop().create_task(self._answer_engage(reply, len(sup.messages)))
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+        return True
+
+    async def _answer_engage(self, reply: Any, n_messages: int) -> None:
+        sup = self.runner.supervisor
+        assert sup is not None
+        limit = self.clock() + sup.cfg.prestream_s + sup.cfg.engage_timeout_s + 2.0
+        while self.clock() < limit:
+            if sup.tracking:
+                self._reply(reply, MAV_RESULT_ACCEPTED)
+                return
+            refused = [m for m in sup.messages[n_messages:] if "refused" in m]
+            if refused or sup.state in (State.REFUSED, State.DONE):
+                self._reply(reply, MAV_RESULT_TEMPORARILY_REJECTED)
+                return
+            await asyncio.sleep(0.01)
+        self._reply(reply, MAV_RESULT_TEMPORARILY_REJECTED)
+
+    def _reply(self, reply: Any, result: int) -> None:
+        self.planner.vehicle_system = self.link.target_system or 1
+        self.engage_replies.append((self.clock(), result))
+        reply(result)
