@@ -1,0 +1,105 @@
+"""``eso-offboard proxy``: the ESO controller behind a MAVLink endpoint that looks like the autopilot."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from eso_offboard.commands import CommandError, add_config_options
+
+log = logging.getLogger(__name__)
+DEFAULT_SERVE = "udpout://127.0.0.1:14540"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "proxy",
+        help="let a planner (MAVSDK, a ground station) fly its setpoints with the ESO controller",
+        description=(
+            "Connect to a vehicle and serve MAVLink endpoints that look like the autopilot. Traffic "
+            "is forwarded both ways; the planner's SET_POSITION_TARGET_LOCAL_NED become references "
+            "the ESO controller flies (eased in, feasible, fenced), its OFFBOARD/GUIDED requests go "
+            "through the supervisor (acked with the truth), other mode requests go to the vehicle "
+            "and stop our stream. A planner that stops sending is held, then handed back after "
+            "reference.timeout_s. Ctrl-C hands back. Exit status: 0 done, 1 error, 2 usage, "
+            "configuration or connection error, or no vehicle, 3 refused, 4 disengaged."
+        ),
+    )
+    p.add_argument(
+        "--connect",
+        default="udpin://127.0.0.1:14550",
+        help="the vehicle: udpin://H:P, udpout://H:P, tcpout://H:P, serial:///dev/X:BAUD "
+        "(default udpin://127.0.0.1:14550, where PX4 SITL sends to a ground station)",
+    )
+    p.add_argument(
+        "--serve",
+        action="append",
+        metavar="PLANNER_URL",
+        help=f"an endpoint for planners (repeatable; default {DEFAULT_SERVE}, where MAVSDK's "
+        "examples listen for PX4 SITL)",
+    )
+    add_config_options(p, "default", "reference.timeout_s=2")
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), help="refuse to fly anything else")
+    p.add_argument("--record-dir", type=Path, default=Path("flights"))
+    p.add_argument("--no-record", action="store_true")
+    p.add_argument("--vehicle-timeout", type=float, default=10.0, help="s to wait for a heartbeat")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from eso_offboard.commands.run import beyond_loopback
+    from eso_offboard.config import load_config, parse_overrides
+    from eso_offboard.link.endpoint import parse_endpoint
+    from eso_offboard.proxy.server import Proxy
+    from eso_offboard.runner.record import record_dir
+
+    if not 0.0 < args.vehicle_timeout <= 3600.0:
+        raise CommandError(f"--vehicle-timeout must be in (0, 3600] s, got {args.vehicle_timeout:g}", 2)
+    serve = args.serve or [DEFAULT_SERVE]
+    cfg = load_config(args.config, parse_overrides(args.set))
+    for flag, url in [("--connect", args.connect), *(("--serve", u) for u in serve)]:
+        try:
+            parse_endpoint(url)
+        except ValueError as err:
+            raise CommandError(f"{flag} {url}: {err}", 2) from None
+        if beyond_loopback(url):
+            log.warning("%s %s is reachable from the network and MAVLink signing is off", flag, url)
+    rec = None
+    if not args.no_record:
+        try:
+            rec = record_dir(args.record_dir, "proxy")
+        except OSError as err:
+            raise CommandError(f"--record-dir {args.record_dir}: {err.strerror or err}", 2) from None
+    proxy = Proxy(
+        cfg,
+        args.connect,
+        serve,
+        autopilot=args.autopilot,
+        vehicle_timeout_s=args.vehicle_timeout,
+        install_signals=True,
+        tlog_path=rec / "flight.tlog" if rec else None,
+        runner_kw={
+            "record_dir": rec,
+            "on_open": lambda w: print(f"eso-offboard proxy: vehicle link on {w}", file=sys.stderr),
+        },
+    )
+    try:
+        code = asyncio.run(proxy.run())
+    except OSError as err:
+        raise CommandError(f"cannot open a --serve endpoint: {err.strerror or err}", 2) from None
+    sup = proxy.runner.supervisor
+    for msg in sup.messages if sup else ():
+        print(f"eso-offboard proxy: {msg}", file=sys.stderr)
+    if proxy.runner.open_error:
+        print(f"eso-offboard proxy: {proxy.runner.open_error}", file=sys.stderr)
+    print(
+        f"eso-offboard proxy: {proxy.targets_flown} planner targets flown, "
+        f"{proxy.planner.stats.forwarded_to_vehicle} messages forwarded to the vehicle, "
+        f"{proxy.planner.stats.forwarded_to_planner} to planners",
+        file=sys.stderr,
+    )
+    return code
