@@ -51,12 +51,13 @@ def test_r1_random_bytes_and_mutated_frames_never_raise_and_stay_bounded() -> No
     import time
 
     rng = random.Random(1)
-    link = VehicleLink("udpin://127.0.0.1:0")
+    link = VehicleLink("udpin://127.0.0.1:0", identify_window_s=0.0)
     samples: list[object] = []
     link.on_position = lambda s, t: samples.append(s)
     hb = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
-    link._on_bytes(hb.heartbeat_encode(2, 12, 0, 0, 0).pack(hb))  # identify the vehicle
-    assert link.target_system == 1
+    vehicle = ("udp", "127.0.0.1", 14580)
+    link._on_bytes(hb.heartbeat_encode(2, 12, 0, 0, 0).pack(hb), vehicle)  # identify the vehicle
+    assert link.target_system == 1 and link.vehicle_source == vehicle
     budget_s = 60.0 if os.environ.get("CI") else None
     t_end = time.monotonic() + (budget_s or 0.0)
     good = sent_good = i = 0
@@ -76,11 +77,11 @@ def test_r1_random_bytes_and_mutated_frames_never_raise_and_stay_bounded() -> No
             data = bytes(data)
         n = len(samples)
         t0 = time.monotonic()
-        link._on_bytes(data)
+        link._on_bytes(data, vehicle)
         worst_s = max(worst_s, time.monotonic() - t0)
         good += len(samples) - n
-        assert link.codec.mav.buf_len() <= MAX_RX_BUFFER_BYTES
-    assert link.codec.bad_frames > 1000
+        assert link.parser(vehicle).mav.buf_len() <= MAX_RX_BUFFER_BYTES
+    assert link.parser(vehicle).bad_frames > 1000 and link.stats.bad_frames > 1000
     assert good >= 0.5 * sent_good  # garbage before a frame can swallow it, but most survive
     assert worst_s < 0.5  # no stall: every datagram is handled at once, whatever it holds
 

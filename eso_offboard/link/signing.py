@@ -1,0 +1,131 @@
+"""MAVLink 2 message signing: the key, its sources, and a verifier that a forged frame cannot
+wedge.
+
+The key is the 32-byte secret of the MAVLink 2 signing protocol. It is given as 64 hex digits,
+or as a passphrase hashed with SHA-256 the way MAVProxy's ``signing setup PASSPHRASE`` does
+(``MAVProxy/modules/mavproxy_signing.py`` ``passphrase_to_key``), so one passphrase works with
+MAVProxy, QGroundControl and the autopilot it was set up on (``SETUP_SIGNING``).
+
+:func:`parse_signing_key` accepts ``FILE`` (whose content is the hex key or the passphrase, first
+line, surrounding white space stripped) or ``HEX`` directly; anything else is a ``ValueError``
+that says what was expected.
+
+Signing timestamps count 10 us since 2015-01-01 (the MAVLink 2 signing specification); the
+initial one comes from the wall clock, as pymavlink's ``mavutil.setup_signing`` does. It is a
+label on outgoing frames (a receiver rejects a new stream more than a minute behind its own
+timestamp), never a timeout.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
+
+KEY_BYTES = 32
+SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01T00:00:00Z
+# Accepted unsigned whatever the key (they never steer anything): what MAVProxy and ArduPilot
+# (libraries/GCS_MAVLink/GCS_Signing.cpp accept_list) let through from a radio.
+UNSIGNED_ALLOWED = frozenset({mavlink2.MAVLINK_MSG_ID_RADIO_STATUS, mavlink2.MAVLINK_MSG_ID_RADIO})
+
+
+def passphrase_to_key(passphrase: str) -> bytes:
+    """MAVProxy's convention: the key is SHA-256 of the passphrase."""
+    return hashlib.sha256(passphrase.encode("utf-8")).digest()
+
+
+def _hex_key(text: str) -> bytes | None:
+    t = text.strip()
+    if len(t) == 2 * KEY_BYTES:
+        try:
+            return bytes.fromhex(t)
+        except ValueError:
+            return None
+    return None
+
+
+def parse_signing_key(text: str) -> bytes:
+    """The 32-byte key from ``--signing-key FILE|HEX`` (see the module docstring)."""
+    path = Path(text)
+    if path.is_file():
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise ValueError(f"signing key file {text}: {exc.strerror}") from None
+        try:
+            content = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ValueError(
+                f"signing key file {text}: not UTF-8 text (expected 64 hex digits or a passphrase)"
+            ) from None
+        lines = content.strip().splitlines()
+        first = lines[0].strip() if lines else ""
+        if not first:
+            raise ValueError(f"signing key file {text}: empty (expected 64 hex digits or a passphrase)")
+        return _hex_key(first) or passphrase_to_key(first)
+    key = _hex_key(text)
+    if key is None:
+        raise ValueError(
+            f"signing key {text!r}: neither a readable file nor 64 hex digits "
+            "(a passphrase goes in a file: its SHA-256 is the key, as MAVProxy's 'signing setup')"
+        )
+    return key
+
+
+def signing_timestamp(unix_s: float | None = None) -> int:
+    """Now (or ``unix_s``) in signing units: 10 us since 2015-01-01."""
+    now = time.time() if unix_s is None else unix_s
+    return int(max(0.0, now - SIGNING_EPOCH_UNIX_S) * 100_000)
+
+
+def _allow_unsigned(mav: Any, msg_id: int) -> bool:
+    return msg_id in UNSIGNED_ALLOWED
+
+
+class StrictMAVLink(mavlink2.MAVLink):
+    """pymavlink's parser whose signature check verifies the hash before it records the
+    stream's timestamp.
+
+    pymavlink's ``check_signature`` stores the frame's timestamp as the stream's latest before
+    comparing the signature, so a single forged frame carrying the vehicle's ids and a timestamp
+    far ahead makes every later genuine frame of that stream look like a replay. Here a frame
+    moves the stream's timestamp only once its signature is good; replays (a timestamp not
+    above the stream's last) and new streams more than a minute behind are rejected as before.
+    """
+
+    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:  # noqa: N803
+        sig = self.signing
+        assert sig.secret_key is not None
+        tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+        timestamp = tlow + (thigh << 32)
+        stream = (msgbuf[-13], srcSystem, srcComponent)
+        last = sig.stream_timestamps.get(stream)
+        if last is not None and timestamp <= last:
+            return False  # replayed or reordered
+        if last is None and timestamp + 6000 * 1000 < sig.timestamp:
+            return False  # a new stream more than 60 s behind us
+        digest = hashlib.sha256(sig.secret_key + bytes(msgbuf[:-6])).digest()[:6]
+        if not hmac.compare_digest(digest, bytes(msgbuf[-6:])):
+            return False
+        sig.stream_timestamps[stream] = timestamp
+        sig.timestamp = max(sig.timestamp, timestamp)
+        return True
+
+
+def enable_signing(mav: Any, key: bytes, *, sign_outgoing: bool, link_id: int = 0) -> None:
+    """Sign what ``mav`` sends (``sign_outgoing``) and reject what it parses unless signed with
+    ``key`` (RADIO_STATUS / RADIO excepted)."""
+    if len(key) != KEY_BYTES:
+        raise ValueError(f"signing key must be {KEY_BYTES} bytes, got {len(key)}")
+    s = mav.signing
+    s.secret_key = bytes(key)
+    s.sign_outgoing = sign_outgoing
+    s.link_id = link_id
+    s.allow_unsigned_callback = _allow_unsigned
+    s.timestamp = max(s.timestamp, signing_timestamp())
