@@ -5,6 +5,16 @@ a superset of ``common``). Every COMMAND_LONG / COMMAND_INT addressed to us (tar
 a COMMAND_ACK addressed to the sender's system and component. Parameters of the personality are
 served with the PARAM protocol (PX4: int parameters byte-wise in the float field; ArduPilot:
 cast), matching the capability bit in AUTOPILOT_VERSION.
+
+MAVLink 2 signing: a SETUP_SIGNING message sets the key and initial timestamp (an all-zero key
+and timestamp turn signing off). With a key, every frame we send is signed and a frame that is
+unsigned or badly signed is dropped (``stats["rx_rejected_signature"]``) unless the personality
+accepts it unsigned: PX4 (``src/modules/mavlink/mavlink_sign_control.cpp``,
+``MavlinkSignControl::accept_unsigned``) always lets RADIO_STATUS, ADSB_VEHICLE and COLLISION
+through and otherwise follows ``MAV_SIGN_CFG`` (0: signing optional, everything accepted; 1:
+required except on USB; 2: always required; the mock's links are network links, never USB);
+ArduPilot (``libraries/GCS_MAVLink/GCS_Signing.cpp``, ``accept_unsigned_callback``) lets only
+RADIO_STATUS and RADIO through (its channel 0, USB, is trusted; the mock's links are not it).
 """
 
 from __future__ import annotations
@@ -92,7 +102,9 @@ class MavServer:
         self.intervals: dict[int, float] = dict(DEFAULT_INTERVALS)
         self.position_interval_s: float | None = None  # None = every sensor sample
         self.next_due: dict[int, float] = dict.fromkeys(self.intervals, 0.0)
-        self.stats = {"rx_msgs": 0, "rx_bad": 0}
+        self.stats = {"rx_msgs": 0, "rx_bad": 0, "rx_rejected_signature": 0}
+        self.signing_key: bytes | None = None
+        self._signing_timestamp = 0
 
     @property
     def ap(self) -> Autopilot:
@@ -235,12 +247,16 @@ class MavServer:
             parser = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
             parser.robust_parsing = True
             self._parsers[addr] = parser
+            if self.signing_key is not None:
+                self._apply_signing(parser)
+        rejects = parser.signing.reject_count
         try:
             msgs = parser.parse_buffer(data) or []
         except Exception as exc:  # noqa: BLE001 - a hostile datagram must not kill the mock
             self.stats["rx_bad"] += 1
             log.debug("bad datagram from %s: %s", addr, exc)
             return
+        self.stats["rx_rejected_signature"] += parser.signing.reject_count - rejects
         for msg in msgs:
             if msg.get_type() == "BAD_DATA":
                 self.stats["rx_bad"] += 1
@@ -326,9 +342,46 @@ class MavServer:
                             0, msg.get_srcSystem(), msg.get_srcComponent(), list(answer)
                         )
                     )
+        elif t == "SETUP_SIGNING":
+            if msg.target_system in (0, 1):
+                self._setup_signing(bytes(msg.secret_key), int(msg.initial_timestamp))
         elif t == "TIMESYNC":
             if msg.tc1 == 0:
                 self.send(self.mav.timesync_encode(int(self.v.sim_time() * 1e9), msg.ts1))
+
+    # ---- signing -----------------------------------------------------------------------
+    def _setup_signing(self, key: bytes, initial_timestamp: int) -> None:
+        """PX4 ``MavlinkSignControl::check_for_signing`` / ArduPilot ``handle_setup_signing``:
+        the new key and timestamp take effect at once on every link."""
+        if initial_timestamp == 0 and not any(key):
+            self.signing_key = None
+            for m in (self.mav, *self._parsers.values()):
+                m.signing.secret_key, m.signing.sign_outgoing = None, False
+                m.signing.allow_unsigned_callback = None
+            log.info("signing disabled")
+            return
+        self.signing_key, self._signing_timestamp = key, initial_timestamp
+        for m in (self.mav, *self._parsers.values()):
+            self._apply_signing(m)
+        log.info("signing enabled")
+
+    def _apply_signing(self, m: Any) -> None:
+        s = m.signing
+        s.secret_key, s.sign_outgoing, s.link_id = self.signing_key, m is self.mav, 0
+        s.allow_unsigned_callback = self._accept_unsigned
+        s.timestamp = max(s.timestamp, self._signing_timestamp)
+
+    def _accept_unsigned(self, _mav: Any, msg_id: int) -> bool:
+        if self.ap.autopilot_id == MAV_AUTOPILOT_PX4:
+            if msg_id in (
+                mavlink.MAVLINK_MSG_ID_RADIO_STATUS,
+                mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE,
+                mavlink.MAVLINK_MSG_ID_COLLISION,
+            ):
+                return True
+            cfg = self.ap.params.get("MAV_SIGN_CFG")
+            return cfg is None or int(cfg.value) == 0
+        return msg_id in (mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO)
 
     def _command(self, cmd: int, p: tuple[float, ...], now_s: float) -> tuple[int, str]:
         if cmd == MAV_CMD_SET_MESSAGE_INTERVAL:

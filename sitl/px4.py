@@ -76,6 +76,7 @@ class PX4(Autopilot):
             MPC_LAND_SPEED=Param(0.7),
             MAV_SYS_ID=Param(1, PARAM_INT32),
             SYS_AUTOSTART=Param(4001, PARAM_INT32),
+            MAV_SIGN_CFG=Param(0, PARAM_INT32),  # src/modules/mavlink/module.yaml: 0 = optional
         )
         return params
 
