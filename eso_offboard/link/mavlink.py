@@ -43,7 +43,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 from eso_offboard.core.vec3 import Quat, Vec3  # noqa: E402
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
 from eso_offboard.link.guard import SetpointGuard  # noqa: E402
-from eso_offboard.link.signing import StrictMAVLink, enable_signing  # noqa: E402
+from eso_offboard.link.signing import UNSIGNED_ALLOWED, StrictMAVLink, enable_signing  # noqa: E402
 from eso_offboard.link.transport import Source, Transport, describe, open_transport  # noqa: E402
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample  # noqa: E402
 
@@ -79,6 +79,7 @@ _SAT = mavlink2.MAVLink_set_attitude_target_message
 _SAT_PAYLOAD = struct.Struct(_SAT.unpacker.format)  # wire order: time, q[4], rates[3], thrust, ids, mask
 _SAT_CRC_EXTRA = bytes((_SAT.crc_extra,))
 _V2_HEADER = struct.Struct("<BBBBBBBHB")
+_UNKNOWN = mavlink2.MAVLink_unknown
 _LPN = mavlink2.MAVLink_local_position_ned_message
 _LPN_PAYLOAD = struct.Struct(_LPN.unpacker.format)  # time_boot_ms, x, y, z, vx, vy, vz
 _LPN_CRC_EXTRA = bytes((_LPN.crc_extra,))  # magic, len, incompat, compat, seq, sys, comp, msgid (24 bit)
@@ -123,7 +124,11 @@ class Codec:
             msgs = ()
             mav.buf, mav.buf_index = bytearray(), 0
         for m in msgs:
-            if m.get_type() == "BAD_DATA":
+            # pymavlink hands out a frame with an unknown message id unchecked (no CRC, no
+            # signature): it is noise, not a message
+            if m.get_type() == "BAD_DATA" or isinstance(m, _UNKNOWN):
+                self.bad_frames += 1
+            elif self.signed and not m._signed and m.get_msgId() not in UNSIGNED_ALLOWED:
                 self.bad_frames += 1
             else:
                 out.append(m)
