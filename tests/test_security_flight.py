@@ -138,7 +138,8 @@ async def attack(runner: Runner, watch: Watch, mock_addr: tuple[str, int] | None
                 sock.sendto(b"\xfd\xff\x00", dest)
             sock.sendto(bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 200))), dest)
             if mock_addr is not None and i % 20 == 0:
-                out(gcs.command_long_encode(1, 1, mav2.MAV_CMD_DO_SET_MODE, 0, 1, 3, 0, 0, 0, 0, 0), gcs, mock_addr)
+                posctl = gcs.command_long_encode(1, 1, mav2.MAV_CMD_DO_SET_MODE, 0, 1, 3, 0, 0, 0, 0, 0)
+                out(posctl, gcs, mock_addr)
                 q = [math.cos(half30), math.sin(half30), 0, 0]
                 out(gcs.set_attitude_target_encode(0, 1, 1, 7, q, 0, 0, 0, 0.9), gcs, mock_addr)
             while True:  # the mock talks to whoever talks to it (as PX4 does); the runner must not
