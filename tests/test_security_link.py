@@ -263,6 +263,17 @@ def test_r16_two_autopilots_at_start_are_refused_naming_both_unless_sysid_picks_
         one.close()
         two.close()
         link.close()
+        # --sysid naming a system nobody is: not pinned, and the message says who was heard
+        one = Peer(system=1)
+        link = VehicleLink("udpin://127.0.0.1:0", identify_window_s=0.1, sysid=5)
+        await link.open()
+        assert link.transport is not None and link.transport.local_address is not None
+        one.send(link.transport.local_address[1], one.heartbeat())
+        assert not await link.wait_vehicle(0.5)
+        assert "no autopilot with system id 5" in (link.identify_error or "")
+        assert f"system 1 component 1 (PX4) at udp 127.0.0.1:{one.port}" in (link.identify_error or "")
+        one.close()
+        link.close()
 
     asyncio.run(go())
 
@@ -357,6 +368,22 @@ def test_r15_a_second_tcp_client_does_not_replace_the_vehicle() -> None:
         link.close()
 
     asyncio.run(go())
+
+
+def test_endpoints_say_when_they_listen_beyond_loopback() -> None:
+    from eso_offboard.link.endpoint import parse_endpoint
+
+    exposed = {
+        "udpin://127.0.0.1:14540": False,
+        "udpin://localhost:14540": False,
+        "tcpin://::1:5760": False,
+        "udpin://0.0.0.0:14540": True,
+        "udpin://192.168.1.5:14540": True,
+        "tcpin://0.0.0.0:5760": True,
+        "udpout://10.0.0.2:14550": False,  # we send there; we do not listen for anyone
+    }
+    for text, beyond in exposed.items():
+        assert parse_endpoint(text).listens_beyond_loopback is beyond, text
 
 
 def test_parser_table_is_bounded_and_keeps_the_vehicle() -> None:

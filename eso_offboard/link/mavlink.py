@@ -364,7 +364,7 @@ class VehicleLink:
                 return False
             if not self._identified.is_set():  # only other system ids so far: keep listening
                 self._heard.clear()
-        if not self._identified.is_set() and self._candidates and self.identify_error is None:
+        if not self._identified.is_set() and self.sysid is not None and self._candidates:
             seen = "; ".join(c.describe() for c in self._candidates.values())
             self.identify_error = f"no autopilot with system id {self.sysid} on {self.endpoint}; heard {seen}"
         return self._identified.is_set()

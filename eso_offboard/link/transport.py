@@ -242,7 +242,9 @@ async def open_transport(endpoint: Endpoint, on_bytes: OnBytes) -> Transport:
     if endpoint.scheme in ("udpin", "udpout"):
         inbound = endpoint.scheme == "udpin"
         udp = UdpTransport(on_bytes, None if inbound else (endpoint.host, endpoint.port), learn_peer=inbound)
-        local = (endpoint.host, endpoint.port) if inbound else ("0.0.0.0", 0)
+        # udpout to a loopback peer listens on loopback only: nobody else can reach our port
+        any_host = "127.0.0.1" if endpoint.loopback else "0.0.0.0"
+        local = (endpoint.host, endpoint.port) if inbound else (any_host, 0)
         t, _ = await loop.create_datagram_endpoint(lambda: _UdpProtocol(udp), local_addr=local)
         udp._t = t
         udp.local_address = t.get_extra_info("sockname")[:2]
