@@ -296,6 +296,7 @@ class VehicleLink:
         self.signing_key = signing_key
         self.codec = Codec(source_system, source_component, self._send_bytes, signing_key)
         self._parsers: OrderedDict[Source, Codec] = OrderedDict()
+        self._vehicle_codec: Codec = self.codec  # the pinned source's parser, once pinned
         self._tlog = TlogWriter(tlog_path) if tlog_path else None
         self.sysid = sysid
         self.identify_window_s = identify_window_s
@@ -388,9 +389,9 @@ class VehicleLink:
     # -- receive ---------------------------------------------------------------------------
     def _on_bytes(self, data: bytes, source: Source = ("udp", "?", 0)) -> None:
         t_s = self.clock()
-        codec = self.parser(source)
         pinned = source == self.vehicle_source
         if pinned:
+            codec = self._vehicle_codec
             fast = codec.position_frame(data)
             if fast is not None:
                 self.stats.rx_msgs += 1
@@ -406,6 +407,8 @@ class VehicleLink:
                 counts["LOCAL_POSITION_NED"] = counts.get("LOCAL_POSITION_NED", 0) + 1
                 self._position(PositionSample(t_ms, (x, y, z), (vx, vy, vz)), t_s)
                 return
+        else:
+            codec = self.parser(source)
         bad, rejects = codec.bad_frames, codec.signature_rejects
         msgs = codec.feed(data)
         self.stats.bad_frames += codec.bad_frames - bad
@@ -501,6 +504,7 @@ class VehicleLink:
         (c,) = matches
         hb = c.heartbeat
         self.vehicle_source, self.target_system, self.target_component = c.source, c.system, c.component
+        self._vehicle_codec = self.parser(c.source)
         self.autopilot = hb.autopilot
         self.last_rx_s = self.last_heartbeat_s = c.last_s
         self.last_heartbeat = ModeSample(0, hb.autopilot, hb.base_mode, hb.custom_mode, hb.system_status)
