@@ -313,18 +313,22 @@ def test_r16_another_sender_of_offboard_setpoints_is_reported_with_who_it_is() -
         await settle(lambda: bool(v.types("SET_ATTITUDE_TARGET")))
         (echo,) = v.types("SET_ATTITUDE_TARGET")
         v.raw(port, echo.get_msgbuf())
+        # a second runner behind the vehicle's own source (a router forwarding everything)
+        behind = mav2.MAVLink(None, srcSystem=1, srcComponent=192)
+        v.raw(port, behind.set_attitude_target_encode(5, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.5).pack(behind))
         gcs = Peer(system=255, component=190)
         for target in (1, 9):  # ours, then another vehicle's
             z = (0.0,) * 8
             gcs.send(port, gcs.mav.set_position_target_local_ned_encode(0, target, 1, 1, 0, 0, 0, -5, *z))
-        await settle(lambda: len(r.foreign) >= 6)
+        await settle(lambda: len(r.foreign) >= 7)
         await asyncio.sleep(0.05)
         whos = {f.who for f in r.foreign}
         assert whos == {
             f"system 1 component 191 at udp 127.0.0.1:{other.port} (SET_ATTITUDE_TARGET)",
+            f"system 1 component 192 at udp 127.0.0.1:{v.port} (SET_ATTITUDE_TARGET)",
             f"system 255 component 190 at udp 127.0.0.1:{gcs.port} (SET_POSITION_TARGET_LOCAL_NED)",
         }
-        assert r.link.stats.foreign_setpoints == 6  # the one for system 9 is not for our vehicle
+        assert r.link.stats.foreign_setpoints == 7  # the one for system 9 is not for our vehicle
         assert r.link.foreign_setpoint is not None and r.link.foreign_setpoint.system == 255
         other.close()
         gcs.close()
@@ -370,6 +374,41 @@ def test_r15_a_second_tcp_client_does_not_replace_the_vehicle() -> None:
     asyncio.run(go())
 
 
+def test_r15_tcp_pins_the_connection_the_vehicle_speaks_on_even_if_it_came_second() -> None:
+    async def go() -> None:
+        link = VehicleLink("tcpin://127.0.0.1:0", identify_window_s=0.2)
+        await link.open()
+        assert link.transport is not None and link.transport.local_address is not None
+        port = link.transport.local_address[1]
+        ar, aw = await asyncio.open_connection("127.0.0.1", port)  # first, but silent
+        await asyncio.sleep(0.05)
+        ap = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+        vr, vw = await asyncio.open_connection("127.0.0.1", port)
+        vw.write(ap.heartbeat_encode(2, 12, 157, OFFBOARD, 4).pack(ap))
+        assert await link.wait_vehicle(2.0)
+        local = vw.get_extra_info("sockname")
+        assert link.vehicle_source == ("tcp", local[0], local[1])
+        assert link.send_attitude_target((1.0, 0.0, 0.0, 0.0), 0.5)
+        rx = mav2.MAVLink(None)
+        rx.robust_parsing = True
+        got: list[Any] = []
+        while not any(m.get_type() == "SET_ATTITUDE_TARGET" for m in got):
+            got += rx.parse_buffer(await asyncio.wait_for(vr.read(4096), 2.0)) or []
+        leaked = mav2.MAVLink(None)
+        leaked.robust_parsing = True
+        try:
+            while True:
+                for m in leaked.parse_buffer(await asyncio.wait_for(ar.read(4096), 0.3)) or []:
+                    assert m.get_type() != "SET_ATTITUDE_TARGET"
+        except TimeoutError:
+            pass
+        aw.close()
+        vw.close()
+        link.close()
+
+    asyncio.run(go())
+
+
 def test_endpoints_say_when_they_listen_beyond_loopback() -> None:
     from eso_offboard.link.endpoint import parse_endpoint
 
@@ -384,6 +423,40 @@ def test_endpoints_say_when_they_listen_beyond_loopback() -> None:
     }
     for text, beyond in exposed.items():
         assert parse_endpoint(text).listens_beyond_loopback is beyond, text
+
+
+def test_r1_r15_no_source_can_corrupt_anothers_frames() -> None:
+    """Seeded fuzz through the whole receive path: random bytes, partial and mutated frames from
+    40 other sources (more than the parser table holds), interleaved with the vehicle's frames,
+    themselves cut at random datagram boundaries: every vehicle frame decodes, in order."""
+
+    async def go() -> None:
+        r = await rig()
+        link, v = r.link, r.vehicle
+        rng = random.Random(15)
+        stream = b"".join(v.frame(position(v, 40_000 + i)) for i in range(500))
+        others = [("udp", f"10.1.0.{k + 1}", 5000 + k) for k in range(40)]
+        pos = 0
+        while pos < len(stream):
+            for _ in range(rng.randint(0, 4)):
+                kind = rng.random()
+                if kind < 0.4:
+                    junk = bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 300)))
+                elif kind < 0.7:
+                    junk = b"\xfd" + bytes([rng.randint(0, 255)]) + b"\x00"
+                else:
+                    junk = bytearray(v.frame(position(v, rng.randint(0, 2**31))))
+                    junk[rng.randrange(len(junk))] ^= 1 << rng.randrange(8)
+                    junk = bytes(junk[: rng.randint(1, len(junk))])
+                link._on_bytes(junk, rng.choice(others))
+            n = rng.randint(1, 120)
+            link._on_bytes(stream[pos : pos + n], link.vehicle_source)
+            pos += n
+        assert [p.time_boot_ms for p in r.positions] == [40_000 + i for i in range(500)]
+        assert len(link._parsers) <= MAX_SOURCES
+        close(r)
+
+    asyncio.run(go())
 
 
 def test_parser_table_is_bounded_and_keeps_the_vehicle() -> None:
