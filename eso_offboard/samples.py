@@ -15,6 +15,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from enum import Enum
 
+from eso_offboard.core.params import bounded
 from eso_offboard.core.vec3 import Quat, Vec3
 
 
@@ -90,33 +91,34 @@ class Verdict(Enum):
 
 @dataclass(frozen=True, slots=True)
 class GateLimits:
-    """Plausibility limits for position samples (see :class:`SampleGate`)."""
+    """Plausibility limits for position samples (the ``gate`` config section, live and replay
+    alike; see :class:`SampleGate`)."""
 
-    max_abs_pos_m: float = 10_000.0
-    max_abs_vel_m_s: float = 100.0
-    max_accel_m_s2: float = 50.0  # bounds the position change between two samples
-    max_speed_m_s: float = 20.0  # ... and over a long interval (gap) the vehicle cannot go faster
-    jump_margin_m: float = 0.5
-    gap_reset_s: float = 1.0  # a longer gap restarts the observer
-    reboot_back_s: float = 2.0  # time going back by more than this is a reboot, not reordering
-    reboot_confirm_samples: int = 3  # consecutive consistent samples on a new timeline
-    max_ahead_s: float = 0.1  # a sample dated further ahead of our clock is rejected
-    clock_settle_samples: int = 10  # the first samples may move the clock estimate freely
-    timeline_tolerance_s: float = 0.25  # a new timeline must advance with our clock within this
+    max_abs_pos_m: float = bounded(10_000.0, gt=0.0, doc="plausibility bound on |position| (m)")
+    max_abs_vel_m_s: float = bounded(100.0, gt=0.0, doc="plausibility bound on |velocity| (m/s)")
+    max_accel_m_s2: float = bounded(50.0, gt=0.0, doc="bounds the position change between samples")
+    max_speed_m_s: float = bounded(20.0, gt=0.0, doc="fastest the vehicle goes: bounds jumps over gaps")
+    jump_margin_m: float = bounded(0.5, ge=0.0, doc="position jump allowed on top of the motion bound")
+    gap_reset_s: float = bounded(1.0, gt=0.0, doc="a longer gap restarts the observer (s)")
+    reboot_back_s: float = bounded(2.0, gt=0.0, doc="time going back by more than this is a reboot (s)")
+    reboot_confirm_samples: int = bounded(3, ge=1, doc="consistent samples that confirm a reboot")
+    max_ahead_s: float = bounded(0.1, gt=0.0, doc="a sample dated further ahead of our clock is rejected")
+    clock_settle_samples: int = bounded(10, ge=1, doc="first samples that may move the clock freely")
+    timeline_tolerance_s: float = bounded(0.25, gt=0.0, doc="a new timeline must advance with ours (s)")
 
 
 @dataclass(frozen=True, slots=True)
 class AttitudeLimits:
     """Plausibility limits for attitude samples (see :class:`AttitudeGate`)."""
 
-    unit_tolerance: float = 1e-2  # | |q| - 1 |
-    max_rate_rad_s: float = 35.0  # ~2000 deg/s, beyond the gyro range of most autopilots
-    rate_margin_rad: float = 0.05
-    reboot_back_s: float = 2.0
-    reboot_confirm_samples: int = 3
-    max_ahead_s: float = 0.1
-    clock_settle_samples: int = 10
-    timeline_tolerance_s: float = 0.25
+    unit_tolerance: float = bounded(1e-2, gt=0.0, lt=0.5, doc="allowed | |q| - 1 |")
+    max_rate_rad_s: float = bounded(35.0, gt=0.0, doc="fastest rotation believed (rad/s, ~2000 deg/s)")
+    rate_margin_rad: float = bounded(0.05, ge=0.0, doc="rotation allowed on top of the rate bound (rad)")
+    reboot_back_s: float = bounded(2.0, gt=0.0, doc="time going back by more than this is a reboot (s)")
+    reboot_confirm_samples: int = bounded(3, ge=1, doc="consistent samples that confirm a reboot")
+    max_ahead_s: float = bounded(0.1, gt=0.0, doc="a sample dated further ahead of our clock is rejected")
+    clock_settle_samples: int = bounded(10, ge=1, doc="first samples that may move the clock freely")
+    timeline_tolerance_s: float = bounded(0.25, gt=0.0, doc="a new timeline must advance with ours (s)")
 
 
 @dataclass(slots=True)

@@ -25,8 +25,8 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
 from eso_offboard.config import load_config  # noqa: E402
-from eso_offboard.link.mavlink import VehicleLink  # noqa: E402
 from eso_offboard.link.signing import passphrase_to_key, signing_timestamp  # noqa: E402
+from eso_offboard.runner.assemble import build_link  # noqa: E402
 from eso_offboard.runner.mockflight import FlightResult, fly_mock  # noqa: E402
 from eso_offboard.runner.runner import EXIT_OK, Runner  # noqa: E402
 
@@ -38,10 +38,10 @@ POSCTL = 3 << 16
 
 def cfg():  # type: ignore[no-untyped-def]
     over = {
-        "runner.engage": "auto",
-        "runner.auto_arm": True,
+        "supervisor.engage": "auto",
+        "supervisor.auto_arm": True,
         "trajectory.kind": "hover",
-        "runner.duration_s": DURATION_S,
+        "supervisor.duration_s": DURATION_S,
     }
     return load_config(CONFIG, over)
 
@@ -52,7 +52,7 @@ class Watch:
     def __init__(self) -> None:
         self.setpoint_s: list[float] = []
         self.belief_err_m: list[float] = []
-        self.handbacks: list[bool] = []
+        self.handbacks: list[Any] = []  # CommandResult of each hand-back
         self.attacker_rx = 0
         self.attacker_tx = 0
 
@@ -62,7 +62,7 @@ class Watch:
 
         def probe_send(q, thrust):  # type: ignore[no-untyped-def]
             ok = send(q, thrust)
-            if ok and runner.state.value == "engaged":
+            if ok and runner.supervisor is not None and runner.supervisor.tracking:
                 self.setpoint_s.append(time.monotonic())
             return ok
 
@@ -77,8 +77,8 @@ class Watch:
     async def score(self, runner: Runner, mock: Any) -> None:
         while True:
             await asyncio.sleep(0.05)
-            c = runner.control.last
-            if runner.state.value == "engaged" and runner._traj_t0 is not None and c is not None:
+            c, sup = runner.loop.last, runner.supervisor
+            if sup is not None and sup.tracking and c is not None:
                 self.belief_err_m.append(math.dist(c.pos_ned_m, mock.snapshot().pos_ned_m))
 
     def rate_hz(self) -> float:
@@ -120,7 +120,7 @@ async def attack(runner: Runner, watch: Watch, mock_addr: tuple[str, int] | None
             await asyncio.sleep(0.005)
             i += 1
             t = time.monotonic() - t0
-            sample = runner.control.sample
+            sample = runner.loop.sample
             t_ms = runner.link.last_time_boot_ms + 300
             x, y, z = sample.pos_ned_m if sample is not None else (0.0, 0.0, -2.5)
             out(mav.local_position_ned_encode(t_ms, x + 0.5 * t, y, z, 0.5, 0.0, 0.0))
@@ -179,7 +179,7 @@ def flight(watch: Watch, *, attacked: bool, signed: bool):  # type: ignore[no-un
     kw: dict[str, Any] = {"during": during}
     if signed:
         kw["params"] = {"MAV_SIGN_CFG": 2.0}
-        kw["link_factory"] = lambda url: VehicleLink(url, signing_key=KEY)
+        kw["link_factory"] = lambda cfg, url: build_link(cfg, url, signing_key=KEY)
     return fly_mock(cfg(), disturbance="none", **kw)
 
 
@@ -203,7 +203,7 @@ def as_if_alone(res: FlightResult, watch: Watch, alone: Watch) -> None:
     assert runner is not None
     assert res.exit_code == EXIT_OK, res.messages
     assert res.errors and res.errors[-1][0] >= DURATION_S - 0.3  # tracked for the full duration
-    assert runner.handback_requests == 1 and watch.handbacks == [True]  # the vehicle acknowledged
+    assert [h.accepted for h in watch.handbacks] == [True]  # one hand-back, acknowledged
     assert res.mock.snapshot().mode == "AUTO.LOITER"  # handed back to hold, not a failsafe
     assert watch.belief_err_m and max(watch.belief_err_m) < 0.3
     assert res.max_pos_err_m < 0.3
@@ -237,5 +237,5 @@ def test_r17_signed_flight_an_unsigned_spoofer_changes_nothing(flights) -> None:
 
 def test_baseline_flight_is_sane(flights) -> None:  # type: ignore[no-untyped-def]
     res, watch = flights["alone"]
-    assert res.exit_code == EXIT_OK and watch.handbacks == [True]
+    assert res.exit_code == EXIT_OK and [h.accepted for h in watch.handbacks] == [True]
     assert watch.rate_hz() > 100.0 and max(watch.belief_err_m) < 0.3

@@ -18,6 +18,7 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
+from eso_offboard.link.guard import SetpointGuard  # noqa: E402
 from eso_offboard.link.mavlink import MAX_SOURCES, VehicleLink  # noqa: E402
 from eso_offboard.link.signing import (  # noqa: E402
     enable_signing,
@@ -28,6 +29,10 @@ from eso_offboard.link.signing import (  # noqa: E402
 OFFBOARD = 6 << 16
 POSCTL = 3 << 16
 KEY = passphrase_to_key("correct horse battery staple")
+
+
+def link_at(url: str, **kw: Any) -> VehicleLink:
+    return VehicleLink(url, guard=SetpointGuard(), **kw)
 
 
 class Peer:
@@ -98,7 +103,7 @@ class Rig:
         link.on_position = lambda s, t: self.positions.append(s)
         link.on_attitude = lambda s, t: self.attitudes.append(s)
         link.on_heartbeat = lambda m, t: self.heartbeats.append(m)
-        link.on_foreign_setpoint = lambda f, t: self.foreign.append(f)
+        link.on_other_sender = lambda who, t: self.foreign.append((who, link.foreign_setpoint))
 
     @property
     def port(self) -> int:
@@ -108,7 +113,7 @@ class Rig:
 
 async def rig(key: bytes | None = None, attacker_key: bytes | None = None) -> Rig:
     vehicle, attacker = Peer(key=key), Peer(key=attacker_key)
-    link = VehicleLink("udpin://127.0.0.1:0", identify_window_s=0.2, signing_key=key)
+    link = link_at("udpin://127.0.0.1:0", identify_window_s=0.2, signing_key=key)
     r = Rig(link, vehicle, attacker)
     await link.open()
     vehicle.send(r.port, vehicle.heartbeat())
@@ -236,7 +241,7 @@ def test_r15_partial_frames_and_garbage_from_elsewhere_do_not_eat_the_vehicles_f
 def test_r16_two_autopilots_at_start_are_refused_naming_both_unless_sysid_picks_one() -> None:
     async def identify(sysid: int | None, first_system: int) -> tuple[VehicleLink, Peer, Peer]:
         one, two = Peer(system=first_system), Peer(system=2)
-        link = VehicleLink("udpin://127.0.0.1:0", identify_window_s=0.3, sysid=sysid)
+        link = link_at("udpin://127.0.0.1:0", identify_window_s=0.3, sysid=sysid)
         await link.open()
         assert link.transport is not None and link.transport.local_address is not None
         port = link.transport.local_address[1]
@@ -265,7 +270,7 @@ def test_r16_two_autopilots_at_start_are_refused_naming_both_unless_sysid_picks_
         link.close()
         # --sysid naming a system nobody is: not pinned, and the message says who was heard
         one = Peer(system=1)
-        link = VehicleLink("udpin://127.0.0.1:0", identify_window_s=0.1, sysid=5)
+        link = link_at("udpin://127.0.0.1:0", identify_window_s=0.1, sysid=5)
         await link.open()
         assert link.transport is not None and link.transport.local_address is not None
         one.send(link.transport.local_address[1], one.heartbeat())
@@ -281,7 +286,7 @@ def test_r16_two_autopilots_at_start_are_refused_naming_both_unless_sysid_picks_
 def test_r16_spoofed_vehicle_ids_from_two_sources_are_refused_even_with_sysid() -> None:
     async def go() -> None:
         spoof, real = Peer(system=1), Peer(system=1)
-        link = VehicleLink("udpin://127.0.0.1:0", identify_window_s=0.3, sysid=1)
+        link = link_at("udpin://127.0.0.1:0", identify_window_s=0.3, sysid=1)
         await link.open()
         assert link.transport is not None and link.transport.local_address is not None
         port = link.transport.local_address[1]
@@ -322,7 +327,8 @@ def test_r16_another_sender_of_offboard_setpoints_is_reported_with_who_it_is() -
             gcs.send(port, gcs.mav.set_position_target_local_ned_encode(0, target, 1, 1, 0, 0, 0, -5, *z))
         await settle(lambda: len(r.foreign) >= 7)
         await asyncio.sleep(0.05)
-        whos = {f.who for f in r.foreign}
+        whos = {who for who, _ in r.foreign}
+        assert all(fs is not None and fs.who == who for who, fs in r.foreign)
         assert whos == {
             f"system 1 component 191 at udp 127.0.0.1:{other.port} (SET_ATTITUDE_TARGET)",
             f"system 1 component 192 at udp 127.0.0.1:{v.port} (SET_ATTITUDE_TARGET)",
@@ -339,7 +345,7 @@ def test_r16_another_sender_of_offboard_setpoints_is_reported_with_who_it_is() -
 
 def test_r15_a_second_tcp_client_does_not_replace_the_vehicle() -> None:
     async def go() -> None:
-        link = VehicleLink("tcpin://127.0.0.1:0", identify_window_s=0.2)
+        link = link_at("tcpin://127.0.0.1:0", identify_window_s=0.2)
         positions: list[Any] = []
         link.on_position = lambda s, t: positions.append(s)
         await link.open()
@@ -376,7 +382,7 @@ def test_r15_a_second_tcp_client_does_not_replace_the_vehicle() -> None:
 
 def test_r15_tcp_pins_the_connection_the_vehicle_speaks_on_even_if_it_came_second() -> None:
     async def go() -> None:
-        link = VehicleLink("tcpin://127.0.0.1:0", identify_window_s=0.2)
+        link = link_at("tcpin://127.0.0.1:0", identify_window_s=0.2)
         await link.open()
         assert link.transport is not None and link.transport.local_address is not None
         port = link.transport.local_address[1]
@@ -480,13 +486,17 @@ def test_r4_liveness_is_any_message_from_the_pinned_vehicle() -> None:
         r = await rig()
         t_pin = r.link.last_rx_s
         assert t_pin is not None and r.link.last_heartbeat_s == t_pin
+        alive: list[float] = []
+        r.link.on_alive = alive.append
         await asyncio.sleep(0.05)
         r.attacker.send(r.port, r.attacker.heartbeat())
-        await settle(lambda: r.link.stats.foreign_msgs == 1)
-        assert r.link.last_rx_s == t_pin  # not from someone else
-        r.vehicle.send(r.port, position(r.vehicle, 1000))
-        await settle(lambda: bool(r.positions))
-        assert r.link.last_rx_s is not None and r.link.last_rx_s > t_pin
+        r.attacker.send(r.port, position(r.attacker, 900))
+        await settle(lambda: r.link.stats.foreign_msgs == 2)
+        assert r.link.last_rx_s == t_pin and alive == []  # not from someone else
+        r.vehicle.send(r.port, position(r.vehicle, 1000))  # the fast path
+        r.vehicle.send(r.port, r.vehicle.mav.sys_status_encode(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+        await settle(lambda: len(alive) == 2)
+        assert len(alive) == 2 and alive[-1] == r.link.last_rx_s and alive[0] > t_pin
         assert r.link.last_heartbeat_s == t_pin  # the mode still comes from heartbeats only
         close(r)
 
