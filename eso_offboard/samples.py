@@ -11,7 +11,7 @@ our monotonic clock, the latest heartbeat's), with no clock of their own.
 from __future__ import annotations
 
 import math
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -162,24 +162,31 @@ class VehicleClock:
 @dataclass(slots=True)
 class _NewTimeline:
     """Samples held while a new timeline (a reboot) waits for confirmation: each must come
-    after the previous one, and on our clock (``now``) the timeline must advance as ours does."""
+    after the previous one, and on our clock (``now``) the timeline must advance as ours does.
+    Only the latest few are kept (bounded, however long confirmation waits)."""
 
-    held: list[tuple[int, float | None]] = field(default_factory=list)  # (time_boot_ms, arrival)
+    held: deque[tuple[int, float | None]] = field(default_factory=lambda: deque(maxlen=16))
+    count: int = 0  # consecutive consistent samples so far
+    first_arrival_s: float | None = None
+
+    def clear(self) -> None:
+        self.held.clear()
+        self.count, self.first_arrival_s = 0, None
 
     def offer(self, time_boot_ms: int, now_s: float | None, tolerance_s: float, consistent: bool) -> int:
-        """Add one sample; return how many consecutive consistent samples are held."""
+        """Add one sample; return how many consecutive consistent samples there are."""
         if self.held:
             t0, n0 = self.held[-1]
             ok = consistent and time_boot_ms > t0
             if ok and now_s is not None and n0 is not None:
                 ok = abs((now_s - time_boot_ms * 1e-3) - (n0 - t0 * 1e-3)) <= tolerance_s
             if not ok:
-                self.held.clear()
+                self.clear()
+        if not self.held:
+            self.first_arrival_s = now_s
         self.held.append((time_boot_ms, now_s))
-        return len(self.held)
-
-    def first_arrival_s(self) -> float | None:
-        return self.held[0][1] if self.held else None
+        self.count += 1
+        return self.count
 
 
 @dataclass(slots=True)
@@ -216,7 +223,7 @@ class SampleGate:
         """Forget the last sample and the clock: the next accepted one is FIRST (counts kept)."""
         self.last = None
         self.clock.reset()
-        self._timeline.held.clear()
+        self._timeline.clear()
 
     @property
     def rejected(self) -> int:
@@ -237,7 +244,7 @@ class SampleGate:
                         self.clock.update(t_ms, n_s)
             elif now_s is not None:
                 self.clock.update(s.time_boot_ms, now_s)
-            self._timeline.held.clear()
+            self._timeline.clear()
             self.last = s
         return verdict
 
@@ -282,7 +289,7 @@ class SampleGate:
             consistent = dt_s > 0 and self._reachable(prev, s, dt_s)
         n = tl.offer(s.time_boot_ms, now_s, lim.timeline_tolerance_s, consistent)
         self._held_pos, self._held_vel = s.pos_ned_m, s.vel_ned_m_s
-        first = tl.first_arrival_s()
+        first = tl.first_arrival_s
         heard = heartbeat_s is None or first is None or heartbeat_s >= first
         if n >= lim.reboot_confirm_samples and heard:
             return Verdict.REBOOT
@@ -310,7 +317,7 @@ class AttitudeGate:
     def reset(self) -> None:
         self.last = None
         self.clock.reset()
-        self._timeline.held.clear()
+        self._timeline.clear()
 
     @property
     def rejected(self) -> int:
@@ -324,7 +331,7 @@ class AttitudeGate:
                 self.clock.reset()
             if now_s is not None:
                 self.clock.update(s.time_boot_ms, now_s)
-            self._timeline.held.clear()
+            self._timeline.clear()
             self.last = s
         return verdict
 

@@ -103,10 +103,12 @@ def test_jump_checked_after_a_gap_against_how_far_the_vehicle_can_go():
 def test_reboot_needs_a_heartbeat_after_the_new_timeline_began():
     g = SampleGate()
     _stream(g, 100_000, 20, 50.0)
-    verdicts = _stream(g, 100, 5, 51.0, heartbeat_s=50.9)  # heartbeat older than the new timeline
+    verdicts = _stream(g, 100, 500, 51.0, heartbeat_s=50.9)  # heartbeat older than the new timeline
     assert all(v is Verdict.REBOOT_PENDING for v in verdicts)
-    assert g.check(s(200), 51.102, heartbeat_s=51.05) is Verdict.REBOOT
-    assert g.check(s(220), 51.122, heartbeat_s=51.05) is Verdict.ACCEPT
+    assert len(g._timeline.held) <= 16  # bounded however long it waits
+    assert g.check(s(10_100), 61.002, heartbeat_s=61.0) is Verdict.REBOOT
+    assert g.check(s(10_120), 61.022, heartbeat_s=61.0) is Verdict.ACCEPT
+    assert g.clock.offset_s is not None and abs(g.clock.offset_s - 50.902) < 1e-6  # the new timeline
 
 
 def test_a_new_timeline_must_advance_with_our_clock_and_the_old_one_refutes_it():
