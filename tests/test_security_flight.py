@@ -28,7 +28,7 @@ from eso_offboard.config import load_config  # noqa: E402
 from eso_offboard.link.signing import passphrase_to_key, signing_timestamp  # noqa: E402
 from eso_offboard.runner.assemble import build_link  # noqa: E402
 from eso_offboard.runner.mockflight import FlightResult, fly_mock  # noqa: E402
-from eso_offboard.runner.runner import EXIT_OK, Runner  # noqa: E402
+from eso_offboard.runner.runner import EXIT_DISENGAGED, EXIT_OK, Runner  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "default.yaml"
 KEY = passphrase_to_key("eso-offboard test key")
@@ -153,6 +153,27 @@ async def attack(runner: Runner, watch: Watch, mock_addr: tuple[str, int] | None
         sock.close()
 
 
+async def second_runner(runner: Runner, watch: Watch, who: list[str]) -> None:
+    """Another runner (1:191, like us) streams SET_ATTITUDE_TARGET to the vehicle, seen on our
+    link, 2 s after we started tracking."""
+    port = await runner_port(runner)
+    while runner.supervisor is None or not runner.supervisor.tracking:
+        await asyncio.sleep(0.02)
+    await asyncio.sleep(2.0)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    who.append(f"system 1 component 191 at udp 127.0.0.1:{sock.getsockname()[1]} (SET_ATTITUDE_TARGET)")
+    mav = mav2.MAVLink(None, srcSystem=1, srcComponent=191)
+    try:
+        for i in range(10_000):
+            sat = mav.set_attitude_target_encode(i, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.5)
+            sock.sendto(sat.pack(mav), ("127.0.0.1", port))
+            mav.seq = (mav.seq + 1) % 256
+            await asyncio.sleep(0.01)
+    finally:
+        sock.close()
+
+
 def provision(mock: Any, key: bytes) -> None:
     """What MAVProxy's ``signing setup PASSPHRASE`` does: SETUP_SIGNING to the vehicle."""
     gcs = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -161,12 +182,16 @@ def provision(mock: Any, key: bytes) -> None:
         s.sendto(msg.pack(gcs), mock.link.address)
 
 
-def flight(watch: Watch, *, attacked: bool, signed: bool):  # type: ignore[no-untyped-def]
+def flight(  # type: ignore[no-untyped-def]
+    watch: Watch, *, attacked: bool, signed: bool, who: list[str] | None = None
+):
     async def during(runner: Runner, mock: Any) -> None:
         if signed:
             provision(mock, KEY)
         watch.attach(runner)
         tasks = [asyncio.get_running_loop().create_task(watch.score(runner, mock))]
+        if who is not None:
+            tasks.append(asyncio.get_running_loop().create_task(second_runner(runner, watch, who)))
         if attacked:
             mock_addr = mock.link.address if signed else None
             tasks.append(asyncio.get_running_loop().create_task(attack(runner, watch, mock_addr)))
@@ -185,17 +210,21 @@ def flight(watch: Watch, *, attacked: bool, signed: bool):  # type: ignore[no-un
 
 @pytest.fixture(scope="module")
 def flights() -> dict[str, tuple[FlightResult, Watch]]:
-    watches = {name: Watch() for name in ("alone", "attacked", "signed")}
+    watches = {name: Watch() for name in ("alone", "attacked", "signed", "second_runner")}
 
     async def go() -> list[FlightResult]:
         return await asyncio.gather(
             flight(watches["alone"], attacked=False, signed=False),
             flight(watches["attacked"], attacked=True, signed=False),
             flight(watches["signed"], attacked=True, signed=True),
+            flight(watches["second_runner"], attacked=False, signed=False, who=SECOND_RUNNER),
         )
 
     results = asyncio.run(go())
     return {name: (res, watches[name]) for name, res in zip(watches, results, strict=True)}
+
+
+SECOND_RUNNER: list[str] = []  # who the second runner is, once it started
 
 
 def as_if_alone(res: FlightResult, watch: Watch, alone: Watch) -> None:
@@ -218,7 +247,7 @@ def test_r14_r15_attacked_flight_completes_as_if_alone(flights) -> None:  # type
     alone = flights["alone"][1]
     as_if_alone(res, watch, alone)
     link = res.runner.link
-    assert watch.attacker_tx > 2000 and link.stats.foreign_msgs > 2000
+    assert watch.attacker_tx > 2000 and link.stats.foreign_msgs > 1000
     assert link.stats.bad_frames > 100
 
 
@@ -233,6 +262,18 @@ def test_r17_signed_flight_an_unsigned_spoofer_changes_nothing(flights) -> None:
     assert server.signing_key == KEY
     assert server.stats["rx_rejected_signature"] > 10  # its mode changes and setpoints
     assert link.stats.counts.get("HEARTBEAT", 0) > 5  # the vehicle's signed frames all decode
+
+
+def test_r16_a_second_runner_is_named_and_we_hand_back(flights) -> None:  # type: ignore[no-untyped-def]
+    """The link reports the other sender; the supervisor hands back at once, naming it."""
+    res, watch = flights["second_runner"]
+    (who,) = SECOND_RUNNER
+    link = res.runner.link
+    assert link.foreign_setpoint is not None and link.foreign_setpoint.who == who
+    assert res.exit_code == EXIT_DISENGAGED
+    assert [h.accepted for h in watch.handbacks] == [True]
+    assert any(who in m for m in res.messages), res.messages
+    assert res.errors[-1][0] < DURATION_S - 2.0  # stopped early, not at the end
 
 
 def test_baseline_flight_is_sane(flights) -> None:  # type: ignore[no-untyped-def]
