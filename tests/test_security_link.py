@@ -558,6 +558,22 @@ def test_r17_signed_link_rejects_unsigned_and_badly_signed_frames_and_signs_its_
     asyncio.run(go())
 
 
+def test_r17_a_companion_computer_with_its_clock_unset_signs_on_from_the_vehicles_timestamp() -> None:
+    async def go() -> None:
+        r = await rig(key=KEY)
+        r.link.codec.mav.signing.timestamp = 0  # as if the wall clock said 1970
+        v = r.vehicle
+        v.send(r.port, position(v, 1000))
+        await settle(lambda: bool(r.positions))
+        assert r.link.codec.mav.signing.timestamp >= v.mav.signing.timestamp - 1
+        assert r.link.send_attitude_target((1.0, 0.0, 0.0, 0.0), 0.5)
+        await settle(lambda: bool(v.types("SET_ATTITUDE_TARGET")))
+        assert len(v.types("SET_ATTITUDE_TARGET")) == 1  # the vehicle accepts our stream
+        close(r)
+
+    asyncio.run(go())
+
+
 def test_r17_one_forged_frame_with_a_future_timestamp_does_not_lock_out_the_vehicle() -> None:
     """pymavlink records a frame's signing timestamp before checking its signature; ours does
     not, so a forged frame (spoofed source, the vehicle's ids, timestamp far ahead) changes

@@ -425,6 +425,13 @@ class VehicleLink:
         msgs = codec.feed(data)
         self.stats.bad_frames += codec.bad_frames - bad
         self.stats.signature_rejects += codec.signature_rejects - rejects
+        if pinned and codec.signed:
+            # Sign on from the vehicle's latest good timestamp if it is ahead of ours (a companion
+            # computer without a set clock): a receiver rejects a new stream more than a minute
+            # behind its own, as the C library's shared signing state avoids.
+            ours, theirs = self.codec.mav.signing, codec.mav.signing
+            if theirs.timestamp > ours.timestamp:
+                ours.timestamp = theirs.timestamp
         for msg in msgs:
             self.stats.rx_msgs += 1
             if pinned and self._tlog is not None:
