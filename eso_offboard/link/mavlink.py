@@ -46,6 +46,7 @@ from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
 from eso_offboard.link.guard import SetpointGuard  # noqa: E402
 from eso_offboard.link.signing import UNSIGNED_ALLOWED, StrictMAVLink, enable_signing  # noqa: E402
 from eso_offboard.link.transport import Source, Transport, describe, open_transport  # noqa: E402
+from eso_offboard.records import RecordFile  # noqa: E402
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -193,19 +194,13 @@ def _discard(data: bytes) -> None:
     """Receive-only parsers never send."""
 
 
-class TlogWriter:
-    """A ``.tlog``: per frame an 8-byte big-endian timestamp (us since the epoch), then the frame."""
-
-    def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self._f = open(path, "wb")  # noqa: SIM115 - closed by close()
+class TlogWriter(RecordFile):
+    """A ``.tlog``: per frame an 8-byte big-endian timestamp (us since the epoch), then the frame;
+    best-effort (:class:`~eso_offboard.records.RecordFile`)."""
 
     def write(self, data: bytes) -> None:
         # Wall time only labels the record (tlog convention); no timeout ever reads it.
-        self._f.write(struct.pack(">Q", int(time.time() * 1e6)) + data)
-
-    def close(self) -> None:
-        self._f.close()
+        super().write(struct.pack(">Q", int(time.time() * 1e6)) + data)
 
 
 @dataclass(slots=True)
@@ -343,7 +338,6 @@ class VehicleLink:
             self.transport.close()
         if self._tlog is not None:
             self._tlog.close()
-            self._tlog = None
 
     @property
     def local_url(self) -> str:
