@@ -415,20 +415,29 @@ def test_r15_tcp_pins_the_connection_the_vehicle_speaks_on_even_if_it_came_secon
     asyncio.run(go())
 
 
-def test_endpoints_say_when_they_listen_beyond_loopback() -> None:
+def test_endpoints_know_loopback_and_udpout_to_loopback_binds_loopback() -> None:
     from eso_offboard.link.endpoint import parse_endpoint
 
-    exposed = {
-        "udpin://127.0.0.1:14540": False,
-        "udpin://localhost:14540": False,
-        "tcpin://::1:5760": False,
-        "udpin://0.0.0.0:14540": True,
-        "udpin://192.168.1.5:14540": True,
-        "tcpin://0.0.0.0:5760": True,
-        "udpout://10.0.0.2:14550": False,  # we send there; we do not listen for anyone
+    loop = {
+        "udpin://127.0.0.1:14540": True,
+        "udpin://localhost:14540": True,
+        "tcpin://::1:5760": True,
+        "udpin://0.0.0.0:14540": False,
+        "udpin://192.168.1.5:14540": False,
+        "udpout://10.0.0.2:14550": False,
+        "udpout://vehicle.local:14550": False,  # names other than localhost are not resolved
     }
-    for text, beyond in exposed.items():
-        assert parse_endpoint(text).listens_beyond_loopback is beyond, text
+    for text, is_loop in loop.items():
+        assert parse_endpoint(text).loopback is is_loop, text
+
+    async def go() -> None:
+        link = link_at("udpout://127.0.0.1:9")
+        await link.open()
+        assert link.transport is not None and link.transport.local_address is not None
+        assert link.transport.local_address[0] == "127.0.0.1"
+        link.close()
+
+    asyncio.run(go())
 
 
 def test_r1_r15_no_source_can_corrupt_anothers_frames() -> None:

@@ -37,12 +37,6 @@ class Endpoint:
         except ValueError:
             return False
 
-    @property
-    def listens_beyond_loopback(self) -> bool:
-        """``udpin`` / ``tcpin`` on an address other machines can reach (``0.0.0.0``, a LAN
-        address, a host name): anyone there can send to us, so say so unless signing is on."""
-        return self.scheme in ("udpin", "tcpin") and not self.loopback
-
     def __str__(self) -> str:
         if self.scheme == "serial":
             return f"serial://{self.device}:{self.baud}"
