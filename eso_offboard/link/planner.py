@@ -29,7 +29,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint
 from eso_offboard.link.mavlink import Codec
-from eso_offboard.link.transport import Transport, open_transport
+from eso_offboard.link.transport import Source, Transport, open_transport
 
 log = logging.getLogger(__name__)
 
@@ -84,7 +84,7 @@ class _Endpoint:
         if self.transport is not None:
             self.transport.send(data)
 
-    def on_bytes(self, data: bytes) -> None:
+    def on_bytes(self, data: bytes, source: Source | None = None) -> None:
         self.owner._from_planner(self, data)
 
 
