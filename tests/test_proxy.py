@@ -46,6 +46,9 @@ def config(**over: Any):
     return load_config("default", {"runner.rate_hz": 100.0, **over})
 
 
+STATUSTEXTS: list[str] = []  # what the vanishing planner's MAVSDK showed
+
+
 async def vanishing_planner(url: str, on_target: Any) -> None:
     config_ = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(config_) as drone:
@@ -53,6 +56,13 @@ async def vanishing_planner(url: str, on_target: Any) -> None:
         system = await drone.first_autopilot(timeout_s=15.0)
         assert system is not None
         action, offboard, telemetry = ActionAsync(system), OffboardAsync(system), TelemetryAsync(system)
+
+        async def texts() -> None:
+            async for st in telemetry.subscribe_status_text():
+                STATUSTEXTS.append(st.text)
+
+        listen = asyncio.get_running_loop().create_task(texts())
+        await asyncio.sleep(0.5)
         await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -3.0, 0.0))
         with pytest.raises(OffboardError):  # disarmed: the supervisor refuses, the planner is told
             await offboard.start()
@@ -68,6 +78,7 @@ async def vanishing_planner(url: str, on_target: Any) -> None:
         on_target(0, (1.0, 0.0, -3.0, 0.0))
         await offboard.set_position_ned(PositionNedYaw(1.0, 0.0, -3.0, 0.0))
         await asyncio.sleep(4.0)
+        listen.cancel()
     # the planner is gone: MAVSDK no longer streams anything
 
 
@@ -163,3 +174,10 @@ def test_a_planner_refused_then_gone_is_held_and_handed_back(flights: dict) -> N
     assert 1.5 < v["after_s"] < 3.5  # reference.timeout_s = 2 s after the planner's last message
     assert math.dist(v["pos"][:2], (1.0, 0.0)) < 0.5  # held where it was told, then handed back
     assert v["mode"] == "AUTO.LOITER"
+
+
+def test_the_planner_sees_the_supervisor_as_statustext(flights: dict) -> None:
+    texts = " | ".join(STATUSTEXTS)
+    assert "eso: engage refused: vehicle disarmed" in texts  # the refusal, with its reason
+    assert "eso: wait_pilot -> engaging" in texts  # every transition
+    assert "eso: engaging -> engaged" in texts
