@@ -250,7 +250,7 @@ class Vehicle:
             "rejected_samples": r.gate.rejected,
             "clipped_references": self.reference.clipped,
             "rejected_references": self.reference.rejected,
-            "headroom": r.gcs.headroom if hasattr(r.gcs, "headroom") else None,
+            "headroom": r.gcs.headroom,
             "t_s": now,
         }
 

@@ -166,6 +166,8 @@ def test_example_flies_waypoints_under_wind_and_hands_back(flights: dict) -> Non
     assert st["sigma_m_s2"][0] == pytest.approx(ex["sigma_true"][0], abs=0.6)
     assert st["sigma_m_s2"][0] > 0.8
     assert ex["mode"] != "OFFBOARD"  # handed back when the block ended
+    # 1.5 m/s^2 sideways takes atan(1.5 / 9.8) = 8.7 deg of the 35 deg tilt budget
+    assert 0.15 < st["headroom"]["tilt_share"] < 0.4
 
 
 def test_a_reference_step_is_eased_in_and_reached(flights: dict) -> None:
