@@ -16,6 +16,10 @@ sends, this module takes out:
 
 and forwards every other message to the vehicle (``to_vehicle``). Acks are sent with the
 vehicle's system id and component 1, as if the autopilot answered.
+
+Each endpoint serves one planner: the first source (address and port) that sends a valid frame
+is pinned, and datagrams from any other source are dropped (counted in ``foreign``) until the
+pinned one has been silent for ``REPIN_S`` (a restarted planner on a new port gets in then).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from eso_offboard.link.transport import Source, Transport, open_transport
 log = logging.getLogger(__name__)
 
 CMD_DO_SET_MODE = 176
+REPIN_S = 5.0
 _STEERING = ("SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET", "SET_ACTUATOR_CONTROL_TARGET")
 
 
@@ -69,6 +74,7 @@ class PlannerStats:
     forwarded_to_planner: int = 0
     targets: int = 0
     mode_requests: int = 0
+    foreign: int = 0  # datagrams from a source other than the pinned planner
     dropped: dict[str, int] = field(default_factory=dict)
 
 
@@ -79,13 +85,14 @@ class _Endpoint:
         self.transport: Transport | None = None
         self.codec = Codec(1, 1, self._send_bytes)
         self.last_rx_s: float | None = None
+        self.source: Source | None = None  # the pinned planner
 
     def _send_bytes(self, data: bytes) -> None:
         if self.transport is not None:
             self.transport.send(data)
 
     def on_bytes(self, data: bytes, source: Source | None = None) -> None:
-        self.owner._from_planner(self, data)
+        self.owner._from_planner(self, data, source)
 
 
 class PlannerLink:
@@ -141,10 +148,25 @@ class PlannerLink:
                 mav.send(build(mav))
 
     # -- planner -> vehicle --------------------------------------------------------------------
-    def _from_planner(self, ep: _Endpoint, data: bytes) -> None:
+    def _from_planner(self, ep: _Endpoint, data: bytes, source: Source | None) -> None:
         now = self.clock()
+        if source is not None and source != ep.source:
+            if ep.source is not None and ep.last_rx_s is not None and now - ep.last_rx_s <= REPIN_S:
+                if self.stats.foreign == 0:
+                    log.warning("planner endpoint %s: dropping datagrams from a second source", ep.endpoint)
+                self.stats.foreign += 1
+                return
+            msgs = ep.codec.feed(data)
+            if not msgs:
+                return
+            ep.source = source
+            if ep.transport is not None:
+                ep.transport.pin(source)
+            log.info("planner endpoint %s: serving %s", ep.endpoint, source)
+        else:
+            msgs = ep.codec.feed(data)
         ep.last_rx_s = now
-        for msg in ep.codec.feed(data):
+        for msg in msgs:
             self.stats.rx_msgs += 1
             self.on_planner(now)
             if not self._intercepted(ep, msg, now):
