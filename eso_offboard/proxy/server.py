@@ -1,6 +1,7 @@
 """The proxy: one vehicle link, one or more planner endpoints, the runner and supervisor between.
 
-Traffic is forwarded both ways as a MAVLink router would (:mod:`eso_offboard.link.planner`);
+Traffic is forwarded both ways as a MAVLink router would (:mod:`eso_offboard.link.planner`:
+only the pinned vehicle's datagrams go to the planners, and each endpoint pins its planner);
 what is taken out of the planner's stream:
 
 - SET_POSITION_TARGET_LOCAL_NED becomes a target of the live reference
