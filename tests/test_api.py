@@ -148,13 +148,44 @@ async def flight_fence() -> dict:
     return {"trace": trace, "fence": fence, "clipped": clipped, "state": state, "start": (x, y, z)}
 
 
+async def flight_pilot_and_exception() -> dict:
+    """The pilot switches to POSCTL during fly(); then, re-engaged, an exception in the block."""
+    from eso_offboard.core.trajectories import Waypoints
+
+    out: dict[str, Any] = {}
+    with Mock("none") as m:
+        with pytest.raises(RuntimeError, match="user code failed"):
+            async with connect(m.url, config()) as v:
+                await v.takeoff(2.0)
+                await v.engage()
+                x, y, z = v.pos_ned_m
+                line = Waypoints(points_ned_m=((0.0, 0.0, 0.0), (4.0, 0.0, 0.0)), origin_ned_m=(x, y, z))
+                asyncio.get_running_loop().call_later(2.0, m.mock.inject, "mode_switch:mode=POSCTL")
+                try:
+                    await v.fly(line)
+                except VehicleError as err:
+                    out["fly_error"] = str(err)
+                out["state_after_switch"] = v.runner.supervisor.state
+                out["handbacks_after_switch"] = v.runner.supervisor.handbacks
+                await v.engage()  # an explicit request re-engages
+                out["reengaged"] = v.runner.supervisor.tracking
+                raise RuntimeError("user code failed")
+        out["handbacks"] = v.runner.supervisor.handbacks
+        out["exit"] = v.runner.exit_code
+        await asyncio.sleep(1.5)
+        out["mode"] = m.mock.snapshot().mode
+    return out
+
+
 @pytest.fixture(scope="module")
 def flights() -> dict:
     async def all_() -> list:
-        return await asyncio.gather(flight_example(), flight_step(), flight_stall(), flight_fence())
+        return await asyncio.gather(
+            flight_example(), flight_step(), flight_stall(), flight_fence(), flight_pilot_and_exception()
+        )
 
-    ex, step, stall, fence = asyncio.run(all_())
-    return {"example": ex, "step": step, "stall": stall, "fence": fence}
+    ex, step, stall, fence, pilot = asyncio.run(all_())
+    return {"example": ex, "step": step, "stall": stall, "fence": fence, "pilot": pilot}
 
 
 def test_example_flies_waypoints_under_wind_and_hands_back(flights: dict) -> None:
@@ -199,3 +230,12 @@ def test_a_reference_outside_the_fence_is_clipped_and_the_vehicle_stays_inside(f
     assert ref_worst < 1e-6
     end = f["trace"][-1][2]
     assert math.hypot(end[0] - fence.center_ned_m[0], end[1] - fence.center_ned_m[1]) > 3.5
+
+
+def test_a_pilot_mode_switch_stops_fly_and_an_exception_hands_back(flights: dict) -> None:
+    p = flights["pilot"]
+    assert "not engaged" in p["fly_error"] and "POSCTL" in p["fly_error"]
+    assert p["state_after_switch"] is State.IDLE and p["handbacks_after_switch"] == 0
+    assert p["reengaged"]
+    assert p["handbacks"] == 1  # the exception left the block: handed back once
+    assert p["mode"] == "AUTO.LOITER"
