@@ -34,7 +34,7 @@ from eso_offboard.core.attitude import yaw_from_quat
 from eso_offboard.link.planner import ModeRequest, PlannerLink, PlannerTarget
 from eso_offboard.proxy.frames import FrameError, target_from
 from eso_offboard.runner.assemble import build_link
-from eso_offboard.runner.runner import Runner
+from eso_offboard.runner.runner import EXIT_DISENGAGED, EXIT_OK, Runner
 from eso_offboard.runner.supervisor import State
 from eso_offboard.runner.telemetry import MAV_SEVERITY_WARNING
 from eso_offboard.samples import ModeSample
@@ -108,14 +108,21 @@ class Proxy:
         self.target_errors: dict[str, int] = {}
         self.engage_replies: list[tuple[float, int]] = []  # (time, MAV_RESULT) sent to planners
         self._tasks: set[asyncio.Task[Any]] = set()
+        self._released = ""  # the reason of the latest release by the planner
 
     def request_stop(self, reason: str = "proxy stopped") -> None:
         self.runner.request_stop(reason)
 
     async def run(self) -> int:
+        """The runner's exit status, except that stopping while released by the planner (its
+        own mode request, not a fault) is a normal end (0)."""
         await self.planner.open()
         try:
-            return await self.runner.run()
+            code = await self.runner.run()
+            sup = self.runner.supervisor
+            if code == EXIT_DISENGAGED and sup is not None and sup.messages[-1:] == [self._released]:
+                code = self.runner.exit_code = EXIT_OK
+            return code
         finally:
             for t in self._tasks:
                 t.cancel()
@@ -171,15 +178,21 @@ class Proxy:
         once (the heartbeat would tell us within a second; a hand-back must not override it)."""
         sup = self.runner.supervisor
         if sup is not None and command in _MODE_CHANGING:
-            self.runner.execute(sup.release(now_s, f"the planner sent command {command}: stopped streaming"))
+            self._release(f"the planner sent command {command}: stopped streaming, not handing back")
+
+    def _release(self, reason: str) -> None:
+        sup = self.runner.supervisor
+        assert sup is not None
+        if sup.state in (State.ENGAGING, State.ENGAGED):
+            self._released = reason
+            self.runner.execute(sup.release(self.clock(), reason))
 
     def _on_set_mode(self, req: ModeRequest, reply: Any) -> bool:
         runner, sup = self.runner, self.runner.supervisor
         if sup is None or runner.autopilot is None:
             return False
         if not self._asks_engage(req):  # forwarded: the vehicle decides and acks
-            text = "the planner requested another mode: stopped streaming, not handing back"
-            runner.execute(sup.release(self.clock(), text))
+            self._release("the planner requested another mode: stopped streaming, not handing back")
             return False
         if sup.tracking:
             self._reply(reply, MAV_RESULT_ACCEPTED)
