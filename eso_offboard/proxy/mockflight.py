@@ -67,6 +67,7 @@ async def fly_planner(
     disturbance: Any = "none",
     seed: int = 0,
     autopilot: str = "px4",
+    params: dict[str, float] | None = None,
     hold_s: float,
     window_s: float = 3.0,
     timeout_s: float = 120.0,
@@ -83,6 +84,7 @@ async def fly_planner(
         targets=[("127.0.0.1", vehicle_port if via_proxy else planner_port)],
         disturbance=disturbance,
         seed=seed,
+        params=params,
     )
     current: dict[str, Any] = {}
     sent: dict[int, Target] = {}
