@@ -39,7 +39,7 @@ from eso_offboard.core.trajectories import TrajectoryConfig
 from eso_offboard.replay.config import ReplayConfig
 from eso_offboard.runner.config import RunnerConfig
 from eso_offboard.runner.supervisor import SupervisorConfig
-from eso_offboard.samples import GateLimits
+from eso_offboard.samples import AttitudeLimits, GateLimits
 
 BUNDLED = "eso_offboard.configs"  # the package the configs/ folder installs as
 
@@ -66,6 +66,7 @@ class Config:
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     loop: LoopConfig = field(default_factory=LoopConfig)
     gate: GateLimits = field(default_factory=GateLimits)
+    attitude_gate: AttitudeLimits = field(default_factory=AttitudeLimits)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     runner: RunnerConfig = field(default_factory=RunnerConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)

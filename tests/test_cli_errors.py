@@ -90,3 +90,25 @@ def test_paper_refuses_periods_and_durations_that_grow_without_bound(opt, value,
 def test_paper_config_errors_are_status_2(tmp_path, capsys) -> None:
     assert main(["paper", "--out", str(tmp_path), "--set", "observer.holder.alpha=1.2"]) == 2
     assert "observer.holder.alpha: must satisfy 0.5 < alpha < 1" in one_line(capsys)
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--sysid", "0"], "--sysid must be 1..255"),
+        (["--sysid", "256"], "--sysid must be 1..255"),
+        (["--signing-key", "abc"], "signing"),
+        (["--signing-key", "00" * 32, "--backend", "mavsdk"], "needs --backend pymavlink"),
+    ],
+)
+def test_run_refuses_bad_link_options(argv, needle, capsys) -> None:
+    assert main([*RUN, *argv]) == 2
+    assert needle in one_line(capsys)
+
+
+def test_listening_beyond_loopback_without_signing_warns(caplog) -> None:
+    assert main([*RUN, "--connect", "udpin://0.0.0.0:0"]) == 2  # no vehicle
+    assert any("MAVLink signing is off" in r.getMessage() for r in caplog.records)
+    caplog.clear()
+    assert main([*RUN, "--connect", "udpin://0.0.0.0:0", "--signing-key", "11" * 32]) == 2
+    assert not any("MAVLink signing is off" in r.getMessage() for r in caplog.records)

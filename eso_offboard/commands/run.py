@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import ipaddress
 import logging
 import sys
 from pathlib import Path
@@ -49,6 +48,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--autopilot", choices=autopilot_names(), help="refuse to fly anything else")
     p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink")
     p.add_argument(
+        "--sysid", type=int, help="fly the autopilot with this system id (1..255) when several answer"
+    )
+    p.add_argument(
+        "--signing-key",
+        metavar="FILE|HEX",
+        help="MAVLink 2 signing: 64 hex digits, or a file with them or a passphrase (sha256, as MAVProxy's "
+        "'signing setup'); every frame is signed, unsigned or badly signed frames are dropped",
+    )
+    p.add_argument(
         "--record-dir",
         type=Path,
         default=Path("flights"),
@@ -79,17 +87,29 @@ def overrides_from(args: argparse.Namespace) -> dict[str, object]:
     return out
 
 
-def beyond_loopback(url: str) -> bool:
-    """A network listener (or sender) not confined to this machine."""
+def link_options(args: argparse.Namespace) -> dict[str, object]:
+    """The link's security options from the command line (``ValueError`` saying what is wrong)."""
     from eso_offboard.link.endpoint import parse_endpoint
 
-    ep = parse_endpoint(url)
-    if ep.scheme == "serial":
-        return False
-    try:
-        return not ipaddress.ip_address(ep.host).is_loopback
-    except ValueError:
-        return ep.host not in ("localhost",)
+    out: dict[str, object] = {}
+    if args.sysid is not None:
+        if not 1 <= args.sysid <= 255:
+            raise ValueError(f"--sysid must be 1..255, got {args.sysid}")
+        out["sysid"] = args.sysid
+    if args.signing_key:
+        if args.backend == "mavsdk":
+            raise ValueError("--signing-key needs --backend pymavlink (MAVSDK's binding has no signing)")
+        from eso_offboard.link.signing import parse_signing_key
+
+        out["signing_key"] = parse_signing_key(args.signing_key)
+    ep = parse_endpoint(args.connect)
+    if ep.scheme != "serial" and not ep.loopback and "signing_key" not in out:
+        log.warning(
+            "%s is reachable from the network and MAVLink signing is off: anyone who can reach it can talk "
+            "to this controller; use serial, a loopback address, or --signing-key",
+            args.connect,
+        )
+    return out
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -106,12 +126,7 @@ def _run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config, overrides_from(args))
     tracking_duration_s(cfg)  # refuses a trajectory that never ends without a duration
     try:
-        if beyond_loopback(args.connect):
-            log.warning(
-                "%s is reachable from the network and MAVLink signing is off: anyone who can reach it "
-                "can talk to this controller; use serial, a loopback address, or a signing key",
-                args.connect,
-            )
+        link_kw = link_options(args)
         rec = None
         if not args.no_record:
             try:
@@ -119,7 +134,7 @@ def _run(args: argparse.Namespace) -> int:
             except OSError as err:
                 raise CommandError(f"--record-dir {args.record_dir}: {err.strerror or err}", 2) from None
         link = build_link(
-            cfg, args.connect, backend=args.backend, tlog_path=rec / "flight.tlog" if rec else None
+            cfg, args.connect, backend=args.backend, tlog_path=rec / "flight.tlog" if rec else None, **link_kw
         )
     except ValueError as err:
         raise CommandError(str(err), 2) from None
@@ -140,6 +155,14 @@ def _run(args: argparse.Namespace) -> int:
         print(f"eso-offboard run: {msg}", file=sys.stderr)
     if runner.blocked:
         print(f"eso-offboard run: {runner.blocked} setpoints blocked by the guard", file=sys.stderr)
+    stats = getattr(link, "stats", None)
+    if stats is not None and (stats.foreign_msgs or stats.signature_rejects):
+        print(
+            f"eso-offboard run: ignored {stats.foreign_msgs} messages from other sources "
+            f"({stats.foreign_setpoints} offboard setpoints), "
+            f"{stats.signature_rejects} unsigned or badly signed",
+            file=sys.stderr,
+        )
     if runner.open_error:
         print(f"eso-offboard run: {runner.open_error}", file=sys.stderr)
     if rec:

@@ -17,11 +17,15 @@ from eso_offboard.core.loop import ControlLoop
 from eso_offboard.factory import build_loop, build_trajectory
 from eso_offboard.link.guard import SetpointGuard
 from eso_offboard.runner.supervisor import Supervisor
-from eso_offboard.samples import SampleGate
+from eso_offboard.samples import AttitudeGate, SampleGate
 
 
 def build_gate(cfg: Config) -> SampleGate:
     return SampleGate(cfg.gate)
+
+
+def build_attitude_gate(cfg: Config) -> AttitudeGate:
+    return AttitudeGate(cfg.attitude_gate)
 
 
 def build_guard(cfg: Config) -> SetpointGuard:

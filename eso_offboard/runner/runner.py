@@ -38,7 +38,7 @@ from eso_offboard.core.fence import FencedTrajectory
 from eso_offboard.core.loop import Setpoint
 from eso_offboard.factory import build_trajectory
 from eso_offboard.link.protocol import Link
-from eso_offboard.runner.assemble import build_gate, build_live_loop, build_supervisor
+from eso_offboard.runner.assemble import build_attitude_gate, build_gate, build_live_loop, build_supervisor
 from eso_offboard.runner.record import StateRecord
 from eso_offboard.runner.supervisor import Action, ActionKind, State, Supervisor
 from eso_offboard.runner.telemetry import MAV_SEVERITY_WARNING, GroundStation, StatusLine, format_status
@@ -137,6 +137,7 @@ class Runner:
         self.status = status or StatusLine(enabled=False)
         self.loop = build_live_loop(cfg)
         self.gate = build_gate(cfg)
+        self.attitude_gate = build_attitude_gate(cfg)
         self.trajectory = build_trajectory(cfg)
         self.gcs = GroundStation(link, self.rcfg.gcs_rate_hz)
         self.autopilot: Autopilot | None = None
@@ -209,6 +210,11 @@ class Runner:
                 waiting.cancel()
                 return self._done.result()
             if not waiting.result():
+                refused = getattr(link, "identify_error", None)
+                if refused:
+                    self.open_error = refused
+                    log.error("%s", refused)
+                    return EXIT_REFUSED
                 log.error("no vehicle heartbeat on %s within %g s", link.endpoint, self.vehicle_timeout_s)
                 return EXIT_NO_VEHICLE
             if not self._setup_supervisor():
@@ -298,13 +304,14 @@ class Runner:
             self._execute(self.supervisor.on_other_sender(who, t_s))
 
     def _on_attitude(self, s: AttitudeSample, t_s: float) -> None:
-        self.loop.on_attitude(s.q_wxyz, t_s)
+        if self.attitude_gate.check(s, t_s).accepted:
+            self.loop.on_attitude(s.q_wxyz, t_s)
 
     def _on_position(self, s: PositionSample, t_s: float) -> None:
         sup = self.supervisor
         if sup is None:
             return
-        verdict = self.gate.check(s)
+        verdict = self.gate.check(s, t_s, heartbeat_s=self.link.last_heartbeat_s)
         if not verdict.accepted:
             return
         try:
@@ -399,6 +406,7 @@ class Runner:
                 log.warning("observer reset: %s", a.reason)
                 self.loop.reset()
                 self.gate.reset()
+                self.attitude_gate.reset()
             elif kind is ActionKind.START_ESTIMATION:
                 self.loop.start_estimation()
             elif kind is ActionKind.HOLD:
