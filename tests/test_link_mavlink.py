@@ -16,9 +16,10 @@ from hypothesis import strategies as st
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
+from eso_offboard.link.codec import MAX_RX_BUFFER_BYTES, Codec  # noqa: E402
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
 from eso_offboard.link.guard import SetpointGuard, tilt_rad  # noqa: E402
-from eso_offboard.link.mavlink import MAX_RX_BUFFER_BYTES, Codec, VehicleLink  # noqa: E402
+from eso_offboard.link.mavlink import VehicleLink  # noqa: E402
 
 
 def test_endpoints_parse_as_mavsdk_writes_them() -> None:
@@ -152,7 +153,7 @@ def test_loopback_identifies_vehicle_reads_params_and_guards_setpoints() -> None
         fut = loop.run_in_executor(None, vehicle)
         assert await link.wait_vehicle(2.0) and link.target_system == 7 and link.autopilot == 12
         assert await link.read_param("COM_OF_LOSS_T") == 1.0
-        assert await link.command(176, (1.0, 6.0, 0.0)) == 0
+        assert (await link.requests.command(176, (1.0, 6.0, 0.0))).accepted
         assert link.send_attitude_target((1.0, 0.0, 0.0, 0.0), 0.5)
         assert not link.send_attitude_target((1.0, 0.0, 0.0, 0.0), math.nan)
         link.close()

@@ -180,7 +180,7 @@ def test_r14_spoofed_ack_and_param_do_not_answer_for_the_vehicle() -> None:
             v.send(port, v.mav.param_value_encode(b"COM_OF_LOSS_T", 1.0, 9, 1, 0))
 
         task = asyncio.get_running_loop().create_task(answer_late())
-        assert await r.link.command(176, (1.0, 6.0), timeout_s=1.0, retries=1) == mav2.MAV_RESULT_ACCEPTED
+        assert (await r.link.requests.command(176, (1.0, 6.0), timeout_s=1.0, retries=1)).accepted
         assert await r.link.read_param("COM_OF_LOSS_T", timeout_s=1.0, retries=1) == 1.0
         await task
         close(r)
@@ -201,7 +201,7 @@ def test_r15_a_flood_from_another_port_gets_none_of_our_frames() -> None:
             if i % 10 == 0:
                 await asyncio.sleep(0.002)
                 assert r.link.send_attitude_target((1.0, 0.0, 0.0, 0.0), 0.5)
-        r.link.send_command(mav2.MAV_CMD_DO_SET_MODE, (1.0, 4.0, 3.0))  # a hand-back
+        r.link.requests.send_command(mav2.MAV_CMD_DO_SET_MODE, (1.0, 4.0, 3.0))  # a hand-back
         await settle(lambda: len(v.types("SET_ATTITUDE_TARGET")) == 20 and bool(v.types("COMMAND_LONG")))
         assert len(v.types("SET_ATTITUDE_TARGET")) == 20 and len(v.types("COMMAND_LONG")) == 1
         await settle(lambda: r.link.stats.foreign_msgs == 400)
@@ -262,7 +262,7 @@ def test_r16_two_autopilots_at_start_are_refused_naming_both_unless_sysid_picks_
         link, one, two = await identify(2, 1)
         assert link.identify_error is None
         assert link.target_system == 2 and link.vehicle_source == ("udp", "127.0.0.1", two.port)
-        link.send_command(400, (1.0,))
+        link.requests.send_command(400, (1.0,))
         await settle(lambda: bool(two.types("COMMAND_LONG")))
         assert two.types("COMMAND_LONG") and one.drain() == []
         one.close()
@@ -556,7 +556,7 @@ def test_r17_signed_link_rejects_unsigned_and_badly_signed_frames_and_signs_its_
         assert r.link.stats.signature_rejects == 22
         assert r.link.parser(r.link.vehicle_source).signature_rejects == 2
         assert r.link.send_attitude_target((1.0, 0.0, 0.0, 0.0), 0.5)  # signed: the fast path yields
-        r.link.send_command(400, (1.0,))
+        r.link.requests.send_command(400, (1.0,))
         await settle(lambda: bool(v.types("COMMAND_LONG")))
         sat = v.types("SET_ATTITUDE_TARGET")
         assert len(sat) == 1 and len(v.types("COMMAND_LONG")) == 1  # v's parser accepts signed only

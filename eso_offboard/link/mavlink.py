@@ -29,7 +29,6 @@ import asyncio
 import logging
 import math
 import os
-import struct
 import time
 from collections import OrderedDict
 from collections.abc import Callable
@@ -42,16 +41,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
 from eso_offboard.autopilot import Autopilot, CommandResult  # noqa: E402
 from eso_offboard.core.vec3 import Quat, Vec3  # noqa: E402
+from eso_offboard.link.codec import Codec, TlogWriter, discard  # noqa: E402
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
 from eso_offboard.link.guard import SetpointGuard  # noqa: E402
-from eso_offboard.link.signing import UNSIGNED_ALLOWED, StrictMAVLink, enable_signing  # noqa: E402
+from eso_offboard.link.requests import Requests  # noqa: E402
 from eso_offboard.link.transport import Source, Transport, describe, open_transport  # noqa: E402
-from eso_offboard.records import RecordFile  # noqa: E402
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample  # noqa: E402
 
 log = logging.getLogger(__name__)
 
-MAX_RX_BUFFER_BYTES = 4096  # > 1 full MAVLink 2 frame (280 bytes) many times over
 MAX_SOURCES = 32  # parsers kept for sources other than the vehicle (least recently heard evicted)
 MAX_CANDIDATES = 16  # autopilots remembered during identification
 IDENTIFY_WINDOW_S = 1.2  # > one heartbeat period (1 Hz): a second autopilot shows up within it
@@ -64,143 +62,8 @@ OFFBOARD_SETPOINTS = frozenset(
 MSG_ID_LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 MSG_ID_ATTITUDE_QUATERNION = mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 CMD_SET_MESSAGE_INTERVAL = mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL
-_INT_PARAM_TYPES = {
-    mavlink2.MAV_PARAM_TYPE_INT8,
-    mavlink2.MAV_PARAM_TYPE_INT16,
-    mavlink2.MAV_PARAM_TYPE_INT32,
-    mavlink2.MAV_PARAM_TYPE_UINT8,
-    mavlink2.MAV_PARAM_TYPE_UINT16,
-    mavlink2.MAV_PARAM_TYPE_UINT32,
-}
 # SET_ATTITUDE_TARGET.type_mask: ignore body roll/pitch/yaw rates, use attitude and thrust.
 ATTITUDE_TYPE_MASK = 0b0000_0111
-
-
-_SAT = mavlink2.MAVLink_set_attitude_target_message
-_SAT_PAYLOAD = struct.Struct(_SAT.unpacker.format)  # wire order: time, q[4], rates[3], thrust, ids, mask
-_SAT_CRC_EXTRA = bytes((_SAT.crc_extra,))
-_V2_HEADER = struct.Struct("<BBBBBBBHB")
-_UNKNOWN = mavlink2.MAVLink_unknown
-_LPN = mavlink2.MAVLink_local_position_ned_message
-_LPN_PAYLOAD = struct.Struct(_LPN.unpacker.format)  # time_boot_ms, x, y, z, vx, vy, vz
-_LPN_CRC_EXTRA = bytes((_LPN.crc_extra,))  # magic, len, incompat, compat, seq, sys, comp, msgid (24 bit)
-
-
-class Codec:
-    """pymavlink framing with robust parsing and a bounded receive buffer; with ``signing_key``
-    outgoing frames are signed and incoming ones must be (see :mod:`eso_offboard.link.signing`)."""
-
-    def __init__(
-        self,
-        source_system: int,
-        source_component: int,
-        sink: Callable[[bytes], None],
-        signing_key: bytes | None = None,
-    ) -> None:
-        self._sink = sink
-        self.mav = StrictMAVLink(self, srcSystem=source_system, srcComponent=source_component)
-        self.mav.robust_parsing = True
-        if signing_key is not None:
-            enable_signing(self.mav, signing_key, sign_outgoing=True)
-        self.signed = signing_key is not None
-        self.bad_frames = 0
-        self.overflows = 0
-
-    @property
-    def signature_rejects(self) -> int:
-        """Frames dropped because they were unsigned or badly signed (0 without a key)."""
-        return int(self.mav.signing.reject_count)
-
-    def write(self, data: bytes) -> None:  # pymavlink's "file"
-        self._sink(bytes(data))
-
-    def feed(self, data: bytes) -> list[Any]:
-        """Parse ``data``; return the good messages (bad data is counted and dropped)."""
-        out: list[Any] = []
-        mav = self.mav
-        try:
-            msgs = mav.parse_buffer(data) or ()
-        except Exception as exc:  # robust parsing should not raise; never let it escape
-            log.debug("parser error: %s", exc)
-            msgs = ()
-            mav.buf, mav.buf_index = bytearray(), 0
-        for m in msgs:
-            # pymavlink hands out a frame with an unknown message id unchecked (no CRC, no
-            # signature): it is noise, not a message
-            if m.get_type() == "BAD_DATA" or isinstance(m, _UNKNOWN):
-                self.bad_frames += 1
-            elif self.signed and not m._signed and m.get_msgId() not in UNSIGNED_ALLOWED:
-                self.bad_frames += 1
-            else:
-                out.append(m)
-        if mav.buf_len() > MAX_RX_BUFFER_BYTES:
-            self.overflows += 1
-            mav.buf, mav.buf_index = bytearray(), 0
-        return out
-
-    def send(self, msg: Any) -> None:
-        self.mav.send(msg)
-
-    def position_frame(self, data: bytes) -> tuple[int, tuple[Any, ...]] | None:
-        """``(source system, LOCAL_POSITION_NED fields)`` if ``data`` is exactly one unsigned
-        MAVLink 2 LOCAL_POSITION_NED frame with a valid CRC and no partial frame is buffered;
-        else None (the datagram then goes through pymavlink's parser). The fast path of the
-        sample-to-setpoint latency (QUALITY.md S2); a test checks it against pymavlink. With
-        signing on it is never taken: every frame goes through the signature check."""
-        n = len(data)
-        if self.signed or n < 12 or data[0] != 0xFD or data[2] != 0:
-            return None
-        if data[7] != _LPN.id or data[8] or data[9]:
-            return None
-        plen = data[1]
-        if n != plen + 12 or plen > _LPN_PAYLOAD.size or self.mav.buf_len():
-            return None
-        crc = mavlink2.x25crc(data[1 : 10 + plen])
-        crc.accumulate(_LPN_CRC_EXTRA)
-        if crc.crc != data[10 + plen] | data[11 + plen] << 8:
-            return None
-        payload = data[10 : 10 + plen] + bytes(_LPN_PAYLOAD.size - plen)  # MAVLink 2 zero truncation
-        return data[5], _LPN_PAYLOAD.unpack(payload)
-
-    def send_attitude_target(
-        self, time_boot_ms: int, target: tuple[int, int], type_mask: int, q: Quat, thrust: float
-    ) -> None:
-        """SET_ATTITUDE_TARGET framed directly (body rates 0): the same bytes pymavlink's
-        ``set_attitude_target_encode(...).pack()`` makes (a test compares them), in a fifth of
-        the time; this is on the sample-to-setpoint latency path (QUALITY.md S2)."""
-        mav = self.mav
-        if mav.signing.sign_outgoing:  # signing needs pymavlink's packer
-            msg = mav.set_attitude_target_encode(time_boot_ms, *target, type_mask, q, 0.0, 0.0, 0.0, thrust)
-            self.send(msg)
-            return
-        payload = _SAT_PAYLOAD.pack(time_boot_ms, *q, 0.0, 0.0, 0.0, thrust, target[0], target[1], type_mask)
-        n = len(payload)
-        while n > 1 and payload[n - 1] == 0:  # MAVLink 2 drops trailing zero bytes
-            n -= 1
-        mid = _SAT.id
-        head = (0xFD, n, 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF, mid >> 16)
-        frame = _V2_HEADER.pack(*head)
-        frame += payload[:n]
-        crc = mavlink2.x25crc(frame[1:])
-        crc.accumulate(_SAT_CRC_EXTRA)
-        frame += struct.pack("<H", crc.crc)
-        mav.seq = (mav.seq + 1) % 256
-        mav.total_packets_sent += 1
-        mav.total_bytes_sent += len(frame)
-        self._sink(frame)
-
-
-def _discard(data: bytes) -> None:
-    """Receive-only parsers never send."""
-
-
-class TlogWriter(RecordFile):
-    """A ``.tlog``: per frame an 8-byte big-endian timestamp (us since the epoch), then the frame;
-    best-effort (:class:`~eso_offboard.records.RecordFile`)."""
-
-    def write(self, data: bytes) -> None:
-        # Wall time only labels the record (tlog convention); no timeout ever reads it.
-        super().write(struct.pack(">Q", int(time.time() * 1e6)) + data)
 
 
 @dataclass(slots=True)
@@ -312,8 +175,12 @@ class VehicleLink:
         self._foreign_log_s: dict[Source, float] = {}
         self._sent_times_ms: OrderedDict[int, None] = OrderedDict()  # our recent setpoint stamps
         self._t0 = clock()
-        self._acks: dict[int, asyncio.Future[int]] = {}
-        self._params: dict[str, asyncio.Future[float]] = {}
+        self.requests = Requests(
+            self.codec.mav,
+            self._send,
+            lambda: (self.target_system or 1, self.target_component),
+            lambda: self.autopilot == mavlink2.MAV_AUTOPILOT_PX4,
+        )
         self._identified = asyncio.Event()
         self._heard = asyncio.Event()
         self._hb_task: asyncio.Task[None] | None = None
@@ -387,7 +254,7 @@ class VehicleLink:
                     del self._parsers[old]
                     self.stats.sources_evicted += 1
                     break
-        codec = Codec(0, 0, _discard, self.signing_key)
+        codec = Codec(0, 0, discard, self.signing_key)
         self._parsers[source] = codec
         return codec
 
@@ -459,14 +326,9 @@ class VehicleLink:
             self.last_heartbeat, self.last_heartbeat_s = mode, t_s
             self.on_heartbeat(mode, t_s)
         elif mtype == "COMMAND_ACK":
-            fut = self._acks.get(msg.command)
-            if fut is not None and not fut.done() and msg.result != mavlink2.MAV_RESULT_IN_PROGRESS:
-                fut.set_result(msg.result)
+            self.requests.on_ack(msg)
         elif mtype == "PARAM_VALUE":
-            name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id
-            fut = self._params.get(name)
-            if fut is not None and not fut.done():
-                fut.set_result(self._param_value(msg))
+            self.requests.on_param_value(msg)
         elif mtype == "STATUSTEXT":
             self.on_statustext(str(msg.text), t_s)
 
@@ -585,15 +447,6 @@ class VehicleLink:
         self.last_time_boot_ms = sample.time_boot_ms
         self.on_position(sample, t_s)
 
-    def _param_value(self, msg: Any) -> float:
-        value = float(msg.param_value)
-        if self.autopilot == mavlink2.MAV_AUTOPILOT_PX4 and msg.param_type in _INT_PARAM_TYPES:
-            # PX4 sends integers bytewise inside the float; accept a plain cast too.
-            as_int = struct.unpack("<i", struct.pack("<f", value))[0]
-            if not (value.is_integer() and abs(value) < 1e6) or abs(as_int) < 1e6:
-                return float(as_int)
-        return value
-
     # -- send ------------------------------------------------------------------------------
     def _send_bytes(self, data: bytes) -> None:
         if self.transport is not None:
@@ -686,72 +539,27 @@ class VehicleLink:
         """STATUSTEXT (severity: MAV_SEVERITY, 6 = INFO); at most 50 characters."""
         self._send(self.codec.mav.statustext_encode(severity, text.encode()[:50]))
 
-    def send_command(self, command: int, params: tuple[float, ...]) -> None:
-        p = (*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[:7]
-        self._send(
-            self.codec.mav.command_long_encode(self.target_system or 1, self.target_component, command, 0, *p)
-        )
-
-    async def command(
-        self, command: int, params: tuple[float, ...], timeout_s: float = 1.0, retries: int = 3
-    ) -> int | None:
-        """COMMAND_LONG with retries; the MAV_RESULT of the ack, or None without an answer."""
-        return await self._request(
-            self._acks, command, lambda: self.send_command(command, params), timeout_s, retries
-        )
-
     async def read_param(self, name: str, timeout_s: float = 1.0, retries: int = 3) -> float | None:
-        def send() -> None:
-            mav = self.codec.mav
-            self._send(
-                mav.param_request_read_encode(
-                    self.target_system or 1, self.target_component, name.encode(), -1
-                )
-            )
-
-        return await self._request(self._params, name, send, timeout_s, retries)
-
-    @staticmethod
-    async def _request(
-        pending: dict[Any, asyncio.Future[Any]],
-        key: Any,
-        send: Callable[[], None],
-        timeout_s: float,
-        retries: int,
-    ) -> Any:
-        """Send, then wait up to ``timeout_s`` for ``_dispatch`` to resolve ``pending[key]``;
-        ``retries`` tries in all; None without an answer."""
-        for _ in range(retries):
-            fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
-            pending[key] = fut
-            send()
-            try:
-                return await asyncio.wait_for(fut, timeout_s)
-            except TimeoutError:
-                continue
-            finally:
-                pending.pop(key, None)
-        return None
+        return await self.requests.read_param(name, timeout_s, retries)
 
     async def set_message_interval(self, msg_id: int, rate_hz: float) -> CommandResult:
-        result = await self.command(CMD_SET_MESSAGE_INTERVAL, (float(msg_id), 1e6 / rate_hz))
-        return CommandResult.from_mav_result(result)
+        return await self.requests.command(CMD_SET_MESSAGE_INTERVAL, (float(msg_id), 1e6 / rate_hz))
 
     # -- autopilot actions (the sequences come from the autopilot module) ---------------------
     async def engage(self, autopilot: Autopilot) -> CommandResult:
         """Request OFFBOARD / GUIDED."""
         cmd, params = autopilot.engage_command()
-        return CommandResult.from_mav_result(await self.command(cmd, params, timeout_s=1.0, retries=2))
+        return await self.requests.command(cmd, params, timeout_s=1.0, retries=2)
 
     async def handback(self, autopilot: Autopilot, kind: str) -> CommandResult:
         """Request hold / land once (re-sent only without an answer, within ~0.6 s)."""
         cmd, params = autopilot.handback_command(kind)
-        return CommandResult.from_mav_result(await self.command(cmd, params, timeout_s=0.3, retries=2))
+        return await self.requests.command(cmd, params, timeout_s=0.3, retries=2)
 
     async def takeoff(self, autopilot: Autopilot, altitude_m: float) -> tuple[CommandResult, str]:
         """Arm and take off: the first result that is not ACCEPTED and its command."""
         for cmd, params in autopilot.takeoff_commands(altitude_m):
-            result = CommandResult.from_mav_result(await self.command(cmd, params, timeout_s=1.0, retries=3))
+            result = await self.requests.command(cmd, params, timeout_s=1.0, retries=3)
             if not result.accepted:
                 return result, f"command {cmd}: {result.name}"
             await asyncio.sleep(0.2)

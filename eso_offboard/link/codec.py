@@ -1,0 +1,152 @@
+"""MAVLink 2 framing for the link: pymavlink's parser (robust, bounded, signature checked first)
+and the two fast paths of the sample-to-setpoint latency (LOCAL_POSITION_NED in,
+SET_ATTITUDE_TARGET out, both checked byte for byte against pymavlink by tests); the tlog record.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import struct
+import time
+from collections.abc import Callable
+from typing import Any
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
+
+from eso_offboard.core.vec3 import Quat  # noqa: E402
+from eso_offboard.link.signing import UNSIGNED_ALLOWED, StrictMAVLink, enable_signing  # noqa: E402
+from eso_offboard.records import RecordFile  # noqa: E402
+
+log = logging.getLogger(__name__)
+
+MAX_RX_BUFFER_BYTES = 4096  # > 1 full MAVLink 2 frame (280 bytes) many times over
+
+_SAT = mavlink2.MAVLink_set_attitude_target_message
+_SAT_PAYLOAD = struct.Struct(_SAT.unpacker.format)  # wire order: time, q[4], rates[3], thrust, ids, mask
+_SAT_CRC_EXTRA = bytes((_SAT.crc_extra,))
+_V2_HEADER = struct.Struct("<BBBBBBBHB")
+_UNKNOWN = mavlink2.MAVLink_unknown
+_LPN = mavlink2.MAVLink_local_position_ned_message
+_LPN_PAYLOAD = struct.Struct(_LPN.unpacker.format)  # time_boot_ms, x, y, z, vx, vy, vz
+_LPN_CRC_EXTRA = bytes((_LPN.crc_extra,))  # magic, len, incompat, compat, seq, sys, comp, msgid (24 bit)
+
+
+class Codec:
+    """pymavlink framing with robust parsing and a bounded receive buffer; with ``signing_key``
+    outgoing frames are signed and incoming ones must be (see :mod:`eso_offboard.link.signing`)."""
+
+    def __init__(
+        self,
+        source_system: int,
+        source_component: int,
+        sink: Callable[[bytes], None],
+        signing_key: bytes | None = None,
+    ) -> None:
+        self._sink = sink
+        self.mav = StrictMAVLink(self, srcSystem=source_system, srcComponent=source_component)
+        self.mav.robust_parsing = True
+        if signing_key is not None:
+            enable_signing(self.mav, signing_key, sign_outgoing=True)
+        self.signed = signing_key is not None
+        self.bad_frames = 0
+        self.overflows = 0
+
+    @property
+    def signature_rejects(self) -> int:
+        """Frames dropped because they were unsigned or badly signed (0 without a key)."""
+        return int(self.mav.signing.reject_count)
+
+    def write(self, data: bytes) -> None:  # pymavlink's "file"
+        self._sink(bytes(data))
+
+    def feed(self, data: bytes) -> list[Any]:
+        """Parse ``data``; return the good messages (bad data is counted and dropped)."""
+        out: list[Any] = []
+        mav = self.mav
+        try:
+            msgs = mav.parse_buffer(data) or ()
+        except Exception as exc:  # robust parsing should not raise; never let it escape
+            log.debug("parser error: %s", exc)
+            msgs = ()
+            mav.buf, mav.buf_index = bytearray(), 0
+        for m in msgs:
+            # pymavlink hands out a frame with an unknown message id unchecked (no CRC, no
+            # signature): it is noise, not a message
+            if m.get_type() == "BAD_DATA" or isinstance(m, _UNKNOWN):
+                self.bad_frames += 1
+            elif self.signed and not m._signed and m.get_msgId() not in UNSIGNED_ALLOWED:
+                self.bad_frames += 1
+            else:
+                out.append(m)
+        if mav.buf_len() > MAX_RX_BUFFER_BYTES:
+            self.overflows += 1
+            mav.buf, mav.buf_index = bytearray(), 0
+        return out
+
+    def send(self, msg: Any) -> None:
+        self.mav.send(msg)
+
+    def position_frame(self, data: bytes) -> tuple[int, tuple[Any, ...]] | None:
+        """``(source system, LOCAL_POSITION_NED fields)`` if ``data`` is exactly one unsigned
+        MAVLink 2 LOCAL_POSITION_NED frame with a valid CRC and no partial frame is buffered;
+        else None (the datagram then goes through pymavlink's parser). The fast path of the
+        sample-to-setpoint latency (QUALITY.md S2); a test checks it against pymavlink. With
+        signing on it is never taken: every frame goes through the signature check."""
+        n = len(data)
+        if self.signed or n < 12 or data[0] != 0xFD or data[2] != 0:
+            return None
+        if data[7] != _LPN.id or data[8] or data[9]:
+            return None
+        plen = data[1]
+        if n != plen + 12 or plen > _LPN_PAYLOAD.size or self.mav.buf_len():
+            return None
+        crc = mavlink2.x25crc(data[1 : 10 + plen])
+        crc.accumulate(_LPN_CRC_EXTRA)
+        if crc.crc != data[10 + plen] | data[11 + plen] << 8:
+            return None
+        payload = data[10 : 10 + plen] + bytes(_LPN_PAYLOAD.size - plen)  # MAVLink 2 zero truncation
+        return data[5], _LPN_PAYLOAD.unpack(payload)
+
+    def send_attitude_target(
+        self, time_boot_ms: int, target: tuple[int, int], type_mask: int, q: Quat, thrust: float
+    ) -> None:
+        """SET_ATTITUDE_TARGET framed directly (body rates 0): the same bytes pymavlink's
+        ``set_attitude_target_encode(...).pack()`` makes (a test compares them), in a fifth of
+        the time; this is on the sample-to-setpoint latency path (QUALITY.md S2)."""
+        mav = self.mav
+        if mav.signing.sign_outgoing:  # signing needs pymavlink's packer
+            msg = mav.set_attitude_target_encode(time_boot_ms, *target, type_mask, q, 0.0, 0.0, 0.0, thrust)
+            self.send(msg)
+            return
+        payload = _SAT_PAYLOAD.pack(time_boot_ms, *q, 0.0, 0.0, 0.0, thrust, target[0], target[1], type_mask)
+        n = len(payload)
+        while n > 1 and payload[n - 1] == 0:  # MAVLink 2 drops trailing zero bytes
+            n -= 1
+        mid = _SAT.id
+        head = (0xFD, n, 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF, mid >> 16)
+        frame = _V2_HEADER.pack(*head)
+        frame += payload[:n]
+        crc = mavlink2.x25crc(frame[1:])
+        crc.accumulate(_SAT_CRC_EXTRA)
+        frame += struct.pack("<H", crc.crc)
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(frame)
+        self._sink(frame)
+
+
+def discard(data: bytes) -> None:
+    """Receive-only parsers never send."""
+
+
+class TlogWriter(RecordFile):
+    """A ``.tlog``: per frame an 8-byte big-endian timestamp (us since the epoch), then the frame;
+    best-effort (:class:`~eso_offboard.records.RecordFile`)."""
+
+    def write(self, data: bytes) -> None:
+        # Wall time only labels the record (tlog convention); no timeout ever reads it.
+        super().write(struct.pack(">Q", int(time.time() * 1e6)) + data)
+
+

@@ -1,0 +1,107 @@
+"""Requests that wait for an answer from the vehicle: COMMAND_LONG -> COMMAND_ACK and
+PARAM_REQUEST_READ -> PARAM_VALUE, each sent, awaited and retried a bounded number of times.
+
+The link hands the pinned vehicle's answers to :meth:`Requests.on_ack` and
+:meth:`Requests.on_param_value`; answers from anyone else never get here.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import struct
+from collections.abc import Callable
+from typing import Any
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
+
+from eso_offboard.autopilot import CommandResult  # noqa: E402
+
+_INT_PARAM_TYPES = {
+    mavlink2.MAV_PARAM_TYPE_INT8,
+    mavlink2.MAV_PARAM_TYPE_INT16,
+    mavlink2.MAV_PARAM_TYPE_INT32,
+    mavlink2.MAV_PARAM_TYPE_UINT8,
+    mavlink2.MAV_PARAM_TYPE_UINT16,
+    mavlink2.MAV_PARAM_TYPE_UINT32,
+}
+
+
+class Requests:
+    """``send(msg)`` sends a pymavlink message; ``target()`` is the vehicle's ``(system,
+    component)``; ``bytewise_ints()`` says whether it packs integer parameters bytewise into the
+    float (PX4 does)."""
+
+    def __init__(
+        self,
+        mav: Any,
+        send: Callable[[Any], None],
+        target: Callable[[], tuple[int, int]],
+        bytewise_ints: Callable[[], bool],
+    ) -> None:
+        self.mav, self._send, self._target, self._bytewise = mav, send, target, bytewise_ints
+        self._acks: dict[int, asyncio.Future[int]] = {}
+        self._params: dict[str, asyncio.Future[float]] = {}
+
+    def send_command(self, command: int, params: tuple[float, ...]) -> None:
+        """COMMAND_LONG once, no answer awaited."""
+        p = (*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[:7]
+        self._send(self.mav.command_long_encode(*self._target(), command, 0, *p))
+
+    async def command(
+        self, command: int, params: tuple[float, ...], timeout_s: float = 1.0, retries: int = 3
+    ) -> CommandResult:
+        """COMMAND_LONG with retries; the ack's result (``NO_ANSWER`` without one)."""
+        send = lambda: self.send_command(command, params)  # noqa: E731
+        return CommandResult.from_mav_result(
+            await self._request(self._acks, command, send, timeout_s, retries)
+        )
+
+    async def read_param(self, name: str, timeout_s: float = 1.0, retries: int = 3) -> float | None:
+        def send() -> None:
+            self._send(self.mav.param_request_read_encode(*self._target(), name.encode(), -1))
+
+        return await self._request(self._params, name, send, timeout_s, retries)
+
+    def on_ack(self, msg: Any) -> None:
+        fut = self._acks.get(msg.command)
+        if fut is not None and not fut.done() and msg.result != mavlink2.MAV_RESULT_IN_PROGRESS:
+            fut.set_result(msg.result)
+
+    def on_param_value(self, msg: Any) -> None:
+        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id
+        fut = self._params.get(name)
+        if fut is not None and not fut.done():
+            fut.set_result(self._param_value(msg))
+
+    def _param_value(self, msg: Any) -> float:
+        value = float(msg.param_value)
+        if self._bytewise() and msg.param_type in _INT_PARAM_TYPES:
+            # PX4 sends integers bytewise inside the float; accept a plain cast too.
+            as_int = struct.unpack("<i", struct.pack("<f", value))[0]
+            if not (value.is_integer() and abs(value) < 1e6) or abs(as_int) < 1e6:
+                return float(as_int)
+        return value
+
+    @staticmethod
+    async def _request(
+        pending: dict[Any, asyncio.Future[Any]],
+        key: Any,
+        send: Callable[[], None],
+        timeout_s: float,
+        retries: int,
+    ) -> Any:
+        """Send, then wait up to ``timeout_s`` for the answer to resolve ``pending[key]``;
+        ``retries`` tries in all; None without an answer."""
+        for _ in range(retries):
+            fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
+            pending[key] = fut
+            send()
+            try:
+                return await asyncio.wait_for(fut, timeout_s)
+            except TimeoutError:
+                continue
+            finally:
+                pending.pop(key, None)
+        return None
