@@ -36,7 +36,7 @@ def test_help_documents_every_exit_status(capsys) -> None:
         "2  usage error",
         "3  at least one log has no usable position",
         "4  at least one file could not be read",
-        "5  internal error",
+        "5  an output could not be written",
     ):
         assert line in out
 
@@ -58,7 +58,7 @@ def test_all_shared_logs_in_one_call_with_a_summary_table(tmp_path, capsys) -> N
     assert names == {"summary.json"} | {f"{p.stem}.csv" for p in ALL if "no_position" not in p.name}
     header = (out / "dronekit_flight_cut.csv").read_text().splitlines()[0].split(",")
     assert header[:6] == ["time_boot_ms", "time_s", "elapsed_s", "boot", "segment", "event"]
-    assert {"sigma_m_s2_n", "force_dist_n_d", "pos_residual_m_e", "mode", "input"} <= set(header)
+    assert {"sigma_n_m_s2", "force_dist_d_N", "pos_residual_e_m", "mode", "input"} <= set(header)
 
 
 def test_missing_file_is_status_4_and_the_others_still_replay(tmp_path, capsys) -> None:

@@ -82,7 +82,7 @@ def test_replayed_mock_flight_recovers_the_true_disturbance(tmp_path) -> None:
     ground = np.array([float(r["on_ground"]) for r in rows])
     c = result.columns
     t = np.array(c["time_boot_ms"], dtype=float)
-    est = np.array([c["sigma_m_s2_n"], c["sigma_m_s2_e"], c["sigma_m_s2_d"]]).T
+    est = np.array([c["sigma_n_m_s2"], c["sigma_e_m_s2"], c["sigma_d_m_s2"]]).T
     true = np.array([np.interp(t, t_true, sig_true[:, k]) for k in range(3)]).T
     airborne = np.interp(t, t_true, ground) < 0.5
     window = airborne & (t >= t[airborne][0] + 2000.0)

@@ -34,11 +34,11 @@ def test_sigma_estimate_matches_the_known_disturbance_with_logged_thrust(tmp_pat
     mean = s["disturbance"]["all"]["mean_sigma_m_s2"]
     assert mean == pytest.approx(SIGMA, abs=0.01)
     assert max(s["disturbance"]["all"]["std_sigma_m_s2"]) < 0.01
-    assert s["disturbance"]["all"]["mean_force_n"] == pytest.approx([2 * x for x in SIGMA], abs=0.02)
+    assert s["disturbance"]["all"]["mean_force_N"] == pytest.approx([2 * x for x in SIGMA], abs=0.02)
     assert list(s["disturbance"]["by_mode"]) == ["OFFBOARD"]
     # the CSV's force column is M sigma^ and the time column is the vehicle clock
     c = r.columns
-    assert c["force_dist_n_n"][-1] == pytest.approx(2.0 * c["sigma_m_s2_n"][-1])
+    assert c["force_dist_n_N"][-1] == pytest.approx(2.0 * c["sigma_n_m_s2"][-1])
     assert c["time_boot_ms"][0] == 10_000 and c["mode"][0] == "OFFBOARD"
 
 
@@ -146,10 +146,10 @@ def test_mavlink1_frames_replay_the_same(tmp_path, flight) -> None:
 def test_reference_adds_the_open_loop_command(tmp_path, flight) -> None:
     r = _run(tmp_path, write_flight(flight), **{"replay.reference": True, "trajectory.kind": "hover"})
     c = r.columns
-    assert {"ref_pos_m_n", "cmd_force_n_d", "cmd_thrust", "cmd_tilt_deg"} <= set(c)
+    assert {"ref_pos_n_m", "cmd_force_d_N", "cmd_thrust", "cmd_tilt_deg"} <= set(c)
     # hover anchored where the replay started: the reference is the first accepted position
-    assert (c["ref_pos_m_n"][-1], c["ref_pos_m_d"][-1]) == (c["pos_m_n"][0], c["pos_m_d"][0])
-    assert all(math.isfinite(v) for v in c["cmd_force_n_d"]) and all(0.0 <= v <= 1.0 for v in c["cmd_thrust"])
+    assert (c["ref_pos_n_m"][-1], c["ref_pos_d_m"][-1]) == (c["pos_n_m"][0], c["pos_d_m"][0])
+    assert all(math.isfinite(v) for v in c["cmd_force_d_N"]) and all(0.0 <= v <= 1.0 for v in c["cmd_thrust"])
     assert max(c["cmd_tilt_deg"]) <= 35.0 + 1e-9
 
 

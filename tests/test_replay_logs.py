@@ -59,7 +59,7 @@ def test_ardusub_heartbeat_sources_three_hz_position_no_thrust(results) -> None:
     assert s["position_samples"]["median_period_s"] == pytest.approx(0.334, abs=0.01)
     assert s["position_samples"]["rejected"] == {}
     c = results["ardusub_small_cut.tlog"].columns
-    assert max(abs(v) for a in "ned" for v in c[f"pos_m_{a}"]) < 1.0  # within +-1 m
+    assert max(abs(v) for a in "ned" for v in c[f"pos_{a}_m"]) < 1.0  # within +-1 m
     assert s["thrust"]["no_thrust_in_log"] and set(s["thrust"]["input_time_s"]) == {
         "assumed level_along_attitude"
     }
@@ -104,7 +104,7 @@ def test_ardupilot_dataflash_xkf1_core0_ctun_modes(results) -> None:
     assert s["thrust"]["source"].startswith("CTUN.ThO") and s["thrust"]["hover_thrust"] == pytest.approx(0.35)
     assert {"GUIDED", "LAND (disarmed)"} <= set(s["disturbance"]["by_mode"])
     c = results["copter_sitl_cut.BIN"].columns
-    assert max(c["pos_m_n"]) - min(c["pos_m_n"]) == pytest.approx(8.5, abs=0.5)  # README: ~8.5 x 8.8 x 7.9 m
+    assert max(c["pos_n_m"]) - min(c["pos_n_m"]) == pytest.approx(8.5, abs=0.5)  # README: ~8.5 x 8.8 x 7.9 m
 
 
 def test_choose_source_prefers_a_real_autopilot_at_compid_1() -> None:
@@ -135,7 +135,7 @@ def test_unreadable_files_are_refused_with_the_reason(tmp_path) -> None:
     (tmp_path / "notes.txt").write_text("hello world")
     with pytest.raises(LogError, match="empty file"):
         detect_format(tmp_path / "empty.tlog")
-    with pytest.raises(LogError, match="not a .tlog"):
+    with pytest.raises(LogError, match="no MAVLink tlog, DataFlash or ULog content"):
         detect_format(tmp_path / "notes.txt")
     with pytest.raises(LogError, match="cannot open"):
         detect_format(tmp_path / "missing.tlog")

@@ -36,7 +36,9 @@ exit status:
   2  usage error or bad configuration (the message names the file and key)
   3  at least one log has no usable position (nothing to replay); the others are written
   4  at least one file could not be read as a log (missing, empty, unknown format)
-  5  internal error while replaying at least one log (a bug: please report the message)
+  5  an output could not be written (that log gets status "unwritable" and no files; a
+     summary.json that cannot be written is absent, never partial), or an internal error
+     while replaying a log (a bug: please report the message)
   With several problems the highest status is returned.
 """
 
@@ -57,18 +59,29 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--config", metavar="YAML", help="configuration file (default: built-in defaults)")
     add_set_option(p, "replay.gap_reset_s=2")
-    p.add_argument("--sysid", type=int, metavar="N", help="tlog: replay system N (default: auto-detect)")
+    p.add_argument("--sysid", metavar="N", help="tlog: replay system N, 1..255 (default: auto-detect)")
     p.add_argument(
         "--reference",
         action="store_true",
         help="also compute the controller's open-loop command against the configured trajectory",
     )
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="replay N logs in parallel (default 1)")
+    p.add_argument("--jobs", default="1", metavar="N", help="replay N logs in parallel, 1..256 (default 1)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
     prog = p.add_mutually_exclusive_group()
     prog.add_argument("--progress", action="store_true", help="show progress bars (default: only on a TTY)")
     prog.add_argument("--no-progress", action="store_true", help="never show progress bars")
     p.set_defaults(func=_run)
+
+
+def _int_in(name: str, text: str, lo: int, hi: int) -> int:
+    """``text`` as a whole number in ``lo..hi``, else ``ValueError`` naming the option."""
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise ValueError(f"{name} must be a whole number in {lo}..{hi}, not {text!r}") from None
+    if not lo <= value <= hi:
+        raise ValueError(f"{name} must be in {lo}..{hi}, not {value}")
+    return value
 
 
 def _fmt_issues(s: dict[str, Any]) -> list[str]:
@@ -88,12 +101,12 @@ def _table(summaries: list[dict[str, Any]]) -> str:
     rows = [head]
     for s in summaries:
         name = Path(s["file"]).name
-        if s["status"] in ("unreadable", "error"):
+        if s["status"] in ("unreadable", "unwritable", "error") and "position_samples" not in s:
             rows.append((name, "-", s["status"], *("-",) * 8))
             continue
         ps, th = s["position_samples"], s["thrust"]
         dist = s["disturbance"]["armed"] or s["disturbance"]["all"]
-        mean_f = "-" if dist is None else f"{sum(v * v for v in dist['mean_force_n']) ** 0.5:.2f}"
+        mean_f = "-" if dist is None else f"{sum(v * v for v in dist['mean_force_N']) ** 0.5:.2f}"
         rows.append(
             (
                 name, s["format"], s["status"], str(ps["used"]), str(sum(ps["rejected"].values())),
@@ -108,10 +121,14 @@ def _table(summaries: list[dict[str, Any]]) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     from eso_offboard.config import ConfigError, load_config, parse_overrides
-    from eso_offboard.replay.batch import STATUS_ERROR, STATUS_NO_POSITION, STATUS_UNREADABLE, replay_files
+    from eso_offboard.replay.batch import replay_files
 
-    if args.jobs < 1:
-        print("eso-offboard replay: --jobs must be at least 1", file=sys.stderr)
+    try:
+        # MAVLink system ids are 1..255 (0 is the broadcast address, not a vehicle)
+        sysid = None if args.sysid is None else _int_in("--sysid", args.sysid, 1, 255)
+        jobs = _int_in("--jobs", args.jobs, 1, 256)
+    except ValueError as exc:
+        print(f"eso-offboard replay: {exc}", file=sys.stderr)
         return EXIT_USAGE
     try:
         overrides = parse_overrides(args.set)
@@ -129,17 +146,13 @@ def _run(args: argparse.Namespace) -> int:
         print(f"eso-offboard replay: --out {out}: exists and is not a directory", file=sys.stderr)
         return EXIT_USAGE
     show = args.progress or (not args.no_progress and sys.stderr.isatty())
-    summaries = replay_files(
-        args.files, out, cfg, sysid=args.sysid, jobs=args.jobs, plot=not args.no_plot, show_progress=show
+    batch = replay_files(
+        args.files, out, cfg, sysid=sysid, jobs=jobs, plot=not args.no_plot, show_progress=show
     )
+    summaries = batch.logs
     status = EXIT_OK
     for s in summaries:
-        if s["status"] == STATUS_NO_POSITION:
-            status = max(status, EXIT_NO_POSITION)
-        elif s["status"] == STATUS_UNREADABLE:
-            status = max(status, EXIT_UNREADABLE)
-        elif s["status"] == STATUS_ERROR:
-            status = max(status, EXIT_ERROR)
+        status = max(status, s["exit_status"])
         if s.get("message"):
             print(f"eso-offboard replay: {s['message']}", file=sys.stderr)
         for line in _fmt_issues(s):
@@ -147,5 +160,9 @@ def _run(args: argparse.Namespace) -> int:
         for note in s.get("notes", []):
             print(f"eso-offboard replay: {s['file']}: note: {note}", file=sys.stderr)
     print(_table(summaries))
+    if batch.summary_error:
+        print(f"eso-offboard replay: {batch.summary_error}; summary.json not written (the table above "
+              "is the summary)", file=sys.stderr)  # fmt: skip
+        return max(status, EXIT_ERROR)
     print(f"outputs in {out}/ (summary.json)")
     return status

@@ -1,39 +1,43 @@
-"""The replay engine: a log's samples through the plausibility gate and the observer, offline.
+"""The replay engine: a log's samples through the stages of the live loop, offline.
 
-The same pieces as the live loop (:class:`~eso_offboard.samples.SampleGate`, the core observer,
-optionally the controller), on the log's own clock (``time_boot_ms``): no wall clock, one pass in
-log order, so the same input always gives the same output.
+reader -> gate -> input -> observer step -> row sink, and a summary builder:
 
-Observer input (DESIGN.md section 1, "feed the ESO the force actually applied"): between two
-position samples the applied acceleration ``tau/M`` is the log's thrust along the *measured*
-attitude (:func:`~eso_offboard.core.setpoint.force_from_attitude_thrust` with the log's hover
-thrust), held from each attitude/thrust sample to the next and averaged over the interval the
-observer integrates (eq. 8 takes one ``tau/M`` per update). Where the log has no thrust (or it is
-stale) the configured assumption is used and accounted for (``input_time_s`` in the summary).
+- the *reader* (:mod:`eso_offboard.replay.readers`) yields the samples the live link would have
+  yielded, streaming; damaged time stamps are dropped by looking one sample ahead
+  (:func:`~eso_offboard.replay.clock.flag_time_outliers`) and reboots are found on the vehicle
+  clock (:class:`~eso_offboard.replay.clock.BootClock`);
+- the *gate* (:class:`~eso_offboard.samples.SampleGate`) accepts or rejects each position
+  sample and says when the observer restarts (first sample, gap, reboot);
+- the *input* (:class:`~eso_offboard.replay.inputs.LoggedInput`) turns attitude and thrust
+  samples into the applied acceleration ``tau/M``, handed to the observer step's input
+  accumulator (eq. 8 takes its mean over each update interval);
+- the *observer step* (:class:`ObserverStep`) advances the ESO (eqs. 8-9) and, with
+  ``replay.reference``, computes the controller's open-loop command (eq. 23, saturated);
+- the *row sink* (:mod:`eso_offboard.replay.sinks`) takes one row per accepted sample;
+- the *summary* (:mod:`eso_offboard.replay.summary`) is built from counters kept on the way.
+
+Everything runs on the log's own clock (``time_boot_ms``): no wall clock, one pass in log order,
+so the same input always gives the same output. Memory does not grow with the log except for
+the packed statistics (:mod:`eso_offboard.replay.stats`) and what a sink keeps.
 
 Restarts: the first accepted sample, a gap longer than ``replay.gap_reset_s`` and a reboot
-(``time_boot_ms`` going back) re-initialise the observer from the measurement; the disturbance
-statistics skip ``replay.warmup_s`` after each restart.
+re-initialise the observer from the measurement; the disturbance statistics skip
+``replay.warmup_s`` after each restart.
 """
 
 from __future__ import annotations
 
 import math
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from eso_offboard.columns import NED, column, columns
 from eso_offboard.config import Config
 from eso_offboard.core.saturation import saturate_force
-from eso_offboard.core.setpoint import (
-    ThrustModel,
-    attitude_thrust_from_force,
-    body_z_ned,
-    force_from_attitude_thrust,
-)
-from eso_offboard.core.trajectories import anchored
-from eso_offboard.core.vec3 import Quat, Vec3
+from eso_offboard.core.setpoint import ThrustModel, attitude_thrust_from_force, body_z_ned
+from eso_offboard.core.trajectories import Trajectory, anchored
+from eso_offboard.core.vec3 import Vec3
 from eso_offboard.factory import (
     build_controller,
     build_limits,
@@ -42,8 +46,12 @@ from eso_offboard.factory import (
     build_trajectory,
 )
 from eso_offboard.replay import modes
+from eso_offboard.replay.clock import BootClock, flag_time_outliers, time_outliers
+from eso_offboard.replay.inputs import LoggedInput
 from eso_offboard.replay.readers.base import LogData, LogInfo
-from eso_offboard.replay.stats import disturbance_stats
+from eso_offboard.replay.readers.registry import position_messages
+from eso_offboard.replay.sinks import ColumnSink, RowSink
+from eso_offboard.replay.summary import Tally, build_summary
 from eso_offboard.samples import (
     AttitudeSample,
     GateLimits,
@@ -51,34 +59,33 @@ from eso_offboard.samples import (
     PositionSample,
     SampleGate,
     ThrustSample,
-    Verdict,
 )
 
-AXES = ("n", "e", "d")
-_MIN_COS_TILT = 0.5  # level_along_attitude: tilt capped at 60 deg
+__all__ = ["BASE_COLUMNS", "REFERENCE_COLUMNS", "ReplayResult", "replay", "time_outliers"]
 
-
-def _cols(prefix: str) -> list[str]:
-    return [f"{prefix}_{a}" for a in AXES]
-
-
+AXES = NED
 BASE_COLUMNS = (
-    ["time_boot_ms", "time_s", "elapsed_s", "boot", "segment", "event"]
-    + _cols("pos_m") + _cols("vel_m_s")
-    + _cols("sigma_m_s2") + _cols("force_dist_n")
-    + _cols("pos_residual_m") + _cols("vel_residual_m_s")
-    + _cols("accel_input_m_s2") + ["input", "mode", "armed"]
+    ["time_boot_ms", column("time", unit="s"), column("elapsed", unit="s"), "boot", "segment", "event"]
+    + columns("pos", "m") + columns("vel", "m_s")
+    + columns("sigma", "m_s2") + columns("force_dist", "N")
+    + columns("pos_residual", "m") + columns("vel_residual", "m_s")
+    + columns("accel_input", "m_s2") + ["input", "mode", "armed"]
 )  # fmt: skip
-REFERENCE_COLUMNS = _cols("ref_pos_m") + _cols("cmd_force_n") + ["cmd_thrust", "cmd_tilt_deg"]
+REFERENCE_COLUMNS = columns("ref_pos", "m") + columns("cmd_force", "N") + ["cmd_thrust", "cmd_tilt_deg"]
+
+# parameters that give the vehicle's mass in kg, where a log has one (PX4 SIH_MASS: the
+# simulation-in-hardware airframe's mass); flight firmware logs carry none as a rule
+MASS_PARAMS = ("SIH_MASS",)
 
 
 @dataclass(slots=True)
 class ReplayResult:
-    """One replayed log: the CSV columns, the per-log summary and the mode spans for plots."""
+    """One replayed log: the per-log summary, the mode spans for plots, and the table when the
+    sink kept it (:class:`~eso_offboard.replay.sinks.ColumnSink`)."""
 
     info: LogInfo
-    columns: dict[str, list[Any]]
     summary: dict[str, Any]
+    columns: dict[str, list[Any]] = field(default_factory=dict)
     mode_spans: list[tuple[float, float, str]] = field(default_factory=list)  # elapsed_s
     restarts: list[tuple[float, str]] = field(default_factory=list)  # elapsed_s, reason
     reboots: list[float] = field(default_factory=list)  # elapsed_s
@@ -100,336 +107,214 @@ def hover_thrust_for(info: LogInfo, cfg: Config) -> tuple[float, str]:
     return cfg.vehicle.hover_thrust, "config vehicle.hover_thrust"
 
 
-class BootClock:
-    """The vehicle clock across reboots: ``time_boot_ms`` going back by more than ``back_ms``
-    (from the latest time of the current boot) is a reboot; ``elapsed_s`` continues across it
-    (the time the vehicle was down is unknown and counted as zero). A time more than
-    ``max_jump_ms`` ahead is a damaged stamp (DataFlash has no CRC), not a gap."""
-
-    def __init__(self, back_ms: int, max_jump_ms: int) -> None:
-        self.back_ms = back_ms
-        self.max_jump_ms = max_jump_ms
-        self.max_ms: int | None = None
-        self.offset_s = 0.0
-        self.boot = 0
-        self.reboots: list[tuple[float, int, int]] = []  # (elapsed_s, last ms before, first ms after)
-
-    def see(self, t_ms: int) -> str:
-        """Account for a sample at ``t_ms``: ``"reboot"`` if it starts a new boot, ``"jump"`` if
-        it lies implausibly far ahead (a damaged time stamp: the sample is to be dropped), else
-        ``""``."""
-        if self.max_ms is None:
-            self.max_ms, self.offset_s = t_ms, -t_ms * 1e-3
-            return ""
-        if t_ms > self.max_ms + self.max_jump_ms:
-            return "jump"
-        if t_ms < self.max_ms - self.back_ms:
-            before_s = self.elapsed_s(self.max_ms)
-            self.reboots.append((before_s, self.max_ms, t_ms))
-            self.boot += 1
-            self.offset_s = before_s - t_ms * 1e-3
-            self.max_ms = t_ms
-            return "reboot"
-        if t_ms > self.max_ms:
-            self.max_ms = t_ms
-        return ""
-
-    def elapsed_s(self, t_ms: int) -> float:
-        return t_ms * 1e-3 + self.offset_s
+def mass_for(info: LogInfo, cfg: Config) -> tuple[float, str]:
+    """The mass the disturbance force ``M sigma^`` is given with, and where it comes from."""
+    for key in MASS_PARAMS:
+        if 0.0 < info.params.get(key, 0.0) < 1e4:
+            return info.params[key], f"log {key}"
+    return cfg.vehicle.mass_kg, "config vehicle.mass_kg (the log has no mass parameter)"
 
 
-def time_outliers(samples: list[Any], jump_ms: int) -> set[int]:
-    """Indices of samples whose time stamp is a single-sample spike in their own stream: more than
-    ``jump_ms`` away from both neighbours, which agree with each other (within ``jump_ms``).
-
-    A damaged stamp (DataFlash and ULog have no CRC) looks like that; a reboot or a gap does not
-    (the stream continues from the new time). Offline, the replay can look one sample ahead.
-    """
-    streams: dict[type, list[int]] = {}
-    for i, s in enumerate(samples):
-        streams.setdefault(type(s), []).append(i)
-    out: set[int] = set()
-    for idx in streams.values():
-        t = [samples[i].time_boot_ms for i in idx]
-        for k in range(1, len(t) - 1):
-            a, b, c = t[k - 1], t[k], t[k + 1]
-            if abs(b - a) > jump_ms and abs(c - b) > jump_ms and abs(c - a) <= jump_ms:
-                out.add(idx[k])
-    return out
-
-
-class _Input:
-    """The applied acceleration ``tau/M`` (gravity excluded), held between samples."""
-
-    def __init__(self, model: ThrustModel, cfg: Config) -> None:
-        self.model = model
-        self.mass_kg = model.mass_kg
-        self.g = model.gravity_m_s2
-        r = cfg.replay
-        self.assumption = r.thrust_assumption
-        self.att_timeout_ms = r.attitude_timeout_s * 1000.0
-        self.thr_timeout_ms = r.thrust_timeout_s * 1000.0
-        self.att: AttitudeSample | None = None
-        self.thr: ThrustSample | None = None
-        self.time_s: Counter[str] = Counter()
-        self.clear()
-
-    def clear(self, t_ms: int | None = None) -> None:
-        self.last_ms = t_ms
-        self.ax = self.ay = self.az = 0.0
-        self.covered_s = 0.0
-
-    def forget_after(self, t_ms: int) -> None:
-        """After a reboot: drop samples stamped later than the new boot's time."""
-        if self.att is not None and self.att.time_boot_ms > t_ms:
-            self.att = None
-        if self.thr is not None and self.thr.time_boot_ms > t_ms:
-            self.thr = None
-
-    def current(self, t_ms: int) -> tuple[Vec3, str]:
-        """The input at ``t_ms`` from the latest fresh samples, and where it comes from."""
-        att, thr = self.att, self.thr
-        q = att.q_wxyz if att is not None and t_ms - att.time_boot_ms <= self.att_timeout_ms else None
-        if thr is not None and t_ms - thr.time_boot_ms <= self.thr_timeout_ms:
-            level: Quat = (1.0, 0.0, 0.0, 0.0)
-            f = force_from_attitude_thrust(q if q is not None else level, thr.thrust, self.model)
-            m = self.mass_kg
-            label = "thrust" if q is not None else "thrust, no attitude (level)"
-            return (f[0] / m, f[1] / m, f[2] / m), label
-        g = self.g
-        if q is None:
-            return (0.0, 0.0, -g), "assumed minus_z (no attitude)"
-        if self.assumption == "minus_z":
-            return (0.0, 0.0, -g), "assumed minus_z"
-        bz = body_z_ned(q)  # thrust acts along -bz
-        mag = g
-        if self.assumption == "level_along_attitude":
-            mag = g / max(bz[2], _MIN_COS_TILT)
-        return (-mag * bz[0], -mag * bz[1], -mag * bz[2]), f"assumed {self.assumption}"
-
-    def advance(self, t_ms: int) -> None:
-        """Hold the current input from the last event up to ``t_ms``."""
-        last = self.last_ms
-        if last is not None and t_ms > last:
-            dt_s = (t_ms - last) * 1e-3
-            (x, y, z), label = self.current(t_ms)
-            self.ax += x * dt_s
-            self.ay += y * dt_s
-            self.az += z * dt_s
-            self.covered_s += dt_s
-            self.time_s[label] += dt_s
-        if last is None or t_ms > last:
-            self.last_ms = t_ms
-
-    def take_average(self, t_ms: int) -> tuple[Vec3, str]:
-        """Mean input since the last position sample (the current one if no time passed)."""
-        a, label = self.current(t_ms)
-        if self.covered_s > 0.0:
-            c = self.covered_s
-            a = (self.ax / c, self.ay / c, self.az / c)
-        self.clear(t_ms)
-        return a, label
-
-
-def replay(data: LogData, cfg: Config, progress: Callable[[int], None] | None = None) -> ReplayResult:
-    """Run the observer (and, with ``replay.reference``, the controller open loop) over a log."""
-    info, r = data.info, cfg.replay
-    hover, hover_src = hover_thrust_for(info, cfg)
-    model = replace(
+def replay_thrust_model(info: LogInfo, cfg: Config, hover: float, mass_kg: float) -> ThrustModel:
+    """The thrust model the log's thrust is read with: the log's hover thrust, thrust-linear
+    (PX4 and ArduPilot linearise at the motors), ArduPilot's angle boost where it applies."""
+    return replace(
         build_thrust_model(cfg),
         hover_thrust=hover,
-        thr_mdl_fac=0.0,  # logged thrust is thrust-linear (PX4 and ArduPilot linearise at the motors)
+        thr_mdl_fac=0.0,
         angle_boost=info.thrust_meaning == "normalized_angle_boost",
+        mass_kg=mass_kg,
     )
-    observer = build_observer(cfg)
-    if observer is None:
-        raise ValueError("observer.kind is 'none': the replay needs an observer (holder or linear)")
-    controller = build_controller(cfg) if r.reference else None
-    limits = build_limits(cfg, model) if r.reference else None
-    trajectory = build_trajectory(cfg) if r.reference else None
-    seg_traj = None
-    gate = SampleGate(
-        GateLimits(
-            max_abs_pos_m=r.max_abs_pos_m,
-            max_abs_vel_m_s=r.max_abs_vel_m_s,
-            max_accel_m_s2=r.max_accel_m_s2,
-            gap_reset_s=r.gap_reset_s,
-            reboot_back_s=r.reboot_back_s,
+
+
+class ObserverStep:
+    """The core loop's observer step as the replay drives it: the applied input set from the
+    log (``set_input``), one update per accepted sample (``on_sample``), restarts from the
+    measurement, and the open-loop command against ``trajectory`` anchored at each restart."""
+
+    def __init__(self, cfg: Config, model: ThrustModel, reference: Trajectory | None) -> None:
+        from eso_offboard.replay.accumulate import InputAccumulator
+
+        observer = build_observer(cfg)
+        if observer is None:
+            raise ValueError("observer.kind is 'none': the replay needs an observer (holder or linear)")
+        self.observer = observer
+        self.model = model
+        self.input = InputAccumulator()
+        self.reference = reference
+        self.controller = build_controller(cfg) if reference is not None else None
+        self.limits = build_limits(cfg, model) if reference is not None else None
+        self._traj: Trajectory | None = None
+        self._prev: PositionSample | None = None
+        self.observer_errors = 0
+
+    def set_input(self, t_s: float, accel_ned_m_s2: Vec3) -> None:
+        self.input.set(t_s, accel_ned_m_s2)
+
+    def on_sample(self, s: PositionSample, t_s: float, *, restart: bool) -> Vec3:
+        """Advance the observer to ``s``; returns the mean input it was given."""
+        obs = self.observer
+        u = self.input.take_mean(t_s)
+        prev, self._prev = self._prev, s
+        if restart or prev is None:
+            obs.reset()
+            obs.initialize(s.pos_ned_m, s.vel_ned_m_s)
+            if self.reference is not None:
+                self._traj = anchored(self.reference, s.pos_ned_m, t_s)
+            return u
+        try:
+            obs.update((s.time_boot_ms - prev.time_boot_ms) * 1e-3, s.pos_ned_m, s.vel_ned_m_s, u)
+        except ValueError:  # non-finite input: restart from this sample rather than stop
+            self.observer_errors += 1
+            obs.reset()
+            obs.initialize(s.pos_ned_m, s.vel_ned_m_s)
+        return u
+
+    @property
+    def sigma_m_s2(self) -> Vec3:
+        return self.observer.sigma_m_s2
+
+    def command(self, s: PositionSample, t_s: float) -> list[float]:
+        """``ref_pos``, the saturated force, thrust and tilt for ``s`` (REFERENCE_COLUMNS)."""
+        assert self._traj is not None and self.controller is not None and self.limits is not None
+        ref = self._traj.sample(t_s)
+        f = saturate_force(
+            self.controller.force_ned_n(s.pos_ned_m, s.vel_ned_m_s, ref, self.sigma_m_s2), self.limits
         )
+        q, thrust = attitude_thrust_from_force(f, ref.yaw_rad, self.model)
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, body_z_ned(q)[2]))))
+        return [*ref.pos_ned_m, *f, thrust, tilt]
+
+
+def gate_limits(cfg: Config) -> GateLimits:
+    """The plausibility gate's limits for the replay."""
+    r = cfg.replay
+    return GateLimits(
+        max_abs_pos_m=r.max_abs_pos_m,
+        max_abs_vel_m_s=r.max_abs_vel_m_s,
+        max_accel_m_s2=r.max_accel_m_s2,
+        gap_reset_s=r.gap_reset_s,
+        reboot_back_s=r.reboot_back_s,
     )
-    inp = _Input(model, cfg)
-    mass = cfg.vehicle.mass_kg
+
+
+def replay(
+    data: LogData, cfg: Config, sink: RowSink | None = None, progress: Callable[[int], None] | None = None
+) -> ReplayResult:
+    """Run the stages over a log (module docstring). Rows go to ``sink`` (default: kept in
+    memory as ``result.columns``); the caller commits or aborts the sink (the summary's status
+    says whether the log was usable). ``progress(samples_done)`` is called now and then."""
+    info, r = data.info, cfg.replay
+    hover, hover_src = hover_thrust_for(info, cfg)
+    mass = mass_for(info, cfg)
+    model = replay_thrust_model(info, cfg, hover, mass[0])
+    step = ObserverStep(cfg, model, build_trajectory(cfg) if r.reference else None)
+    gate = SampleGate(gate_limits(cfg))
+    inp = LoggedInput(model, r.thrust_assumption, r.attitude_timeout_s, r.thrust_timeout_s)
+    keep = sink is None
+    out: RowSink = ColumnSink() if sink is None else sink
     names = BASE_COLUMNS + (REFERENCE_COLUMNS if r.reference else [])
-    cols: dict[str, list[Any]] = {n: [] for n in names}
-    col = [cols[n] for n in names]
-    mode: ModeSample | None = None
+    out.open(names)
     clock = BootClock(round(r.reboot_back_s * 1000.0), round(r.max_time_jump_s * 1000.0))
-    time_jumps: Counter[str] = Counter()
-    segment = seg_start_ms = 0
-    prev: PositionSample | None = None
-    restarts: list[tuple[float, str]] = []
-    gaps: list[tuple[float, float]] = []
-    stat_rows: list[tuple[str, bool, Vec3]] = []
+    tally = Tally()
+    mode: ModeSample | None = None
+    mode_label, armed = "unknown", ""
     spans: list[tuple[float, str]] = []  # (elapsed_s, mode label) at each mode change
-    observer_errors = 0
-    outliers = time_outliers(data.samples, clock.back_ms)
-    for i, s in enumerate(data.samples):
-        if progress is not None and i & 4095 == 0:
-            progress(i)
-        t_ms = s.time_boot_ms
-        event = "jump" if i in outliers else clock.see(t_ms)
-        if event == "jump":
-            time_jumps[type(s).__name__] += 1
-            continue
-        if event == "reboot":
-            inp.forget_after(t_ms)
-        if isinstance(s, AttitudeSample):
-            inp.advance(t_ms)
-            inp.att = s
-            continue
-        if isinstance(s, ThrustSample):
-            if math.isfinite(s.thrust):
-                inp.advance(t_ms)
-                inp.thr = s
-            continue
-        if isinstance(s, ModeSample):
-            mode = s
-            label = modes.describe(info.vehicle_name, mode)
-            if not spans or spans[-1][1] != label:
-                spans.append((clock.elapsed_s(t_ms), label))
-            continue
-        verdict = gate.check(s)
-        if not verdict.accepted:
-            continue
-        elapsed_s = clock.elapsed_s(t_ms)
-        if verdict is Verdict.GAP and prev is not None:
-            gaps.append((round(elapsed_s, 3), (t_ms - prev.time_boot_ms) * 1e-3))
-        if verdict.restarts:
-            observer.reset()
-            observer.initialize(s.pos_ned_m, s.vel_ned_m_s)
-            inp.clear(t_ms)
-            segment += 1
-            seg_start_ms = t_ms
-            restarts.append((elapsed_s, verdict.value))
-            if trajectory is not None:
-                seg_traj = anchored(trajectory, s.pos_ned_m, t_ms * 1e-3)
-            accel, label = inp.current(t_ms)
-        else:
-            inp.advance(t_ms)
-            accel, label = inp.take_average(t_ms)
-            try:
-                observer.update((t_ms - prev.time_boot_ms) * 1e-3, s.pos_ned_m, s.vel_ned_m_s, accel)
-            except ValueError:  # non-finite input: restart from this sample rather than stop
-                observer_errors += 1
-                observer.reset()
-                observer.initialize(s.pos_ned_m, s.vel_ned_m_s)
+    segment = seg_start_ms = 0
+    prev_ms = 0
+    vehicle, warmup_s, reference = info.vehicle_name, r.warmup_s, r.reference
+    try:
+        for i, (s, outlier) in enumerate(flag_time_outliers(data.samples, clock.back_ms)):
+            if progress is not None and i & 4095 == 0:
+                progress(i)
+            t_ms = s.time_boot_ms
+            event = "jump" if outlier else clock.see(t_ms)
+            if event == "jump":
+                tally.time_jumps[type(s).__name__] += 1
+                continue
+            if event == "reboot":
+                inp.forget_after(t_ms)
+            kind = type(s)
+            if kind is AttitudeSample or kind is ThrustSample:
+                if kind is AttitudeSample:
+                    inp.att = s  # type: ignore[assignment]
+                elif math.isfinite(s.thrust):  # type: ignore[union-attr]
+                    inp.thr = s  # type: ignore[assignment]
+                else:
+                    continue
+                t_s = clock.elapsed_s(t_ms)
+                step.set_input(t_s, inp.update(t_ms, t_s)[0])
+                continue
+            if kind is ModeSample:
+                mode = s  # type: ignore[assignment]
+                mode_label = modes.describe(vehicle, mode)
+                armed = int(mode.armed)
+                if not spans or spans[-1][1] != mode_label:
+                    spans.append((clock.elapsed_s(t_ms), mode_label))
+                continue
+            verdict = gate.check(s)  # type: ignore[arg-type]
+            if not verdict.accepted:
+                continue
+            elapsed_s = clock.elapsed_s(t_ms)
+            restart = verdict.restarts
+            if restart:
+                if verdict.value == "gap" and tally.used:
+                    tally.gap(elapsed_s, (t_ms - prev_ms) * 1e-3)
+                segment += 1
                 seg_start_ms = t_ms
-        prev = s
-        sig = observer.sigma_m_s2
-        mode_label = modes.describe(info.vehicle_name, mode)
-        row: list[Any] = [
-            t_ms, t_ms * 1e-3, elapsed_s, clock.boot, segment, verdict.value,
-            *s.pos_ned_m, *s.vel_ned_m_s, *sig, mass * sig[0], mass * sig[1], mass * sig[2],
-            *observer.pos_residual_m, *observer.vel_residual_m_s, *accel, label,
-            mode_label, int(mode.armed) if mode is not None else "",
-        ]  # fmt: skip
-        if seg_traj is not None and controller is not None and limits is not None:
-            ref = seg_traj.sample(t_ms * 1e-3)
-            f = saturate_force(controller.force_ned_n(s.pos_ned_m, s.vel_ned_m_s, ref, sig), limits)
-            q, thrust = attitude_thrust_from_force(f, ref.yaw_rad, model)
-            tilt = math.degrees(math.acos(max(-1.0, min(1.0, body_z_ned(q)[2]))))
-            row += [*ref.pos_ned_m, *f, thrust, tilt]
-        for c, v in zip(col, row, strict=True):
-            c.append(v)
-        if (t_ms - seg_start_ms) * 1e-3 >= r.warmup_s:
-            stat_rows.append((mode_label, mode is not None and mode.armed, sig))
-    used = len(cols["time_boot_ms"])
+                tally.restarts.append((elapsed_s, verdict.value))
+                inp.restart(elapsed_s)
+                now, label = inp.update(t_ms, elapsed_s)
+                step.on_sample(s, elapsed_s, restart=True)  # type: ignore[arg-type]
+                accel = now
+            else:
+                errors = step.observer_errors
+                accel = step.on_sample(s, elapsed_s, restart=False)  # type: ignore[arg-type]
+                if step.observer_errors != errors:
+                    seg_start_ms = t_ms
+                now, label = inp.update(t_ms, elapsed_s)
+            step.set_input(elapsed_s, now)
+            prev_ms = t_ms
+            obs = step.observer
+            sig = obs.sigma_m_s2
+            m = mass[0]
+            row: list[Any] = [
+                t_ms, t_ms * 1e-3, elapsed_s, clock.boot, segment, verdict.value,
+                *s.pos_ned_m, *s.vel_ned_m_s, *sig, m * sig[0], m * sig[1], m * sig[2],  # type: ignore[union-attr]
+                *obs.pos_residual_m, *obs.vel_residual_m_s, *accel, label, mode_label, armed,
+            ]  # fmt: skip
+            if reference:
+                row += step.command(s, elapsed_s)  # type: ignore[arg-type]
+            out.add(row)
+            tally.row(t_ms, elapsed_s)
+            if (t_ms - seg_start_ms) * 1e-3 >= warmup_s:
+                tally.stats.add(mode_label, mode is not None and mode.armed, sig)
+    except BaseException:
+        out.abort()
+        raise
     rejected = {
         v.value: n for v, n in sorted(gate.counts.items(), key=lambda kv: kv[0].value) if not v.accepted
     }
-    rejected.update({f"reader_{k}": n for k, n in sorted(info.rejected.items())})
-    if time_jumps["PositionSample"]:
-        rejected["damaged_time"] = time_jumps["PositionSample"]
-    status, message = "ok", ""
-    if used < 2:
-        status = "no_position"
-        message = (
-            f"{info.path}: no usable position samples ({used} accepted; position messages in the log: "
-            f"{_position_count(info)}); nothing to replay"
-        )
-    summary: dict[str, Any] = {
-        "file": info.path,
-        "format": info.format,
-        "status": status,
-        "message": message,
-        "size_bytes": info.size_bytes,
-        "messages": info.messages,
-        "source": None if info.source is None else f"{info.source[0]}:{info.source[1]}",
-        "source_reason": info.source_reason,
-        "sources": info.sources,
-        "autopilot": info.autopilot,
-        "vehicle": info.vehicle_name,
-        "integrity": {
-            "issue_counts": dict(sorted(info.issue_counts.items())),
-            "issues": [
-                {"kind": x.kind, "offset": x.offset, "length": x.length, "detail": x.detail}
-                for x in info.issues
-            ],
-        },
-        "notes": list(info.notes),
-        "thrust": {
-            "source": info.thrust_source or None,
-            "meaning": info.thrust_meaning or None,
-            "hover_thrust": hover,
-            "hover_thrust_source": hover_src,
-            "assumption_when_missing": r.thrust_assumption,
-            "input_time_s": {k: round(v, 6) for k, v in sorted(inp.time_s.items())},
-            "no_thrust_in_log": not info.thrust_source,
-        },
-        "position_samples": {
-            "used": used,
-            "rejected": rejected,
-            "first_time_s": cols["time_s"][0] if used else None,
-            "last_time_s": cols["time_s"][-1] if used else None,
-            "span_s": round(cols["elapsed_s"][-1] - cols["elapsed_s"][0], 6) if used else 0.0,
-            "median_period_s": _median_period(cols["time_boot_ms"]),
-        },
-        "resets": {v: sum(1 for _, why in restarts if why == v) for v in ("first", "gap", "reboot")}
-        | {"observer_error": observer_errors},
-        "damaged_time_dropped": dict(sorted(time_jumps.items())),
-        "reboots": [{"at_elapsed_s": round(e, 3), "time_boot_ms": [a, b]} for e, a, b in clock.reboots],
-        "gaps": {
-            "count": len(gaps),
-            "max_s": max((g for _, g in gaps), default=0.0),
-            "first": [{"at_elapsed_s": a, "length_s": g} for a, g in gaps[:20]],
-        },
-        "disturbance": disturbance_stats(stat_rows, mass, r.warmup_s),
+    thrust = {
+        "source": info.thrust_source or None,
+        "meaning": info.thrust_meaning or None,
+        "hover_thrust": hover,
+        "hover_thrust_source": hover_src,
+        "assumption_when_missing": r.thrust_assumption,
+        "input_time_s": {k: round(v, 6) for k, v in sorted(inp.time_s.items())},
+        "no_thrust_in_log": not info.thrust_source,
     }
-    if info.vehicle_name in ("sub", "plane", "rover"):
-        summary["notes"].append(
-            f"the vehicle is an ArduPilot {info.vehicle_name}: the multirotor model (thrust along body -z "
-            "against gravity) does not describe it, so sigma^ is only the residual acceleration"
-        )
-    if not info.thrust_source:
-        summary["notes"].append(
-            f"no thrust in this log: the applied force is assumed ({r.thrust_assumption}; "
-            "see thrust.input_time_s)"
-        )
+    summary = build_summary(
+        info, tally, rejected, clock=clock, observer_errors=step.observer_errors, thrust=thrust, mass=mass,
+        warmup_s=warmup_s, position_messages=position_messages(),
+    )  # fmt: skip
     end_s = clock.elapsed_s(clock.max_ms) if clock.max_ms is not None else 0.0
     mode_spans = [(t, spans[k + 1][0] if k + 1 < len(spans) else end_s, m) for k, (t, m) in enumerate(spans)]
-    return ReplayResult(info, cols, summary, mode_spans, restarts, [e for e, _, _ in clock.reboots])
-
-
-def _position_count(info: LogInfo) -> int:
-    c = info.message_counts
-    return (
-        c.get("LOCAL_POSITION_NED", 0)
-        + c.get("XKF1", 0)
-        + c.get("NKF1", 0)
-        + c.get("vehicle_local_position", 0)
+    return ReplayResult(
+        info,
+        summary,
+        out.columns if keep else {},  # type: ignore[attr-defined]
+        mode_spans,
+        tally.restarts,
+        [e for e, _, _ in clock.reboots],
     )
-
-
-def _median_period(times_ms: list[int]) -> float | None:
-    d = sorted(b - a for a, b in zip(times_ms, times_ms[1:], strict=False) if b > a)
-    return d[len(d) // 2] * 1e-3 if d else None

@@ -1,4 +1,6 @@
-"""Replay outputs: ``<stem>.csv`` per log and ``summary.json`` for a whole run.
+"""Replay outputs, never half-written: each file is written to a temporary file in its folder and
+renamed over the target when complete (``os.replace`` is atomic on one file system), so a
+reader sees the previous file or the whole new one, never a part.
 
 Deterministic by construction: floats are written with ``repr`` (shortest round-trip form), rows
 in log order, JSON keys in a fixed order, nothing from the wall clock or the machine.
@@ -7,31 +9,77 @@ in log order, JSON keys in a fixed order, nothing from the wall clock or the mac
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from eso_offboard.replay.engine import ReplayResult
-
-SUMMARY_VERSION = 1
+SUMMARY_VERSION = 2
 
 
-def _cell(v: Any) -> str:
-    if isinstance(v, float):
-        return repr(v)
-    return str(v)
+class OutputError(OSError):
+    """An output file could not be written (full disk, permissions): names the file."""
 
 
-def write_csv(result: ReplayResult, path: Path) -> None:
-    """One row per accepted position sample; columns as :data:`~eso_offboard.replay.engine.BASE_COLUMNS`
-    (plus the reference columns with ``replay.reference``)."""
-    names = list(result.columns)
-    cols = [result.columns[n] for n in names]
-    rows = len(cols[0]) if cols else 0
-    with path.open("w", encoding="utf-8", newline="\n") as f:
-        f.write(",".join(names) + "\n")
-        for i in range(rows):
-            f.write(",".join(_cell(c[i]) for c in cols) + "\n")
+class AtomicFile:
+    """A text file at ``path`` that exists only once :meth:`commit` is called.
+
+    Written to ``.<name>.part`` beside it; :meth:`discard` (or a failed commit) removes the part.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.part = path.with_name(f".{path.name}.part")
+        try:
+            self._f = self.part.open("w", encoding="utf-8", newline="\n")
+        except OSError as exc:
+            raise OutputError(exc.errno, f"cannot write {path}: {exc.strerror}") from exc
+
+    def write(self, text: str) -> None:
+        try:
+            self._f.write(text)
+        except OSError as exc:
+            self.discard()
+            raise OutputError(exc.errno, f"cannot write {self.path}: {exc.strerror}") from exc
+        except BaseException:
+            self.discard()
+            raise
+
+    def commit(self) -> None:
+        try:
+            self._f.flush()
+            os.fsync(self._f.fileno())
+            self._f.close()
+            os.replace(self.part, self.path)
+        except OSError as exc:
+            self.discard()
+            raise OutputError(exc.errno, f"cannot write {self.path}: {exc.strerror}") from exc
+        except BaseException:
+            self.discard()
+            raise
+
+    def discard(self) -> None:
+        try:
+            self._f.close()
+        except OSError:
+            pass
+        self.part.unlink(missing_ok=True)
+
+
+def commit_bytes(path: Path, write: Any) -> None:
+    """Write a binary file through a temporary part: ``write(part_path)`` creates it."""
+    part = path.with_name(f".{path.name}.part")
+    try:
+        write(part)
+        with part.open("rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(part, path)
+    except OSError as exc:
+        part.unlink(missing_ok=True)
+        raise OutputError(exc.errno, f"cannot write {path}: {exc.strerror}") from exc
+    except BaseException:
+        part.unlink(missing_ok=True)
+        raise
 
 
 def unique_stems(paths: Sequence[str | Path]) -> list[str]:
@@ -47,5 +95,9 @@ def unique_stems(paths: Sequence[str | Path]) -> list[str]:
 
 
 def write_summary(logs: list[dict[str, Any]], replay_config: dict[str, Any], path: Path) -> None:
+    """``summary.json``, complete or not at all (raises ``OSError`` when it cannot be written)."""
     doc = {"version": SUMMARY_VERSION, "replay_config": replay_config, "logs": logs}
-    path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+    f = AtomicFile(path)
+    f.write(text)
+    f.commit()

@@ -8,6 +8,7 @@ timestamp or version metadata, so the same result gives the same bytes.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -16,6 +17,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from eso_offboard.replay.engine import AXES, ReplayResult
+from eso_offboard.replay.outputs import commit_bytes
 
 _AXIS_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 _MODE_COLOURS = ("#e8f1fb", "#fdf0e1", "#e9f6e8", "#f9e6e6", "#efe9f7", "#f5efe9", "#fbe9f5", "#eeeeee",
@@ -46,16 +48,20 @@ def _armed_range(values: list[list[float]], armed: list[object]) -> tuple[float,
     return lo - pad, hi + pad
 
 
-def write_png(result: ReplayResult, path: Path, title: str) -> None:
-    c = result.columns
+def write_png(
+    result: ReplayResult, path: Path, title: str, columns: Mapping[str, Sequence[float]] | None = None
+) -> None:
+    """Draw ``columns`` (default ``result.columns``: at least those of
+    :data:`~eso_offboard.replay.sinks.PLOT_COLUMNS`) to ``path``, through a temporary file."""
+    c = result.columns if columns is None else columns
     t, seg = c["elapsed_s"], c["segment"]
     fig = Figure(figsize=(12, 7), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
     ax_pos, ax_f = fig.subplots(2, 1, sharex=True)
     for k, a in enumerate(AXES):
         colour, label = _AXIS_COLOURS[k], a.upper()
-        ax_pos.plot(*_broken(t, c[f"pos_m_{a}"], seg), color=colour, lw=1.0, label=label)
-        ax_f.plot(*_broken(t, c[f"force_dist_n_{a}"], seg), color=colour, lw=1.0, label=label)
+        ax_pos.plot(*_broken(t, c[f"pos_{a}_m"], seg), color=colour, lw=1.0, label=label)
+        ax_f.plot(*_broken(t, c[f"force_dist_{a}_N"], seg), color=colour, lw=1.0, label=label)
     colours: dict[str, str] = {}
     for start, end, mode in result.mode_spans:
         if mode.endswith("(disarmed)") or mode == "unknown":
@@ -71,7 +77,7 @@ def write_png(result: ReplayResult, path: Path, title: str) -> None:
     for when in result.reboots:
         for ax in (ax_pos, ax_f):
             ax.axvline(when, color="tab:red", lw=1.5, zorder=1)
-    ylim = _armed_range([c[f"force_dist_n_{a}"] for a in AXES], c["armed"])
+    ylim = _armed_range([c[f"force_dist_{a}_N"] for a in AXES], c["armed"])
     ax_f.set_ylabel("disturbance force M sigma^ (N)" + ("\n(y range: armed samples)" if ylim else ""))
     if ylim is not None:
         ax_f.set_ylim(*ylim)
@@ -89,4 +95,4 @@ def write_png(result: ReplayResult, path: Path, title: str) -> None:
     legend = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "fontsize": 8, "title_fontsize": 8}
     ax_pos.legend(title="axis", **legend)
     ax_f.legend(handles=handles, title="flight mode", **legend)
-    fig.savefig(path, format="png", metadata={"Software": None})
+    commit_bytes(path, lambda part: fig.savefig(part, format="png", metadata={"Software": None}))

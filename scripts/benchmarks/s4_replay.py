@@ -7,7 +7,8 @@ truncated tail, ArduSub MAVLink 2), so the figure is reproducible from the repos
   the end (robust parsing: the files have bad-CRC frames), counting the complete messages;
 - replay: what ``eso-offboard replay --no-plot`` does per log: read (framing, CRC check of every
   frame, decoding the replay's message types), source selection, the gate and the Hölder ESO
-  over every position sample, the summary, and writing the CSV (to a temporary directory).
+  over every position sample, the summary, and writing the CSV (streamed to a temporary file
+  renamed when complete, in a temporary directory).
 
 messages/s = complete messages in the file / wall time (``time.perf_counter``). Runs alternate
 (baseline, replay, baseline, ...) and the medians are compared, so load on the shared machine
@@ -41,12 +42,13 @@ def _mavutil_pass(path: Path) -> int:
 def _replay_pass(path: Path, out: Path) -> int:
     from eso_offboard.config import load_config
     from eso_offboard.replay.engine import replay
-    from eso_offboard.replay.outputs import write_csv
     from eso_offboard.replay.readers import read_log
+    from eso_offboard.replay.sinks import CsvSink
 
     data = read_log(path)
-    result = replay(data, load_config(None))
-    write_csv(result, out / f"{path.stem}.csv")
+    sink = CsvSink(out / f"{path.stem}.csv")
+    replay(data, load_config(None), sink)
+    sink.close()
     return data.info.messages
 
 

@@ -9,6 +9,7 @@ use is counted in :class:`LogInfo` with its byte offset where the format has one
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample
@@ -70,7 +71,13 @@ class LogInfo:
 
 @dataclass(slots=True)
 class LogData:
-    """A reader's result: samples in log order (the order a live link would have seen them)."""
+    """A reader's result: samples in log order (the order a live link would have seen them).
+
+    ``samples`` may be a one-shot iterator that reads the file as it is consumed (the streaming
+    readers): ``info`` is complete only once it is exhausted (damage found while decoding,
+    counts). ``expected`` is an upper bound on the number of samples for progress, or None.
+    """
 
     info: LogInfo
-    samples: list[Sample]
+    samples: Iterable[Sample]
+    expected: int | None = None

@@ -21,7 +21,9 @@ Messages without ``time_boot_ms`` (HEARTBEAT, VFR_HUD) and messages from other s
 from __future__ import annotations
 
 import math
+from array import array
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -31,10 +33,19 @@ from eso_offboard.replay.readers.base import (
     AUTOPILOT_PX4,
     IntegrityIssue,
     LogData,
+    LogError,
     LogInfo,
     Sample,
 )
-from eso_offboard.replay.readers.tlog_framing import MSG_NAMES, MAVError, Record, decoder, frame_tlog
+from eso_offboard.replay.readers.tlog_framing import (
+    CHUNK_BYTES,
+    MAGIC_V1,
+    MAGIC_V2,
+    MSG_NAMES,
+    MAVError,
+    decoder,
+    iter_tlog,
+)
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample
 
 # message ids decoded by the replay
@@ -116,69 +127,95 @@ def _param_name(raw: Any) -> str:
     return str(raw).rstrip("\x00")
 
 
+# SET_ATTITUDE_TARGET payload: time_boot_ms, q[4], three rates, thrust (9 x 4 bytes), then
+# target_system; MAVLink 2 drops trailing zero bytes, so a short payload means target 0
+_SET_TARGET_SYSTEM_OFS = 36
+_PASS1_DECODED = frozenset((HEARTBEAT, PARAM_VALUE, SET_ATTITUDE_TARGET))
+_PAYLOAD_START = {MAGIC_V1: 6, MAGIC_V2: 10}
+
+
+def _target_system(frame: bytes) -> int:
+    plen, start = frame[1], _PAYLOAD_START[frame[0]]
+    return frame[start + _SET_TARGET_SYSTEM_OFS] if plen > _SET_TARGET_SYSTEM_OFS else 0
+
+
 def read_tlog(path: str | Path, sysid: int | None = None) -> LogData:
-    """Read a ``.tlog`` file completely (see the module docstring)."""
+    """Read a ``.tlog`` file in two streaming passes (see the module docstring).
+
+    The first pass frames the whole file (every frame CRC-checked, damage reported), counts
+    messages per source, decodes HEARTBEAT, PARAM_VALUE and SET_ATTITUDE_TARGET's target and
+    keeps the offset of each frame of a type the replay decodes (8 bytes each); the source,
+    parameters and thrust source are chosen from it. The returned samples are a generator: the
+    second pass reads those frames back in order, a window at a time, and decodes the chosen
+    source's.
+    """
     path = Path(path)
-    buf = path.read_bytes()
-    records, issues = frame_tlog(buf)
-    info = LogInfo(path=str(path), format="tlog", size_bytes=len(buf), messages=len(records))
-    for issue in issues:
-        info.add_issue(issue)
-
+    try:
+        size = path.stat().st_size
+        f = path.open("rb")
+    except OSError as exc:
+        raise LogError(f"{path}: cannot open ({exc.strerror})") from exc
+    info = LogInfo(path=str(path), format="tlog", size_bytes=size)
     mav = decoder()
-    counts: Counter[tuple[int, int]] = Counter()
-    types_by_source: dict[tuple[int, int], Counter[int]] = {}
+    by_type: Counter[tuple[int, int, int]] = Counter()  # (sysid, compid, msgid) -> frames
     heartbeats: dict[tuple[int, int], tuple[int, int]] = {}
+    params: dict[tuple[int, int], dict[str, float]] = {}
+    set_targets: Counter[int] = Counter()  # SET_ATTITUDE_TARGET frames by target_system
+    offsets = array("q")
+    decoded_types = _DECODED
+    with f:
+        for rec, frame in iter_tlog(f, info.add_issue, _PASS1_DECODED):
+            _, fs, fe, msgid, sysid_, compid = rec
+            by_type[sysid_, compid, msgid] += 1
+            if msgid not in decoded_types:
+                continue
+            offsets.append(fs)
+            if frame is None:
+                continue
+            if msgid == SET_ATTITUDE_TARGET:
+                set_targets[_target_system(frame)] += 1
+                continue
+            try:
+                msg = mav.decode(bytearray(frame))
+            except MAVError as exc:  # CRC-valid but undecodable (e.g. wrong length for the type)
+                info.add_issue(
+                    IntegrityIssue("bad_frame", rec[0], fe - rec[0], f"msgid {msgid}: {exc.message}")
+                )
+                continue
+            if msgid == HEARTBEAT:
+                heartbeats[sysid_, compid] = (msg.autopilot, msg.type)
+            else:
+                name = _param_name(msg.param_id)
+                if name in PARAMS_OF_INTEREST:
+                    params.setdefault((sysid_, compid), {})[name] = float(msg.param_value)
+    counts: Counter[tuple[int, int]] = Counter()
     position_counts: Counter[tuple[int, int]] = Counter()
-    decoded: list[tuple[Record, Any]] = []
-    for rec in records:
-        offset, fs, fe, msgid, sysid_, compid = rec
-        src = (sysid_, compid)
-        counts[src] += 1
-        types_by_source.setdefault(src, Counter())[msgid] += 1
-        if msgid not in _DECODED:
-            continue
-        try:
-            msg = mav.decode(bytearray(buf[fs:fe]))
-        except MAVError as exc:  # CRC-valid but undecodable (e.g. wrong length for the type)
-            info.add_issue(IntegrityIssue("bad_frame", offset, fe - offset, f"msgid {msgid}: {exc.message}"))
-            continue
-        decoded.append((rec, msg))
-        if msgid == HEARTBEAT:
-            heartbeats[src] = (msg.autopilot, msg.type)
-        elif msgid == LOCAL_POSITION_NED:
-            position_counts[src] += 1
-
+    for (s_, c_, m_), n in by_type.items():
+        counts[s_, c_] += n
+        if m_ == LOCAL_POSITION_NED:
+            position_counts[s_, c_] += n
+    info.messages = sum(counts.values())
     info.sources = {f"{s}:{c}": n for (s, c), n in sorted(counts.items())}
     source, info.source_reason = choose_source(heartbeats, counts, position_counts, sysid)
     info.source = source
     if source is None:
-        return LogData(info, [])
+        return LogData(info, iter(()), 0)
     if source in heartbeats:
         info.autopilot, info.vehicle_type = heartbeats[source]
     info.vehicle_name = vehicle_name(info.autopilot, info.vehicle_type)
-    info.message_counts = Counter(
-        {MSG_NAMES.get(m, f"MSG_{m}"): c for m, c in sorted(types_by_source.get(source, Counter()).items())}
-    )
-    samples = _samples(decoded, source, info)
-    return LogData(info, samples)
+    types = Counter({m_: n for (s_, c_, m_), n in by_type.items() if (s_, c_) == source})
+    info.message_counts = Counter({MSG_NAMES.get(m, f"MSG_{m}"): c for m, c in sorted(types.items())})
+    info.params = params.get(source, {})
+    plan = _plan(info, types, set_targets[source[0]])
+    return LogData(info, _samples(path, offsets, source, plan, mav, info), len(offsets))
 
 
-def _samples(decoded: list[tuple[Record, Any]], source: tuple[int, int], info: LogInfo) -> list[Sample]:
-    types = Counter(rec[3] for rec, _ in decoded if (rec[4], rec[5]) == source)
-    params: dict[str, float] = {}
-    for rec, msg in decoded:
-        if rec[3] == PARAM_VALUE and (rec[4], rec[5]) == source:
-            name = _param_name(msg.param_id)
-            if name in PARAMS_OF_INTEREST:
-                params[name] = float(msg.param_value)
-    info.params = params
+def _plan(info: LogInfo, types: Counter[int], set_targets: int) -> tuple[bool, int | None]:
+    """(attitude from ATTITUDE_QUATERNION?, message id the thrust comes from); fills ``info``."""
+    params = info.params
     use_quat = types[ATTITUDE_QUATERNION] > 0
     ardupilot = info.autopilot == AUTOPILOT_ARDUPILOT
     guided_throttle = ardupilot and int(params.get("GUID_OPTIONS", 0)) & 8 != 0
-    set_targets = sum(
-        1 for rec, m in decoded if rec[3] == SET_ATTITUDE_TARGET and m.target_system == source[0]
-    )
     thrust_id: int | None = None
     if types[ATTITUDE_TARGET] and (not ardupilot or guided_throttle):
         thrust_id, info.thrust_source = ATTITUDE_TARGET, "ATTITUDE_TARGET.thrust"
@@ -198,43 +235,84 @@ def _samples(decoded: list[tuple[Record, Any]], source: tuple[int, int], info: L
         info.thrust_meaning = "normalized"
         if thrust_id != VFR_HUD and ardupilot and params.get("ATC_ANGLE_BOOST", 1.0) != 0.0:
             info.thrust_meaning = "normalized_angle_boost"  # ArduPilot divides it by cos(tilt)
+    return use_quat, thrust_id
 
-    out: list[Sample] = []
+
+def _frames(path: Path, offsets: array[int]) -> Iterator[tuple[int, int, int, int, bytes]]:
+    """The frames starting at ``offsets`` (ascending, each a complete CRC-valid frame), read a
+    window at a time: (offset, msgid, sysid, compid, frame)."""
+    with path.open("rb") as f:
+        buf, base, n = b"", 0, 0
+        for fs in offsets:
+            p = fs - base
+            if p + _MAX_FRAME > n:
+                f.seek(fs)
+                buf, base, p = f.read(CHUNK_BYTES), fs, 0
+                n = len(buf)
+            if buf[p] == MAGIC_V2:
+                end = p + 12 + buf[p + 1] + (13 if buf[p + 2] & 1 else 0)
+                yield (
+                    fs,
+                    buf[p + 7] | (buf[p + 8] << 8) | (buf[p + 9] << 16),
+                    buf[p + 5],
+                    buf[p + 6],
+                    buf[p:end],
+                )
+            else:
+                yield fs, buf[p + 5], buf[p + 3], buf[p + 4], buf[p : p + 8 + buf[p + 1]]
+
+
+_MAX_FRAME = 12 + 255 + 13
+
+
+def _samples(
+    path: Path,
+    offsets: array[int],
+    source: tuple[int, int],
+    plan: tuple[bool, int | None],
+    mav: Any,
+    info: LogInfo,
+) -> Iterator[Sample]:
+    use_quat, thrust_id = plan
     last_t = -1  # last time_boot_ms from the autopilot
     last_mode: tuple[int, int, int, int] | None = None
-    sysid = source[0]
-    for rec, m in decoded:
-        msgid, src = rec[3], (rec[4], rec[5])
-        if src == source:
+    sysid, compid = source
+    for fs, msgid, s_, c_, frame in _frames(path, offsets):
+        own = s_ == sysid and c_ == compid
+        if not own and not (msgid == thrust_id == SET_ATTITUDE_TARGET):
+            continue
+        try:
+            m = mav.decode(bytearray(frame))
+        except MAVError as exc:  # CRC-valid but undecodable (e.g. wrong length for the type)
+            if msgid not in (HEARTBEAT, PARAM_VALUE):  # (those were reported by the first pass)
+                info.add_issue(
+                    IntegrityIssue("bad_frame", fs - 8, len(frame) + 8, f"msgid {msgid}: {exc.message}")
+                )
+            continue
+        if own:
             t = getattr(m, "time_boot_ms", None)
             if t is not None:
                 if last_t < 0 and last_mode is not None:  # a heartbeat came before any clock
-                    out.append(ModeSample(int(t), *last_mode))
+                    yield ModeSample(int(t), *last_mode)
                 last_t = int(t)
             if msgid == LOCAL_POSITION_NED:
-                out.append(PositionSample(last_t, (m.x, m.y, m.z), (m.vx, m.vy, m.vz)))
+                yield PositionSample(last_t, (m.x, m.y, m.z), (m.vx, m.vy, m.vz))
             elif msgid == ATTITUDE_QUATERNION and use_quat:
                 q = normalized((m.q1, m.q2, m.q3, m.q4))
                 if q is not None:
-                    out.append(AttitudeSample(last_t, q))
+                    yield AttitudeSample(last_t, q)
             elif msgid == ATTITUDE and not use_quat:
                 if math.isfinite(m.roll) and math.isfinite(m.pitch) and math.isfinite(m.yaw):
-                    out.append(AttitudeSample(last_t, quat_from_euler(m.roll, m.pitch, m.yaw)))
+                    yield AttitudeSample(last_t, quat_from_euler(m.roll, m.pitch, m.yaw))
             elif msgid == HEARTBEAT:
                 mode = (m.autopilot, m.base_mode, m.custom_mode, m.system_status)
                 if mode != last_mode:
                     if last_t >= 0:
-                        out.append(ModeSample(last_t, *mode))
+                        yield ModeSample(last_t, *mode)
                     last_mode = mode
             elif msgid == thrust_id == ATTITUDE_TARGET and not m.type_mask & IGNORE_THRUST:
-                out.append(ThrustSample(last_t, float(m.thrust), normalized(tuple(m.q))))
+                yield ThrustSample(last_t, float(m.thrust), normalized(tuple(m.q)))
             elif msgid == thrust_id == VFR_HUD and last_t >= 0:
-                out.append(ThrustSample(last_t, m.throttle / 100.0, None))
-        elif (
-            msgid == thrust_id == SET_ATTITUDE_TARGET
-            and m.target_system == sysid
-            and not m.type_mask & IGNORE_THRUST
-            and last_t >= 0
-        ):
-            out.append(ThrustSample(last_t, float(m.thrust), normalized(tuple(m.q))))
-    return out
+                yield ThrustSample(last_t, m.throttle / 100.0, None)
+        elif m.target_system == sysid and not m.type_mask & IGNORE_THRUST and last_t >= 0:
+            yield ThrustSample(last_t, float(m.thrust), normalized(tuple(m.q)))

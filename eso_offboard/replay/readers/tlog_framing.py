@@ -25,7 +25,10 @@ byte offset):
 
 from __future__ import annotations
 
+import io
 import os
+from collections.abc import Callable, Iterator
+from typing import BinaryIO
 
 os.environ["MAVLINK20"] = "1"  # before the first pymavlink import: parse MAVLink 1 and 2
 
@@ -118,21 +121,6 @@ def _plausible_header(buf: bytes, p: int, n: int, last_ts_us: int | None) -> boo
     return _check(buf, p, n)[0] == _OK
 
 
-def _find_valid(buf: bytes, start: int, n: int) -> int | None:
-    """Offset of the first record at or after ``start`` whose frame is CRC-valid, or None."""
-    s = start + _TS_LEN
-    while s < n:
-        a = buf.find(b"\xfe", s)
-        b = buf.find(b"\xfd", s)
-        if a < 0 and b < 0:
-            return None
-        c = b if a < 0 else a if b < 0 else min(a, b)
-        if _check(buf, c - _TS_LEN, n)[0] == _OK:
-            return c - _TS_LEN
-        s = c + 1
-    return None
-
-
 _DETAIL = {
     _BAD_CRC: "bad CRC",
     _UNKNOWN: "message id unknown to the dialect (CRC not checkable)",
@@ -140,40 +128,132 @@ _DETAIL = {
 }
 _KIND = {_BAD_CRC: "bad_crc", _UNKNOWN: "unknown_msgid", _BAD_FLAGS: "bad_frame"}
 
+# Every decision at offset p reads at most two records ahead (2 x 288 bytes): with this much
+# data past p in the window (or the file's end in it) the answer is the one on the whole file.
+_MARGIN = 1024
+CHUNK_BYTES = 1 << 20
 
-def frame_tlog(buf: bytes) -> tuple[list[Record], list[IntegrityIssue]]:
-    """Split a whole ``.tlog`` into CRC-valid records; report everything else with its offset."""
+
+class _Window:
+    """A sliding window over a binary stream: ``buf`` holds file bytes from offset ``base``."""
+
+    __slots__ = ("f", "buf", "base", "eof", "chunk")
+
+    def __init__(self, f: BinaryIO, chunk: int) -> None:
+        self.f, self.chunk = f, max(chunk, 4 * _MARGIN)
+        self.buf = b""
+        self.base = 0
+        self.eof = False
+
+    def refill(self, keep_from: int) -> int:
+        """Drop the bytes before relative offset ``keep_from``, read the next chunk; returns
+        the shift of relative offsets (subtract it from offsets into the old buffer)."""
+        parts, got = [], 0
+        while got < self.chunk:
+            part = self.f.read(self.chunk - got)
+            if not part:
+                self.eof = True
+                break
+            parts.append(part)
+            got += len(part)
+        data = b"".join(parts)
+        self.buf = self.buf[keep_from:] + data
+        self.base += keep_from
+        return keep_from
+
+
+def iter_tlog(
+    f: BinaryIO,
+    on_issue: Callable[[IntegrityIssue], None],
+    want: frozenset[int] | None = None,
+    chunk: int = CHUNK_BYTES,
+) -> Iterator[tuple[Record, bytes | None]]:
+    """Split a ``.tlog`` stream into CRC-valid records, reading ``chunk`` bytes at a time.
+
+    Yields ``(record, frame)`` in file order, ``frame`` the raw MAVLink frame for message ids in
+    ``want`` (None otherwise); every damaged part goes to ``on_issue`` with its byte offset.
+    Memory is the window (``chunk`` plus two records), whatever the file size: a stretch of
+    garbage is scanned through, not held.
+    """
+    w = _Window(f, chunk)
+    w.refill(0)
+    buf, base = w.buf, w.base
     n = len(buf)
-    records: list[Record] = []
-    issues: list[IntegrityIssue] = []
-    append = records.append
     last_ts: int | None = None
     p = 0
-    while p < n:
+    while True:
+        if n - p < _MARGIN and not w.eof:
+            w.refill(p)
+            buf, base, p = w.buf, w.base, 0
+            n = len(buf)
+        if p >= n:
+            return
         status, end, msgid, sysid, compid = _check(buf, p, n)
         if status == _OK:
-            append((p, p + _TS_LEN, end, msgid, sysid, compid))
+            yield (
+                (base + p, base + p + _TS_LEN, base + end, msgid, sysid, compid),
+                buf[p + _TS_LEN : end] if want is not None and msgid in want else None,
+            )
             last_ts = _timestamp_us(buf, p)
             p = end
             continue
         if status in _DETAIL and _plausible_header(buf, end, n, last_ts):
-            issues.append(
+            on_issue(
                 IntegrityIssue(
-                    _KIND[status], p, end - p, f"{_DETAIL[status]}: msgid {msgid} from {sysid}:{compid}"
+                    _KIND[status],
+                    base + p,
+                    end - p,
+                    f"{_DETAIL[status]}: msgid {msgid} from {sysid}:{compid}",
                 )
             )
             p = end
             continue
-        q = _find_valid(buf, p + 1, n)
+        start = base + p
+        need = f"needs {end - p} bytes" if end > n else "header incomplete"
+        q = _find_valid(w, p + 1)
+        buf, base = w.buf, w.base
+        n = len(buf)
         if q is None:
+            size = base + n
             if status == _SHORT:
-                need = f"needs {end - p} bytes" if end > n else "header incomplete"
-                issues.append(IntegrityIssue("truncated", p, n - p, f"last record cut off ({need})"))
+                on_issue(IntegrityIssue("truncated", start, size - start, f"last record cut off ({need})"))
             else:
-                issues.append(IntegrityIssue("garbage", p, n - p, "no valid MAVLink record up to the end"))
-            break
-        issues.append(IntegrityIssue("garbage", p, q - p, f"skipped to the next valid record at {q}"))
-        p = q
+                on_issue(
+                    IntegrityIssue("garbage", start, size - start, "no valid MAVLink record up to the end")
+                )
+            return
+        on_issue(IntegrityIssue("garbage", start, q - start, f"skipped to the next valid record at {q}"))
+        p = q - base
+
+
+def _find_valid(w: _Window, start: int) -> int | None:
+    """File offset of the first record at or after relative offset ``start`` whose frame is
+    CRC-valid, or None; slides the window forward (keeping the record it finds in it)."""
+    s = start + _TS_LEN
+    while True:
+        buf = w.buf
+        n = len(buf)
+        limit = n if w.eof else n - _MARGIN
+        while s < limit:
+            a = buf.find(b"\xfe", s, limit)
+            b = buf.find(b"\xfd", s, limit)
+            if a < 0 and b < 0:
+                s = limit
+                break
+            c = b if a < 0 else a if b < 0 else min(a, b)
+            if _check(buf, c - _TS_LEN, n)[0] == _OK:
+                return w.base + c - _TS_LEN
+            s = c + 1
+        if w.eof:
+            return None
+        s -= w.refill(s - _TS_LEN)
+
+
+def frame_tlog(buf: bytes) -> tuple[list[Record], list[IntegrityIssue]]:
+    """Split a whole ``.tlog`` held in memory into CRC-valid records and the damage (the same
+    framing as :func:`iter_tlog`, which it runs over the bytes)."""
+    issues: list[IntegrityIssue] = []
+    records = [rec for rec, _ in iter_tlog(io.BytesIO(buf), issues.append, None, chunk=max(len(buf), 1))]
     return records, issues
 
 
