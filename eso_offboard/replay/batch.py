@@ -71,7 +71,14 @@ def replay_file(
     try:
         data = read_log(path, sysid)
     except LogError as exc:
-        return {"file": path, "status": STATUS_UNREADABLE, "exit_status": 4, "message": str(exc)}
+        out = {"file": path, "status": STATUS_UNREADABLE, "exit_status": 4, "message": str(exc)}
+        if exc.damage is not None:
+            d = exc.damage
+            out["integrity"] = {
+                "issue_counts": {d.kind: 1},
+                "issues": [{"kind": d.kind, "offset": d.offset, "length": d.length, "detail": d.detail}],
+            }
+        return out
     csv = CsvSink(out_dir / f"{stem}.csv")
     plots = PlotSink() if plot else None
     sink = TeeSink(csv, plots) if plots is not None else csv

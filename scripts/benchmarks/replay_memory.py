@@ -3,8 +3,8 @@
 The logs are made from the test cuts (:mod:`synth_logs`). Each is replayed by the real command
 (``eso-offboard replay FILE --out DIR``, CSV and PNG) in a fresh subprocess, which reports its own
 peak resident set (``resource.getrusage(RUSAGE_SELF).ru_maxrss``) and the wall time. A baseline in
-the same run: the peak of ``replay --help`` (the interpreter and the command's parser). The target is a peak of at most 150 MB for
-the 44 MB tlog (``--quick``: 11 MB logs).
+the same run: the peak of ``replay --help`` (the interpreter and the command's parser). The
+target is a peak of at most 150 MB for the 44 MB tlog (``--quick``: 11 MB logs).
 """
 
 from __future__ import annotations

@@ -21,10 +21,6 @@ AUTOPILOT_ARDUPILOT = 3
 AUTOPILOT_PX4 = 12
 
 
-class LogError(Exception):
-    """The file cannot be read as a log at all (missing, empty, wrong format)."""
-
-
 @dataclass(frozen=True, slots=True)
 class IntegrityIssue:
     """A damaged part of a log: ``kind`` is ``bad_crc``, ``garbage``, ``truncated``,
@@ -35,6 +31,15 @@ class IntegrityIssue:
     offset: int
     length: int
     detail: str
+
+
+class LogError(Exception):
+    """The file cannot be read as a log at all (missing, empty, wrong format); ``damage`` is the
+    part found damaged, where there is one (a file of no recognisable content)."""
+
+    def __init__(self, message: str, damage: IntegrityIssue | None = None) -> None:
+        super().__init__(message)
+        self.damage = damage
 
 
 @dataclass(slots=True)

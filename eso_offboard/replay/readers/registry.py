@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from eso_offboard.replay.readers.base import LogData, LogError
+from eso_offboard.replay.readers.base import IntegrityIssue, LogData, LogError
 
 HEAD_BYTES = 64 * 1024  # how much of the start of a file the content tests look at
 
@@ -113,7 +113,9 @@ def detect(path: str | Path) -> ReaderSpec:
             return spec
     if weak:
         return weak[0]
+    size = path.stat().st_size
     raise LogError(
         f"{path}: no MAVLink tlog, DataFlash or ULog content in its first {len(head)} bytes "
-        f"(starts {head[:8]!r}); not a log, or damaged beyond recognition"
+        f"(starts {head[:8]!r}); not a log, or damaged beyond recognition",
+        IntegrityIssue("garbage", 0, size, f"no log framing in the first {len(head)} bytes"),
     )

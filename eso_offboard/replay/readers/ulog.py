@@ -12,16 +12,24 @@ Samples (ULog ``timestamp`` is microseconds since boot, converted to ``time_boot
 
 The hover thrust comes from the log too: the median of ``hover_thrust_estimate`` where valid,
 else the ``MPC_THR_HOVER`` parameter. All topics are merged in time order (ties: topic order
-above, then publication order), so the engine sees them as the live link would.
+above, then publication order), so the engine sees them as the live link would: each topic is
+put in time order by an index array and the topics are merged lazily, so the samples are a
+generator over pyulog's arrays. pyulog holds the selected topics in memory (their raw bytes
+while parsing, then numpy arrays: about twice their size in the file, the other topics not at
+all); that is the reader's memory, not the whole file.
 """
 
 from __future__ import annotations
 
+import heapq
 import math
 import statistics
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from eso_offboard.core.attitude import normalized
 from eso_offboard.replay.modes import CUSTOM_MODE_ENABLED, SAFETY_ARMED, px4_custom_mode_from_nav_state
@@ -63,29 +71,23 @@ def read_ulog(path: str | Path) -> LogData:
         if valid:
             info.params["hover_thrust_estimate"] = statistics.median(valid)
 
-    keyed: list[tuple[int, int, int, Sample]] = []
     counts: Counter[str] = Counter()
+    streams: list[Iterator[tuple[int, int, int, Sample]]] = []
     lp = _topic(ulog, "vehicle_local_position")
     if lp is not None:
+        counts["vehicle_local_position"] = len(lp["timestamp"])
         flags = [lp[k] for k in ("xy_valid", "z_valid", "v_xy_valid", "v_z_valid") if k in lp]
-        for i, t in enumerate(lp["timestamp"]):
-            counts["vehicle_local_position"] += 1
-            if not all(f[i] for f in flags):
-                info.rejected["position_marked_invalid"] += 1
-                continue
-            s = PositionSample(
-                int(t) // 1000,
-                (float(lp["x"][i]), float(lp["y"][i]), float(lp["z"][i])),
-                (float(lp["vx"][i]), float(lp["vy"][i]), float(lp["vz"][i])),
-            )
-            keyed.append((int(t), 0, i, s))
+        valid = np.ones(len(lp["timestamp"]), dtype=bool)
+        for f in flags:
+            valid &= f.astype(bool)
+        invalid = int((~valid).sum())
+        if invalid:
+            info.rejected["position_marked_invalid"] += invalid
+        streams.append(_positions(lp, valid))
     att = _topic(ulog, "vehicle_attitude")
     if att is not None:
-        for i, t in enumerate(att["timestamp"]):
-            counts["vehicle_attitude"] += 1
-            q = normalized(tuple(float(att[f"q[{k}]"][i]) for k in range(4)))
-            if q is not None:
-                keyed.append((int(t), 1, i, AttitudeSample(int(t) // 1000, q)))
+        counts["vehicle_attitude"] = len(att["timestamp"])
+        streams.append(_attitudes(att))
     thr = _topic(ulog, "vehicle_thrust_setpoint")
     field = "xyz[2]"
     if thr is not None:
@@ -98,21 +100,56 @@ def read_ulog(path: str | Path) -> LogData:
             thr = None
     if thr is not None:
         info.thrust_meaning = "normalized"
-        for i, t in enumerate(thr["timestamp"]):
-            counts["thrust"] += 1
-            v = -float(thr[field][i])
-            if math.isfinite(v):
-                keyed.append((int(t), 2, i, ThrustSample(int(t) // 1000, v, None)))
+        counts["thrust"] = len(thr["timestamp"])
+        streams.append(_thrusts(thr, field))
     st = _topic(ulog, "vehicle_status")
     if st is not None:
-        for i, t in enumerate(st["timestamp"]):
-            counts["vehicle_status"] += 1
-            custom = px4_custom_mode_from_nav_state(int(st["nav_state"][i]))
-            armed = int(st["arming_state"][i]) == _ARMING_STATE_ARMED
-            base = CUSTOM_MODE_ENABLED | (SAFETY_ARMED if armed else 0)
-            s = ModeSample(int(t) // 1000, AUTOPILOT_PX4, base, custom if custom is not None else 0, 0)
-            keyed.append((int(t), 3, i, s))
-    keyed.sort(key=lambda k: k[:3])
+        counts["vehicle_status"] = len(st["timestamp"])
+        streams.append(_modes(st))
     info.message_counts = counts
     info.messages = sum(counts.values())
-    return LogData(info, [k[3] for k in keyed])
+    merged = (k[3] for k in heapq.merge(*streams, key=lambda k: k[:3]))
+    return LogData(info, merged, info.messages)
+
+
+def _order(ts: np.ndarray) -> np.ndarray:
+    """Indices in time order (ties in publication order)."""
+    return np.argsort(ts, kind="stable")
+
+
+def _positions(lp: dict[str, Any], valid: np.ndarray) -> Iterator[tuple[int, int, int, Sample]]:
+    ts, x, y, z, vx, vy, vz = (lp[k] for k in ("timestamp", "x", "y", "z", "vx", "vy", "vz"))
+    for i in _order(ts).tolist():
+        if valid[i]:
+            t = int(ts[i])
+            pos = (float(x[i]), float(y[i]), float(z[i]))
+            yield t, 0, i, PositionSample(t // 1000, pos, (float(vx[i]), float(vy[i]), float(vz[i])))
+
+
+def _attitudes(att: dict[str, Any]) -> Iterator[tuple[int, int, int, Sample]]:
+    ts = att["timestamp"]
+    q = [att[f"q[{k}]"] for k in range(4)]
+    for i in _order(ts).tolist():
+        qi = normalized((float(q[0][i]), float(q[1][i]), float(q[2][i]), float(q[3][i])))
+        if qi is not None:
+            t = int(ts[i])
+            yield t, 1, i, AttitudeSample(t // 1000, qi)
+
+
+def _thrusts(thr: dict[str, Any], field: str) -> Iterator[tuple[int, int, int, Sample]]:
+    ts, v = thr["timestamp"], thr[field]
+    for i in _order(ts).tolist():
+        f = -float(v[i])
+        if math.isfinite(f):
+            t = int(ts[i])
+            yield t, 2, i, ThrustSample(t // 1000, f, None)
+
+
+def _modes(st: dict[str, Any]) -> Iterator[tuple[int, int, int, Sample]]:
+    ts, nav, arming = st["timestamp"], st["nav_state"], st["arming_state"]
+    for i in _order(ts).tolist():
+        t = int(ts[i])
+        custom = px4_custom_mode_from_nav_state(int(nav[i]))
+        armed = int(arming[i]) == _ARMING_STATE_ARMED
+        base = CUSTOM_MODE_ENABLED | (SAFETY_ARMED if armed else 0)
+        yield t, 3, i, ModeSample(t // 1000, AUTOPILOT_PX4, base, custom if custom is not None else 0, 0)
