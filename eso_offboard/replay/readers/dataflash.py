@@ -165,36 +165,44 @@ def _no_fd2() -> Iterator[None]:
 
 def _index_damage(reader: Any, info: LogInfo) -> None:
     """Bytes DFReader's index skipped (between the end of one message and the start of the
-    next, and after the last) as ``garbage`` (``truncated`` for a short tail) with offsets."""
-    lengths = np.zeros(256, dtype=np.int64)
-    for type_id, fmt in reader.formats.items():
-        if 0 <= type_id < 256:
-            lengths[type_id] = fmt.len
-    starts = [np.asarray(o, dtype=np.int64) for o in reader.offsets if len(o)]
-    if not starts:
+    next, and after the last) as ``garbage`` (``truncated`` for a short tail) with offsets.
+
+    The index is packed into one sorted array of ``offset << 8 | length`` (8 bytes a message)
+    and compared a slice at a time."""
+    n = sum(len(o) for o in reader.offsets)
+    if not n:
         info.add_issue(IntegrityIssue("garbage", 0, reader.data_len, "no DataFlash message in the file"))
         return
-    types = np.concatenate(
-        [np.full(len(o), t, dtype=np.int64) for t, o in enumerate(reader.offsets) if len(o)]
-    )
-    start = np.concatenate(starts)
-    order = np.argsort(start, kind="stable")
-    start, types = start[order], types[order]
-    end = start + lengths[types]
-    gap_from = np.concatenate(([0], end))
-    gap_to = np.concatenate((start, [reader.data_len]))
-    for a, b in zip(gap_from.tolist(), gap_to.tolist(), strict=True):
-        if b > a:
-            tail = b == reader.data_len
-            kind = "truncated" if tail and b - a < 528 else "garbage"
-            what = "skipped to the next message"
-            if tail:
-                what = (
-                    "a cut-off or padded last block" if kind == "truncated" else "none from here to the end"
-                )
-            info.add_issue(
-                IntegrityIssue(kind, a, b - a, f"{b - a} bytes without a DataFlash message: {what}")
-            )
+    key = np.empty(n, dtype=np.uint64)
+    at = 0
+    for type_id, offs in enumerate(reader.offsets):
+        if len(offs):
+            fmt = reader.formats.get(type_id)
+            key[at : at + len(offs)] = (np.asarray(offs, dtype=np.uint64) << 8) | (fmt.len if fmt else 0)
+            at += len(offs)
+    key.sort()
+    prev_end = 0
+    step = 1 << 18
+    for lo in range(0, n, step):
+        k = key[lo : lo + step]
+        start = (k >> 8).astype(np.int64)
+        end = start + (k & 0xFF).astype(np.int64)
+        before = np.concatenate(([prev_end], end[:-1]))
+        for i in np.flatnonzero(start > before).tolist():
+            _gap(info, int(before[i]), int(start[i]), reader.data_len)
+        prev_end = int(end[-1])
+    _gap(info, prev_end, reader.data_len, reader.data_len)
+
+
+def _gap(info: LogInfo, a: int, b: int, size: int) -> None:
+    if b <= a:
+        return
+    tail = b == size
+    kind = "truncated" if tail and b - a < 528 else "garbage"
+    what = "skipped to the next message"
+    if tail:
+        what = "a cut-off or padded last block" if kind == "truncated" else "none from here to the end"
+    info.add_issue(IntegrityIssue(kind, a, b - a, f"{b - a} bytes without a DataFlash message: {what}"))
 
 
 class _Quiet:
