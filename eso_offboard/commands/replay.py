@@ -55,7 +55,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("files", nargs="+", metavar="FILE", help="log files (.tlog, .bin, .ulg)")
+    p.add_argument(
+        "files", nargs="+", metavar="DIR_OR_FILE",
+        help="log files (format told by content), or folders: their .tlog/.bin/.ulg files, recursively",
+    )  # fmt: skip
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--config", metavar="YAML", help="configuration file (default: built-in defaults)")
     add_set_option(p, "replay.gap_reset_s=2")
@@ -67,6 +70,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--jobs", default="1", metavar="N", help="replay N logs in parallel, 1..256 (default 1)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
+    p.add_argument(
+        "--dataset", metavar="DIR",
+        help="also write one Parquet table over all logs, one partition per log (DIR/log_id=<stem>/)",
+    )  # fmt: skip
+    p.add_argument(
+        "--scheduler", metavar="tcp://HOST:PORT",
+        help="run one task per log on this Dask cluster (paths must be shared with the workers)",
+    )  # fmt: skip
     prog = p.add_mutually_exclusive_group()
     prog.add_argument("--progress", action="store_true", help="show progress bars (default: only on a TTY)")
     prog.add_argument("--no-progress", action="store_true", help="never show progress bars")
@@ -82,6 +93,22 @@ def _int_in(name: str, text: str, lo: int, hi: int) -> int:
     if not lo <= value <= hi:
         raise ValueError(f"{name} must be in {lo}..{hi}, not {value}")
     return value
+
+
+LOG_SUFFIXES = (".tlog", ".bin", ".ulg")
+
+
+def expand_inputs(items: list[str]) -> list[str]:
+    """Files as given; a folder becomes its ``.tlog``/``.bin``/``.ulg`` files (any case),
+    recursively, in sorted path order (a missing path stays, to be reported unreadable)."""
+    out: list[str] = []
+    for item in items:
+        p = Path(item)
+        if p.is_dir():
+            out += sorted(str(f) for f in p.rglob("*") if f.is_file() and f.suffix.lower() in LOG_SUFFIXES)
+        else:
+            out.append(item)
+    return out
 
 
 def _fmt_issues(s: dict[str, Any]) -> list[str]:
@@ -145,10 +172,38 @@ def _run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         print(f"eso-offboard replay: --out {out}: exists and is not a directory", file=sys.stderr)
         return EXIT_USAGE
+    dataset = None if args.dataset is None else Path(args.dataset)
+    if dataset is not None:
+        if dataset.exists() and not dataset.is_dir():
+            print(f"eso-offboard replay: --dataset {dataset}: exists and is not a directory", file=sys.stderr)
+            return EXIT_USAGE
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            print("eso-offboard replay: --dataset needs pyarrow (pip install pyarrow)", file=sys.stderr)
+            return EXIT_USAGE
+    if args.scheduler is not None:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            print(
+                "eso-offboard replay: --scheduler needs dask.distributed (pip install distributed)",
+                file=sys.stderr,
+            )
+            return EXIT_USAGE
+    files = expand_inputs(args.files)
+    if not files:
+        print("eso-offboard replay: no log files in " + ", ".join(args.files), file=sys.stderr)
+        return EXIT_UNREADABLE
     show = args.progress or (not args.no_progress and sys.stderr.isatty())
-    batch = replay_files(
-        args.files, out, cfg, sysid=sysid, jobs=jobs, plot=not args.no_plot, show_progress=show
-    )
+    try:
+        batch = replay_files(
+            files, out, cfg, sysid=sysid, jobs=jobs, plot=not args.no_plot, show_progress=show,
+            dataset=dataset, scheduler=args.scheduler,
+        )  # fmt: skip
+    except OSError as exc:  # the output folders themselves, or the cluster
+        print(f"eso-offboard replay: {exc}", file=sys.stderr)
+        return EXIT_ERROR
     summaries = batch.logs
     status = EXIT_OK
     for s in summaries:

@@ -49,29 +49,43 @@ def _drain(data: Any) -> None:
         pass
 
 
-def replay_file(
-    path: str,
-    out_dir: Path,
-    stem: str,
-    cfg: Config,
-    sysid: int | None = None,
-    plot: bool = True,
-    progress: Callable[[int, int | None], None] | None = None,
-) -> dict[str, Any]:
+@dataclass(frozen=True)
+class LogTask:
+    """One log's work: everything a worker (a process, or a Dask worker elsewhere) needs.
+
+    ``path`` is the log as the user named it (the summary shows it); ``read_path`` is where the
+    worker opens it (absolute for a remote cluster), ``out_dir`` and ``dataset`` likewise."""
+
+    path: str
+    stem: str
+    out_dir: str
+    cfg: Config
+    sysid: int | None = None
+    plot: bool = True
+    dataset: str | None = None
+    read_path: str | None = None
+
+
+def replay_file(task: LogTask, progress: Callable[[int, int | None], None] | None = None) -> dict[str, Any]:
     """Replay one log and write its outputs; returns its summary (``status`` says how it went,
     ``exit_status`` what it means for the command).
 
     ``progress(done, expected)`` is called as samples are processed. A log without usable
-    position gets a summary but no CSV or PNG; so does a log whose outputs cannot be written.
+    position gets a summary but no CSV, PNG or dataset partition; so does a log whose outputs
+    cannot be written (all of a log's outputs or none).
     """
-    from eso_offboard.replay.engine import replay
+    from eso_offboard.replay.engine import STATE_COLUMNS, mass_for, replay
     from eso_offboard.replay.readers import LogError, read_log
-    from eso_offboard.replay.sinks import CsvSink, PlotSink, TeeSink
+    from eso_offboard.replay.sinks import CsvSink, PlotSink, RowSink, TeeSink
 
+    path, stem, cfg = task.path, task.stem, task.cfg
+    read_path = task.read_path or path
+    out_dir = Path(task.out_dir)
     try:
-        data = read_log(path, sysid)
+        data = read_log(read_path, task.sysid)
     except LogError as exc:
-        out = {"file": path, "status": STATUS_UNREADABLE, "exit_status": 4, "message": str(exc)}
+        out = {"file": path, "status": STATUS_UNREADABLE, "exit_status": 4,
+               "message": str(exc).replace(read_path, path)}  # fmt: skip
         if exc.damage is not None:
             d = exc.damage
             out["integrity"] = {
@@ -79,9 +93,19 @@ def replay_file(
                 "issues": [{"kind": d.kind, "offset": d.offset, "length": d.length, "detail": d.detail}],
             }
         return out
-    csv = CsvSink(out_dir / f"{stem}.csv")
-    plots = PlotSink() if plot else None
-    sink = TeeSink(csv, plots) if plots is not None else csv
+    data.info.path = path
+    csv = CsvSink(out_dir / f"{stem}.csv", stop_at=STATE_COLUMNS[0])
+    plots = PlotSink() if task.plot else None
+    sinks: list[RowSink] = [csv] + ([plots] if plots is not None else [])
+    parquet = None
+    if task.dataset is not None:
+        from eso_offboard.replay.dataset import ParquetSink
+
+        info = data.info
+        constants = {"vehicle": info.vehicle_name, "format": info.format, "mass_kg": mass_for(info, cfg)[0]}
+        parquet = ParquetSink(Path(task.dataset), stem, constants)
+        sinks.append(parquet)
+    sink = TeeSink(*sinks)
     expected = data.expected
     try:
         result = replay(data, cfg, sink, None if progress is None else lambda i: progress(i, expected))
@@ -98,18 +122,26 @@ def replay_file(
             f"{path}: no complete {data.info.format} message in the file; not a log or all damaged"
         )
     elif result.usable:
+        written: list[Path] = []
         try:
-            sink.close()
+            csv.close()
+            written.append(csv.path)
             summary["outputs"]["csv"] = f"{stem}.csv"
             if plots is not None:
                 from eso_offboard.replay.plot import write_png
 
                 title = f"{Path(path).name}  ({summary['vehicle']}, {stem})"
                 write_png(result, out_dir / f"{stem}.png", title, plots.columns)
+                written.append(out_dir / f"{stem}.png")
                 summary["outputs"]["png"] = f"{stem}.png"
+            if parquet is not None:
+                parquet.close()
+                written.append(parquet.path)
+                summary["outputs"]["dataset"] = {"partition": f"log_id={stem}", "rows": parquet.rows}
         except OutputError as exc:
-            for name in summary["outputs"].values():  # all of a log's outputs or none
-                (out_dir / name).unlink(missing_ok=True)
+            sink.abort()
+            for p in written:  # all of a log's outputs or none
+                p.unlink(missing_ok=True)
             summary["outputs"] = {}
             summary["status"], summary["message"] = STATUS_UNWRITABLE, str(exc)
     else:
@@ -120,17 +152,15 @@ def replay_file(
     return summary
 
 
-def _worker(
-    args: tuple[str, Path, str, Config, int | None, bool],
-    progress: Callable[[int, int | None], None] | None = None,
-) -> dict[str, Any]:
-    path = args[0]
+def run_task(task: LogTask, progress: Callable[[int, int | None], None] | None = None) -> dict[str, Any]:
+    """:func:`replay_file`, with a bug on one log turned into that log's ``error`` status (the
+    others' results must not be lost). This is the unit of work sent to a worker."""
     try:
-        return replay_file(*args, progress=progress)
-    except Exception as exc:  # a bug on one log must not lose the others' results
-        log.exception("replaying %s failed", path)
+        return replay_file(task, progress=progress)
+    except Exception as exc:
+        log.exception("replaying %s failed", task.path)
         return {
-            "file": path,
+            "file": task.path,
             "status": STATUS_ERROR,
             "exit_status": 5,
             "message": f"{type(exc).__name__}: {exc}",
@@ -145,6 +175,28 @@ class BatchResult:
     summary_error: str = ""
 
 
+def make_tasks(
+    paths: Sequence[str],
+    out_dir: Path,
+    cfg: Config,
+    sysid: int | None = None,
+    plot: bool = True,
+    dataset: Path | None = None,
+    absolute: bool = False,
+) -> list[LogTask]:
+    """One task per log, stems made unique in input order; ``absolute``: paths for workers
+    that do not share this process's working directory."""
+
+    def where(p: Path | str) -> str:
+        return str(Path(p).resolve()) if absolute else str(p)
+
+    ds = None if dataset is None else where(dataset)
+    return [
+        LogTask(str(p), stem, where(out_dir), cfg, sysid, plot, ds, where(p) if absolute else None)
+        for p, stem in zip(paths, unique_stems(paths), strict=True)
+    ]
+
+
 def replay_files(
     paths: Sequence[str],
     out_dir: Path,
@@ -153,32 +205,44 @@ def replay_files(
     jobs: int = 1,
     plot: bool = True,
     show_progress: bool = False,
+    dataset: Path | None = None,
+    scheduler: str | None = None,
 ) -> BatchResult:
-    """Replay ``paths`` into ``out_dir`` (created), write ``summary.json``."""
+    """Replay ``paths`` into ``out_dir`` (created), write ``summary.json``.
+
+    ``jobs > 1`` runs the logs in a local pool of processes; ``scheduler`` (``tcp://host:port``)
+    sends one task per log to that Dask cluster (:mod:`eso_offboard.replay.distributed`). The
+    summaries come back in input order either way, so every output is the same.
+    """
     from tqdm import tqdm
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    stems = unique_stems(paths)
-    tasks = [(str(p), out_dir, s, cfg, sysid, plot) for p, s in zip(paths, stems, strict=True)]
+    if dataset is not None:
+        dataset.mkdir(parents=True, exist_ok=True)
+    tasks = make_tasks(paths, out_dir, cfg, sysid, plot, dataset, absolute=scheduler is not None)
     summaries: list[dict[str, Any]] = []
-    if jobs <= 1 or len(tasks) <= 1:
+    if scheduler is not None:
+        from eso_offboard.replay.distributed import run_on_cluster
+
+        summaries = run_on_cluster(tasks, scheduler, show_progress)
+    elif jobs <= 1 or len(tasks) <= 1:
         files_bar = tqdm(total=len(tasks), desc="logs", unit="log", file=sys.stderr,
                          disable=not show_progress or len(tasks) < 2)  # fmt: skip
         for task in tasks:
-            bar = tqdm(desc=task[2], unit="sample", file=sys.stderr, disable=not show_progress, leave=False)
+            bar = tqdm(desc=task.stem, unit="sample", file=sys.stderr, disable=not show_progress, leave=False)
 
             def progress(done: int, total: int | None, bar: Any = bar) -> None:
                 bar.total = total
                 bar.update(done - bar.n)
 
-            summaries.append(_worker(task, progress))
+            summaries.append(run_task(task, progress))
             bar.close()
             files_bar.update(1)
         files_bar.close()
     else:
         with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
             bar = tqdm(total=len(tasks), desc="logs", unit="log", file=sys.stderr, disable=not show_progress)
-            for summary in pool.map(_worker, tasks):
+            for summary in pool.map(run_task, tasks):
                 summaries.append(summary)
                 bar.update(1)
             bar.close()

@@ -32,7 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from eso_offboard.columns import NED, column, columns
+from eso_offboard.columns import NED, QUAT, column, columns
 from eso_offboard.config import Config
 from eso_offboard.core.saturation import saturate_force
 from eso_offboard.core.setpoint import ThrustModel, attitude_thrust_from_force, body_z_ned
@@ -72,6 +72,10 @@ BASE_COLUMNS = (
     + columns("accel_input", "m_s2") + ["input", "mode", "armed"]
 )  # fmt: skip
 REFERENCE_COLUMNS = columns("ref_pos", "m") + columns("cmd_force", "N") + ["cmd_thrust", "cmd_tilt_deg"]
+# after the CSV's columns, for sinks that want the state the input came from (the dataset): the
+# latest attitude (NED -> FRD, NaN without one) and logged thrust (normalised, NaN without one)
+STATE_COLUMNS = columns("q", axes=QUAT) + ["thrust"]
+_NO_Q = (math.nan,) * 4
 
 # parameters that give the vehicle's mass in kg, where a log has one (PX4 SIH_MASS: the
 # simulation-in-hardware airframe's mass); flight firmware logs carry none as a rule
@@ -202,7 +206,9 @@ def replay(
     data: LogData, cfg: Config, sink: RowSink | None = None, progress: Callable[[int], None] | None = None
 ) -> ReplayResult:
     """Run the stages over a log (module docstring). Rows go to ``sink`` (default: kept in
-    memory as ``result.columns``); the caller commits or aborts the sink (the summary's status
+    memory as ``result.columns``), with the columns :data:`BASE_COLUMNS`, then
+    :data:`REFERENCE_COLUMNS` with ``replay.reference``, then :data:`STATE_COLUMNS`; the
+    caller commits or aborts the sink (the summary's status
     says whether the log was usable). ``progress(samples_done)`` is called now and then."""
     info, r = data.info, cfg.replay
     hover, hover_src = hover_thrust_for(info, cfg)
@@ -213,7 +219,7 @@ def replay(
     inp = LoggedInput(model, r.thrust_assumption, r.attitude_timeout_s, r.thrust_timeout_s)
     keep = sink is None
     out: RowSink = ColumnSink() if sink is None else sink
-    names = BASE_COLUMNS + (REFERENCE_COLUMNS if r.reference else [])
+    names = BASE_COLUMNS + (REFERENCE_COLUMNS if r.reference else []) + STATE_COLUMNS
     out.open(names)
     clock = BootClock(round(r.reboot_back_s * 1000.0), round(r.max_time_jump_s * 1000.0))
     tally = Tally()
@@ -285,6 +291,9 @@ def replay(
             ]  # fmt: skip
             if reference:
                 row += step.command(s, elapsed_s)  # type: ignore[arg-type]
+            att, thr = inp.att, inp.thr
+            row += att.q_wxyz if att is not None else _NO_Q
+            row.append(thr.thrust if thr is not None else math.nan)
             out.add(row)
             tally.row(t_ms, elapsed_s)
             if (t_ms - seg_start_ms) * 1e-3 >= warmup_s:

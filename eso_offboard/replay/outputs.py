@@ -82,6 +82,17 @@ def commit_bytes(path: Path, write: Any) -> None:
         raise
 
 
+def commit_part(part: Path, path: Path) -> None:
+    """Make the complete temporary file ``part`` the file ``path`` (fsync, then rename)."""
+    try:
+        with part.open("rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(part, path)
+    except OSError as exc:
+        part.unlink(missing_ok=True)
+        raise OutputError(exc.errno, f"cannot write {path}: {exc.strerror}") from exc
+
+
 def unique_stems(paths: Sequence[str | Path]) -> list[str]:
     """Output stems for ``paths``: the file stem, with ``-2``, ``-3``, ... for repeats (in order)."""
     seen: dict[str, int] = {}

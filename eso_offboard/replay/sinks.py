@@ -55,22 +55,28 @@ def _cell(v: Any) -> str:
 
 
 class CsvSink:
-    """``path`` written through a temporary file in the same folder, renamed by :meth:`close`."""
+    """``path`` written through a temporary file in the same folder, renamed by :meth:`close`;
+    the columns up to (not including) ``stop_at`` (default: all)."""
 
     _FLUSH_ROWS = 2048
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, stop_at: str | None = None) -> None:
         self.path = path
+        self.stop_at = stop_at
+        self._n: int | None = None
         self._file: AtomicFile | None = None
         self._lines: list[str] = []
 
     def open(self, names: Sequence[str]) -> None:
+        names = list(names)
+        self._n = names.index(self.stop_at) if self.stop_at in names else None
         self._file = AtomicFile(self.path)
-        self._file.write(",".join(names) + "\n")
+        self._file.write(",".join(names[: self._n]) + "\n")
 
     def add(self, row: list[Any]) -> None:
         lines = self._lines
-        lines.append(",".join([repr(v) if type(v) is float else str(v) for v in row]) + "\n")
+        cells = row if self._n is None else row[: self._n]
+        lines.append(",".join([repr(v) if type(v) is float else str(v) for v in cells]) + "\n")
         if len(lines) >= self._FLUSH_ROWS:
             self._flush()
 

@@ -41,12 +41,12 @@ def _mavutil_pass(path: Path) -> int:
 
 def _replay_pass(path: Path, out: Path) -> int:
     from eso_offboard.config import load_config
-    from eso_offboard.replay.engine import replay
+    from eso_offboard.replay.engine import STATE_COLUMNS, replay
     from eso_offboard.replay.readers import read_log
     from eso_offboard.replay.sinks import CsvSink
 
     data = read_log(path)
-    sink = CsvSink(out / f"{path.stem}.csv")
+    sink = CsvSink(out / f"{path.stem}.csv", stop_at=STATE_COLUMNS[0])
     replay(data, load_config(None), sink)
     sink.close()
     return data.info.messages
