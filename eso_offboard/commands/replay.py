@@ -61,7 +61,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--config", metavar="YAML", help="configuration file (default: built-in defaults)")
-    add_set_option(p, "replay.gap_reset_s=2")
+    add_set_option(p, "gate.gap_reset_s=2")
     p.add_argument("--sysid", metavar="N", help="tlog: replay system N, 1..255 (default: auto-detect)")
     p.add_argument(
         "--reference",

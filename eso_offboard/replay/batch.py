@@ -248,7 +248,7 @@ def replay_files(
             bar.close()
     result = BatchResult(summaries)
     try:
-        write_summary(summaries, asdict(cfg.replay), out_dir / "summary.json")
+        write_summary(summaries, {**asdict(cfg.replay), "gate": asdict(cfg.gate)}, out_dir / "summary.json")
     except OSError as exc:
         result.summary_error = str(exc)
     return result

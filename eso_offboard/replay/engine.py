@@ -11,8 +11,9 @@ reader -> gate -> input -> observer step -> row sink, and a summary builder:
 - the *input* (:class:`~eso_offboard.replay.inputs.LoggedInput`) turns attitude and thrust
   samples into the applied acceleration ``tau/M``, handed to the observer step's input
   accumulator (eq. 8 takes its mean over each update interval);
-- the *observer step* (:class:`ObserverStep`) advances the ESO (eqs. 8-9) and, with
-  ``replay.reference``, computes the controller's open-loop command (eq. 23, saturated);
+- the *observer step* (:class:`ObserverStep`) is the core control loop with an external input:
+  it advances the ESO (eqs. 8-9) and, with ``replay.reference``, gives the controller's
+  open-loop command (eq. 23, saturated);
 - the *row sink* (:mod:`eso_offboard.replay.sinks`) takes one row per accepted sample;
 - the *summary* (:mod:`eso_offboard.replay.summary`) is built from counters kept on the way.
 
@@ -20,7 +21,7 @@ Everything runs on the log's own clock (``time_boot_ms``): no wall clock, one pa
 so the same input always gives the same output. Memory does not grow with the log except for
 the packed statistics (:mod:`eso_offboard.replay.stats`) and what a sink keeps.
 
-Restarts: the first accepted sample, a gap longer than ``replay.gap_reset_s`` and a reboot
+Restarts: the first accepted sample, a gap longer than ``gate.gap_reset_s`` and a reboot
 re-initialise the observer from the measurement; the disturbance statistics skip
 ``replay.warmup_s`` after each restart.
 """
@@ -34,17 +35,11 @@ from typing import Any
 
 from eso_offboard.columns import NED, QUAT, column, columns
 from eso_offboard.config import Config
-from eso_offboard.core.saturation import saturate_force
-from eso_offboard.core.setpoint import ThrustModel, attitude_thrust_from_force, body_z_ned
-from eso_offboard.core.trajectories import Trajectory, anchored
+from eso_offboard.core.loop import InputAccumulator, Observer, Setpoint
+from eso_offboard.core.setpoint import ThrustModel, body_z_ned
+from eso_offboard.core.trajectories import Trajectory
 from eso_offboard.core.vec3 import Vec3
-from eso_offboard.factory import (
-    build_controller,
-    build_limits,
-    build_observer,
-    build_thrust_model,
-    build_trajectory,
-)
+from eso_offboard.factory import build_loop, build_thrust_model, build_trajectory
 from eso_offboard.replay import modes
 from eso_offboard.replay.clock import BootClock, flag_time_outliers, time_outliers
 from eso_offboard.replay.inputs import LoggedInput
@@ -54,7 +49,6 @@ from eso_offboard.replay.sinks import ColumnSink, RowSink
 from eso_offboard.replay.summary import Tally, build_summary
 from eso_offboard.samples import (
     AttitudeSample,
-    GateLimits,
     ModeSample,
     PositionSample,
     SampleGate,
@@ -132,74 +126,57 @@ def replay_thrust_model(info: LogInfo, cfg: Config, hover: float, mass_kg: float
 
 
 class ObserverStep:
-    """The core loop's observer step as the replay drives it: the applied input set from the
-    log (``set_input``), one update per accepted sample (``on_sample``), restarts from the
-    measurement, and the open-loop command against ``trajectory`` anchored at each restart."""
+    """The core loop (:class:`~eso_offboard.core.loop.ControlLoop` with ``eso_input =
+    "external"``) as the replay drives it: the applied input set from the log
+    (:meth:`set_input`), one sample per accepted position (:meth:`on_sample`, restarting the ESO
+    from the measurement where the gate says so), and with a ``reference`` the loop's open-loop
+    command, the reference anchored where each segment starts. The mean input of each update is
+    kept alongside (the same :class:`~eso_offboard.core.loop.InputAccumulator`) for the rows."""
 
     def __init__(self, cfg: Config, model: ThrustModel, reference: Trajectory | None) -> None:
-        from eso_offboard.replay.accumulate import InputAccumulator
-
-        observer = build_observer(cfg)
-        if observer is None:
+        if cfg.observer.kind == "none":
             raise ValueError("observer.kind is 'none': the replay needs an observer (holder or linear)")
-        self.observer = observer
-        self.model = model
-        self.input = InputAccumulator()
+        loop_cfg = replace(cfg.loop, eso_input="external", predict=False, ramp_s=0.0)
+        self.loop = build_loop(replace(cfg, loop=loop_cfg), observe=True, thrust_model=model)
+        self.loop.trajectory = None  # no command unless asked (reference)
         self.reference = reference
-        self.controller = build_controller(cfg) if reference is not None else None
-        self.limits = build_limits(cfg, model) if reference is not None else None
-        self._traj: Trajectory | None = None
-        self._prev: PositionSample | None = None
-        self.observer_errors = 0
+        self.mean = InputAccumulator()
+        self.setpoint: Setpoint | None = None
+
+    @property
+    def observer(self) -> Observer:
+        obs = self.loop.observer
+        assert obs is not None
+        return obs
+
+    @property
+    def observer_errors(self) -> int:
+        return self.loop.observer_errors
 
     def set_input(self, t_s: float, accel_ned_m_s2: Vec3) -> None:
-        self.input.set(t_s, accel_ned_m_s2)
+        self.loop.set_input(t_s, accel_ned_m_s2)
+        self.mean.set(t_s, accel_ned_m_s2)
 
     def on_sample(self, s: PositionSample, t_s: float, *, restart: bool) -> Vec3:
-        """Advance the observer to ``s``; returns the mean input it was given."""
-        obs = self.observer
-        u = self.input.take_mean(t_s)
-        prev, self._prev = self._prev, s
-        if restart or prev is None:
-            obs.reset()
-            obs.initialize(s.pos_ned_m, s.vel_ned_m_s)
-            if self.reference is not None:
-                self._traj = anchored(self.reference, s.pos_ned_m, t_s)
-            return u
-        try:
-            obs.update((s.time_boot_ms - prev.time_boot_ms) * 1e-3, s.pos_ned_m, s.vel_ned_m_s, u)
-        except ValueError:  # non-finite input: restart from this sample rather than stop
-            self.observer_errors += 1
-            obs.reset()
-            obs.initialize(s.pos_ned_m, s.vel_ned_m_s)
+        """Advance the observer to ``s`` at ``t_s``; returns the mean input it was given."""
+        u = self.mean.take_mean(t_s)
+        if restart and self.reference is not None:
+            self.loop.track(self.reference, s.pos_ned_m, t_s, 0.0, ramp_s=0.0)
+        self.setpoint = self.loop.on_sample(s, t_s, restart=restart)
         return u
 
     @property
     def sigma_m_s2(self) -> Vec3:
-        return self.observer.sigma_m_s2
+        return self.loop.sigma_m_s2
 
-    def command(self, s: PositionSample, t_s: float) -> list[float]:
-        """``ref_pos``, the saturated force, thrust and tilt for ``s`` (REFERENCE_COLUMNS)."""
-        assert self._traj is not None and self.controller is not None and self.limits is not None
-        ref = self._traj.sample(t_s)
-        f = saturate_force(
-            self.controller.force_ned_n(s.pos_ned_m, s.vel_ned_m_s, ref, self.sigma_m_s2), self.limits
-        )
-        q, thrust = attitude_thrust_from_force(f, ref.yaw_rad, self.model)
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, body_z_ned(q)[2]))))
-        return [*ref.pos_ned_m, *f, thrust, tilt]
-
-
-def gate_limits(cfg: Config) -> GateLimits:
-    """The plausibility gate's limits for the replay."""
-    r = cfg.replay
-    return GateLimits(
-        max_abs_pos_m=r.max_abs_pos_m,
-        max_abs_vel_m_s=r.max_abs_vel_m_s,
-        max_accel_m_s2=r.max_accel_m_s2,
-        gap_reset_s=r.gap_reset_s,
-        reboot_back_s=r.reboot_back_s,
-    )
+    def command(self) -> list[Any]:
+        """``ref_pos``, the saturated force, thrust and tilt of the last sample's setpoint
+        (REFERENCE_COLUMNS; empty cells when the loop gave no valid setpoint)."""
+        sp = self.setpoint
+        if sp is None or not sp.valid or sp.ref is None:
+            return [""] * len(REFERENCE_COLUMNS)
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, body_z_ned(sp.q_wxyz)[2]))))
+        return [*sp.ref.pos_ned_m, *sp.force_sat_ned_n, sp.thrust, tilt]
 
 
 def replay(
@@ -215,13 +192,13 @@ def replay(
     mass = mass_for(info, cfg)
     model = replay_thrust_model(info, cfg, hover, mass[0])
     step = ObserverStep(cfg, model, build_trajectory(cfg) if r.reference else None)
-    gate = SampleGate(gate_limits(cfg))
+    gate = SampleGate(cfg.gate)
     inp = LoggedInput(model, r.thrust_assumption, r.attitude_timeout_s, r.thrust_timeout_s)
     keep = sink is None
     out: RowSink = ColumnSink() if sink is None else sink
     names = BASE_COLUMNS + (REFERENCE_COLUMNS if r.reference else []) + STATE_COLUMNS
     out.open(names)
-    clock = BootClock(round(r.reboot_back_s * 1000.0), round(r.max_time_jump_s * 1000.0))
+    clock = BootClock(round(cfg.gate.reboot_back_s * 1000.0), round(r.max_time_jump_s * 1000.0))
     tally = Tally()
     mode: ModeSample | None = None
     mode_label, armed = "unknown", ""
@@ -290,7 +267,7 @@ def replay(
                 *obs.pos_residual_m, *obs.vel_residual_m_s, *accel, label, mode_label, armed,
             ]  # fmt: skip
             if reference:
-                row += step.command(s, elapsed_s)  # type: ignore[arg-type]
+                row += step.command()
             att, thr = inp.att, inp.thr
             row += att.q_wxyz if att is not None else _NO_Q
             row.append(thr.thrust if thr is not None else math.nan)

@@ -21,6 +21,7 @@ Messages without ``time_boot_ms`` (HEARTBEAT, VFR_HUD) and messages from other s
 from __future__ import annotations
 
 import math
+import struct
 from array import array
 from collections import Counter
 from collections.abc import Iterator
@@ -41,6 +42,7 @@ from eso_offboard.replay.readers.tlog_framing import (
     CHUNK_BYTES,
     MAGIC_V1,
     MAGIC_V2,
+    MAVLINK_MAP,
     MSG_NAMES,
     MAVError,
     decoder,
@@ -127,23 +129,15 @@ def _param_name(raw: Any) -> str:
     return str(raw).rstrip("\x00")
 
 
-# SET_ATTITUDE_TARGET payload: time_boot_ms, q[4], three rates, thrust (9 x 4 bytes), then
-# target_system; MAVLink 2 drops trailing zero bytes, so a short payload means target 0
-_SET_TARGET_SYSTEM_OFS = 36
 _PASS1_DECODED = frozenset((HEARTBEAT, PARAM_VALUE, SET_ATTITUDE_TARGET))
 _PAYLOAD_START = {MAGIC_V1: 6, MAGIC_V2: 10}
-
-
-def _target_system(frame: bytes) -> int:
-    plen, start = frame[1], _PAYLOAD_START[frame[0]]
-    return frame[start + _SET_TARGET_SYSTEM_OFS] if plen > _SET_TARGET_SYSTEM_OFS else 0
 
 
 def read_tlog(path: str | Path, sysid: int | None = None) -> LogData:
     """Read a ``.tlog`` file in two streaming passes (see the module docstring).
 
     The first pass frames the whole file (every frame CRC-checked, damage reported), counts
-    messages per source, decodes HEARTBEAT, PARAM_VALUE and SET_ATTITUDE_TARGET's target and
+    messages per source, reads HEARTBEAT, PARAM_VALUE and SET_ATTITUDE_TARGET's target and
     keeps the offset of each frame of a type the replay decodes (8 bytes each); the source,
     parameters and thrust source are chosen from it. The returned samples are a generator: the
     second pass reads those frames back in order, a window at a time, and decodes the chosen
@@ -173,7 +167,11 @@ def read_tlog(path: str | Path, sysid: int | None = None) -> LogData:
             if frame is None:
                 continue
             if msgid == SET_ATTITUDE_TARGET:
-                set_targets[_target_system(frame)] += 1
+                set_targets[_fields(msgid, frame)[9]] += 1
+                continue
+            if msgid == HEARTBEAT:
+                f_ = _fields(msgid, frame)
+                heartbeats[sysid_, compid] = (f_[2], f_[1])  # autopilot, type
                 continue
             try:
                 msg = mav.decode(bytearray(frame))
@@ -182,12 +180,9 @@ def read_tlog(path: str | Path, sysid: int | None = None) -> LogData:
                     IntegrityIssue("bad_frame", rec[0], fe - rec[0], f"msgid {msgid}: {exc.message}")
                 )
                 continue
-            if msgid == HEARTBEAT:
-                heartbeats[sysid_, compid] = (msg.autopilot, msg.type)
-            else:
-                name = _param_name(msg.param_id)
-                if name in PARAMS_OF_INTEREST:
-                    params.setdefault((sysid_, compid), {})[name] = float(msg.param_value)
+            name = _param_name(msg.param_id)  # PARAM_VALUE
+            if name in PARAMS_OF_INTEREST:
+                params.setdefault((sysid_, compid), {})[name] = float(msg.param_value)
     counts: Counter[tuple[int, int]] = Counter()
     position_counts: Counter[tuple[int, int]] = Counter()
     for (s_, c_, m_), n in by_type.items():
@@ -207,7 +202,7 @@ def read_tlog(path: str | Path, sysid: int | None = None) -> LogData:
     info.message_counts = Counter({MSG_NAMES.get(m, f"MSG_{m}"): c for m, c in sorted(types.items())})
     info.params = params.get(source, {})
     plan = _plan(info, types, set_targets[source[0]])
-    return LogData(info, _samples(path, offsets, source, plan, mav, info), len(offsets))
+    return LogData(info, _samples(path, offsets, source, plan, info), len(offsets))
 
 
 def _plan(info: LogInfo, types: Counter[int], set_targets: int) -> tuple[bool, int | None]:
@@ -265,54 +260,91 @@ def _frames(path: Path, offsets: array[int]) -> Iterator[tuple[int, int, int, in
 _MAX_FRAME = 12 + 255 + 13
 
 
+def _fields(msgid: int, frame: bytes) -> tuple[Any, ...]:
+    """The payload of a CRC-checked frame unpacked in wire order, as pymavlink's decoder does
+    (MAVLink 2 drops trailing zero bytes: padded back), without building a message object."""
+    unpacker = _UNPACKERS[msgid]
+    start = _PAYLOAD_START[frame[0]]
+    payload = frame[start : start + frame[1]]
+    if len(payload) < unpacker.size:
+        payload += bytes(unpacker.size - len(payload))
+    return unpacker.unpack_from(payload)
+
+
+_RATES = ("body_roll_rate", "body_pitch_rate", "body_yaw_rate")
+
+
+def _check_wire_orders() -> dict[int, struct.Struct]:
+    """The unpackers of the decoded messages, checking the dialect has the wire order the
+    field indices below assume."""
+    expect = {
+        HEARTBEAT: ("custom_mode", "type", "autopilot", "base_mode", "system_status"),
+        ATTITUDE: ("time_boot_ms", "roll", "pitch", "yaw"),
+        ATTITUDE_QUATERNION: ("time_boot_ms", "q1", "q2", "q3", "q4"),
+        LOCAL_POSITION_NED: ("time_boot_ms", "x", "y", "z", "vx", "vy", "vz"),
+        VFR_HUD: ("airspeed", "groundspeed", "alt", "climb", "heading", "throttle"),
+        SET_ATTITUDE_TARGET: ("time_boot_ms", "q", *_RATES, "thrust", "target_system", "target_component",
+                              "type_mask"),
+        ATTITUDE_TARGET: ("time_boot_ms", "q", *_RATES, "thrust", "type_mask"),
+    }  # fmt: skip
+    out = {}
+    for msgid, names in expect.items():
+        cls = MAVLINK_MAP[msgid]
+        if tuple(cls.ordered_fieldnames[: len(names)]) != names:  # pragma: no cover - another dialect
+            raise RuntimeError(
+                f"pymavlink {cls.msgname}: wire order {cls.ordered_fieldnames}, expected {names}"
+            )
+        out[msgid] = cls.unpacker
+    return out
+
+
+_UNPACKERS = _check_wire_orders()
+_TIMED = frozenset((ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, SET_ATTITUDE_TARGET, ATTITUDE_TARGET))
+
+
 def _samples(
     path: Path,
     offsets: array[int],
     source: tuple[int, int],
     plan: tuple[bool, int | None],
-    mav: Any,
     info: LogInfo,
 ) -> Iterator[Sample]:
+    """The second pass: the chosen source's samples, in file order (fields by wire index)."""
     use_quat, thrust_id = plan
     last_t = -1  # last time_boot_ms from the autopilot
     last_mode: tuple[int, int, int, int] | None = None
     sysid, compid = source
-    for fs, msgid, s_, c_, frame in _frames(path, offsets):
+    for _, msgid, s_, c_, frame in _frames(path, offsets):
         own = s_ == sysid and c_ == compid
         if not own and not (msgid == thrust_id == SET_ATTITUDE_TARGET):
             continue
-        try:
-            m = mav.decode(bytearray(frame))
-        except MAVError as exc:  # CRC-valid but undecodable (e.g. wrong length for the type)
-            if msgid not in (HEARTBEAT, PARAM_VALUE):  # (those were reported by the first pass)
-                info.add_issue(
-                    IntegrityIssue("bad_frame", fs - 8, len(frame) + 8, f"msgid {msgid}: {exc.message}")
-                )
-            continue
+        if msgid == PARAM_VALUE:
+            continue  # read by the first pass
+        f = _fields(msgid, frame)
         if own:
-            t = getattr(m, "time_boot_ms", None)
-            if t is not None:
+            if msgid in _TIMED:
+                t = f[0]
                 if last_t < 0 and last_mode is not None:  # a heartbeat came before any clock
-                    yield ModeSample(int(t), *last_mode)
-                last_t = int(t)
+                    yield ModeSample(t, *last_mode)
+                last_t = t
             if msgid == LOCAL_POSITION_NED:
-                yield PositionSample(last_t, (m.x, m.y, m.z), (m.vx, m.vy, m.vz))
+                yield PositionSample(last_t, (f[1], f[2], f[3]), (f[4], f[5], f[6]))
             elif msgid == ATTITUDE_QUATERNION and use_quat:
-                q = normalized((m.q1, m.q2, m.q3, m.q4))
+                q = normalized((f[1], f[2], f[3], f[4]))
                 if q is not None:
                     yield AttitudeSample(last_t, q)
             elif msgid == ATTITUDE and not use_quat:
-                if math.isfinite(m.roll) and math.isfinite(m.pitch) and math.isfinite(m.yaw):
-                    yield AttitudeSample(last_t, quat_from_euler(m.roll, m.pitch, m.yaw))
+                if math.isfinite(f[1]) and math.isfinite(f[2]) and math.isfinite(f[3]):
+                    yield AttitudeSample(last_t, quat_from_euler(f[1], f[2], f[3]))
             elif msgid == HEARTBEAT:
-                mode = (m.autopilot, m.base_mode, m.custom_mode, m.system_status)
+                mode = (f[2], f[3], f[0], f[4])  # autopilot, base_mode, custom_mode, system_status
                 if mode != last_mode:
                     if last_t >= 0:
                         yield ModeSample(last_t, *mode)
                     last_mode = mode
-            elif msgid == thrust_id == ATTITUDE_TARGET and not m.type_mask & IGNORE_THRUST:
-                yield ThrustSample(last_t, float(m.thrust), normalized(tuple(m.q)))
+            elif msgid == thrust_id == ATTITUDE_TARGET and not f[9] & IGNORE_THRUST:
+                yield ThrustSample(last_t, f[8], normalized((f[1], f[2], f[3], f[4])))
             elif msgid == thrust_id == VFR_HUD and last_t >= 0:
-                yield ThrustSample(last_t, m.throttle / 100.0, None)
-        elif m.target_system == sysid and not m.type_mask & IGNORE_THRUST and last_t >= 0:
-            yield ThrustSample(last_t, float(m.thrust), normalized(tuple(m.q)))
+                yield ThrustSample(last_t, f[5] / 100.0, None)
+        elif f[9] == sysid and not f[11] & IGNORE_THRUST and last_t >= 0:
+            yield ThrustSample(last_t, f[8], normalized((f[1], f[2], f[3], f[4])))

@@ -57,6 +57,7 @@ _MAX_TS_JUMP_US = 86_400 * 1_000_000  # "plausible" next timestamp: within a day
 # msgid -> crc_extra for every message the dialect knows
 CRC_EXTRA: dict[int, int] = {msgid: cls.crc_extra for msgid, cls in _dialect.mavlink_map.items()}
 MSG_NAMES: dict[int, str] = {msgid: cls.msgname for msgid, cls in _dialect.mavlink_map.items()}
+MAVLINK_MAP = _dialect.mavlink_map
 
 # A record: (record_offset, frame_start, frame_end, msgid, sysid, compid)
 Record = tuple[int, int, int, int, int, int]
