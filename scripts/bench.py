@@ -27,6 +27,8 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "s2": ("s2_latency.py", "S2: LOCAL_POSITION_NED in -> SET_ATTITUDE_TARGET out, against the mock"),
     "s3": ("s3_loop.py", "S3: the 250 Hz loop against the mock: jitter, gaps, CPU"),
     "s4": ("s4_replay.py", "S4: tlog replay vs a bare pymavlink.mavutil pass"),
+    "replay_mem": ("replay_memory.py", "Replay peak RSS for a 44 MB tlog and .bin (subprocess, ru_maxrss)"),
+    "replay_scale": ("replay_scale.py", "Replay logs/s over a 200-log archive: --jobs 1, process pool, Dask"),
 }
 
 

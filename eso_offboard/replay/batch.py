@@ -206,7 +206,7 @@ def replay_files(
     plot: bool = True,
     show_progress: bool = False,
     dataset: Path | None = None,
-    scheduler: str | None = None,
+    scheduler: Any = None,
 ) -> BatchResult:
     """Replay ``paths`` into ``out_dir`` (created), write ``summary.json``.
 
