@@ -33,7 +33,15 @@ def _tree(root: Path) -> dict[str, bytes]:
 @pytest.fixture(scope="module")
 def local(tmp_path_factory):
     root = tmp_path_factory.mktemp("local")
-    args = ["replay", *map(str, LOGS), "--out", str(root / "out"), "--dataset", str(root / "ds"), "--no-progress"]
+    args = [
+        "replay",
+        *map(str, LOGS),
+        "--out",
+        str(root / "out"),
+        "--dataset",
+        str(root / "ds"),
+        "--no-progress",
+    ]
     assert main(args) == 3  # the no-position log
     return root
 
@@ -77,7 +85,9 @@ def test_pandas_polars_and_dask_read_the_table_as_is(local) -> None:
     assert dk["time_boot_ms"].tolist() == csv["time_boot_ms"].tolist()
     lazy = pl.scan_parquet(ds, hive_partitioning=True)
     counts = lazy.group_by("log_id").len().collect()
-    assert dict(zip(counts["log_id"].to_list(), counts["len"].to_list(), strict=True))["copter_sitl_cut"] == 635
+    assert (
+        dict(zip(counts["log_id"].to_list(), counts["len"].to_list(), strict=True))["copter_sitl_cut"] == 635
+    )
     assert len(dd.read_parquet(ds)) == len(df)
 
 
@@ -86,7 +96,9 @@ def test_jobs_and_a_two_worker_dask_cluster_give_the_same_bytes(local, tmp_path)
 
     args = [*map(str, LOGS), "--no-progress"]
     jobs = tmp_path / "jobs"
-    assert main(["replay", *args, "--out", str(jobs / "out"), "--dataset", str(jobs / "ds"), "--jobs", "2"]) == 3
+    assert (
+        main(["replay", *args, "--out", str(jobs / "out"), "--dataset", str(jobs / "ds"), "--jobs", "2"]) == 3
+    )
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         dask = tmp_path / "dask"
         code = main(["replay", *args, "--out", str(dask / "out"), "--dataset", str(dask / "ds"),

@@ -58,7 +58,9 @@ def run(quick: bool) -> dict[str, float]:
         from distributed import LocalCluster
 
         t0 = time.perf_counter()
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster:
             start = time.perf_counter() - t0
             dask = batch("dask2", scheduler=cluster)
         figures["dask2_start_s"] = round(start, 2)
