@@ -7,10 +7,10 @@ timestamp or version metadata, so the same result gives the same bytes.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -25,25 +25,22 @@ _MODE_COLOURS = ("#e8f1fb", "#fdf0e1", "#e9f6e8", "#f9e6e6", "#efe9f7", "#f5efe9
 _DISARMED = "#f2f2f2"
 
 
-def _broken(x: list[float], y: list[float], seg: list[int]) -> tuple[list[float], list[float]]:
+def _broken(x: Sequence[float], y: Sequence[float], seg: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
     """Insert NaN between observer segments so lines do not bridge gaps and reboots."""
-    xs, ys = [], []
-    for i in range(len(x)):
-        if i and seg[i] != seg[i - 1]:
-            xs.append(math.nan)
-            ys.append(math.nan)
-        xs.append(x[i])
-        ys.append(y[i])
-    return xs, ys
+    xa, ya, sa = (np.asarray(v, dtype=float) for v in (x, y, seg))
+    cut = np.flatnonzero(sa[1:] != sa[:-1]) + 1
+    return np.insert(xa, cut, np.nan), np.insert(ya, cut, np.nan)
 
 
-def _armed_range(values: list[list[float]], armed: list[object]) -> tuple[float, float] | None:
+def _armed_range(values: list[Sequence[float]], armed: Sequence[object]) -> tuple[float, float] | None:
     """y-limits covering the armed samples (ground contact while disarmed reads as a large
     "disturbance", -M g, and would flatten the rest), or None if too few are armed."""
-    vals = [v[i] for v in values for i in range(len(armed)) if armed[i] == 1 and math.isfinite(v[i])]
+    mask = np.array([a == 1 for a in armed], dtype=bool)
+    vals = np.concatenate([np.asarray(v, dtype=float)[mask] for v in values]) if len(mask) else np.zeros(0)
+    vals = vals[np.isfinite(vals)]
     if len(vals) < 10:
         return None
-    lo, hi = min(vals), max(vals)
+    lo, hi = float(vals.min()), float(vals.max())
     pad = 0.1 * (hi - lo) + 0.1
     return lo - pad, hi + pad
 
