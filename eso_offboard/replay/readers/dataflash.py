@@ -46,10 +46,11 @@ from eso_offboard.replay.readers.base import (  # noqa: E402
     LogInfo,
     Sample,
 )
+from eso_offboard.replay.readers.registry import REGISTRY  # noqa: E402
 from eso_offboard.replay.readers.tlog import PARAMS_OF_INTEREST  # noqa: E402
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample  # noqa: E402
 
-_TYPES = ["XKF1", "NKF1", "XKQ", "NKQ", "ATT", "CTUN", "MODE", "ARM", "EV", "PARM", "MSG"]
+_TYPES = list(REGISTRY["dataflash"].message_names)  # the messages this reader registered
 _EV_ARMED, _EV_DISARMED = 10, 11
 # ArduPilot logs usually start at arming with only this text (no ARM message) to say so
 _ARM_TEXT = {"Arming motors": True, "Disarming motors": False}

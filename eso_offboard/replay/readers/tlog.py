@@ -38,12 +38,14 @@ from eso_offboard.replay.readers.base import (
     LogInfo,
     Sample,
 )
+from eso_offboard.replay.readers.registry import REGISTRY
 from eso_offboard.replay.readers.tlog_framing import (
     CHUNK_BYTES,
     MAGIC_V1,
     MAGIC_V2,
     MAVLINK_MAP,
     MSG_NAMES,
+    NAME_TO_ID,
     MAVError,
     decoder,
     iter_tlog,
@@ -53,10 +55,9 @@ from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, Thr
 # message ids decoded by the replay
 HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED = 0, 22, 30, 31, 32
 VFR_HUD, SET_ATTITUDE_TARGET, ATTITUDE_TARGET = 74, 82, 83
-_DECODED = frozenset(
-    (HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, VFR_HUD,
-     SET_ATTITUDE_TARGET, ATTITUDE_TARGET)
-)  # fmt: skip
+_DECODED = frozenset(NAME_TO_ID[n] for n in REGISTRY["tlog"].message_names)  # what this reader registered
+assert _DECODED == {HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, VFR_HUD,
+                    SET_ATTITUDE_TARGET, ATTITUDE_TARGET}  # fmt: skip
 
 # parameters the replay uses, where a log carries them (PARAM_VALUE)
 PARAMS_OF_INTEREST = frozenset(

@@ -58,6 +58,7 @@ _MAX_TS_JUMP_US = 86_400 * 1_000_000  # "plausible" next timestamp: within a day
 CRC_EXTRA: dict[int, int] = {msgid: cls.crc_extra for msgid, cls in _dialect.mavlink_map.items()}
 MSG_NAMES: dict[int, str] = {msgid: cls.msgname for msgid, cls in _dialect.mavlink_map.items()}
 MAVLINK_MAP = _dialect.mavlink_map
+NAME_TO_ID: dict[str, int] = {name: msgid for msgid, name in MSG_NAMES.items()}
 
 # A record: (record_offset, frame_start, frame_end, msgid, sysid, compid)
 Record = tuple[int, int, int, int, int, int]

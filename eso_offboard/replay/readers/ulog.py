@@ -34,10 +34,10 @@ import numpy as np
 from eso_offboard.core.attitude import normalized
 from eso_offboard.replay.modes import CUSTOM_MODE_ENABLED, SAFETY_ARMED, px4_custom_mode_from_nav_state
 from eso_offboard.replay.readers.base import AUTOPILOT_PX4, LogData, LogError, LogInfo, Sample
+from eso_offboard.replay.readers.registry import REGISTRY
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample
 
-_TOPICS = ["vehicle_local_position", "vehicle_attitude", "vehicle_thrust_setpoint",
-           "vehicle_attitude_setpoint", "vehicle_status", "hover_thrust_estimate"]  # fmt: skip
+_TOPICS = list(REGISTRY["ulog"].message_names)  # the topics this reader registered
 _ARMING_STATE_ARMED = 2
 
 
