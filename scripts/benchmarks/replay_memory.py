@@ -1,4 +1,4 @@
-"""Replay peak memory against the log's size: a synthetic 44 MB tlog and 44 MB DataFlash log.
+"""Replay peak memory against the log's size: synthetic 44 MB tlog, DataFlash and ULog logs.
 
 The logs are made from the test cuts (:mod:`synth_logs`). Each is replayed by the real command
 (``eso-offboard replay FILE --out DIR``, CSV and PNG) in a fresh subprocess, which reports its own
@@ -18,7 +18,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from synth_logs import big_dataflash, big_tlog  # noqa: E402
+from synth_logs import big_dataflash, big_tlog, big_ulog  # noqa: E402
 
 _CHILD = """
 import json, resource, sys, time
@@ -48,7 +48,7 @@ def run(quick: bool) -> dict[str, float]:
         t = Path(tmp)
         base = _peak(["replay", "--help"])
         figures["help_rss_mb"] = round(base["rss_mb"], 1)
-        for kind, make in (("tlog", big_tlog), ("bin", big_dataflash)):
+        for kind, make in (("tlog", big_tlog), ("bin", big_dataflash), ("ulg", big_ulog)):
             path = make(t / f"big.{kind}", size)
             res = _peak(["replay", str(path), "--out", str(t / f"out_{kind}"), "--no-progress"])
             figures[f"{kind}_{label}_file_mb"] = round(path.stat().st_size / 1e6, 1)

@@ -5,6 +5,7 @@
   frames is left alone, so each copy reads as a reboot: the payload and its CRC are unchanged);
 - :func:`big_dataflash`: the DataFlash cut repeated (DataFlash has no file header: a repeated
   log is a valid log whose clock goes back, i.e. a reboot);
+- :func:`big_ulog`: the ULog cut's data messages repeated (the same samples again: duplicates);
 - :func:`archive`: a folder of ``n`` logs cycling over all the cuts (tlog, bin, ulg), each a
   copy under its own name.
 """
@@ -65,6 +66,26 @@ def big_dataflash(path: Path, size_bytes: int) -> Path:
     with path.open("wb") as f:
         for _ in range(-(-size_bytes // len(part))):
             f.write(part)
+    return path
+
+
+def big_ulog(path: Path, size_bytes: int) -> Path:
+    """The ULog cut with its data messages (after the first ``D``) repeated up to a size: the
+    same samples again and again (duplicates to the replay), for what reading costs."""
+    import struct
+
+    buf = (DATA / "px4_events_topics.ulg").read_bytes()
+    o = 16  # file header
+    while o < len(buf):
+        size, typ = struct.unpack_from("<HB", buf, o)
+        if typ == ord("D"):
+            break
+        o += 3 + size
+    data = buf[o:]
+    with path.open("wb") as f:
+        f.write(buf)
+        for _ in range(max(0, (size_bytes - len(buf)) // len(data) + 1)):
+            f.write(data)
     return path
 
 

@@ -339,4 +339,7 @@ def _samples(reader: Any, noise: _Noise, state: _State, info: LogInfo) -> Iterat
                 out.clear()
     finally:
         reader.filehandle.close()
+        with contextlib.suppress(Exception):  # the mapping and the index: the bulk of DFReader
+            reader.data_map.close()
+        reader.offsets = reader.indexes = None
         info.notes.extend(noise.notes())
