@@ -1,4 +1,4 @@
-"""QUALITY.md R11: truncated, corrupted and garbage-tailed tlogs. Every complete message is kept,
+"""docs/quality.md R11: truncated, corrupted and garbage-tailed tlogs. Every complete message is kept,
 damage is reported with its byte offset, the exit status is documented (0: damage is a warning)."""
 
 from __future__ import annotations

@@ -119,15 +119,21 @@ def test_choose_source_prefers_a_real_autopilot_at_compid_1() -> None:
     assert src == (1, 194) and "no autopilot heartbeat" in why
 
 
-def test_mode_names_px4_and_ardupilot() -> None:
-    assert modes.px4_mode_name(393216) == "OFFBOARD"
-    assert modes.px4_mode_name(50593792) == "AUTO.LOITER"
-    assert modes.px4_mode_name(100925440) == "AUTO.LAND"
-    assert modes.px4_mode_name(33816576) == "AUTO.TAKEOFF" and modes.px4_mode_name(84148224) == "AUTO.RTL"
-    assert modes.px4_mode_name(196608) == "POSCTL"
-    assert modes.px4_custom_mode_from_nav_state(14) == 393216  # NAVIGATION_STATE_OFFBOARD
-    assert modes.mode_name("copter", 4) == "GUIDED" and modes.mode_name("copter", 20) == "GUIDED_NOGPS"
-    assert modes.mode_name("sub", 19) == "MANUAL" and modes.mode_name("copter", 99) == "MODE_99"
+def test_mode_labels_px4_and_ardupilot() -> None:
+    from eso_offboard.autopilot.px4 import custom_mode_from_nav_state
+    from eso_offboard.samples import ModeSample
+
+    def label(vehicle: str, autopilot: int, custom: int, armed: bool = True) -> str:
+        return modes.describe(vehicle, ModeSample(0, autopilot, 1 | (128 if armed else 0), custom, 4))
+
+    assert label("px4", 12, 393216) == "OFFBOARD" and label("px4", 12, 50593792) == "AUTO.LOITER"
+    assert label("px4", 12, 100925440) == "AUTO.LAND" and label("px4", 12, 84148224) == "AUTO.RTL"
+    assert label("px4", 12, 33816576, armed=False) == "AUTO.TAKEOFF (disarmed)"
+    assert label("px4", 12, 196608) == "POSCTL"
+    assert custom_mode_from_nav_state(14) == 393216  # NAVIGATION_STATE_OFFBOARD
+    assert label("copter", 3, 4) == "GUIDED" and label("copter", 3, 20) == "GUIDED_NOGPS"
+    assert label("sub", 3, 19) == "MANUAL" and label("copter", 3, 99) == "MODE_99"
+    assert label("copter", 8, 4) == "MODE_4" and modes.describe("copter", None) == "unknown"
 
 
 def test_unreadable_files_are_refused_with_the_reason(tmp_path) -> None:

@@ -1,4 +1,4 @@
-"""QUALITY.md S4: tlog replay throughput against a bare ``pymavlink.mavutil`` pass, same run.
+"""docs/quality.md S4: tlog replay throughput against a bare ``pymavlink.mavutil`` pass, same run.
 
 Files: the two tlog cuts in ``tests/data`` (real logs: ArduCopter MAVLink 1 with bad CRCs and a
 truncated tail, ArduSub MAVLink 2), so the figure is reproducible from the repository alone.

@@ -12,13 +12,15 @@ from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from eso_offboard.autopilot.ardupilot import MAV_AUTOPILOT_ARDUPILOTMEGA
+from eso_offboard.autopilot.px4 import MAV_AUTOPILOT_PX4
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample
 
 Sample = PositionSample | AttitudeSample | ThrustSample | ModeSample
 
-# HEARTBEAT autopilot values (MAV_AUTOPILOT) the replay knows how to read modes for.
-AUTOPILOT_ARDUPILOT = 3
-AUTOPILOT_PX4 = 12
+# HEARTBEAT autopilot values (MAV_AUTOPILOT), from the autopilot modules
+AUTOPILOT_ARDUPILOT = MAV_AUTOPILOT_ARDUPILOTMEGA
+AUTOPILOT_PX4 = MAV_AUTOPILOT_PX4
 
 
 @dataclass(frozen=True, slots=True)

@@ -28,10 +28,11 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from eso_offboard.autopilot import lookup
+from eso_offboard.autopilot.ardupilot import MULTIROTOR_MAV_TYPES
 from eso_offboard.core.attitude import normalized, quat_from_euler
 from eso_offboard.replay.readers.base import (
     AUTOPILOT_ARDUPILOT,
-    AUTOPILOT_PX4,
     IntegrityIssue,
     LogData,
     LogError,
@@ -67,23 +68,13 @@ PARAMS_OF_INTEREST = frozenset(
 MAV_AUTOPILOT_INVALID = 8
 # MAV_TYPE values that are not a vehicle: GCS, gimbal, ADSB, camera, onboard computer, ...
 _NOT_A_VEHICLE = frozenset((6, 18, 26, 27, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43))
-_MULTIROTOR = frozenset((2, 3, 4, 13, 14, 15, 29))
 IGNORE_THRUST = 64  # (SET_)ATTITUDE_TARGET type_mask bit
 
 
 def vehicle_name(autopilot: int | None, mav_type: int | None) -> str:
-    """The mode-name table to use: ``px4``, ``copter``, ``sub``, ``plane``, ``rover`` or ``""``."""
-    if autopilot == AUTOPILOT_PX4:
-        return "px4"
-    if autopilot == AUTOPILOT_ARDUPILOT:
-        if mav_type == 12:
-            return "sub"
-        if mav_type in (1, 19, 20, 21, 22, 23, 24, 25):
-            return "plane"
-        if mav_type in (10, 11):
-            return "rover"
-        return "copter"
-    return ""
+    """The mode-table key (``px4``, ``copter``, ``sub``, ...) from the autopilot's module, or ``""``."""
+    module = lookup(autopilot)
+    return "" if module is None else module.vehicle_name(mav_type)
 
 
 def choose_source(
@@ -220,7 +211,7 @@ def _plan(info: LogInfo, types: Counter[int], set_targets: int) -> tuple[bool, i
             SET_ATTITUDE_TARGET,
             "SET_ATTITUDE_TARGET.thrust (sent to the vehicle)",
         )
-    elif ardupilot and types[VFR_HUD] and info.vehicle_type in _MULTIROTOR:
+    elif ardupilot and types[VFR_HUD] and info.vehicle_type in MULTIROTOR_MAV_TYPES:
         thrust_id, info.thrust_source = VFR_HUD, "VFR_HUD.throttle (motor throttle, 1 % steps)"
     if ardupilot and (types[ATTITUDE_TARGET] or set_targets) and not guided_throttle:
         info.notes.append(

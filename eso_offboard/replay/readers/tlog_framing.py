@@ -11,7 +11,7 @@ The CRC (CRC-16/MCRF4XX over everything after the magic, then the message's ``cr
 checked for every frame, not only the ones the replay decodes, so damage anywhere is reported.
 This is the offline side of the link layer: ``crc_extra`` comes from pymavlink's dialect.
 
-Damage handling (QUALITY.md R11: every complete message is kept, damage is reported with its
+Damage handling (docs/quality.md R11: every complete message is kept, damage is reported with its
 byte offset):
 
 - a frame with a bad CRC (or an unknown message id, or undefined incompat flags) is reported;

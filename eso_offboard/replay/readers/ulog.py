@@ -31,8 +31,10 @@ from typing import Any
 
 import numpy as np
 
+from eso_offboard.autopilot.base import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED as CUSTOM_MODE_ENABLED
+from eso_offboard.autopilot.base import MAV_MODE_FLAG_SAFETY_ARMED as SAFETY_ARMED
+from eso_offboard.autopilot.px4 import custom_mode_from_nav_state
 from eso_offboard.core.attitude import normalized
-from eso_offboard.replay.modes import CUSTOM_MODE_ENABLED, SAFETY_ARMED, px4_custom_mode_from_nav_state
 from eso_offboard.replay.readers.base import AUTOPILOT_PX4, LogData, LogError, LogInfo, Sample
 from eso_offboard.replay.readers.registry import REGISTRY
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample
@@ -149,7 +151,7 @@ def _modes(st: dict[str, Any]) -> Iterator[tuple[int, int, int, Sample]]:
     ts, nav, arming = st["timestamp"], st["nav_state"], st["arming_state"]
     for i in _order(ts).tolist():
         t = int(ts[i])
-        custom = px4_custom_mode_from_nav_state(int(nav[i]))
+        custom = custom_mode_from_nav_state(int(nav[i]))
         armed = int(arming[i]) == _ARMING_STATE_ARMED
         base = CUSTOM_MODE_ENABLED | (SAFETY_ARMED if armed else 0)
         yield t, 3, i, ModeSample(t // 1000, AUTOPILOT_PX4, base, custom if custom is not None else 0, 0)
