@@ -16,20 +16,23 @@ EXIT_UNREADABLE = 4
 EXIT_ERROR = 5
 
 EPILOG = """\
-outputs (in --out DIR):
+outputs (in --out DIR; each written to a temporary file and renamed when complete):
   <stem>.csv     one row per accepted position sample: time, position, velocity, sigma^ (m/s^2)
                  and the disturbance force M sigma^ (N), observer residuals, the applied-force
                  input and where it came from, flight mode; with --reference also the
                  controller's open-loop command against the configured trajectory
   <stem>.png     position and disturbance force per axis, flight modes shaded
-  summary.json   per log: samples used and rejected by reason, gaps, resets, reboots, damaged
-                 bytes with offsets, thrust source or assumption, disturbance statistics per mode
+  summary.json   per log: status, samples used and rejected by reason, gaps, resets, reboots,
+                 damaged bytes with offsets, thrust source or assumption, the mass used,
+                 disturbance statistics per mode
+  --dataset DIR  one Parquet table over all logs, one row per accepted sample, partitioned by
+                 log (DIR/log_id=<stem>/part-0.parquet): pandas, polars and Dask read DIR as is
   A repeated stem gets -2, -3, ... in command-line order. Logs without usable position get a
-  summary entry but no CSV/PNG.
+  summary entry but no CSV/PNG/partition. Columns are <quantity>_<axis>_<unit> (docs/replay.md).
 
 damaged logs (bad CRC, garbage, truncated tail) are replayed from every complete message; the
 damage is printed with its byte offset and recorded in summary.json; it does not change the
-exit status.
+exit status. The format is told from the content, not the suffix.
 
 exit status:
   0  every log replayed
