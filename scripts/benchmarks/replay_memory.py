@@ -40,8 +40,9 @@ def _peak(args: list[str]) -> dict[str, float]:
     return json.loads(last)
 
 
-def run(quick: bool) -> dict[str, float]:
-    size = (11 if quick else 44) * 1_000_000
+def run(quick: bool, size_mb: int | None = None) -> dict[str, float]:
+    """Logs of ``size_mb`` MB (default 44, ``quick`` 11)."""
+    size = (size_mb or (11 if quick else 44)) * 1_000_000
     label = f"{size // 1_000_000}mb"
     figures: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -32,11 +32,12 @@ def _tree(root: Path) -> dict[str, bytes]:
     return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
 
 
-def run(quick: bool) -> dict[str, float]:
+def run(quick: bool, n: int | None = None) -> dict[str, float]:
+    """``n`` logs (default 200, ``quick`` 40)."""
     from eso_offboard.config import load_config
     from eso_offboard.replay.batch import replay_files
 
-    n = 40 if quick else 200
+    n = n or (40 if quick else 200)
     cfg = load_config(None)
     figures: dict[str, float] = {"scale_logs": n}
     with tempfile.TemporaryDirectory() as tmp:
