@@ -40,8 +40,9 @@ exit status:
   3  at least one log has no usable position (nothing to replay); the others are written
   4  at least one file could not be read as a log (missing, empty, unknown format)
   5  an output could not be written (that log gets status "unwritable" and no files; a
-     summary.json that cannot be written is absent, never partial), or an internal error
-     while replaying a log (a bug: please report the message)
+     summary.json that cannot be written is absent, never partial), the --scheduler cluster
+     could not be reached, or an internal error while replaying a log (a bug: please report
+     the message)
   With several problems the highest status is returned.
 """
 
@@ -204,9 +205,12 @@ def _run(args: argparse.Namespace) -> int:
             files, out, cfg, sysid=sysid, jobs=jobs, plot=not args.no_plot, show_progress=show,
             dataset=dataset, scheduler=args.scheduler,
         )  # fmt: skip
-    except OSError as exc:  # the output folders themselves, or the cluster
+    except OSError as exc:  # the output folders themselves, or a cluster that cannot be reached
         print(f"eso-offboard replay: {exc}", file=sys.stderr)
         return EXIT_ERROR
+    except ValueError as exc:  # a --scheduler address dask cannot parse
+        print(f"eso-offboard replay: --scheduler {args.scheduler}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     summaries = batch.logs
     status = EXIT_OK
     for s in summaries:
