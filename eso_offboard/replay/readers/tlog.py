@@ -21,29 +21,44 @@ Messages without ``time_boot_ms`` (HEARTBEAT, VFR_HUD) and messages from other s
 from __future__ import annotations
 
 import math
+import struct
+from array import array
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from eso_offboard.autopilot import lookup
+from eso_offboard.autopilot.ardupilot import MULTIROTOR_MAV_TYPES
 from eso_offboard.core.attitude import normalized, quat_from_euler
 from eso_offboard.replay.readers.base import (
     AUTOPILOT_ARDUPILOT,
-    AUTOPILOT_PX4,
     IntegrityIssue,
     LogData,
+    LogError,
     LogInfo,
     Sample,
 )
-from eso_offboard.replay.readers.tlog_framing import MSG_NAMES, MAVError, Record, decoder, frame_tlog
+from eso_offboard.replay.readers.registry import REGISTRY
+from eso_offboard.replay.readers.tlog_framing import (
+    CHUNK_BYTES,
+    MAGIC_V1,
+    MAGIC_V2,
+    MAVLINK_MAP,
+    MSG_NAMES,
+    NAME_TO_ID,
+    MAVError,
+    decoder,
+    iter_tlog,
+)
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample
 
 # message ids decoded by the replay
 HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED = 0, 22, 30, 31, 32
 VFR_HUD, SET_ATTITUDE_TARGET, ATTITUDE_TARGET = 74, 82, 83
-_DECODED = frozenset(
-    (HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, VFR_HUD,
-     SET_ATTITUDE_TARGET, ATTITUDE_TARGET)
-)  # fmt: skip
+_DECODED = frozenset(NAME_TO_ID[n] for n in REGISTRY["tlog"].message_names)  # what this reader registered
+assert _DECODED == {HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, VFR_HUD,
+                    SET_ATTITUDE_TARGET, ATTITUDE_TARGET}  # fmt: skip
 
 # parameters the replay uses, where a log carries them (PARAM_VALUE)
 PARAMS_OF_INTEREST = frozenset(
@@ -53,23 +68,13 @@ PARAMS_OF_INTEREST = frozenset(
 MAV_AUTOPILOT_INVALID = 8
 # MAV_TYPE values that are not a vehicle: GCS, gimbal, ADSB, camera, onboard computer, ...
 _NOT_A_VEHICLE = frozenset((6, 18, 26, 27, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43))
-_MULTIROTOR = frozenset((2, 3, 4, 13, 14, 15, 29))
 IGNORE_THRUST = 64  # (SET_)ATTITUDE_TARGET type_mask bit
 
 
 def vehicle_name(autopilot: int | None, mav_type: int | None) -> str:
-    """The mode-name table to use: ``px4``, ``copter``, ``sub``, ``plane``, ``rover`` or ``""``."""
-    if autopilot == AUTOPILOT_PX4:
-        return "px4"
-    if autopilot == AUTOPILOT_ARDUPILOT:
-        if mav_type == 12:
-            return "sub"
-        if mav_type in (1, 19, 20, 21, 22, 23, 24, 25):
-            return "plane"
-        if mav_type in (10, 11):
-            return "rover"
-        return "copter"
-    return ""
+    """The mode-table key (``px4``, ``copter``, ``sub``, ...) from the autopilot's module, or ``""``."""
+    module = lookup(autopilot)
+    return "" if module is None else module.vehicle_name(mav_type)
 
 
 def choose_source(
@@ -116,69 +121,88 @@ def _param_name(raw: Any) -> str:
     return str(raw).rstrip("\x00")
 
 
+_PASS1_DECODED = frozenset((HEARTBEAT, PARAM_VALUE, SET_ATTITUDE_TARGET))
+_PAYLOAD_START = {MAGIC_V1: 6, MAGIC_V2: 10}
+
+
 def read_tlog(path: str | Path, sysid: int | None = None) -> LogData:
-    """Read a ``.tlog`` file completely (see the module docstring)."""
+    """Read a ``.tlog`` file in two streaming passes (see the module docstring).
+
+    The first pass frames the whole file (every frame CRC-checked, damage reported), counts
+    messages per source, reads HEARTBEAT, PARAM_VALUE and SET_ATTITUDE_TARGET's target and
+    keeps the offset of each frame of a type the replay decodes (8 bytes each); the source,
+    parameters and thrust source are chosen from it. The returned samples are a generator: the
+    second pass reads those frames back in order, a window at a time, and decodes the chosen
+    source's.
+    """
     path = Path(path)
-    buf = path.read_bytes()
-    records, issues = frame_tlog(buf)
-    info = LogInfo(path=str(path), format="tlog", size_bytes=len(buf), messages=len(records))
-    for issue in issues:
-        info.add_issue(issue)
-
+    try:
+        size = path.stat().st_size
+        f = path.open("rb")
+    except OSError as exc:
+        raise LogError(f"{path}: cannot open ({exc.strerror})") from exc
+    info = LogInfo(path=str(path), format="tlog", size_bytes=size)
     mav = decoder()
-    counts: Counter[tuple[int, int]] = Counter()
-    types_by_source: dict[tuple[int, int], Counter[int]] = {}
+    by_type: Counter[tuple[int, int, int]] = Counter()  # (sysid, compid, msgid) -> frames
     heartbeats: dict[tuple[int, int], tuple[int, int]] = {}
+    params: dict[tuple[int, int], dict[str, float]] = {}
+    set_targets: Counter[int] = Counter()  # SET_ATTITUDE_TARGET frames by target_system
+    offsets = array("q")
+    decoded_types = _DECODED
+    with f:
+        for rec, frame in iter_tlog(f, info.add_issue, _PASS1_DECODED):
+            _, fs, fe, msgid, sysid_, compid = rec
+            by_type[sysid_, compid, msgid] += 1
+            if msgid not in decoded_types:
+                continue
+            offsets.append(fs)
+            if frame is None:
+                continue
+            if msgid == SET_ATTITUDE_TARGET:
+                set_targets[_fields(msgid, frame)[9]] += 1
+                continue
+            if msgid == HEARTBEAT:
+                f_ = _fields(msgid, frame)
+                heartbeats[sysid_, compid] = (f_[2], f_[1])  # autopilot, type
+                continue
+            try:
+                msg = mav.decode(bytearray(frame))
+            except MAVError as exc:  # CRC-valid but undecodable (e.g. wrong length for the type)
+                info.add_issue(
+                    IntegrityIssue("bad_frame", rec[0], fe - rec[0], f"msgid {msgid}: {exc.message}")
+                )
+                continue
+            name = _param_name(msg.param_id)  # PARAM_VALUE
+            if name in PARAMS_OF_INTEREST:
+                params.setdefault((sysid_, compid), {})[name] = float(msg.param_value)
+    counts: Counter[tuple[int, int]] = Counter()
     position_counts: Counter[tuple[int, int]] = Counter()
-    decoded: list[tuple[Record, Any]] = []
-    for rec in records:
-        offset, fs, fe, msgid, sysid_, compid = rec
-        src = (sysid_, compid)
-        counts[src] += 1
-        types_by_source.setdefault(src, Counter())[msgid] += 1
-        if msgid not in _DECODED:
-            continue
-        try:
-            msg = mav.decode(bytearray(buf[fs:fe]))
-        except MAVError as exc:  # CRC-valid but undecodable (e.g. wrong length for the type)
-            info.add_issue(IntegrityIssue("bad_frame", offset, fe - offset, f"msgid {msgid}: {exc.message}"))
-            continue
-        decoded.append((rec, msg))
-        if msgid == HEARTBEAT:
-            heartbeats[src] = (msg.autopilot, msg.type)
-        elif msgid == LOCAL_POSITION_NED:
-            position_counts[src] += 1
-
+    for (s_, c_, m_), n in by_type.items():
+        counts[s_, c_] += n
+        if m_ == LOCAL_POSITION_NED:
+            position_counts[s_, c_] += n
+    info.messages = sum(counts.values())
     info.sources = {f"{s}:{c}": n for (s, c), n in sorted(counts.items())}
     source, info.source_reason = choose_source(heartbeats, counts, position_counts, sysid)
     info.source = source
     if source is None:
-        return LogData(info, [])
+        return LogData(info, iter(()), 0)
     if source in heartbeats:
         info.autopilot, info.vehicle_type = heartbeats[source]
     info.vehicle_name = vehicle_name(info.autopilot, info.vehicle_type)
-    info.message_counts = Counter(
-        {MSG_NAMES.get(m, f"MSG_{m}"): c for m, c in sorted(types_by_source.get(source, Counter()).items())}
-    )
-    samples = _samples(decoded, source, info)
-    return LogData(info, samples)
+    types = Counter({m_: n for (s_, c_, m_), n in by_type.items() if (s_, c_) == source})
+    info.message_counts = Counter({MSG_NAMES.get(m, f"MSG_{m}"): c for m, c in sorted(types.items())})
+    info.params = params.get(source, {})
+    plan = _plan(info, types, set_targets[source[0]])
+    return LogData(info, _samples(path, offsets, source, plan, info), len(offsets))
 
 
-def _samples(decoded: list[tuple[Record, Any]], source: tuple[int, int], info: LogInfo) -> list[Sample]:
-    types = Counter(rec[3] for rec, _ in decoded if (rec[4], rec[5]) == source)
-    params: dict[str, float] = {}
-    for rec, msg in decoded:
-        if rec[3] == PARAM_VALUE and (rec[4], rec[5]) == source:
-            name = _param_name(msg.param_id)
-            if name in PARAMS_OF_INTEREST:
-                params[name] = float(msg.param_value)
-    info.params = params
+def _plan(info: LogInfo, types: Counter[int], set_targets: int) -> tuple[bool, int | None]:
+    """(attitude from ATTITUDE_QUATERNION?, message id the thrust comes from); fills ``info``."""
+    params = info.params
     use_quat = types[ATTITUDE_QUATERNION] > 0
     ardupilot = info.autopilot == AUTOPILOT_ARDUPILOT
     guided_throttle = ardupilot and int(params.get("GUID_OPTIONS", 0)) & 8 != 0
-    set_targets = sum(
-        1 for rec, m in decoded if rec[3] == SET_ATTITUDE_TARGET and m.target_system == source[0]
-    )
     thrust_id: int | None = None
     if types[ATTITUDE_TARGET] and (not ardupilot or guided_throttle):
         thrust_id, info.thrust_source = ATTITUDE_TARGET, "ATTITUDE_TARGET.thrust"
@@ -187,7 +211,7 @@ def _samples(decoded: list[tuple[Record, Any]], source: tuple[int, int], info: L
             SET_ATTITUDE_TARGET,
             "SET_ATTITUDE_TARGET.thrust (sent to the vehicle)",
         )
-    elif ardupilot and types[VFR_HUD] and info.vehicle_type in _MULTIROTOR:
+    elif ardupilot and types[VFR_HUD] and info.vehicle_type in MULTIROTOR_MAV_TYPES:
         thrust_id, info.thrust_source = VFR_HUD, "VFR_HUD.throttle (motor throttle, 1 % steps)"
     if ardupilot and (types[ATTITUDE_TARGET] or set_targets) and not guided_throttle:
         info.notes.append(
@@ -198,43 +222,121 @@ def _samples(decoded: list[tuple[Record, Any]], source: tuple[int, int], info: L
         info.thrust_meaning = "normalized"
         if thrust_id != VFR_HUD and ardupilot and params.get("ATC_ANGLE_BOOST", 1.0) != 0.0:
             info.thrust_meaning = "normalized_angle_boost"  # ArduPilot divides it by cos(tilt)
+    return use_quat, thrust_id
 
-    out: list[Sample] = []
+
+def _frames(path: Path, offsets: array[int]) -> Iterator[tuple[int, int, int, int, bytes]]:
+    """The frames starting at ``offsets`` (ascending, each a complete CRC-valid frame), read a
+    window at a time: (offset, msgid, sysid, compid, frame)."""
+    with path.open("rb") as f:
+        buf, base, n = b"", 0, 0
+        for fs in offsets:
+            p = fs - base
+            if p + _MAX_FRAME > n:
+                f.seek(fs)
+                buf, base, p = f.read(CHUNK_BYTES), fs, 0
+                n = len(buf)
+            if buf[p] == MAGIC_V2:
+                end = p + 12 + buf[p + 1] + (13 if buf[p + 2] & 1 else 0)
+                yield (
+                    fs,
+                    buf[p + 7] | (buf[p + 8] << 8) | (buf[p + 9] << 16),
+                    buf[p + 5],
+                    buf[p + 6],
+                    buf[p:end],
+                )
+            else:
+                yield fs, buf[p + 5], buf[p + 3], buf[p + 4], buf[p : p + 8 + buf[p + 1]]
+
+
+_MAX_FRAME = 12 + 255 + 13
+
+
+def _fields(msgid: int, frame: bytes) -> tuple[Any, ...]:
+    """The payload of a CRC-checked frame unpacked in wire order, as pymavlink's decoder does
+    (MAVLink 2 drops trailing zero bytes: padded back), without building a message object."""
+    unpacker = _UNPACKERS[msgid]
+    start = _PAYLOAD_START[frame[0]]
+    payload = frame[start : start + frame[1]]
+    if len(payload) < unpacker.size:
+        payload += bytes(unpacker.size - len(payload))
+    return unpacker.unpack_from(payload)
+
+
+_RATES = ("body_roll_rate", "body_pitch_rate", "body_yaw_rate")
+
+
+def _check_wire_orders() -> dict[int, struct.Struct]:
+    """The unpackers of the decoded messages, checking the dialect has the wire order the
+    field indices below assume."""
+    expect = {
+        HEARTBEAT: ("custom_mode", "type", "autopilot", "base_mode", "system_status"),
+        ATTITUDE: ("time_boot_ms", "roll", "pitch", "yaw"),
+        ATTITUDE_QUATERNION: ("time_boot_ms", "q1", "q2", "q3", "q4"),
+        LOCAL_POSITION_NED: ("time_boot_ms", "x", "y", "z", "vx", "vy", "vz"),
+        VFR_HUD: ("airspeed", "groundspeed", "alt", "climb", "heading", "throttle"),
+        SET_ATTITUDE_TARGET: ("time_boot_ms", "q", *_RATES, "thrust", "target_system", "target_component",
+                              "type_mask"),
+        ATTITUDE_TARGET: ("time_boot_ms", "q", *_RATES, "thrust", "type_mask"),
+    }  # fmt: skip
+    out = {}
+    for msgid, names in expect.items():
+        cls = MAVLINK_MAP[msgid]
+        if tuple(cls.ordered_fieldnames[: len(names)]) != names:  # pragma: no cover - another dialect
+            raise RuntimeError(
+                f"pymavlink {cls.msgname}: wire order {cls.ordered_fieldnames}, expected {names}"
+            )
+        out[msgid] = cls.unpacker
+    return out
+
+
+_UNPACKERS = _check_wire_orders()
+_TIMED = frozenset((ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, SET_ATTITUDE_TARGET, ATTITUDE_TARGET))
+
+
+def _samples(
+    path: Path,
+    offsets: array[int],
+    source: tuple[int, int],
+    plan: tuple[bool, int | None],
+    info: LogInfo,
+) -> Iterator[Sample]:
+    """The second pass: the chosen source's samples, in file order (fields by wire index)."""
+    use_quat, thrust_id = plan
     last_t = -1  # last time_boot_ms from the autopilot
     last_mode: tuple[int, int, int, int] | None = None
-    sysid = source[0]
-    for rec, m in decoded:
-        msgid, src = rec[3], (rec[4], rec[5])
-        if src == source:
-            t = getattr(m, "time_boot_ms", None)
-            if t is not None:
+    sysid, compid = source
+    for _, msgid, s_, c_, frame in _frames(path, offsets):
+        own = s_ == sysid and c_ == compid
+        if not own and not (msgid == thrust_id == SET_ATTITUDE_TARGET):
+            continue
+        if msgid == PARAM_VALUE:
+            continue  # read by the first pass
+        f = _fields(msgid, frame)
+        if own:
+            if msgid in _TIMED:
+                t = f[0]
                 if last_t < 0 and last_mode is not None:  # a heartbeat came before any clock
-                    out.append(ModeSample(int(t), *last_mode))
-                last_t = int(t)
+                    yield ModeSample(t, *last_mode)
+                last_t = t
             if msgid == LOCAL_POSITION_NED:
-                out.append(PositionSample(last_t, (m.x, m.y, m.z), (m.vx, m.vy, m.vz)))
+                yield PositionSample(last_t, (f[1], f[2], f[3]), (f[4], f[5], f[6]))
             elif msgid == ATTITUDE_QUATERNION and use_quat:
-                q = normalized((m.q1, m.q2, m.q3, m.q4))
+                q = normalized((f[1], f[2], f[3], f[4]))
                 if q is not None:
-                    out.append(AttitudeSample(last_t, q))
+                    yield AttitudeSample(last_t, q)
             elif msgid == ATTITUDE and not use_quat:
-                if math.isfinite(m.roll) and math.isfinite(m.pitch) and math.isfinite(m.yaw):
-                    out.append(AttitudeSample(last_t, quat_from_euler(m.roll, m.pitch, m.yaw)))
+                if math.isfinite(f[1]) and math.isfinite(f[2]) and math.isfinite(f[3]):
+                    yield AttitudeSample(last_t, quat_from_euler(f[1], f[2], f[3]))
             elif msgid == HEARTBEAT:
-                mode = (m.autopilot, m.base_mode, m.custom_mode, m.system_status)
+                mode = (f[2], f[3], f[0], f[4])  # autopilot, base_mode, custom_mode, system_status
                 if mode != last_mode:
                     if last_t >= 0:
-                        out.append(ModeSample(last_t, *mode))
+                        yield ModeSample(last_t, *mode)
                     last_mode = mode
-            elif msgid == thrust_id == ATTITUDE_TARGET and not m.type_mask & IGNORE_THRUST:
-                out.append(ThrustSample(last_t, float(m.thrust), normalized(tuple(m.q))))
+            elif msgid == thrust_id == ATTITUDE_TARGET and not f[9] & IGNORE_THRUST:
+                yield ThrustSample(last_t, f[8], normalized((f[1], f[2], f[3], f[4])))
             elif msgid == thrust_id == VFR_HUD and last_t >= 0:
-                out.append(ThrustSample(last_t, m.throttle / 100.0, None))
-        elif (
-            msgid == thrust_id == SET_ATTITUDE_TARGET
-            and m.target_system == sysid
-            and not m.type_mask & IGNORE_THRUST
-            and last_t >= 0
-        ):
-            out.append(ThrustSample(last_t, float(m.thrust), normalized(tuple(m.q))))
-    return out
+                yield ThrustSample(last_t, f[5] / 100.0, None)
+        elif f[9] == sysid and not f[11] & IGNORE_THRUST and last_t >= 0:
+            yield ThrustSample(last_t, f[8], normalized((f[1], f[2], f[3], f[4])))
