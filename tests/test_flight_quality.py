@@ -64,7 +64,7 @@ def test_q3_hover_constant_side_force_and_hover_thrust_error(tmp_path: Path) -> 
         # side force shows as 3 / 1.2 = 2.5 (and -g (1 - 1/1.2) = -1.6 vertically)
         rows = (tmp_path / r.autopilot / "states.csv").read_text().splitlines()
         head = rows[0].split(",")
-        sx = [float(line.split(",")[head.index("sigma_x_m_s2")]) for line in rows[-1000:]]
+        sx = [float(line.split(",")[head.index("sigma_n_m_s2")]) for line in rows[-1000:]]
         assert abs(sum(sx) / len(sx) - 2.5) < 0.3, sum(sx) / len(sx)
     # visibility: the flight record holds our traffic (with the GCS values) and the internal states
     from pymavlink import mavutil
@@ -77,4 +77,4 @@ def test_q3_hover_constant_side_force_and_hover_thrust_error(tmp_path: Path) -> 
     assert names.get("SET_ATTITUDE_TARGET", 0) > 1000 and names.get("LOCAL_POSITION_NED", 0) > 500
     assert names.get("DEBUG_VECT:eso_sigma", 0) > 50 and names.get("NAMED_VALUE_FLOAT:trk_err_m", 0) > 50
     rows = (tmp_path / "px4" / "states.csv").read_text().splitlines()
-    assert rows[0].startswith("t_s,tick,state") and len(rows) > 1000
+    assert rows[0].startswith("time_s,tick,state") and len(rows) > 1000

@@ -37,8 +37,17 @@ MODES = {
 }  # fmt: skip
 
 # HEARTBEAT type (MAV_TYPE) -> the firmware whose mode table applies
-_MAV_TYPE_VEHICLE = {1: "plane", 10: "rover", 11: "rover", 12: "sub"}
-MULTIROTOR_MAV_TYPES = frozenset({2, 3, 4, 13, 14, 15})  # quad, coax, heli, hexa, octa, tri
+# (MAV_TYPE_VTOL_* 19-25 run ArduPlane: a QuadPlane uses the plane's mode numbers)
+_MAV_TYPE_VEHICLE = {1: "plane", 10: "rover", 11: "rover", 12: "sub"} | {t: "plane" for t in range(19, 26)}
+# the firmware's name in a DataFlash log's first MSG texts -> its mode table and MAV_TYPE
+FIRMWARE_NAMES = (
+    ("ArduSub", "sub", 12),
+    ("ArduPlane", "plane", 1),
+    ("Rover", "rover", 10),
+    ("ArduCopter", "copter", 2),
+)
+# quad, coax, heli, hexa, octo, tri, dodeca, deca
+MULTIROTOR_MAV_TYPES = frozenset({2, 3, 4, 13, 14, 15, 29, 35})
 
 
 class ArduPilot:

@@ -7,35 +7,21 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from eso_offboard.columns import QUAT, column, columns
 from eso_offboard.core.loop import Setpoint
 from eso_offboard.records import RecordFile
 
 COLUMNS = (
-    "t_s",
+    column("time", unit="s"),
     "tick",
     "state",
-    "x_m",
-    "y_m",
-    "z_m",
-    "vx_m_s",
-    "vy_m_s",
-    "vz_m_s",
-    "ref_x_m",
-    "ref_y_m",
-    "ref_z_m",
-    "ref_vx_m_s",
-    "ref_vy_m_s",
-    "ref_vz_m_s",
-    "sigma_x_m_s2",
-    "sigma_y_m_s2",
-    "sigma_z_m_s2",
-    "fx_n",
-    "fy_n",
-    "fz_n",
-    "qw",
-    "qx",
-    "qy",
-    "qz",
+    *columns("pos", "m"),
+    *columns("vel", "m_s"),
+    *columns("ref_pos", "m"),
+    *columns("ref_vel", "m_s"),
+    *columns("sigma", "m_s2"),
+    *columns("force_sat", "N"),
+    *columns("q", axes=QUAT),
     "thrust",
 )
 

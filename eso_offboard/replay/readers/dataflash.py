@@ -37,6 +37,7 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 from pymavlink import DFReader  # noqa: E402
 
+from eso_offboard.autopilot.ardupilot import FIRMWARE_NAMES  # noqa: E402
 from eso_offboard.core.attitude import normalized, quat_from_euler  # noqa: E402
 from eso_offboard.replay.readers.base import (  # noqa: E402
     AUTOPILOT_ARDUPILOT,
@@ -54,12 +55,6 @@ _TYPES = list(REGISTRY["dataflash"].message_names)  # the messages this reader r
 _EV_ARMED, _EV_DISARMED = 10, 11
 # ArduPilot logs usually start at arming with only this text (no ARM message) to say so
 _ARM_TEXT = {"Arming motors": True, "Disarming motors": False}
-_VEHICLES = (
-    ("ArduSub", "sub", 12),
-    ("ArduPlane", "plane", 1),
-    ("Rover", "rover", 10),
-    ("ArduCopter", "copter", 2),
-)
 
 
 def _int(v: object) -> int:
@@ -111,7 +106,7 @@ class _State:
         elif name == "PARM" and m.Name in PARAMS_OF_INTEREST:
             self.params[m.Name] = float(m.Value)
         elif name == "MSG" and not info.vehicle_name:
-            for key, vname, vtype in _VEHICLES:
+            for key, vname, vtype in FIRMWARE_NAMES:
                 if key in str(m.Message):
                     info.vehicle_name, info.vehicle_type = vname, vtype
 
