@@ -41,7 +41,7 @@ class ThrustSample:
     """A thrust/attitude command seen on the link (``ATTITUDE_TARGET`` / ``SET_ATTITUDE_TARGET``).
 
     ``thrust`` is the normalized value as sent (its meaning depends on the autopilot, see
-    DESIGN.md section 2); ``q_wxyz`` is the commanded attitude, or None where ignored.
+    docs/runner.md); ``q_wxyz`` is the commanded attitude, or None where ignored.
     """
 
     time_boot_ms: int

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmarks of QUALITY.md S1-S4.
+"""Benchmarks of docs/quality.md S1-S4.
 
 Each benchmark is a module in ``scripts/benchmarks/`` exposing ``run(quick: bool) -> dict[str,
 float]``; add yours to ``BENCHMARKS``. Prints the figures readably, or with ``--json`` exactly one

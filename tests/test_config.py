@@ -1,4 +1,4 @@
-"""Configuration loading and validation (QUALITY.md R12)."""
+"""Configuration loading and validation (docs/quality.md R12)."""
 
 from pathlib import Path
 

@@ -1,4 +1,4 @@
-"""Smoke tests of the core API contract (COMMON.md): names, shapes, basic behaviour."""
+"""Smoke tests of the core API contract: names, shapes, basic behaviour."""
 
 import math
 

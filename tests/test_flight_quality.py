@@ -1,4 +1,4 @@
-"""QUALITY.md Q2 and Q3: closed loop over UDP against the mock, both autopilot personalities.
+"""docs/quality.md Q2 and Q3: closed loop over UDP against the mock, both autopilot personalities.
 
 Each test flies its flights concurrently (one mock per flight, separate ports) in real time and
 scores them with the mock's true state (eso_offboard.runner.mockflight). Runtime ~35 s per test.

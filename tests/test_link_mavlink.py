@@ -48,7 +48,7 @@ def _frame(seq: int) -> bytes:
 
 def test_r1_random_bytes_and_mutated_frames_never_raise_and_stay_bounded() -> None:
     """The whole receive path (fast position path, pymavlink's parser, dispatch) on seeded random
-    bytes and mutated frames: 60 s under CI (QUALITY.md R1), 20 000 datagrams otherwise."""
+    bytes and mutated frames: 60 s under CI (docs/quality.md R1), 20 000 datagrams otherwise."""
     import time
 
     rng = random.Random(1)

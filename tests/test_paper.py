@@ -1,4 +1,4 @@
-"""QUALITY.md Q1: the paper's Section V reproduced (full 20 s run at 1 kHz, ~1 s per scheme)."""
+"""docs/quality.md Q1: the paper's Section V reproduced (full 20 s run at 1 kHz, ~1 s per scheme)."""
 
 import json
 import math

@@ -1,4 +1,4 @@
-"""QUALITY.md R2, R5-R10, R13 against the mock over UDP, in real time.
+"""docs/quality.md R2, R5-R10, R13 against the mock over UDP, in real time.
 
 Flights hover (the faults are about supervision, not tracking) and run concurrently in a few
 groups; each group takes ~15-20 s. A probe wraps the runner's link to log every setpoint sent

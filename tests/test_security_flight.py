@@ -1,4 +1,4 @@
-"""QUALITY.md R14, R15 and R17 end to end: the live runner hovers against the mock over UDP on
+"""docs/quality.md R14, R15 and R17 end to end: the live runner hovers against the mock over UDP on
 127.0.0.1 while an attacker on its own UDP port sends what issue 10's table lists; scored on the
 mock's true state. The flights must complete as if alone: full duration, the hand-back
 acknowledged by the vehicle, the runner's belief within 0.3 m of the truth throughout, the

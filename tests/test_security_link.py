@@ -1,4 +1,4 @@
-"""QUALITY.md R14-R17 at the link: a real VehicleLink on 127.0.0.1, a fake vehicle socket and an
+"""docs/quality.md R14-R17 at the link: a real VehicleLink on 127.0.0.1, a fake vehicle socket and an
 attacker socket (another UDP source address), crafted datagrams; what reaches the callbacks and
 where our frames go. The attacks are the link-level rows of issue 10's table."""
 

@@ -1,4 +1,4 @@
-"""The mock's MAVLink 2 signing (QUALITY.md R17): SETUP_SIGNING provisions the key as MAVProxy's
+"""The mock's MAVLink 2 signing (docs/quality.md R17): SETUP_SIGNING provisions the key as MAVProxy's
 ``signing setup`` does; then the mock signs everything and drops what its personality would drop
 (PX4: MAV_SIGN_CFG, RADIO_STATUS always let through; ArduPilot: only RADIO_STATUS / RADIO)."""
 

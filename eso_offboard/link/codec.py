@@ -92,7 +92,7 @@ class Codec:
         """``(source system, LOCAL_POSITION_NED fields)`` if ``data`` is exactly one unsigned
         MAVLink 2 LOCAL_POSITION_NED frame with a valid CRC and no partial frame is buffered;
         else None (the datagram then goes through pymavlink's parser). The fast path of the
-        sample-to-setpoint latency (QUALITY.md S2); a test checks it against pymavlink. With
+        sample-to-setpoint latency (docs/quality.md S2); a test checks it against pymavlink. With
         signing on it is never taken: every frame goes through the signature check."""
         n = len(data)
         if self.signed or n < 12 or data[0] != 0xFD or data[2] != 0:
@@ -114,7 +114,7 @@ class Codec:
     ) -> None:
         """SET_ATTITUDE_TARGET framed directly (body rates 0): the same bytes pymavlink's
         ``set_attitude_target_encode(...).pack()`` makes (a test compares them), in a fifth of
-        the time; this is on the sample-to-setpoint latency path (QUALITY.md S2)."""
+        the time; this is on the sample-to-setpoint latency path (docs/quality.md S2)."""
         mav = self.mav
         if mav.signing.sign_outgoing:  # signing needs pymavlink's packer
             msg = mav.set_attitude_target_encode(time_boot_ms, *target, type_mask, q, 0.0, 0.0, 0.0, thrust)

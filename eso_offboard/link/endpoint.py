@@ -1,6 +1,6 @@
 """Connection strings as MAVSDK writes them, parsed into an :class:`Endpoint`.
 
-Accepted forms (DESIGN.md section 3)::
+Accepted forms (as MAVSDK writes them)::
 
     udpin://HOST:PORT       listen on HOST:PORT; reply to whoever sent the latest datagram
     udpout://HOST:PORT      send to HOST:PORT from an ephemeral local port

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The measured comparisons behind configs/default.yaml (DESIGN.md section 1, "Beyond the ideal
+"""The measured comparisons behind the bundled default config (docs/runner.md, "Beyond the ideal
 plant"): each variant flies the paper helix against the mock (PX4, realistic profile, paper
 disturbance) over UDP and is scored with the mock's true state; RMS over the second half.
 

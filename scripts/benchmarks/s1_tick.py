@@ -1,4 +1,4 @@
-"""QUALITY.md S1: one control tick against pymavlink I/O, measured in the same run.
+"""docs/quality.md S1: one control tick against pymavlink I/O, measured in the same run.
 
 The tick is :meth:`ControlLoop.on_sample <eso_offboard.core.loop.ControlLoop.on_sample>` (the
 loop the runner, the replay and the paper simulation all drive): sample dating, the input mean,

@@ -1,5 +1,5 @@
 """S2: latency LOCAL_POSITION_NED datagram in -> SET_ATTITUDE_TARGET datagram out, loopback
-against the mock (QUALITY.md S2: p50 <= 0.3 ms, p99 <= 2 ms).
+against the mock (docs/quality.md S2: p50 <= 0.3 ms, p99 <= 2 ms).
 
 The mock runs as its own process, a timestamping relay process sits between it and the runner
 (in this process), and the runner hovers engaged. The relay times each position datagram it

@@ -1,5 +1,5 @@
 """S3: the fixed-rate loop at 250 Hz for 60 s (quick: 10 s) against the mock, engaged and hovering
-(QUALITY.md S3: period jitter p99 <= 1 ms, no gap over 2 periods, CPU <= 15 % of one core).
+(docs/quality.md S3: period jitter p99 <= 1 ms, no gap over 2 periods, CPU <= 15 % of one core).
 
 Jitter is ``|period - 4 ms|`` between consecutive timer ticks as the event loop runs them (not
 when the timer thread wakes); CPU is this process's (runner: loop + timer thread + sample ticks)
