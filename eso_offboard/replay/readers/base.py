@@ -9,19 +9,18 @@ use is counted in :class:`LogInfo` with its byte offset where the format has one
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from eso_offboard.autopilot.ardupilot import MAV_AUTOPILOT_ARDUPILOTMEGA
+from eso_offboard.autopilot.px4 import MAV_AUTOPILOT_PX4
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample
 
 Sample = PositionSample | AttitudeSample | ThrustSample | ModeSample
 
-# HEARTBEAT autopilot values (MAV_AUTOPILOT) the replay knows how to read modes for.
-AUTOPILOT_ARDUPILOT = 3
-AUTOPILOT_PX4 = 12
-
-
-class LogError(Exception):
-    """The file cannot be read as a log at all (missing, empty, wrong format)."""
+# HEARTBEAT autopilot values (MAV_AUTOPILOT), from the autopilot modules
+AUTOPILOT_ARDUPILOT = MAV_AUTOPILOT_ARDUPILOTMEGA
+AUTOPILOT_PX4 = MAV_AUTOPILOT_PX4
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,6 +33,15 @@ class IntegrityIssue:
     offset: int
     length: int
     detail: str
+
+
+class LogError(Exception):
+    """The file cannot be read as a log at all (missing, empty, wrong format); ``damage`` is the
+    part found damaged, where there is one (a file of no recognisable content)."""
+
+    def __init__(self, message: str, damage: IntegrityIssue | None = None) -> None:
+        super().__init__(message)
+        self.damage = damage
 
 
 @dataclass(slots=True)
@@ -70,7 +78,13 @@ class LogInfo:
 
 @dataclass(slots=True)
 class LogData:
-    """A reader's result: samples in log order (the order a live link would have seen them)."""
+    """A reader's result: samples in log order (the order a live link would have seen them).
+
+    ``samples`` may be a one-shot iterator that reads the file as it is consumed (the streaming
+    readers): ``info`` is complete only once it is exhausted (damage found while decoding,
+    counts). ``expected`` is an upper bound on the number of samples for progress, or None.
+    """
 
     info: LogInfo
-    samples: list[Sample]
+    samples: Iterable[Sample]
+    expected: int | None = None
