@@ -51,7 +51,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     import asyncio
 
-    from eso_offboard.commands.run import beyond_loopback
     from eso_offboard.config import load_config, parse_overrides
     from eso_offboard.link.endpoint import parse_endpoint
     from eso_offboard.proxy.server import Proxy
@@ -63,10 +62,10 @@ def _run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config, parse_overrides(args.set))
     for flag, url in [("--connect", args.connect), *(("--serve", u) for u in serve)]:
         try:
-            parse_endpoint(url)
+            ep = parse_endpoint(url)
         except ValueError as err:
             raise CommandError(f"{flag} {url}: {err}", 2) from None
-        if beyond_loopback(url):
+        if ep.scheme != "serial" and not ep.loopback:
             log.warning("%s %s is reachable from the network and MAVLink signing is off", flag, url)
     rec = None
     if not args.no_record:
