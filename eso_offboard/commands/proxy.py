@@ -42,6 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_config_options(p, "default", "reference.timeout_s=2")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), help="refuse to fly anything else")
+    p.add_argument("--sysid", type=int, help="fly only the autopilot with this MAVLink system id")
     p.add_argument("--record-dir", type=Path, default=Path("flights"))
     p.add_argument("--no-record", action="store_true")
     p.add_argument("--vehicle-timeout", type=float, default=10.0, help="s to wait for a heartbeat")
@@ -59,6 +60,8 @@ def _run(args: argparse.Namespace) -> int:
     if not 0.0 < args.vehicle_timeout <= 3600.0:
         raise CommandError(f"--vehicle-timeout must be in (0, 3600] s, got {args.vehicle_timeout:g}", 2)
     serve = args.serve or [DEFAULT_SERVE]
+    if args.sysid is not None and not 1 <= args.sysid <= 255:
+        raise CommandError(f"--sysid must be 1..255, got {args.sysid}", 2)
     cfg = load_config(args.config, parse_overrides(args.set))
     for flag, url in [("--connect", args.connect), *(("--serve", u) for u in serve)]:
         try:
@@ -81,6 +84,7 @@ def _run(args: argparse.Namespace) -> int:
         vehicle_timeout_s=args.vehicle_timeout,
         install_signals=True,
         tlog_path=rec / "flight.tlog" if rec else None,
+        sysid=args.sysid,
         runner_kw={
             "record_dir": rec,
             "on_open": lambda w: print(f"eso-offboard proxy: vehicle link on {w}", file=sys.stderr),

@@ -80,11 +80,13 @@ class Proxy:
         vehicle_timeout_s: float = 10.0,
         install_signals: bool = False,
         tlog_path: Any = None,
+        sysid: int | None = None,
         runner_kw: dict[str, Any] | None = None,
     ) -> None:
         self.cfg = live_config(cfg)
         self.reference = build_reference(self.cfg)
-        self.link = build_link(self.cfg, vehicle_url, tlog_path=tlog_path)
+        link_kw: dict[str, Any] = {} if sysid is None else {"sysid": sysid}
+        self.link = build_link(self.cfg, vehicle_url, tlog_path=tlog_path, **link_kw)
         self.runner = Runner(
             self.cfg,
             self.link,
