@@ -253,10 +253,9 @@ class SampleGate:
         values = (*s.pos_ned_m, *s.vel_ned_m_s)
         if not all(math.isfinite(v) for v in values):
             return Verdict.NON_FINITE
-        if (
-            max(abs(v) for v in s.pos_ned_m) > lim.max_abs_pos_m
-            or max(abs(v) for v in s.vel_ned_m_s) > lim.max_abs_vel_m_s
-        ):
+        if max(abs(v) for v in s.pos_ned_m) > lim.max_abs_pos_m or max(
+            abs(v) for v in s.vel_ned_m_s
+        ) > lim.max_abs_vel_m_s:
             return Verdict.OUT_OF_BOUNDS
         last = self.last
         if last is None:

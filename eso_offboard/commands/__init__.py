@@ -30,6 +30,7 @@ def add_config_options(p: argparse.ArgumentParser, default: str, example: str) -
         "--config",
         default=default,
         metavar="FILE|NAME",
-        help=f"YAML config, or the name of a bundled one (default {default!r}; see `eso-offboard configs`)",
+        help=f"YAML config, or the name of a bundled one (default {default!r}; "
+        "see `eso-offboard configs`)",
     )
     add_set_option(p, example)
