@@ -37,7 +37,8 @@ def test_loop_example_runs():
 
 
 def test_the_readme_example_runs():
-    (code,) = re.findall(r"```python\n(.*?)```", (DOC.parents[1] / "README.md").read_text(), re.S)
+    blocks = re.findall(r"```python\n(.*?)```", (DOC.parents[1] / "README.md").read_text(), re.S)
+    (code,) = [b for b in blocks if "build_loop" in b]  # the API block is examples/fly_waypoints.py
     ns: dict = {}
     exec(compile(code, "README.md:example", "exec"), ns)
     assert ns["sp"].valid
