@@ -1,7 +1,7 @@
-"""``python -m sitl``: run the mock vehicle until SIGINT/SIGTERM."""
+"""``python -m eso_offboard_sitl``: run the mock vehicle until SIGINT/SIGTERM."""
 
 import sys
 
-from sitl.cli import main
+from .cli import main
 
 sys.exit(main())

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from sitl import rotation as rot
-from sitl.autopilot import (
+from . import rotation as rot
+from .autopilot import (
     ATT_IGNORE_THRUST,
     MAV_AUTOPILOT_ARDUPILOTMEGA,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
@@ -23,7 +23,7 @@ from sitl.autopilot import (
     Param,
     as_int,
 )
-from sitl.cascade import DEFAULT_GAINS
+from .cascade import DEFAULT_GAINS
 
 MODES: dict[str, int] = {
     "STABILIZE": 0,

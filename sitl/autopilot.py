@@ -12,8 +12,8 @@ import logging
 import math
 from dataclasses import dataclass
 
-from sitl import rotation as rot
-from sitl.cascade import DEFAULT_GAINS, NAN, CascadeSetpoint, PositionCascade
+from . import rotation as rot
+from .cascade import DEFAULT_GAINS, NAN, CascadeSetpoint, PositionCascade
 
 log = logging.getLogger(__name__)
 

@@ -1,6 +1,6 @@
-"""Measure the mock: ``python -m sitl.bench [--seconds 20] [--profile realistic]``.
+"""Measure the mock: ``python -m eso_offboard_sitl.bench [--seconds 20] [--profile realistic]``.
 
-1. Cost and timing of one real-time mock: runs ``python -m sitl`` as a subprocess, streams
+1. Cost and timing of one real-time mock: runs ``python -m eso_offboard_sitl`` as a subprocess, streams
    position setpoints at 50 Hz to it in OFFBOARD (PX4), and reports the subprocess's CPU use
    (from /proc, Linux), the LOCAL_POSITION_NED inter-arrival jitter seen by the client and the
    COMMAND_LONG -> COMMAND_ACK round trip.
@@ -20,11 +20,11 @@ import sys
 import time
 from collections.abc import Sequence
 
-from sitl.autopilot import Estimate
-from sitl.cascade import CascadeSetpoint
-from sitl.plant import Plant, hover_thrust
-from sitl.profile import load_profile
-from sitl.px4 import PX4
+from .autopilot import Estimate
+from .cascade import CascadeSetpoint
+from .plant import Plant, hover_thrust
+from .profile import load_profile
+from .px4 import PX4
 
 
 def _proc_cpu_s(pid: int) -> float:
@@ -34,10 +34,18 @@ def _proc_cpu_s(pid: int) -> float:
 
 
 def realtime_cost(seconds: float, profile: str) -> dict[str, float]:
-    from sitl.client import MiniClient
+    from .client import MiniClient
 
     with MiniClient() as cli:
-        args = [sys.executable, "-m", "sitl", "--profile", profile, "--target", f"127.0.0.1:{cli.address[1]}"]
+        args = [
+            sys.executable,
+            "-m",
+            "eso_offboard_sitl",
+            "--profile",
+            profile,
+            "--target",
+            f"127.0.0.1:{cli.address[1]}",
+        ]
         proc = subprocess.Popen(args, stdout=subprocess.PIPE, text=True)
         try:
             assert proc.stdout is not None
@@ -117,7 +125,9 @@ def cascade_helix(profile_name: str, duration_s: float = 40.0, seed: int = 0) ->
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sitl.bench", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m eso_offboard_sitl.bench", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--profile", default="realistic")
     args = parser.parse_args(argv)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sitl import rotation as rot
+from . import rotation as rot
 
 Vec3 = tuple[float, float, float]
 NAN = float("nan")

@@ -1,4 +1,4 @@
-"""Command line of the mock: ``python -m sitl ...`` (same options as ``eso-offboard mock``).
+"""Command line of the mock: ``python -m eso_offboard_sitl ...`` (same options as ``eso-offboard mock``).
 
 Prints one line ``listening udp HOST:PORT autopilot=... profile=... targets=...`` on stdout once
 bound, then runs until SIGINT or SIGTERM.
@@ -15,8 +15,8 @@ from typing import Any
 
 import yaml
 
-from sitl.faults import FaultError, parse_fault
-from sitl.profile import ProfileError
+from .faults import FaultError, parse_fault
+from .profile import ProfileError
 
 
 def _addr(text: str) -> tuple[str, int]:
@@ -65,7 +65,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sitl.vehicle import MockVehicle
+    from .vehicle import MockVehicle
 
     faults: list[Any] = []
     try:
@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m sitl", description="MAVLink mock multirotor (PX4/ArduPilot)"
+        prog="python -m eso_offboard_sitl", description="MAVLink mock multirotor (PX4/ArduPilot)"
     )
     add_arguments(parser)
     return run(parser.parse_args(argv))

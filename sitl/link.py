@@ -15,7 +15,7 @@ import select
 import socket
 from collections.abc import Callable, Iterable
 
-from sitl.faults import Fault
+from .faults import Fault
 
 Addr = tuple[str, int]
 Recorder = Callable[[bytes], None]

@@ -13,13 +13,13 @@ import logging
 import math
 import struct
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sitl import ftp
-from sitl import rotation as rot
-from sitl.autopilot import (
+from . import ftp
+from . import rotation as rot
+from .autopilot import (
     MAV_AUTOPILOT_PX4,
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
@@ -30,9 +30,8 @@ from sitl.autopilot import (
     Autopilot,
     as_int,
 )
-
-if TYPE_CHECKING:
-    from sitl.vehicle import MockVehicle
+from .geodesy import ned_to_global
+from .view import VehicleView
 
 log = logging.getLogger(__name__)
 
@@ -77,13 +76,13 @@ DEFAULT_INTERVALS: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.1,
 }
 LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
-EARTH_RADIUS_M = 6378137.0
+MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_IN_AIR = 1, 2
 
 
 class MavServer:
     """Encoding/decoding for one vehicle; called from the vehicle loop thread only."""
 
-    def __init__(self, vehicle: MockVehicle, send: Callable[[bytes], None]) -> None:
+    def __init__(self, vehicle: VehicleView, send: Callable[[bytes], None]) -> None:
         self.v = vehicle
         self._send = send
         self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
@@ -109,8 +108,8 @@ class MavServer:
 
     def send_stream(self, msg_id: int) -> None:
         v, ap, m = self.v, self.ap, self.mav
-        s = v.plant.state
-        tb = v.time_boot_ms()
+        s = v.state()
+        tb = s.time_boot_ms
         if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             self.send(
                 m.heartbeat_encode(
@@ -132,7 +131,8 @@ class MavServer:
             q, w = s.q_wxyz, s.rates_frd_rad_s
             self.send(m.attitude_quaternion_encode(tb, q[0], q[1], q[2], q[3], w[0], w[1], w[2]))
         elif msg_id == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            lat, lon, alt = v.global_position(s.pos_ned_m)
+            h = v.home
+            lat, lon, alt = ned_to_global(h.lat_deg, h.lon_deg, h.alt_amsl_m, s.pos_ned_m)
             vel = s.vel_ned_m_s
             hdg = int(round(math.degrees(rot.yaw_of(s.q_wxyz)) % 360.0 * 100)) % 36000
             self.send(
@@ -149,12 +149,12 @@ class MavServer:
                 )
             )
         elif msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
-            p = v.profile
+            h = v.home
             self.send(
                 m.home_position_encode(
-                    int(p.home_lat_deg * 1e7),
-                    int(p.home_lon_deg * 1e7),
-                    int(p.home_alt_m * 1000),
+                    int(h.lat_deg * 1e7),
+                    int(h.lon_deg * 1e7),
+                    int(h.alt_amsl_m * 1000),
                     0.0,
                     0.0,
                     0.0,
@@ -166,7 +166,11 @@ class MavServer:
                 )
             )
         elif msg_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
-            self.send(m.extended_sys_state_encode(0, v.landed_state()))
+            self.send(
+                m.extended_sys_state_encode(
+                    0, MAV_LANDED_STATE_ON_GROUND if s.landed else MAV_LANDED_STATE_IN_AIR
+                )
+            )
         elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET:
             q = ap.q_sp or s.q_wxyz
             r = ap.rates_sp or (0.0, 0.0, 0.0)

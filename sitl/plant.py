@@ -13,8 +13,8 @@ import math
 import random
 from dataclasses import dataclass
 
-from sitl import rotation as rot
-from sitl.profile import Profile
+from . import rotation as rot
+from .profile import Profile
 
 Vec3 = tuple[float, float, float]
 

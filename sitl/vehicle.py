@@ -22,47 +22,26 @@ import threading
 import time
 from collections import deque
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sitl import rotation as rot
-from sitl.ardupilot import ArduPilot
-from sitl.autopilot import Autopilot, Estimate
-from sitl.faults import Fault, FaultError, as_fault
-from sitl.link import UdpLink
-from sitl.mavserver import EARTH_RADIUS_M, MavServer
-from sitl.plant import Plant, hover_thrust
-from sitl.profile import Profile, load_profile
-from sitl.px4 import PX4
-from sitl.truth import Recorder
+from . import rotation as rot
+from .ardupilot import ArduPilot
+from .autopilot import Autopilot, Estimate
+from .faults import Fault, FaultError, as_fault
+from .geodesy import ned_to_global
+from .link import UdpLink
+from .mavserver import MavServer
+from .plant import Plant, hover_thrust
+from .profile import Profile, load_profile
+from .px4 import PX4
+from .truth import Recorder
+from .view import Home, Snapshot
 
 log = logging.getLogger(__name__)
 
 Vec3 = tuple[float, float, float]
 MAX_SLEEP_S = 0.02
-LANDED_ON_GROUND, LANDED_IN_AIR = 1, 2
-
-
-@dataclass(frozen=True)
-class Snapshot:
-    """A consistent copy of the true state (NED, SI)."""
-
-    t_s: float  # seconds since start() (the physics step the state belongs to)
-    monotonic_s: float  # the same instant on time.monotonic()
-    time_boot_ms: int
-    pos_ned_m: Vec3
-    vel_ned_m_s: Vec3
-    acc_ned_m_s2: Vec3
-    q_wxyz: rot.Quat
-    thrust_n: float
-    armed: bool
-    mode: str
-    custom_mode: int
-    landed: bool
-    sigma_m_s2: Vec3  # true sigma = (tau_d - C mu) / M, see sitl.truth
-    dist_force_n: Vec3  # true tau_d
-    dist_t_s: float  # disturbance time (since arming)
 
 
 class MockVehicle:
@@ -193,11 +172,17 @@ class MockVehicle:
         self.stop()
 
     def snapshot(self) -> Snapshot:
+        """The true state now (the physics is first stepped up to the wall clock)."""
         if self.error is not None:
             raise RuntimeError(f"mock vehicle loop died: {self.error!r}") from self.error
         with self._lock:
             if self._started and not self._stopped:
                 self._advance(self.sim_time())
+            return self.state()
+
+    def state(self) -> Snapshot:
+        """The true state at the current physics step (no stepping; the server's view)."""
+        with self._lock:
             s, ap = self.plant.state, self.ap
             return Snapshot(
                 t_s=self._steps * self._dt,
@@ -215,6 +200,7 @@ class MockVehicle:
                 sigma_m_s2=s.sigma_ned_m_s2,
                 dist_force_n=s.dist_force_ned_n,
                 dist_t_s=s.dist_t_s or 0.0,
+                rates_frd_rad_s=s.rates_frd_rad_s,
             )
 
     def inject(self, fault: Fault | dict[str, Any] | str) -> Fault:
@@ -260,16 +246,15 @@ class MockVehicle:
             key = "MPC_THR_HOVER" if name == "THR_MDL_FAC" else "MOT_THST_HOVER"
             self.ap.set_param(key, hover)  # the autopilot's hover-thrust estimate converges
 
-    def global_position(self, pos_ned_m: Vec3) -> tuple[float, float, float]:
+    @property
+    def home(self) -> Home:
         p = self.profile
-        lat = p.home_lat_deg + math.degrees(pos_ned_m[0] / EARTH_RADIUS_M)
-        lon = p.home_lon_deg + math.degrees(
-            pos_ned_m[1] / (EARTH_RADIUS_M * math.cos(math.radians(p.home_lat_deg)))
-        )
-        return lat, lon, p.home_alt_m - pos_ned_m[2]
+        return Home(p.home_lat_deg, p.home_lon_deg, p.home_alt_m)
 
-    def landed_state(self) -> int:
-        return LANDED_ON_GROUND if self.plant.state.on_ground else LANDED_IN_AIR
+    def global_position(self, pos_ned_m: Vec3) -> tuple[float, float, float]:
+        """(lat_deg, lon_deg, alt_amsl_m) of a local NED position."""
+        h = self.home
+        return ned_to_global(h.lat_deg, h.lon_deg, h.alt_amsl_m, pos_ned_m)
 
     def heartbeat_suppressed(self, now_s: float) -> bool:
         return any(f.kind == "heartbeat_stop" and f.active(now_s) for f in self.faults)

@@ -28,8 +28,8 @@ from eso_offboard.core.trajectories import Hover
 from eso_offboard.factory import build_controller, build_limits, build_thrust_model
 from eso_offboard.replay.engine import replay
 from eso_offboard.replay.readers import read_log
-from sitl import MockVehicle
-from sitl.client import MiniClient
+from eso_offboard_sitl import MockVehicle
+from eso_offboard_sitl.client import MiniClient
 
 DISTURBANCE = {"paper": True, "constant_n": [3.0, -2.0, 1.0]}
 

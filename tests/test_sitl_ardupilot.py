@@ -7,9 +7,9 @@ import time
 
 import pytest
 
-from sitl import MockVehicle
-from sitl import rotation as rot
-from sitl.client import MiniClient
+from eso_offboard_sitl import MockVehicle
+from eso_offboard_sitl import rotation as rot
+from eso_offboard_sitl.client import MiniClient
 
 GUIDED = 4
 

@@ -8,7 +8,7 @@ import subprocess
 import sys
 import time
 
-from sitl.client import MiniClient
+from eso_offboard_sitl.client import MiniClient
 
 
 def _spawn(args: list[str]) -> tuple[subprocess.Popen, tuple[str, int]]:
@@ -61,7 +61,15 @@ def test_eso_offboard_mock_subprocess_talks_records_and_stops_on_sigterm(tmp_pat
 def test_python_m_sitl_listens_where_asked_and_stops_on_sigint() -> None:
     with MiniClient() as cli:
         proc, addr = _spawn(
-            [sys.executable, "-m", "sitl", "--target", f"127.0.0.1:{cli.address[1]}", "--profile", "ideal"]
+            [
+                sys.executable,
+                "-m",
+                "eso_offboard_sitl",
+                "--target",
+                f"127.0.0.1:{cli.address[1]}",
+                "--profile",
+                "ideal",
+            ]
         )
         try:
             assert cli.wait_for("HEARTBEAT", 5.0).autopilot == 12
@@ -77,11 +85,14 @@ def test_python_m_sitl_listens_where_asked_and_stops_on_sigint() -> None:
 
 def test_bad_profile_and_fault_are_refused_with_the_reason() -> None:
     out = subprocess.run(
-        [sys.executable, "-m", "sitl", "--profile", "nope.yaml"], capture_output=True, text=True, timeout=20
+        [sys.executable, "-m", "eso_offboard_sitl", "--profile", "nope.yaml"],
+        capture_output=True,
+        text=True,
+        timeout=20,
     )
     assert out.returncode == 2 and "nope.yaml" in out.stderr
     out = subprocess.run(
-        [sys.executable, "-m", "sitl", "--fault", "packet_loss:probability=3"],
+        [sys.executable, "-m", "eso_offboard_sitl", "--fault", "packet_loss:probability=3"],
         capture_output=True,
         text=True,
         timeout=20,
@@ -94,7 +105,7 @@ def test_sitl_never_imports_eso_offboard() -> None:
     import ast
     from pathlib import Path
 
-    import sitl
+    import eso_offboard_sitl as sitl
 
     for path in Path(sitl.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):

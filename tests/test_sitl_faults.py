@@ -7,8 +7,8 @@ from collections import Counter
 
 import pytest
 
-from sitl import Fault, FaultError, MockVehicle, parse_fault
-from sitl.client import MiniClient
+from eso_offboard_sitl import Fault, FaultError, MockVehicle, parse_fault
+from eso_offboard_sitl.client import MiniClient
 
 
 def test_fault_specs_parse_and_bad_ones_are_named() -> None:

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import pytest
 
-from sitl import MockVehicle, ftp
-from sitl.client import MiniClient
+from eso_offboard_sitl import MockVehicle, ftp
+from eso_offboard_sitl.client import MiniClient
 
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent))
 pytestmark = pytest.mark.timeout(60)

@@ -13,7 +13,7 @@ from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
 from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync  # noqa: E402
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync  # noqa: E402
 
-from sitl import MockVehicle  # noqa: E402
+from eso_offboard_sitl import MockVehicle  # noqa: E402
 
 
 def _free_udp_port() -> int:

@@ -9,10 +9,10 @@ import time
 
 import pytest
 
-from sitl import MockVehicle, ProfileError, load_profile
-from sitl import rotation as rot
-from sitl.plant import Plant
-from sitl.profile import profile_from_mapping
+from eso_offboard_sitl import MockVehicle, ProfileError, load_profile
+from eso_offboard_sitl import rotation as rot
+from eso_offboard_sitl.plant import Plant
+from eso_offboard_sitl.profile import profile_from_mapping
 
 G = 9.8
 
@@ -130,7 +130,7 @@ def test_profile_validation_names_the_key(tmp_path) -> None:
 
 def test_truth_csv_disturbance_matches_profile(tmp_path) -> None:
     """Real time: arm on the ground (no take-off) and check tau_d and sigma rows against (6)-(7)."""
-    from sitl.client import MiniClient
+    from eso_offboard_sitl.client import MiniClient
 
     with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], record_dir=tmp_path, seed=3) as mv:
         cli.wait_for("HEARTBEAT")

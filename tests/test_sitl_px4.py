@@ -8,8 +8,8 @@ import time
 
 import pytest
 
-from sitl import MockVehicle
-from sitl.client import MiniClient
+from eso_offboard_sitl import MockVehicle
+from eso_offboard_sitl.client import MiniClient
 
 OFFBOARD = 6 << 16
 POSCTL = 3 << 16

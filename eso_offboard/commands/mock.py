@@ -6,7 +6,7 @@ import argparse
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from sitl.cli import add_arguments
+    from eso_offboard_sitl.cli import add_arguments
 
     p = sub.add_parser(
         "mock",
@@ -18,6 +18,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sitl.cli import run
+    from eso_offboard_sitl.cli import run
 
     return run(args)

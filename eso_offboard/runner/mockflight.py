@@ -2,7 +2,7 @@
 
 This is the harness behind ``eso-offboard demo`` and the closed-loop tests (QUALITY.md Q2, Q3,
 R4-R10): the runner talks to the mock over real UDP on 127.0.0.1 exactly as it would to PX4 SITL;
-only the scoring reads the mock's true state (:meth:`sitl.MockVehicle.snapshot`), sampled every
+only the scoring reads the mock's true state (:meth:`eso_offboard_sitl.MockVehicle.snapshot`), sampled every
 20 ms against the runner's reference for the same instant (both on this process's monotonic
 clock).
 
@@ -69,7 +69,7 @@ async def fly_mock(
     ``runner_kw``: extra :class:`Runner` arguments (e.g. ``exit_on_disengage=False``).
     """
     from eso_offboard.link.mavlink import VehicleLink
-    from sitl import MockVehicle
+    from eso_offboard_sitl import MockVehicle
 
     if autopilot == "ardupilot":
         params = {"GUID_OPTIONS": 8.0, **(params or {})}

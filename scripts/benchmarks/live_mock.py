@@ -1,5 +1,5 @@
 """Shared by the S2 and S3 benchmarks (not a benchmark itself): the mock vehicle as a separate
-process (``python -m sitl``), so its physics thread does not share our interpreter's GIL, and a
+process (``python -m eso_offboard_sitl``), so its physics thread does not share our interpreter's GIL, and a
 runner flying a hover against it until told to stop."""
 
 from __future__ import annotations
@@ -23,7 +23,15 @@ def free_udp_port() -> int:
 
 def start_mock(target_port: int) -> subprocess.Popen[str]:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "sitl", "--autopilot", "px4", "--target", f"127.0.0.1:{target_port}"],
+        [
+            sys.executable,
+            "-m",
+            "eso_offboard_sitl",
+            "--autopilot",
+            "px4",
+            "--target",
+            f"127.0.0.1:{target_port}",
+        ],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,

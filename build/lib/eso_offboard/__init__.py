@@ -1,0 +1,80 @@
+"""eso-offboard: Hölder-continuous finite-time ESO offboard control for PX4 and ArduPilot.
+
+The library surface (all pure, SI units, NED, vectors as 3-tuples):
+
+- observers: :class:`HolderESO` (eq. 8) with :class:`ESOParams`, :class:`LinearESO` with
+  :class:`LinearESOParams`;
+- controller: :class:`FiniteTimeController` (eq. 23) with :class:`ControllerParams`;
+- saturation: :func:`saturate_force`, :class:`ForceLimits`;
+- setpoints: :func:`attitude_thrust_from_force`, :func:`force_from_attitude_thrust`,
+  :class:`ThrustModel`;
+- trajectories: :class:`Helix` (eq. 24), :class:`Circle`, :class:`FigureEight`, :class:`Hover`,
+  :class:`Waypoints`, :class:`TrajectorySample`, :func:`anchored`;
+- one tick of all of it: :class:`ControlPipeline`;
+- configuration: :func:`load_config`, :class:`Config`, :class:`ConfigError`, and
+  :func:`build_pipeline` (and friends) to assemble the objects a config describes.
+"""
+
+from eso_offboard.config import Config, ConfigError, load_config
+from eso_offboard.core.controller import ControllerParams, FiniteTimeController, eps_s_for_period
+from eso_offboard.core.linear_eso import LinearESO, LinearESOParams
+from eso_offboard.core.observer import ESOParams, HolderESO
+from eso_offboard.core.params import ParamError
+from eso_offboard.core.pipeline import ControlPipeline, TickOutput
+from eso_offboard.core.saturation import ForceLimits, saturate_force
+from eso_offboard.core.setpoint import ThrustModel, attitude_thrust_from_force, force_from_attitude_thrust
+from eso_offboard.core.trajectories import (
+    Circle,
+    FigureEight,
+    Helix,
+    Hover,
+    TrajectorySample,
+    Waypoints,
+    anchored,
+    trajectory_from_config,
+)
+from eso_offboard.factory import (
+    build_controller,
+    build_limits,
+    build_observer,
+    build_pipeline,
+    build_thrust_model,
+    build_trajectory,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Circle",
+    "Config",
+    "ConfigError",
+    "ControlPipeline",
+    "ControllerParams",
+    "ESOParams",
+    "FigureEight",
+    "FiniteTimeController",
+    "ForceLimits",
+    "Helix",
+    "HolderESO",
+    "Hover",
+    "LinearESO",
+    "LinearESOParams",
+    "ParamError",
+    "ThrustModel",
+    "TickOutput",
+    "TrajectorySample",
+    "Waypoints",
+    "anchored",
+    "attitude_thrust_from_force",
+    "build_controller",
+    "build_limits",
+    "build_observer",
+    "build_pipeline",
+    "build_thrust_model",
+    "build_trajectory",
+    "eps_s_for_period",
+    "force_from_attitude_thrust",
+    "load_config",
+    "saturate_force",
+    "trajectory_from_config",
+]

@@ -1,0 +1,116 @@
+"""``eso-offboard demo``: the main job on one machine.
+
+Starts the mock vehicle (PX4 personality, realistic profile, the paper's disturbance), flies the
+paper's helix (24) with the ESO and then with the same gains without it, back to back over UDP
+exactly as against PX4 SITL, then (unless ``--no-cascade``) the same helix as position setpoints
+for the mock's own PX4-style cascade. Prints a comparison table (RMS over the second half of the
+trajectory, true position from the mock), writes ``errors.png``, ``metrics.json`` and a flight
+record per flight into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from eso_offboard.commands.run import DEFAULT_CONFIG
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="fly the paper helix against the mock with and without the ESO")
+    p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
+    p.add_argument("--config", type=Path, default=DEFAULT_CONFIG if DEFAULT_CONFIG.exists() else None)
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
+    p.add_argument("--duration", type=float, default=20.0, help="tracking time per flight, s (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="mock sensor-noise seed")
+    p.add_argument("--no-cascade", action="store_true", help="skip the autopilot-cascade baseline flight")
+    p.add_argument("--json", action="store_true", help="print only one JSON object with the figures")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from eso_offboard.config import ConfigError, load_config
+    from eso_offboard.runner.mockflight import fly_mock
+
+    base = {"runner.engage": "auto", "runner.auto_arm": True, "runner.duration_s": args.duration}
+    flights = [
+        ("with_eso", "attitude", {}),
+        ("without_eso", "attitude", {"controller.use_disturbance_estimate": False}),
+    ]
+    if not args.no_cascade:
+        flights.append(("autopilot_cascade", "position", {}))
+    say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
+    results = {}
+    for name, setpoint, over in flights:
+        try:
+            cfg = load_config(args.config, {**base, **over})
+        except ConfigError as err:
+            raise SystemExit(f"eso-offboard demo: {err}") from None
+        rec = args.out / name
+        rec.mkdir(parents=True, exist_ok=True)
+        say(f"flying {name.replace('_', ' ')} ({args.duration:g} s helix, mock {args.autopilot}) ...")
+        res = asyncio.run(
+            fly_mock(cfg, autopilot=args.autopilot, seed=args.seed, setpoint=setpoint, record_dir=rec)
+        )
+        if res.exit_code != 0 or not res.errors:
+            raise SystemExit(
+                f"eso-offboard demo: flight {name} failed (exit {res.exit_code}): {res.messages}"
+            )
+        results[name] = res
+    metrics = {
+        name: {**r.summary(), "rms_sigma_err_m_s2": round(r.rms_sigma_err_m_s2, 3)}
+        for name, r in results.items()
+    }
+    window = [args.duration / 2, args.duration]
+    (args.out / "metrics.json").write_text(
+        json.dumps({"window_s": window, "autopilot": args.autopilot, **metrics}, indent=2)
+    )
+    _plot(results, args.out / "errors.png", args.duration)
+    w, wo = results["with_eso"], results["without_eso"]
+    if args.json:
+        print(json.dumps({"with_eso": w.summary(), "without_eso": wo.summary(), "autopilot": args.autopilot}))
+        return 0
+    print(
+        f"\nPaper helix (24) + paper disturbance, mock {args.autopilot} (realistic profile), "
+        f"error = |true position - reference| over t in [{window[0]:g}, {window[1]:g}] s"
+    )
+    print(f"{'scheme':<28}{'RMS (m)':>10}{'max (m)':>10}")
+    labels = {
+        "with_eso": "FTS + Hölder ESO",
+        "without_eso": "FTS, same gains, no ESO",
+        "autopilot_cascade": "autopilot position cascade",
+    }
+    for name, r in results.items():
+        print(f"{labels[name]:<28}{r.rms_pos_err_m:>10.4f}{r.max_pos_err_m:>10.4f}")
+    print(
+        f"ESO improvement: {wo.rms_pos_err_m / w.rms_pos_err_m:.1f}x lower RMS; "
+        f"ESO estimation error RMS {w.rms_sigma_err_m_s2:.2f} m/s^2"
+    )
+    print(f"wrote {args.out / 'errors.png'}, {args.out / 'metrics.json'} and flight records in {args.out}/*/")
+    return 0
+
+
+def _plot(results: dict, path: Path, duration: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for name, r in results.items():
+        ts = [t for t, _, _ in r.errors]
+        es = [e for _, e, _ in r.errors]
+        ax.plot(ts, es, label=name.replace("_", " "))
+    ax.axvspan(duration / 2, duration, color="0.9", zorder=0, label="scored window")
+    ax.set_yscale("log")
+    ax.set_xlabel("trajectory time (s)")
+    ax.set_ylabel("|true position - reference| (m)")
+    ax.set_title("Paper helix against the mock vehicle (realistic profile, paper disturbance)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,268 @@
+"""Typed configuration, loaded from YAML in one place and validated at load.
+
+``load_config(path, overrides)`` reads a YAML file (or nothing: the defaults, which are the
+paper's Section V values) into the :class:`Config` dataclass tree. One generic loader,
+:func:`from_mapping`, maps nested mappings onto nested dataclasses using their type hints, and
+refuses, with a :class:`ConfigError` naming the file, the dotted key and the reason:
+
+- an unknown key (the message lists the known ones),
+- a wrong type (``bool`` is not a number, a number is not a string, lengths of fixed tuples),
+- a value outside its declared range (``bounded(...)`` metadata on the dataclass field, checked
+  by :func:`eso_offboard.core.params.check_params`), or a cross-field rule of the section.
+
+Numbers written as YAML 1.1 does not recognise them (``1e-3`` without a dot is a string to
+PyYAML) are accepted for ``float`` fields when ``float()`` parses them.
+
+Adding a section (runner, replay): define a dataclass with defaults for every field and add one
+field to :class:`Config`, e.g. ``runner: RunnerConfig = field(default_factory=RunnerConfig)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import types
+import typing
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from eso_offboard.core.controller import ControllerParams
+from eso_offboard.core.linear_eso import LinearESOParams
+from eso_offboard.core.observer import ESOParams
+from eso_offboard.core.params import ParamError, bounded, check_params
+from eso_offboard.core.trajectories import TrajectoryConfig
+from eso_offboard.replay.config import ReplayConfig
+from eso_offboard.runner.config import RunnerConfig
+
+
+class ConfigError(ValueError):
+    """A configuration value is refused: ``file: dotted.key: reason``."""
+
+    def __init__(self, file: str, key: str, reason: str) -> None:
+        self.file, self.key, self.reason = file, key, reason
+        where = ": ".join(x for x in (file, key) if x)
+        super().__init__(f"{where}: {reason}" if where else reason)
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """The airframe as the controller models it (paper Section V: M = 2, g = 9.8)."""
+
+    mass_kg: float = bounded(2.0, gt=0.0)
+    gravity_m_s2: float = bounded(9.8, gt=0.0)
+    hover_thrust: float = bounded(0.5, gt=0.0, le=1.0, doc="normalized command that hovers")
+    thr_mdl_fac: float = bounded(0.0, ge=0.0, le=1.0, doc="motor curve, as PX4 THR_MDL_FAC")
+    thrust_min: float = bounded(0.05, ge=0.0, le=1.0)
+    thrust_max: float = bounded(1.0, gt=0.0, le=1.0)
+    angle_boost: bool = False
+
+    def _check(self) -> None:
+        if not self.thrust_min < self.thrust_max:
+            reason = f"must be below thrust_max ({self.thrust_max:g}), got {self.thrust_min:g}"
+            raise ParamError("thrust_min", reason)
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """``kind``: ``holder`` (eq. 8), ``linear`` (baseline) or ``none`` (no disturbance estimate)."""
+
+    kind: str = bounded("holder", choices=("holder", "linear", "none"))
+    holder: ESOParams = field(default_factory=ESOParams)
+    linear: LinearESOParams = field(default_factory=LinearESOParams)
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerConfig(ControllerParams):
+    """The gains of (23) plus the scheme: ``use_disturbance_estimate: false`` is the baseline."""
+
+    use_disturbance_estimate: bool = True
+
+
+@dataclass(frozen=True)
+class LimitsConfig:
+    """Saturation stage. Thrust range in N; ``null`` derives it from the vehicle's thrust range."""
+
+    max_tilt_deg: float = bounded(35.0, ge=0.0, lt=90.0)
+    max_thrust_n: float | None = bounded(None, gt=0.0)
+    min_thrust_n: float | None = bounded(None, ge=0.0)
+
+
+@dataclass(frozen=True)
+class Config:
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    observer: ObserverConfig = field(default_factory=ObserverConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
+    runner: RunnerConfig = field(default_factory=RunnerConfig)
+
+
+# ---------------------------------------------------------------------------------------------
+# the generic loader
+
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+
+class _Refused(Exception):
+    def __init__(self, key: str, reason: str) -> None:
+        self.key, self.reason = key, reason
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
+
+
+def _convert(tp: Any, value: Any, key: str) -> Any:
+    """``value`` as type ``tp``, or raise ``_Refused``."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in (a for a in args if a is not type(None)):
+            try:
+                return _convert(arg, value, key)
+            except _Refused as err:
+                errors.append(err.reason)
+        raise _Refused(key, " or ".join(errors))
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, Mapping):
+            raise _Refused(key, f"expected a mapping (section {_type_name(tp)}), got {type(value).__name__}")
+        return _build(tp, value, key + ".")
+    if origin in (tuple, list):
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise _Refused(key, f"expected a list, got {type(value).__name__} {value!r}")
+        if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
+            if len(value) != len(args):
+                raise _Refused(key, f"expected {len(args)} values, got {len(value)}")
+            items = [_convert(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True))]
+        else:
+            items = [_convert(args[0], v, f"{key}[{i}]") for i, v in enumerate(value)]
+        return tuple(items) if origin is tuple else items
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise _Refused(key, f"expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _Refused(key, f"expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, str) and _NUMBER.match(value.strip()):
+            value = float(value)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _Refused(key, f"expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise _Refused(key, f"must be finite, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise _Refused(key, f"expected a string, got {value!r}")
+        return value
+    if tp is Any:
+        return value
+    raise _Refused(key, f"unsupported field type {_type_name(tp)}")
+
+
+def _build(cls: type, data: Mapping[str, Any], prefix: str) -> Any:
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    kwargs: dict[str, Any] = {}
+    for name, value in data.items():
+        key = f"{prefix}{name}"
+        if name not in fields:
+            raise _Refused(key, f"unknown key (known in this section: {', '.join(sorted(fields))})")
+        kwargs[name] = _convert(hints[name], value, key)
+    try:
+        obj = cls(**kwargs)
+        check_params(obj)
+    except ParamError as err:
+        raise _Refused(f"{prefix}{err.key}", err.reason) from None
+    except (TypeError, ValueError) as err:
+        raise _Refused(prefix.rstrip("."), str(err)) from None
+    return obj
+
+
+def from_mapping(cls: type, data: Mapping[str, Any] | None, file: str = "") -> Any:
+    """Build dataclass ``cls`` from a nested mapping, validated; ``ConfigError`` on bad input."""
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(file, "", f"expected a mapping at the top level, got {type(data).__name__}")
+    try:
+        return _build(cls, data, "")
+    except _Refused as err:
+        raise ConfigError(file, err.key, err.reason) from None
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def _undot(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """``{"observer.holder.alpha": 0.9}`` -> ``{"observer": {"holder": {"alpha": 0.9}}}``."""
+    out: dict[str, Any] = {}
+    for k, v in overrides.items():
+        parts = str(k).split(".")
+        nested: Any = _undot(v) if isinstance(v, Mapping) else v
+        for p in reversed(parts[1:]):
+            nested = {p: nested}
+        out = _merge(out, {parts[0]: nested})
+    return out
+
+
+def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
+    """Command-line ``--set KEY=VALUE`` items -> dotted overrides for :func:`load_config`
+    (values in YAML syntax: ``--set runner.rate_hz=100``, ``--set limits.max_thrust_n=null``)."""
+    import yaml
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError("--set", "", f"expected KEY=VALUE, got {item!r}")
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError as err:
+            raise ConfigError("--set", key.strip(), f"invalid YAML value {value!r}: {err}") from None
+    return out
+
+
+def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
+    """Load and validate a YAML config (``None``: defaults); ``overrides`` (nested or dotted keys)
+    are applied on top, e.g. ``{"controller.use_disturbance_estimate": False}``."""
+    import yaml  # local: the core stays importable without it
+
+    file = str(path) if path is not None else ""
+    data: Any = {}
+    if path is not None:
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except OSError as err:
+            raise ConfigError(file, "", f"cannot read: {err.strerror or err}") from None
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            mark = getattr(err, "problem_mark", None)
+            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            raise ConfigError(file, "", f"invalid YAML{where}: {getattr(err, 'problem', err)}") from None
+        if data is None:
+            data = {}
+        if not isinstance(data, Mapping):
+            raise ConfigError(file, "", f"expected a mapping at the top level, got {type(data).__name__}")
+    if overrides:
+        data = _merge(dict(data), _undot(overrides))
+        file = f"{file} (with overrides)" if file else "overrides"
+    return from_mapping(Config, data, file)

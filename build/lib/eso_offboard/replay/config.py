@@ -1,0 +1,48 @@
+"""The ``replay`` config section (``Config.replay``): how logs are replayed.
+
+Every field has a default, so a config without a ``replay`` section replays with these values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from eso_offboard.core.params import bounded
+
+THRUST_ASSUMPTIONS = ("level_along_attitude", "hover_along_attitude", "minus_z")
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """Replay settings.
+
+    - ``gap_reset_s``: a position gap longer than this restarts the observer (and the statistics
+      skip the next ``warmup_s``); ``reboot_back_s``: ``time_boot_ms`` going back by more than
+      this is a reboot (less: an out-of-order sample, rejected); a sample stamped more than
+      ``max_time_jump_s`` ahead of the latest time is a damaged stamp and dropped (counted).
+    - ``thrust_assumption``: the applied force where the log has no thrust (or it is older than
+      ``thrust_timeout_s``): ``level_along_attitude`` (thrust along the measured attitude whose
+      vertical part balances gravity, ``M g / cos(tilt)``, tilt capped at 60 deg),
+      ``hover_along_attitude`` (``M g`` along the measured attitude) or ``minus_z`` (``M g``
+      straight up, attitude ignored). Without an attitude sample younger than
+      ``attitude_timeout_s``, ``minus_z`` is used. The summary says which was used and how long.
+    - ``hover_thrust_from_log``: use the log's hover thrust (ULog ``hover_thrust_estimate``,
+      ``MPC_THR_HOVER``, ``MOT_THST_HOVER``, ``THR_MID``) instead of ``vehicle.hover_thrust``.
+    - ``warmup_s``: seconds after each observer (re)start left out of the disturbance statistics
+      (the observer's transient), not out of the CSV.
+    - ``reference``: also compute the controller's open-loop command against the configured
+      ``trajectory``, anchored where each observer segment starts (CLI ``--reference``).
+    """
+
+    gap_reset_s: float = bounded(1.0, gt=0.0, doc="position gap that restarts the observer (s)")
+    reboot_back_s: float = bounded(2.0, gt=0.0, doc="time going back by more than this is a reboot (s)")
+    max_time_jump_s: float = bounded(86_400.0, gt=0.0, doc="a sample this far ahead is dropped (s)")
+    thrust_assumption: str = bounded("level_along_attitude", choices=THRUST_ASSUMPTIONS)
+    thrust_timeout_s: float = bounded(1.0, gt=0.0, doc="older thrust samples count as missing (s)")
+    attitude_timeout_s: float = bounded(1.0, gt=0.0, doc="older attitude samples count as missing (s)")
+    hover_thrust_from_log: bool = True
+    warmup_s: float = bounded(2.0, ge=0.0, doc="observer transient left out of the statistics (s)")
+    reference: bool = False
+    max_abs_pos_m: float = bounded(10_000.0, gt=0.0, doc="plausibility bound on |position| (m)")
+    max_abs_vel_m_s: float = bounded(100.0, gt=0.0, doc="plausibility bound on |velocity| (m/s)")
+    max_accel_m_s2: float = bounded(50.0, gt=0.0, doc="bounds the position jump between samples")

@@ -1,0 +1,220 @@
+"""ArduPilot Copter personality: GUIDED attitude targets, thrust meaning, GUID_TIMEOUT (DESIGN.md 3)."""
+
+from __future__ import annotations
+
+import math
+
+from . import rotation as rot
+from .autopilot import (
+    ATT_IGNORE_THRUST,
+    MAV_AUTOPILOT_ARDUPILOTMEGA,
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_MODE_FLAG_GUIDED_ENABLED,
+    MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    MAV_MODE_FLAG_STABILIZE_ENABLED,
+    MAV_RESULT_ACCEPTED,
+    MAV_RESULT_FAILED,
+    MAV_RESULT_UNSUPPORTED,
+    PARAM_INT8,
+    PARAM_INT32,
+    Autopilot,
+    CascadeSetpoint,
+    Param,
+    as_int,
+)
+from .cascade import DEFAULT_GAINS
+
+MODES: dict[str, int] = {
+    "STABILIZE": 0,
+    "ACRO": 1,
+    "ALT_HOLD": 2,
+    "AUTO": 3,
+    "GUIDED": 4,
+    "LOITER": 5,
+    "RTL": 6,
+    "CIRCLE": 7,
+    "LAND": 9,
+    "POSHOLD": 16,
+    "BRAKE": 17,
+    "GUIDED_NOGPS": 20,
+    "SMART_RTL": 21,
+}
+_BY_NUMBER = {v: k for k, v in MODES.items()}
+GUIDED_MODES = ("GUIDED", "GUIDED_NOGPS")
+ARMABLE = ("STABILIZE", "ACRO", "ALT_HOLD", "GUIDED", "GUIDED_NOGPS", "LOITER", "POSHOLD")
+GUID_OPTIONS_SET_ATTITUDE_TARGET_PROVIDES_THRUST = 8  # bit 3
+
+MAV_CMD_NAV_RTL, MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF = 20, 21, 22
+MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM = 176, 400
+FORCE_MAGIC = 21196
+
+
+class ArduPilot(Autopilot):
+    autopilot_id = MAV_AUTOPILOT_ARDUPILOTMEGA
+    name = "ardupilot"
+    linearisation_param = "MOT_THST_EXPO"
+    guided_att_active = False  # attitude/rate targets are being followed (GUID_TIMEOUT applies)
+    last_target_s = -1.0
+
+    def default_params(self, hover: float, tilt_deg: float, motor_factor: float) -> dict[str, Param]:
+        return {
+            "GUID_OPTIONS": Param(0, PARAM_INT32),
+            "GUID_TIMEOUT": Param(3.0),
+            "MOT_THST_HOVER": Param(hover),
+            "MOT_THST_EXPO": Param(motor_factor),
+            "ATC_ANGLE_BOOST": Param(1, PARAM_INT8),
+            "ANGLE_MAX": Param(round(tilt_deg * 100.0), PARAM_INT32),
+            "WPNAV_SPEED_UP": Param(250.0),
+            "WPNAV_SPEED_DN": Param(150.0),
+            "LAND_SPEED": Param(50.0),
+            "SYSID_THISMAV": Param(1, PARAM_INT32),
+        }
+
+    def _gains(self) -> dict[str, float]:
+        gains = dict(DEFAULT_GAINS)
+        gains["MPC_THR_HOVER"] = self.params["MOT_THST_HOVER"].value
+        gains["MPC_TILTMAX_AIR"] = self.params["ANGLE_MAX"].value / 100.0
+        return gains
+
+    def initial_mode(self) -> str:
+        return "STABILIZE"
+
+    def mode_names(self) -> tuple[str, ...]:
+        return tuple(MODES)
+
+    @property
+    def custom_mode(self) -> int:
+        return MODES[self.mode]
+
+    @property
+    def base_mode(self) -> int:
+        b = (
+            MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            | MAV_MODE_FLAG_STABILIZE_ENABLED
+            | MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        )
+        if self.mode in ("GUIDED", "GUIDED_NOGPS", "AUTO", "RTL", "LAND", "SMART_RTL"):
+            b |= MAV_MODE_FLAG_GUIDED_ENABLED
+        return b | (MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+
+    @property
+    def thrust_is_throttle(self) -> bool:
+        return bool(int(self.param("GUID_OPTIONS")) & GUID_OPTIONS_SET_ATTITUDE_TARGET_PROVIDES_THRUST)
+
+    @property
+    def angle_boost(self) -> bool:
+        """The vehicle divides a direct throttle by cos(tilt) (ATC_ANGLE_BOOST, attitude targets)."""
+        return self.ctrl == "attitude" and int(self.param("ATC_ANGLE_BOOST")) != 0
+
+    # ---- modes -------------------------------------------------------------------------
+    def enter_mode(self, now_s: float) -> None:
+        self.guided_att_active = False
+        if not self.armed:
+            self.ctrl, self.thrust = "idle", 0.0
+            return
+        m = self.mode
+        if m in ("GUIDED", "LOITER", "BRAKE", "POSHOLD", "AUTO", "CIRCLE"):
+            self.hold_position(now_s)
+        elif m in ("GUIDED_NOGPS", "STABILIZE", "ALT_HOLD", "ACRO"):
+            self.hold_altitude_level(now_s)
+        elif m == "LAND":
+            self.land_here(now_s, self.param("LAND_SPEED") / 100.0)
+        elif m in ("RTL", "SMART_RTL"):
+            self.rtl_step(now_s, self.param("LAND_SPEED") / 100.0, entering=True)
+
+    def after_estimate(self, now_s: float) -> None:
+        if self.mode in ("RTL", "SMART_RTL"):
+            self.rtl_step(now_s, self.param("LAND_SPEED") / 100.0)
+        if self.mode in ("LAND", "RTL", "SMART_RTL") and self.on_ground and now_s - self.mode_entry_s > 0.5:
+            self.disarm(now_s)
+
+    def tick(self, now_s: float, on_ground: bool, att_q: rot.Quat) -> None:
+        super().tick(now_s, on_ground, att_q)
+        if (
+            self.mode in GUIDED_MODES
+            and self.guided_att_active
+            and now_s - self.last_target_s > self.param("GUID_TIMEOUT")
+        ):
+            self.guided_att_active = False
+            self.statustext.append((6, "Guided: attitude target timed out, levelling"))
+            self.hold_altitude_level(now_s)
+
+    # ---- setpoints ---------------------------------------------------------------------
+    def on_attitude_target(self, q, rates, thrust, type_mask, now_s) -> None:  # type: ignore[override]
+        if self.mode not in GUIDED_MODES:
+            return
+        if type_mask & ATT_IGNORE_THRUST:
+            self.statustext.append((4, "SET_ATTITUDE_TARGET rejected: THROTTLE_IGNORE"))
+            return
+        att, r, thr = self.attitude_target_fields(q, rates, thrust, type_mask)
+        if att is not None:
+            n = rot.norm(att)
+            if not math.isfinite(n) or abs(n - 1.0) > 1e-3:
+                self.statustext.append((4, "SET_ATTITUDE_TARGET rejected: non-unit quaternion"))
+                return
+            att = rot.normalize(att)
+        if (att is None and r is None) or thr is None or not math.isfinite(thr):
+            return
+        if not self.armed:
+            return
+        self.last_target_s, self.guided_att_active = now_s, True
+        t = min(1.0, max(0.0, thr))
+        self.q_sp, self.rates_sp = att, (r if att is None else None)  # body rates if attitude ignored
+        if self.thrust_is_throttle:
+            self.ctrl, self.thrust = ("attitude" if att is not None else "rates"), t
+        else:  # climb-rate demand, cm/s speeds as ArduPilot's WPNAV_SPEED_UP / _DN
+            if t > 0.5:
+                climb = (t - 0.5) * 2.0 * self.param("WPNAV_SPEED_UP") / 100.0
+            else:
+                climb = -(0.5 - t) * 2.0 * self.param("WPNAV_SPEED_DN") / 100.0
+            self.climb_rate_m_s, self.ctrl = climb, "climb"
+
+    def on_position_target(self, vals, type_mask, coordinate_frame, now_s) -> None:  # type: ignore[override]
+        if self.mode != "GUIDED" or not self.armed:
+            return
+        if coordinate_frame != 1:
+            self.statustext.append((4, f"Guided: frame {coordinate_frame} not supported by mock"))
+            return
+        sp = self.position_target_fields(vals, type_mask, self._yaw_now())
+        self.cascade_sp, self.ctrl, self.guided_att_active = sp, "position", False
+        self.last_target_s = now_s
+
+    # ---- commands ----------------------------------------------------------------------
+    def _request_mode(self, number: int, now_s: float) -> tuple[int, str]:
+        name = _BY_NUMBER.get(number)
+        if name is None:
+            return MAV_RESULT_UNSUPPORTED, f"Mode {number} not supported"
+        self.set_mode(name, now_s, "(requested)")
+        return MAV_RESULT_ACCEPTED, ""
+
+    def set_mode_message(self, base_mode: int, custom_mode: int, now_s: float) -> tuple[int, str]:
+        return self._request_mode(custom_mode, now_s)
+
+    def command(self, cmd: int, p: tuple[float, ...], now_s: float) -> tuple[int, str]:
+        if cmd == MAV_CMD_COMPONENT_ARM_DISARM:
+            force = as_int(p[1]) == FORCE_MAGIC
+            if p[0] >= 0.5:
+                if self.mode not in ARMABLE and not force:
+                    return MAV_RESULT_FAILED, f"Arm: mode {self.mode} not armable"
+                return self.arm(now_s, force)
+            return self.disarm(now_s, force)
+        if cmd == MAV_CMD_DO_SET_MODE:
+            return self._request_mode(as_int(p[1], -1), now_s)
+        if cmd == MAV_CMD_NAV_TAKEOFF:
+            if self.mode != "GUIDED" or not self.armed or not self.on_ground:
+                return MAV_RESULT_FAILED, "Takeoff: needs GUIDED, armed and landed"
+            alt = p[6] if math.isfinite(p[6]) and p[6] > 0 else 1.0
+            x, y, _ = self.est.pos_ned_m if self.est else (0.0, 0.0, 0.0)
+            self.cascade_sp = CascadeSetpoint(pos_ned_m=(x, y, -alt), yaw_rad=self._yaw_now())
+            self.ctrl, self.guided_att_active = "position", False
+            return MAV_RESULT_ACCEPTED, ""
+        if cmd == MAV_CMD_NAV_LAND:
+            return self._request_mode(MODES["LAND"], now_s)
+        if cmd == MAV_CMD_NAV_RTL:
+            return self._request_mode(MODES["RTL"], now_s)
+        return MAV_RESULT_UNSUPPORTED, ""
+
+    def failsafe(self, action: str, now_s: float, text: str) -> None:
+        self.statustext.append((2, text))
+        self.set_mode({"land": "LAND", "rtl": "RTL", "hold": "BRAKE"}[action], now_s, f"(failsafe: {text})")

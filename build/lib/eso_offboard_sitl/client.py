@@ -1,0 +1,105 @@
+"""A minimal blocking MAVLink 2 client over UDP, for tests and scripts that talk to the mock.
+
+Not a flight stack: it keeps the latest message of each type, collects COMMAND_ACKs and
+STATUSTEXTs, and sends what it is told. ``pump`` reads for a given time.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from collections import defaultdict
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+
+class MiniClient:
+    def __init__(self, sysid: int = 255, compid: int = 190, bind: tuple[str, int] = ("127.0.0.1", 0)) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(bind)
+        self.sock.settimeout(0.002)
+        self.address: tuple[str, int] = self.sock.getsockname()
+        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.peer: tuple[str, int] | None = None
+        self.last: dict[str, Any] = {}
+        self.received: dict[str, list[tuple[float, Any]]] = defaultdict(list)
+        self.keep = {"COMMAND_ACK", "STATUSTEXT", "HEARTBEAT", "LOCAL_POSITION_NED", "PARAM_VALUE"}
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def __enter__(self) -> MiniClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def send(self, msg: Any) -> None:
+        assert self.peer is not None, "no peer yet: pump() until a packet arrived, or set .peer"
+        self.sock.sendto(msg.pack(self.mav), self.peer)
+        self.mav.seq = (self.mav.seq + 1) % 256
+
+    def pump(self, duration_s: float, until: Any = None) -> list[Any]:
+        """Read for ``duration_s`` (or until ``until(msg)`` is true); returns the messages read."""
+        end = time.monotonic() + duration_s
+        out = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except TimeoutError:
+                data = b""
+            if data:
+                self.peer = self.peer or addr
+                for msg in self.mav.parse_buffer(data) or []:
+                    t = msg.get_type()
+                    self.last[t] = msg
+                    if t in self.keep:
+                        self.received[t].append((time.monotonic(), msg))
+                    out.append(msg)
+                    if until is not None and until(msg):
+                        return out
+            if time.monotonic() >= end:
+                return out
+
+    def wait_for(self, msg_type: str, timeout_s: float = 2.0, cond: Any = None) -> Any:
+        """The next ``msg_type`` message (satisfying ``cond``), as soon as it arrives."""
+        found = self.pump(timeout_s, until=lambda m: m.get_type() == msg_type and (cond is None or cond(m)))
+        if found and found[-1].get_type() == msg_type and (cond is None or cond(found[-1])):
+            return found[-1]
+        raise TimeoutError(f"no {msg_type} within {timeout_s} s")
+
+    def command(self, cmd: int, *params: float, timeout_s: float = 2.0) -> Any:
+        """COMMAND_LONG to system 1 component 1; returns its COMMAND_ACK."""
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send(self.mav.command_long_encode(1, 1, cmd, 0, *p))
+        return self.wait_for("COMMAND_ACK", timeout_s, lambda m: m.command == cmd)
+
+    def attitude_target(self, q: tuple[float, ...], thrust: float, type_mask: int = 7) -> None:
+        self.send(self.mav.set_attitude_target_encode(0, 1, 1, type_mask, list(q), 0.0, 0.0, 0.0, thrust))
+
+    def stream_attitude(
+        self, seconds: float, thrust: float, q: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0)
+    ) -> float:
+        """Send attitude targets at ~50 Hz for ``seconds``, reading meanwhile; returns the
+        monotonic time of the last one sent."""
+        end = time.monotonic() + seconds
+        last = time.monotonic()
+        while time.monotonic() < end:
+            self.attitude_target(q, thrust)
+            last = time.monotonic()
+            self.pump(0.02)
+        return last
+
+    def position_target(
+        self,
+        pos: tuple[float, float, float],
+        vel: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        acc: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        yaw: float = 0.0,
+        type_mask: int = 2048,
+    ) -> None:
+        self.send(
+            self.mav.set_position_target_local_ned_encode(0, 1, 1, 1, type_mask, *pos, *vel, *acc, yaw, 0.0)
+        )

@@ -1,0 +1,386 @@
+"""MAVLink side of the mock: decodes what peers send, encodes telemetry, answers commands.
+
+System 1, component 1 (autopilot), MAVLink 2 framing (pymavlink's v2.0 ``ardupilotmega`` dialect,
+a superset of ``common``). Every COMMAND_LONG / COMMAND_INT addressed to us (target 0 or 1) gets
+a COMMAND_ACK addressed to the sender's system and component. Parameters of the personality are
+served with the PARAM protocol (PX4: int parameters byte-wise in the float field; ArduPilot:
+cast), matching the capability bit in AUTOPILOT_VERSION.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import struct
+from collections.abc import Callable
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from . import ftp
+from . import rotation as rot
+from .autopilot import (
+    MAV_AUTOPILOT_PX4,
+    MAV_RESULT_ACCEPTED,
+    MAV_RESULT_DENIED,
+    MAV_RESULT_FAILED,
+    MAV_RESULT_UNSUPPORTED,
+    MAV_TYPE_QUADROTOR,
+    PARAM_REAL32,
+    Autopilot,
+    as_int,
+)
+from .geodesy import ned_to_global
+from .view import VehicleView
+
+log = logging.getLogger(__name__)
+
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
+MAV_CMD_REQUEST_MESSAGE = 512
+MAV_CMD_REQUEST_PROTOCOL_VERSION = 519
+MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+MAV_CMD_GET_HOME_POSITION = 410
+
+# SYS_STATUS sensor bits reported present, enabled and healthy (MAVSDK's health reads them).
+SENSORS_OK = (
+    1
+    | 2
+    | 4
+    | 8
+    | 32  # gyro, accel, mag, baro, GPS
+    | 1024
+    | 2048
+    | 4096
+    | 8192
+    | 16384
+    | 32768  # rate/attitude/yaw/z/xy control, motor outputs
+    | (1 << 21)
+    | (1 << 25)
+    | (1 << 28)  # AHRS, battery, pre-arm check
+)
+GEOFENCE = 1 << 20  # MAV_SYS_STATUS_GEOFENCE
+CAP_MAVLINK2 = 8192
+CAPABILITIES_COMMON = 4 | 8 | 128 | 256 | CAP_MAVLINK2  # mission int, command int, att/pos targets
+CAP_PARAM_BYTEWISE, CAP_PARAM_C_CAST = 16, 1 << 17
+SW_VERSION = {"px4": (1, 15, 0), "ardupilot": (4, 5, 0)}
+
+# Default stream intervals (s); LOCAL_POSITION_NED follows the sensor unless set explicitly.
+DEFAULT_INTERVALS: dict[int, float] = {
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: 0.02,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.02,
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.2,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.1,
+}
+LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_IN_AIR = 1, 2
+
+
+class MavServer:
+    """Encoding/decoding for one vehicle; called from the vehicle loop thread only."""
+
+    def __init__(self, vehicle: VehicleView, send: Callable[[bytes], None]) -> None:
+        self.v = vehicle
+        self._send = send
+        self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.mav.robust_parsing = True
+        self._parsers: dict[tuple[str, int], mavlink.MAVLink] = {}
+        self.intervals: dict[int, float] = dict(DEFAULT_INTERVALS)
+        self.position_interval_s: float | None = None  # None = every sensor sample
+        self.next_due: dict[int, float] = dict.fromkeys(self.intervals, 0.0)
+        self.stats = {"rx_msgs": 0, "rx_bad": 0}
+
+    @property
+    def ap(self) -> Autopilot:
+        return self.v.ap
+
+    # ---- sending -----------------------------------------------------------------------
+    def send(self, msg: Any) -> None:
+        frame = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256  # pack() alone does not advance the sequence
+        self._send(frame)
+
+    def statustext(self, severity: int, text: str) -> None:
+        self.send(self.mav.statustext_encode(severity, text[:50].encode("ascii", "replace")))
+
+    def send_stream(self, msg_id: int) -> None:
+        v, ap, m = self.v, self.ap, self.mav
+        s = v.state()
+        tb = s.time_boot_ms
+        if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            self.send(
+                m.heartbeat_encode(
+                    MAV_TYPE_QUADROTOR, ap.autopilot_id, ap.base_mode, ap.custom_mode, ap.system_status
+                )
+            )
+        elif msg_id == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
+            # ArduPilot reports the geofence healthy whenever it is not breached, even with no
+            # fence (GCS_MAVLINK::update_sensor_status_flags); MAVProxy says "fence breach" otherwise
+            health = SENSORS_OK | (GEOFENCE if ap.autopilot_id != MAV_AUTOPILOT_PX4 else 0)
+            self.send(
+                m.sys_status_encode(SENSORS_OK, SENSORS_OK, health, 250, 16200, 1000, 90, 0, 0, 0, 0, 0, 0)
+            )
+        elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
+            roll, pitch, yaw = rot.to_euler(s.q_wxyz)
+            w = s.rates_frd_rad_s
+            self.send(m.attitude_encode(tb, roll, pitch, yaw, w[0], w[1], w[2]))
+        elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+            q, w = s.q_wxyz, s.rates_frd_rad_s
+            self.send(m.attitude_quaternion_encode(tb, q[0], q[1], q[2], q[3], w[0], w[1], w[2]))
+        elif msg_id == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            h = v.home
+            lat, lon, alt = ned_to_global(h.lat_deg, h.lon_deg, h.alt_amsl_m, s.pos_ned_m)
+            vel = s.vel_ned_m_s
+            hdg = int(round(math.degrees(rot.yaw_of(s.q_wxyz)) % 360.0 * 100)) % 36000
+            self.send(
+                m.global_position_int_encode(
+                    tb,
+                    int(lat * 1e7),
+                    int(lon * 1e7),
+                    int(alt * 1000),
+                    int(-s.pos_ned_m[2] * 1000),
+                    int(vel[0] * 100),
+                    int(vel[1] * 100),
+                    int(vel[2] * 100),
+                    hdg,
+                )
+            )
+        elif msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
+            h = v.home
+            self.send(
+                m.home_position_encode(
+                    int(h.lat_deg * 1e7),
+                    int(h.lon_deg * 1e7),
+                    int(h.alt_amsl_m * 1000),
+                    0.0,
+                    0.0,
+                    0.0,
+                    [1.0, 0.0, 0.0, 0.0],
+                    0.0,
+                    0.0,
+                    0.0,
+                    int(v.sim_time() * 1e6),
+                )
+            )
+        elif msg_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            self.send(
+                m.extended_sys_state_encode(
+                    0, MAV_LANDED_STATE_ON_GROUND if s.landed else MAV_LANDED_STATE_IN_AIR
+                )
+            )
+        elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET:
+            q = ap.q_sp or s.q_wxyz
+            r = ap.rates_sp or (0.0, 0.0, 0.0)
+            self.send(m.attitude_target_encode(tb, 0, list(q), r[0], r[1], r[2], float(ap.thrust)))
+        elif msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            self.send_autopilot_version()
+        elif msg_id == LOCAL_POSITION_NED:
+            sample = v.last_published
+            if sample is not None:
+                self.send_local_position(*sample)
+
+    def send_local_position(self, time_boot_ms: int, pos: tuple[float, ...], vel: tuple[float, ...]) -> None:
+        self.send(
+            self.mav.local_position_ned_encode(time_boot_ms, pos[0], pos[1], pos[2], vel[0], vel[1], vel[2])
+        )
+
+    def send_autopilot_version(self) -> None:
+        major, minor, patch = SW_VERSION[self.ap.name]
+        cap = CAPABILITIES_COMMON | (
+            CAP_PARAM_BYTEWISE if self.ap.autopilot_id == MAV_AUTOPILOT_PX4 else CAP_PARAM_C_CAST
+        )
+        sw = (major << 24) | (minor << 16) | (patch << 8) | 255  # FIRMWARE_VERSION_TYPE_OFFICIAL
+        self.send(
+            self.mav.autopilot_version_encode(
+                cap, sw, sw, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x4D4F434B, [0] * 18
+            )
+        )
+
+    def streams_due(self, now_s: float) -> float:
+        """Send every stream that is due; return the next due time."""
+        nxt = math.inf
+        for msg_id, interval in self.intervals.items():
+            if interval <= 0:
+                continue
+            due = self.next_due.get(msg_id, 0.0)
+            if now_s >= due:
+                if not (msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and self.v.heartbeat_suppressed(now_s)):
+                    self.send_stream(msg_id)
+                due = due + interval if 0.0 < due and now_s - due < interval else now_s + interval
+                self.next_due[msg_id] = due
+            nxt = min(nxt, due)
+        while self.ap.statustext:
+            self.statustext(*self.ap.statustext.pop(0))
+        return nxt
+
+    # ---- parameters --------------------------------------------------------------------
+    def _param_value(self, name: str) -> None:
+        names = list(self.ap.params)
+        p = self.ap.params[name]
+        if p.ptype == PARAM_REAL32 or self.ap.autopilot_id != MAV_AUTOPILOT_PX4:
+            value = float(p.value)
+        else:  # PX4 byte-wise: the int32's bytes in the float field
+            value = struct.unpack("<f", struct.pack("<i", int(p.value)))[0]
+        self.send(self.mav.param_value_encode(name.encode(), value, p.ptype, len(names), names.index(name)))
+
+    def _param_decode(self, name: str, value: float, ptype: int) -> float:
+        p = self.ap.params[name]
+        if p.ptype != PARAM_REAL32 and self.ap.autopilot_id == MAV_AUTOPILOT_PX4:
+            return float(struct.unpack("<i", struct.pack("<f", value))[0])
+        return float(value)
+
+    # ---- receiving ---------------------------------------------------------------------
+    def handle_datagram(self, data: bytes, addr: tuple[str, int], now_s: float) -> None:
+        parser = self._parsers.get(addr)
+        if parser is None:
+            parser = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+            parser.robust_parsing = True
+            self._parsers[addr] = parser
+        try:
+            msgs = parser.parse_buffer(data) or []
+        except Exception as exc:  # noqa: BLE001 - a hostile datagram must not kill the mock
+            self.stats["rx_bad"] += 1
+            log.debug("bad datagram from %s: %s", addr, exc)
+            return
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA":
+                self.stats["rx_bad"] += 1
+                continue
+            self.stats["rx_msgs"] += 1
+            try:
+                self.handle(msg, now_s)
+            except Exception:  # noqa: BLE001
+                log.exception("error handling %s", msg.get_type())
+
+    def _for_us(self, msg: Any) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        return ts in (0, 1) and tc in (0, 1)
+
+    def handle(self, msg: Any, now_s: float) -> None:
+        t = msg.get_type()
+        ap = self.ap
+        if t == "SET_ATTITUDE_TARGET":
+            if self._for_us(msg):
+                ap.on_attitude_target(
+                    msg.q,
+                    (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
+                    msg.thrust,
+                    msg.type_mask,
+                    now_s,
+                )
+        elif t == "SET_POSITION_TARGET_LOCAL_NED":
+            if self._for_us(msg):
+                vals = {
+                    k: getattr(msg, k) for k in ("x", "y", "z", "vx", "vy", "vz", "afx", "afy", "afz", "yaw")
+                }
+                ap.on_position_target(vals, msg.type_mask, msg.coordinate_frame, now_s)
+        elif t in ("COMMAND_LONG", "COMMAND_INT"):
+            if not self._for_us(msg):
+                return
+            if t == "COMMAND_LONG":
+                p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+            else:
+                p = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+            result, text = self._command(msg.command, p, now_s)
+            self.send(
+                self.mav.command_ack_encode(
+                    msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+                )
+            )
+            if text:
+                self.statustext(4, text)
+        elif t == "SET_MODE":
+            if msg.target_system in (0, 1):
+                result, text = ap.set_mode_message(msg.base_mode, msg.custom_mode, now_s)
+                if text:
+                    self.statustext(4, text)
+        elif t == "PARAM_REQUEST_LIST":
+            if self._for_us(msg):
+                for name in ap.params:
+                    self._param_value(name)
+        elif t == "PARAM_REQUEST_READ":
+            if self._for_us(msg):
+                names = list(ap.params)
+                name = (
+                    msg.param_id
+                    if msg.param_index < 0
+                    else (names[msg.param_index] if msg.param_index < len(names) else "")
+                )
+                if name in ap.params:
+                    self._param_value(name)
+        elif t == "PARAM_SET":
+            if self._for_us(msg) and msg.param_id in ap.params:
+                try:
+                    self.v.apply_param(
+                        msg.param_id, self._param_decode(msg.param_id, msg.param_value, msg.param_type)
+                    )
+                except ValueError as exc:
+                    self.statustext(4, str(exc))
+                self._param_value(msg.param_id)
+        elif t == "FILE_TRANSFER_PROTOCOL":
+            if self._for_us(msg):
+                answer = ftp.reply(bytes(msg.payload))
+                if answer is not None:
+                    self.send(
+                        self.mav.file_transfer_protocol_encode(
+                            0, msg.get_srcSystem(), msg.get_srcComponent(), list(answer)
+                        )
+                    )
+        elif t == "TIMESYNC":
+            if msg.tc1 == 0:
+                self.send(self.mav.timesync_encode(int(self.v.sim_time() * 1e9), msg.ts1))
+
+    def _command(self, cmd: int, p: tuple[float, ...], now_s: float) -> tuple[int, str]:
+        if cmd == MAV_CMD_SET_MESSAGE_INTERVAL:
+            msg_id, interval_us = as_int(p[0], -1), p[1] if math.isfinite(p[1]) else 0.0
+            if msg_id == LOCAL_POSITION_NED:
+                self.position_interval_s = (
+                    None
+                    if interval_us == 0
+                    else (math.inf if interval_us < 0 else max(interval_us / 1e6, 0.001))
+                )
+                return MAV_RESULT_ACCEPTED, ""
+            if msg_id not in DEFAULT_INTERVALS:
+                return MAV_RESULT_DENIED, ""
+            if interval_us == 0:
+                self.intervals[msg_id] = DEFAULT_INTERVALS[msg_id]
+            else:
+                self.intervals[msg_id] = -1.0 if interval_us < 0 else max(interval_us / 1e6, 0.001)
+            self.next_due[msg_id] = now_s
+            return MAV_RESULT_ACCEPTED, ""
+        if cmd == MAV_CMD_REQUEST_MESSAGE:
+            msg_id = as_int(p[0], -1)
+            if msg_id in DEFAULT_INTERVALS or msg_id in (
+                LOCAL_POSITION_NED,
+                mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+            ):
+                self.send_stream(msg_id)
+                return MAV_RESULT_ACCEPTED, ""
+            if msg_id == mavlink.MAVLINK_MSG_ID_PROTOCOL_VERSION:
+                self._protocol_version()
+                return MAV_RESULT_ACCEPTED, ""
+            return MAV_RESULT_UNSUPPORTED, ""
+        if cmd == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self.send_autopilot_version()
+            return MAV_RESULT_ACCEPTED, ""
+        if cmd == MAV_CMD_REQUEST_PROTOCOL_VERSION:
+            self._protocol_version()
+            return MAV_RESULT_ACCEPTED, ""
+        if cmd == MAV_CMD_GET_HOME_POSITION:
+            self.send_stream(mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+            return MAV_RESULT_ACCEPTED, ""
+        try:
+            result = self.ap.command(cmd, p, now_s)
+        except (ValueError, KeyError, OverflowError) as exc:
+            log.warning("command %d with params %s failed: %s", cmd, p, exc)
+            return MAV_RESULT_FAILED, ""
+        if result[0] != MAV_RESULT_UNSUPPORTED:
+            log.info("command %d -> result %d %s", cmd, *result)
+        return result
+
+    def _protocol_version(self) -> None:
+        self.send(self.mav.protocol_version_encode(200, 100, 200, [0] * 8, [0] * 8))

@@ -1,0 +1,179 @@
+"""The mock's rigid-body plant: the paper's translational dynamics (6) with the vehicle around it.
+
+``M mu' = -C mu + M g + tau_d + tau`` where ``tau`` is the rotor thrust along body ``-z`` of the
+*actual* attitude. Around (6): a first-order attitude lag with a rate limit towards the attitude
+setpoint, a first-order thrust lag, a motor curve, linear and quadratic drag relative to the air,
+and ground contact at ``z = 0`` (NED, home on the ground): no sinking, no sliding while resting.
+Integration: semi-implicit Euler at the profile's physics rate.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+
+from . import rotation as rot
+from .profile import Profile
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass
+class PlantState:
+    """True state (NED, SI). ``thrust_n`` is the realised rotor force magnitude."""
+
+    pos_ned_m: Vec3 = (0.0, 0.0, 0.0)
+    vel_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
+    acc_ned_m_s2: Vec3 = (0.0, 0.0, 0.0)
+    q_wxyz: rot.Quat = rot.IDENTITY
+    rates_frd_rad_s: Vec3 = (0.0, 0.0, 0.0)
+    thrust_n: float = 0.0
+    on_ground: bool = True
+    dist_force_ned_n: Vec3 = (0.0, 0.0, 0.0)  # tau_d as defined in truth.py (see sigma there)
+    sigma_ned_m_s2: Vec3 = (0.0, 0.0, 0.0)
+    dist_t_s: float | None = None  # disturbance time the last step used (None: disarmed)
+
+
+def hover_thrust(profile: Profile, linearisation_factor: float) -> float:
+    """Normalized thrust that hovers: the plant's motor curve seen through the autopilot's
+    linearisation (THR_MDL_FAC / MOT_THST_EXPO) ``T = (1-f) u + f u^2`` of the motor command u."""
+    frac = 1.0 / profile.thrust_to_weight  # hover force / max force
+    k = profile.motor_quadratic_factor
+    u = frac if k <= 0 else (-(1 - k) + math.sqrt((1 - k) ** 2 + 4 * k * frac)) / (2 * k)
+    f = linearisation_factor
+    return (1 - f) * u + f * u * u
+
+
+class Disturbance:
+    """The profile's external force as a function of the disturbance time ``t_s`` (see profile)."""
+
+    def __init__(self, profile: Profile, seed: int) -> None:
+        d = profile.disturbance
+        self.cfg = d
+        self._rng = random.Random(seed)
+        self._gust: list[float] = [0.0, 0.0, 0.0]
+
+    def force_ned_n(self, t_s: float | None, dt_s: float) -> Vec3:
+        """The force at disturbance time ``t_s``; None (disarmed) = no external force."""
+        if t_s is None:
+            return (0.0, 0.0, 0.0)
+        d = self.cfg
+        fx, fy, fz = d.constant_n
+        if d.paper:
+            s, c = math.sin(t_s), math.cos(t_s)
+            k = d.paper_scale
+            fx += k * 6.0 * s
+            fy += k * 4.0 * c
+            fz += k * 8.0 * s * c
+        if d.gust_std_n > 0.0:
+            # Exact OU discretisation: stationary std gust_std_n, correlation time gust_time_constant_s.
+            a = math.exp(-dt_s / d.gust_time_constant_s)
+            b = d.gust_std_n * math.sqrt(1.0 - a * a)
+            g = self._gust
+            for i in range(3):
+                g[i] = a * g[i] + b * self._rng.gauss(0.0, 1.0)
+            fx, fy, fz = fx + g[0], fy + g[1], fz + g[2]
+        return (fx, fy, fz)
+
+
+class Plant:
+    """Physics of one vehicle. ``step`` advances by ``dt_s`` with the given setpoints."""
+
+    def __init__(self, profile: Profile, seed: int = 0) -> None:
+        self.p = profile
+        self.state = PlantState()
+        self.disturbance = Disturbance(profile, seed)
+        self._max_tilt = math.radians(profile.tilt_limit_deg)
+        self._rate_max = math.radians(profile.attitude_rate_limit_deg_s)
+
+    def motor_force_n(self, motor_cmd: float) -> float:
+        """Real motor curve: force for motor command ``u`` in [0, 1]."""
+        u = min(1.0, max(0.0, motor_cmd))
+        k = self.p.motor_quadratic_factor
+        return self.p.max_thrust_n * ((1.0 - k) * u + k * u * u)
+
+    def step(
+        self,
+        dt_s: float,
+        q_sp: rot.Quat | None,
+        rates_sp_frd: Vec3 | None,
+        motor_cmd: float,
+        dist_t_s: float | None,
+    ) -> None:
+        """Advance by ``dt_s``.
+
+        ``q_sp``: attitude setpoint (tilt-limited here), or None to follow ``rates_sp_frd`` (body
+        rates, rad/s), or hold the attitude when both are None. ``motor_cmd``: motor command in
+        [0, 1] (already through the autopilot's THR_MDL_FAC inversion). ``dist_t_s``: time
+        argument of the disturbance.
+        """
+        p, s = self.p, self.state
+        # --- attitude: first-order lag with rate limit (body frame error) ---
+        q = s.q_wxyz
+        if q_sp is not None:
+            q_sp = rot.limit_tilt(q_sp, self._max_tilt)
+            if p.attitude_time_constant_s <= 0.0:
+                q, w = q_sp, (0.0, 0.0, 0.0)
+            else:
+                e = rot.to_rotvec(rot.mul(rot.conj(q), q_sp))
+                k = 1.0 / p.attitude_time_constant_s
+                w = (e[0] * k, e[1] * k, e[2] * k)
+        elif rates_sp_frd is not None:
+            w = rates_sp_frd
+        else:
+            w = (0.0, 0.0, 0.0)
+        if self._rate_max > 0.0:
+            n = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+            if n > self._rate_max:
+                w = (w[0] * self._rate_max / n, w[1] * self._rate_max / n, w[2] * self._rate_max / n)
+        if w != (0.0, 0.0, 0.0):
+            q = rot.normalize(rot.mul(q, rot.from_rotvec((w[0] * dt_s, w[1] * dt_s, w[2] * dt_s))))
+            if q_sp is None and rot.tilt_of(q) > self._max_tilt:
+                q = rot.limit_tilt(q, self._max_tilt)
+        s.q_wxyz, s.rates_frd_rad_s = q, w
+        # --- thrust: first-order lag on the force ---
+        target_n = self.motor_force_n(motor_cmd)
+        tau_t = p.thrust_time_constant_s
+        if tau_t <= 0.0:
+            s.thrust_n = target_n
+        else:
+            s.thrust_n += (target_n - s.thrust_n) * min(1.0, dt_s / tau_t)
+        bz = rot.body_z_ned(q)
+        tx, ty, tz = -s.thrust_n * bz[0], -s.thrust_n * bz[1], -s.thrust_n * bz[2]
+        # --- aerodynamic drag relative to the air, and the external disturbance ---
+        vx, vy, vz = s.vel_ned_m_s
+        wx, wy, wz = p.disturbance.wind_ned_m_s
+        ax_, ay_, az_ = vx - wx, vy - wy, vz - wz
+        cl, cq = p.drag_linear_n_s_m, p.drag_quadratic_n_s2_m2
+        air = math.sqrt(ax_ * ax_ + ay_ * ay_ + az_ * az_)
+        drag = (
+            -cl[0] * ax_ - cq[0] * air * ax_,
+            -cl[1] * ay_ - cq[1] * air * ay_,
+            -cl[2] * az_ - cq[2] * air * az_,
+        )
+        fd = self.disturbance.force_ned_n(dist_t_s, dt_s)
+        s.dist_t_s = dist_t_s
+        m, g = p.mass_kg, p.gravity_m_s2
+        # sigma = everything but gravity, thrust and ground reaction, per unit mass;
+        # tau_d := M sigma + C mu so that sigma = (tau_d - C mu) / M exactly (paper (7)).
+        sig = ((drag[0] + fd[0]) / m, (drag[1] + fd[1]) / m, (drag[2] + fd[2]) / m)
+        s.sigma_ned_m_s2 = sig
+        s.dist_force_ned_n = (m * sig[0] + cl[0] * vx, m * sig[1] + cl[1] * vy, m * sig[2] + cl[2] * vz)
+        acc = [sig[0] + tx / m, sig[1] + ty / m, g + sig[2] + tz / m]
+        # --- ground contact (z = 0 is the ground; NED z down) ---
+        px, py, pz = s.pos_ned_m
+        if s.on_ground:
+            if acc[2] < 0.0:  # net force upwards: lift off
+                s.on_ground = False
+            else:
+                s.vel_ned_m_s = (0.0, 0.0, 0.0)
+                s.acc_ned_m_s2 = (0.0, 0.0, 0.0)
+                s.pos_ned_m = (px, py, 0.0)
+                return
+        vx, vy, vz = vx + acc[0] * dt_s, vy + acc[1] * dt_s, vz + acc[2] * dt_s
+        px, py, pz = px + vx * dt_s, py + vy * dt_s, pz + vz * dt_s
+        if pz >= 0.0:
+            pz, s.on_ground = 0.0, True
+            vx = vy = vz = 0.0
+        s.pos_ned_m, s.vel_ned_m_s, s.acc_ned_m_s2 = (px, py, pz), (vx, vy, vz), (acc[0], acc[1], acc[2])

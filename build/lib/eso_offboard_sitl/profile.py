@@ -1,0 +1,202 @@
+"""Vehicle profiles for the mock: plant, sensor and disturbance settings, loaded from YAML.
+
+A profile is a YAML mapping; every key is optional and defaults to the ``realistic`` values
+below. Bundled profiles live in ``sitl/profiles/`` (``realistic``, ``ideal``). Unknown keys, wrong
+types and out-of-range values raise :class:`ProfileError` naming the file and the dotted key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+PROFILE_DIR = Path(__file__).resolve().parent / "profiles"
+
+Vec3 = tuple[float, float, float]
+
+
+class ProfileError(ValueError):
+    """A profile file or mapping is invalid; the message names the source and the key."""
+
+
+@dataclass(frozen=True)
+class SensorProfile:
+    """Position/velocity estimate as the autopilot publishes it (LOCAL_POSITION_NED)."""
+
+    rate_hz: float = 50.0
+    pos_noise_m: float = 0.01  # standard deviation per axis
+    vel_noise_m_s: float = 0.05
+    latency_s: float = 0.0  # age of a sample when it is published
+
+
+@dataclass(frozen=True)
+class DisturbanceProfile:
+    """External force on the vehicle (all components add up).
+
+    ``paper``: ``tau_d = scale * (6 sin t, 4 cos t, 8 sin t cos t)`` N (Section V), ``t`` the
+    time since the latest arming. ``constant_n``: a fixed force (N, NED). ``wind_ned_m_s``: air
+    velocity; the drag acts on the velocity relative to the air. ``gust_std_n`` /
+    ``gust_time_constant_s``: a seeded Ornstein-Uhlenbeck force per axis.
+    """
+
+    paper: bool = False
+    paper_scale: float = 1.0
+    constant_n: Vec3 = (0.0, 0.0, 0.0)
+    wind_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
+    gust_std_n: float = 0.0
+    gust_time_constant_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Everything about the simulated vehicle that is not an autopilot parameter."""
+
+    name: str = "realistic"
+    mass_kg: float = 2.0
+    gravity_m_s2: float = 9.8
+    thrust_to_weight: float = 2.0  # max total thrust / (m g)
+    # Real motor curve: force/F_max = (1-k) u + k u^2 for motor command u in [0, 1]. The autopilot
+    # linearises with its THR_MDL_FAC parameter; equal values give a thrust linear in force.
+    motor_quadratic_factor: float = 0.0
+    thrust_time_constant_s: float = 0.02
+    drag_linear_n_s_m: Vec3 = (0.01, 0.01, 0.01)  # C in the paper's (6)
+    drag_quadratic_n_s2_m2: Vec3 = (0.0, 0.0, 0.0)
+    attitude_time_constant_s: float = 0.1  # first-order lag of the attitude loop; 0 = instant
+    attitude_rate_limit_deg_s: float = 220.0  # 0 = unlimited
+    tilt_limit_deg: float = 35.0  # applied to every attitude setpoint
+    physics_rate_hz: float = 1000.0
+    truth_rate_hz: float = 100.0  # rows per second of the truth CSV
+    offboard_min_stream_s: float = 1.0  # PX4: setpoints must have streamed this long before OFFBOARD
+    home_lat_deg: float = 47.397742
+    home_lon_deg: float = 8.545594
+    home_alt_m: float = 488.0
+    sensor: SensorProfile = field(default_factory=SensorProfile)
+    disturbance: DisturbanceProfile = field(default_factory=DisturbanceProfile)
+
+    @property
+    def max_thrust_n(self) -> float:
+        return self.thrust_to_weight * self.mass_kg * self.gravity_m_s2
+
+    def with_disturbance(self, spec: Any, source: str = "disturbance") -> Profile:
+        """A copy with the disturbance replaced (same forms as the YAML ``disturbance`` key)."""
+        if isinstance(spec, DisturbanceProfile):
+            return dataclasses.replace(self, disturbance=spec)
+        return dataclasses.replace(self, disturbance=_disturbance(spec, source, "disturbance"))
+
+
+# Ranges (inclusive lower, upper) for scalar fields; None = unbounded.
+_RANGES: dict[str, tuple[float | None, float | None]] = {
+    "mass_kg": (1e-3, None),
+    "gravity_m_s2": (0.0, None),
+    "thrust_to_weight": (1.0001, 100.0),
+    "motor_quadratic_factor": (0.0, 1.0),
+    "thrust_time_constant_s": (0.0, 5.0),
+    "attitude_time_constant_s": (0.0, 5.0),
+    "attitude_rate_limit_deg_s": (0.0, 10000.0),
+    "tilt_limit_deg": (1.0, 89.0),
+    "physics_rate_hz": (100.0, 10000.0),
+    "truth_rate_hz": (1.0, 1000.0),
+    "offboard_min_stream_s": (0.0, 60.0),
+    "home_lat_deg": (-90.0, 90.0),
+    "home_lon_deg": (-180.0, 180.0),
+    "rate_hz": (0.1, 1000.0),
+    "pos_noise_m": (0.0, None),
+    "vel_noise_m_s": (0.0, None),
+    "latency_s": (0.0, 10.0),
+    "paper_scale": (None, None),
+    "gust_std_n": (0.0, None),
+    "gust_time_constant_s": (1e-3, None),
+}
+
+
+def _check_fields(cls: type, data: Any, source: str, prefix: str) -> dict[str, Any]:
+    if not isinstance(data, dict):
+        raise ProfileError(
+            f"{source}: {prefix or 'top level'}: expected a mapping, got {type(data).__name__}"
+        )
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        dotted = f"{prefix}{key}"
+        if key not in names:
+            raise ProfileError(f"{source}: {dotted}: unknown key (known: {', '.join(sorted(names))})")
+        default = names[key].default
+        if key in ("sensor", "disturbance"):
+            continue
+        if isinstance(default, str):
+            if not isinstance(value, str):
+                raise ProfileError(f"{source}: {dotted}: expected a string")
+            out[key] = value
+        elif isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise ProfileError(f"{source}: {dotted}: expected true or false")
+            out[key] = value
+        elif isinstance(default, tuple):
+            if (
+                not isinstance(value, list | tuple)
+                or len(value) != 3
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+            ):
+                raise ProfileError(f"{source}: {dotted}: expected a list of 3 numbers")
+            vec = tuple(float(v) for v in value)
+            if not all(math.isfinite(v) for v in vec):
+                raise ProfileError(f"{source}: {dotted}: values must be finite")
+            if key.startswith("drag") and min(vec) < 0.0:
+                raise ProfileError(f"{source}: {dotted}: drag coefficients must be >= 0")
+            out[key] = vec
+        else:
+            if not isinstance(value, int | float) or isinstance(value, bool):
+                raise ProfileError(f"{source}: {dotted}: expected a number, got {value!r}")
+            v = float(value)
+            lo, hi = _RANGES.get(key, (None, None))
+            if not math.isfinite(v) or (lo is not None and v < lo) or (hi is not None and v > hi):
+                raise ProfileError(f"{source}: {dotted}: {value!r} out of range [{lo}, {hi}]")
+            out[key] = v
+    return out
+
+
+def _disturbance(spec: Any, source: str, dotted: str) -> DisturbanceProfile:
+    if spec is None or spec == "none":
+        return DisturbanceProfile()
+    if spec == "paper":
+        return DisturbanceProfile(paper=True)
+    if isinstance(spec, str):
+        raise ProfileError(f"{source}: {dotted}: unknown disturbance {spec!r} (use paper, none or a mapping)")
+    return DisturbanceProfile(**_check_fields(DisturbanceProfile, spec, source, dotted + "."))
+
+
+def profile_from_mapping(data: Any, source: str = "<profile>") -> Profile:
+    """Validate a parsed YAML mapping and build a :class:`Profile` (defaults = realistic)."""
+    if data is None:
+        data = {}
+    top = _check_fields(Profile, data, source, "")
+    sensor = SensorProfile(**_check_fields(SensorProfile, data.get("sensor", {}) or {}, source, "sensor."))
+    dist = _disturbance(data.get("disturbance"), source, "disturbance")
+    return Profile(**top, sensor=sensor, disturbance=dist)
+
+
+def load_profile(spec: str | Path | Profile | None) -> Profile:
+    """A profile by bundled name (``realistic``, ``ideal``), by YAML path, or as given."""
+    if isinstance(spec, Profile):
+        return spec
+    if spec is None:
+        spec = "realistic"
+    path = Path(spec)
+    if not path.suffix and (PROFILE_DIR / f"{spec}.yaml").is_file():
+        path = PROFILE_DIR / f"{spec}.yaml"
+    if not path.is_file():
+        bundled = ", ".join(sorted(p.stem for p in PROFILE_DIR.glob("*.yaml")))
+        raise ProfileError(f"profile {str(spec)!r}: no such file and not a bundled profile ({bundled})")
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        raise ProfileError(f"{path}: not valid YAML: {exc}") from exc
+    profile = profile_from_mapping(data, str(path))
+    if "name" not in (data or {}):
+        profile = dataclasses.replace(profile, name=path.stem)
+    return profile

@@ -1,0 +1,465 @@
+"""``MockVehicle``: plant + autopilot personality + MAVLink server in one background thread.
+
+Real time: the physics advances by whole fixed steps (``physics_rate_hz``, 1 kHz by default) to
+the monotonic time elapsed since :meth:`MockVehicle.start`, lazily, whenever the loop wakes: for
+an incoming datagram (handled at once, after the physics caught up to its arrival), a sensor
+sample, a telemetry stream or a held packet. Between events the thread sleeps in ``select``.
+
+Sensor: every ``1 / sensor.rate_hz`` the true position/velocity plus Gaussian noise is sampled;
+it is published ``latency_s`` later to the autopilot (its estimate) and as LOCAL_POSITION_NED
+(``time_boot_ms`` = sampling time), the latter through the position-stream faults.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import random
+import select
+import socket
+import threading
+import time
+from collections import deque
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from . import rotation as rot
+from .ardupilot import ArduPilot
+from .autopilot import Autopilot, Estimate
+from .faults import Fault, FaultError, as_fault
+from .geodesy import ned_to_global
+from .link import UdpLink
+from .mavserver import MavServer
+from .plant import Plant, hover_thrust
+from .profile import Profile, load_profile
+from .px4 import PX4
+from .truth import Recorder
+from .view import Home, Snapshot
+
+log = logging.getLogger(__name__)
+
+Vec3 = tuple[float, float, float]
+MAX_SLEEP_S = 0.02
+
+
+class MockVehicle:
+    """A simulated PX4 or ArduPilot multirotor speaking MAVLink 2 over UDP.
+
+    ``targets``: addresses it sends to (like PX4 SITL's 14540/14550); anyone who sends to
+    :attr:`address` is answered too. ``bind``: where it listens (port 0 = a free port).
+    ``profile``: ``realistic`` (default), ``ideal``, a YAML path or a :class:`Profile`.
+    ``disturbance``: overrides the profile's (``"paper"``, ``"none"``, a mapping or a
+    ``DisturbanceProfile``). ``params``: autopilot parameter overrides. ``faults``: list of
+    :class:`Fault`, mappings or ``KIND...@START+DUR`` strings (times since start()).
+    ``tcp_bind``: also accept MAVLink over TCP there (:attr:`tcp_address` once started).
+    """
+
+    def __init__(
+        self,
+        autopilot: str = "px4",
+        profile: str | Path | Profile | None = "realistic",
+        targets: Iterable[tuple[str, int]] = (("127.0.0.1", 14540), ("127.0.0.1", 14550)),
+        bind: tuple[str, int] = ("127.0.0.1", 0),
+        seed: int = 0,
+        record_dir: str | Path | None = None,
+        faults: Sequence[Fault | dict[str, Any] | str] = (),
+        params: dict[str, float] | None = None,
+        disturbance: Any = None,
+        tcp_bind: tuple[str, int] | None = None,
+    ) -> None:
+        prof = load_profile(profile)
+        if disturbance is not None:
+            prof = prof.with_disturbance(disturbance)
+        self.profile = prof
+        self.seed = seed
+        self._targets = list(targets)
+        self._bind = bind
+        self._tcp_bind = tcp_bind
+        self.tcp_address: tuple[str, int] | None = None
+        self._record_dir = record_dir
+        self.plant = Plant(prof, seed)
+        hover = hover_thrust(prof, prof.motor_quadratic_factor)
+        cls: type[Autopilot] = {"px4": PX4, "ardupilot": ArduPilot}.get(autopilot)  # type: ignore[assignment]
+        if cls is None:
+            raise ValueError(f"autopilot must be 'px4' or 'ardupilot', got {autopilot!r}")
+        self.ap: Autopilot = cls(
+            hover, prof.tilt_limit_deg, prof.motor_quadratic_factor, prof.offboard_min_stream_s
+        )
+        # the linearisation first: it moves the hover thrust, which an explicit value then overrides
+        for name, value in sorted(
+            (params or {}).items(), key=lambda kv: kv[0] != self.ap.linearisation_param
+        ):
+            self.apply_param(name, value)
+        self.ap.home_alt_amsl_m = prof.home_alt_m
+        self.faults: list[Fault] = [self._checked(as_fault(f)) for f in faults]
+        self._rng = random.Random(seed)
+        self._lock = threading.RLock()
+        self._stop_evt = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._started = False
+        self._stopped = False
+        self.link: UdpLink | None = None
+        self.server: MavServer | None = None
+        self.recorder: Recorder | None = None
+        self.address: tuple[str, int] = ("", 0)
+        self.error: BaseException | None = None
+        # clocks
+        self._t0 = 0.0
+        self._dt = 1.0 / prof.physics_rate_hz
+        self._steps = 0
+        self._boot_s = 0.0
+        self._arm_s: float | None = None
+        self._rebooting_until = -1.0
+        # sensor
+        self._next_sample_s = 0.0
+        self._next_truth_s = 0.0
+        self._pending: deque[tuple[float, float, Vec3, Vec3]] = deque()  # (pub_t, t, pos, vel)
+        self._last_est_t: float | None = None
+        self.last_published: tuple[int, Vec3, Vec3] | None = None
+        self._pos_out: deque[tuple[float, int, Vec3, Vec3]] = deque()  # position stream after faults
+        self._last_pos_emit_s = -math.inf  # when the stream last let a sample through (position_slow)
+        self._last_pos_emit: tuple[Vec3, Vec3] | None = None  # its values (position_stuck)
+        self._latest_sample: tuple[float, Vec3, Vec3] | None = None  # newest estimate (t, pos, vel)
+        self._next_pos_due = 0.0  # explicit-rate stream (SET_MESSAGE_INTERVAL) schedule
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self.loop_stats = {"wakes": 0, "steps": 0, "max_catchup_steps": 0}
+
+    # ---- public API --------------------------------------------------------------------
+    def start(self) -> MockVehicle:
+        """Bind, start the background thread, return once listening."""
+        if self._started:
+            return self
+        self._started = True
+        self.link = UdpLink(self._bind, self._targets, self.seed, self._tcp_bind)
+        self.address = self.link.address
+        self.tcp_address = self.link.tcp_address
+        self.link.faults = [f for f in self.faults if f.kind.startswith("packet_")]
+        if self._record_dir is not None:
+            self.recorder = Recorder(self._record_dir)
+            self.link.on_sent = self.recorder.frame
+        self.server = MavServer(self, self.link_send)
+        self._t0 = time.monotonic()
+        self._thread = threading.Thread(
+            target=self._run, name=f"mock-{self.ap.name}-{self.address[1]}", daemon=True
+        )
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the thread, close the socket, flush the records. Idempotent."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self._stop_evt.set()
+        with contextlib.suppress(OSError):
+            self._wake_w.send(b"x")
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        if self.link is not None:
+            self.link.close()
+        if self.recorder is not None:
+            self.recorder.close()
+        self._wake_r.close()
+        self._wake_w.close()
+
+    def __enter__(self) -> MockVehicle:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def snapshot(self) -> Snapshot:
+        """The true state now (the physics is first stepped up to the wall clock)."""
+        if self.error is not None:
+            raise RuntimeError(f"mock vehicle loop died: {self.error!r}") from self.error
+        with self._lock:
+            if self._started and not self._stopped:
+                self._advance(self.sim_time())
+            return self.state()
+
+    def state(self) -> Snapshot:
+        """The true state at the current physics step (no stepping; the server's view)."""
+        with self._lock:
+            s, ap = self.plant.state, self.ap
+            return Snapshot(
+                t_s=self._steps * self._dt,
+                monotonic_s=self._t0 + self._steps * self._dt,
+                time_boot_ms=self.time_boot_ms(),
+                pos_ned_m=s.pos_ned_m,
+                vel_ned_m_s=s.vel_ned_m_s,
+                acc_ned_m_s2=s.acc_ned_m_s2,
+                q_wxyz=s.q_wxyz,
+                thrust_n=s.thrust_n,
+                armed=ap.armed,
+                mode=ap.mode,
+                custom_mode=ap.custom_mode,
+                landed=s.on_ground,
+                sigma_m_s2=s.sigma_ned_m_s2,
+                dist_force_n=s.dist_force_ned_n,
+                dist_t_s=s.dist_t_s or 0.0,
+                rates_frd_rad_s=s.rates_frd_rad_s,
+            )
+
+    def inject(self, fault: Fault | dict[str, Any] | str) -> Fault:
+        """Add a fault now; its ``start_s`` counts from this call."""
+        f = self._checked(as_fault(fault))
+        with self._lock:
+            f.start_s += self.sim_time()
+            self.faults.append(f)
+            if self.link is not None and f.kind.startswith("packet_"):
+                self.link.faults.append(f)
+        self._wake()
+        return f
+
+    def set_param(self, name: str, value: float) -> None:
+        """Set an autopilot parameter (as a PARAM_SET would); unknown names raise KeyError."""
+        with self._lock:
+            self.apply_param(name, value)
+
+    def param(self, name: str) -> float:
+        with self._lock:
+            return self.ap.param(name)
+
+    # ---- helpers used by MavServer -----------------------------------------------------
+    @property
+    def start_monotonic_s(self) -> float:
+        """``time.monotonic()`` at :meth:`start`: sim time ``t_s`` is ``monotonic - this``."""
+        return self._t0
+
+    def sim_time(self) -> float:
+        return time.monotonic() - self._t0
+
+    def time_boot_ms(self) -> int:
+        return max(0, int((self._steps * self._dt - self._boot_s) * 1000.0))
+
+    def link_send(self, frame: bytes) -> None:
+        if self.link is not None and not self._rebooting():
+            self.link.send(frame, self._steps * self._dt)
+
+    def apply_param(self, name: str, value: float) -> None:
+        self.ap.set_param(name, value)
+        if name == self.ap.linearisation_param:
+            hover = hover_thrust(self.profile, float(value))
+            key = "MPC_THR_HOVER" if name == "THR_MDL_FAC" else "MOT_THST_HOVER"
+            self.ap.set_param(key, hover)  # the autopilot's hover-thrust estimate converges
+
+    @property
+    def home(self) -> Home:
+        p = self.profile
+        return Home(p.home_lat_deg, p.home_lon_deg, p.home_alt_m)
+
+    def global_position(self, pos_ned_m: Vec3) -> tuple[float, float, float]:
+        """(lat_deg, lon_deg, alt_amsl_m) of a local NED position."""
+        h = self.home
+        return ned_to_global(h.lat_deg, h.lon_deg, h.alt_amsl_m, pos_ned_m)
+
+    def heartbeat_suppressed(self, now_s: float) -> bool:
+        return any(f.kind == "heartbeat_stop" and f.active(now_s) for f in self.faults)
+
+    # ---- internals ---------------------------------------------------------------------
+    def _checked(self, f: Fault) -> Fault:
+        if f.kind == "mode_switch" and f.mode not in self.ap.mode_names():
+            known = ", ".join(self.ap.mode_names())
+            raise FaultError(f"fault mode_switch: {self.ap.name} has no mode {f.mode!r} (known: {known})")
+        return f
+
+    def _motor_cmd(self) -> float:
+        """Autopilot thrust -> motor command: angle boost (ArduPilot), then THR_MDL_FAC inversion."""
+        ap = self.ap
+        thr = ap.thrust
+        if thr <= 0.0:
+            return 0.0
+        if ap.angle_boost:
+            thr = thr / max(0.1, rot.body_z_ned(self.plant.state.q_wxyz)[2])
+        thr = min(1.0, thr)
+        f = ap.param(ap.linearisation_param)
+        if f <= 0.0:
+            return thr
+        return (-(1 - f) + math.sqrt((1 - f) ** 2 + 4 * f * thr)) / (2 * f)
+
+    def _rebooting(self) -> bool:
+        return self._steps * self._dt < self._rebooting_until
+
+    def _wake(self) -> None:
+        with contextlib.suppress(OSError):
+            self._wake_w.send(b"x")
+
+    def _advance(self, now_s: float) -> None:
+        """Step the physics in whole steps up to ``now_s`` (sim seconds since start)."""
+        target = int(now_s / self._dt)
+        n = target - self._steps
+        if n <= 0:
+            return
+        self.loop_stats["max_catchup_steps"] = max(self.loop_stats["max_catchup_steps"], n)
+        self.loop_stats["steps"] += n
+        dt, plant, ap, prof = self._dt, self.plant, self.ap, self.profile
+        sensor = prof.sensor
+        sample_dt = 1.0 / sensor.rate_hz
+        truth_dt = 1.0 / prof.truth_rate_hz
+        motor = self._motor_cmd()
+        for _ in range(n):
+            if ap.armed and self._arm_s is None:
+                self._arm_s = self._steps * dt
+            elif not ap.armed:
+                self._arm_s = None
+            dist_t = None if self._arm_s is None else self._steps * dt - self._arm_s
+            if ap.angle_boost:
+                motor = self._motor_cmd()
+            q_sp = ap.q_sp if ap.ctrl != "rates" else None
+            if ap.ctrl in ("idle", "ground") and q_sp is None:
+                q_sp = rot.from_euler(0.0, 0.0, rot.yaw_of(plant.state.q_wxyz))
+            plant.step(dt, q_sp, ap.rates_sp, motor, dist_t)
+            self._steps += 1
+            t = self._steps * dt
+            if t >= self._next_sample_s:
+                self._next_sample_s += sample_dt
+                s = plant.state
+                g = self._rng.gauss
+                pn, vn = sensor.pos_noise_m, sensor.vel_noise_m_s
+                pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
+                vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
+                self._pending.append((t + sensor.latency_s, t, pos, vel))  # type: ignore[arg-type]
+            if self.recorder is not None and t >= self._next_truth_s:
+                self._next_truth_s += truth_dt
+                self._truth_row(t)
+
+    def _truth_row(self, t: float) -> None:
+        s, ap = self.plant.state, self.ap
+        assert self.recorder is not None
+        self.recorder.row(
+            (
+                f"{t:.4f}",
+                self.time_boot_ms(),
+                f"{time.time():.6f}",
+                f"{s.dist_t_s or 0.0:.4f}",
+                *(f"{v:.6f}" for v in s.pos_ned_m),
+                *(f"{v:.6f}" for v in s.vel_ned_m_s),
+                *(f"{v:.5f}" for v in s.acc_ned_m_s2),
+                *(f"{v:.7f}" for v in s.q_wxyz),
+                f"{s.thrust_n:.5f}",
+                *(f"{v:.6f}" for v in s.dist_force_ned_n),
+                *(f"{v:.6f}" for v in s.sigma_ned_m_s2),
+                int(ap.armed),
+                ap.custom_mode,
+                ap.mode,
+                int(s.on_ground),
+            )
+        )
+
+    def _service(self, now_s: float) -> float:
+        """Everything due at ``now_s``: faults, estimates, timers, telemetry. Returns next deadline."""
+        ap, server, link = self.ap, self.server, self.link
+        assert server is not None and link is not None
+        for f in self.faults:
+            if f.fired or f.kind not in ("reboot", "mode_switch", "failsafe") or now_s < f.start_s:
+                continue
+            f.fired = True
+            if f.kind == "reboot":
+                self._rebooting_until = now_s + (f.duration_s if f.duration_s is not None else 1.0)
+                ap.reboot(now_s)
+                self._arm_s = None
+            elif f.kind == "mode_switch":
+                ap.pilot_mode(f.mode, now_s)
+            else:
+                ap.failsafe(f.action, now_s, f.text)
+        if self._rebooting_until > 0 and now_s >= self._rebooting_until:
+            self._rebooting_until = -1.0
+            self._boot_s = self._steps * self._dt  # time_boot_ms restarts
+        link.due(now_s)
+        while self._pending and self._pending[0][0] <= now_s:
+            _, t, pos, vel = self._pending.popleft()
+            dt = t - self._last_est_t if self._last_est_t is not None else 1.0 / self.profile.sensor.rate_hz
+            self._last_est_t = t
+            ap.on_ground = self.plant.state.on_ground
+            ap.on_estimate(Estimate(t, pos, vel), dt, now_s)
+            self._latest_sample = (t, pos, vel)
+            if server.position_interval_s is None:  # default: every sample goes out
+                self._emit_position(now_s, t, pos, vel)
+        ap.tick(now_s, self.plant.state.on_ground, self.plant.state.q_wxyz)
+        nxt = server.streams_due(now_s)
+        pi = server.position_interval_s
+        if pi is not None and math.isfinite(pi):
+            if now_s >= self._next_pos_due and self._latest_sample is not None:
+                self._emit_position(now_s, *self._latest_sample)
+                self._next_pos_due = max(self._next_pos_due + pi, now_s)
+            nxt = min(nxt, self._next_pos_due)
+        while self._pos_out and self._pos_out[0][0] <= now_s:
+            _, tb, pos, vel = self._pos_out.popleft()
+            self.last_published = (tb, pos, vel)
+            server.send_local_position(tb, pos, vel)
+        for cand in (
+            self._pending[0][0]
+            if self._pending
+            else self._next_sample_s + self._dt + self.profile.sensor.latency_s,
+            self._pos_out[0][0] if self._pos_out else math.inf,
+            link.next_deadline() or math.inf,
+        ):
+            nxt = min(nxt, cand)
+        return nxt
+
+    def _emit_position(self, now_s: float, t: float, pos: Vec3, vel: Vec3) -> None:
+        """Apply the position-stream faults to one sample and queue it for LOCAL_POSITION_NED."""
+        delay = 0.0
+        stuck = False
+        for f in self.faults:
+            if not f.kind.startswith("position_") or not f.active(now_s):
+                continue
+            k = f.kind
+            if k == "position_off":
+                return
+            if (
+                k == "position_intermittent"
+                and ((now_s - f.start_s) % f.period_s) >= f.on_fraction * f.period_s
+            ):
+                return
+            if k == "position_slow":
+                if now_s - self._last_pos_emit_s < 1.0 / f.rate_hz - 1e-6:
+                    return
+            elif k == "position_stuck" and self._last_pos_emit is not None:
+                pos, vel, stuck = *self._last_pos_emit, True
+            elif k == "position_nan":
+                pos, vel = (math.nan,) * 3, (math.nan,) * 3  # type: ignore[assignment]
+            elif k == "position_jump":
+                pos = (pos[0] + f.offset_m[0], pos[1] + f.offset_m[1], pos[2] + f.offset_m[2])
+            elif k == "position_delay":
+                delay += f.delay_s
+        self._last_pos_emit_s = now_s
+        if not stuck:
+            self._last_pos_emit = (pos, vel)
+        self._pos_out.append((now_s + delay, self._tb_at(t), pos, vel))
+
+    def _tb_at(self, t: float) -> int:
+        return max(0, int((t - self._boot_s) * 1000.0))
+
+    def _run(self) -> None:
+        assert self.link is not None and self.server is not None
+        link, server = self.link, self.server
+        rec = self.recorder
+        try:
+            while not self._stop_evt.is_set():
+                with self._lock:
+                    self.loop_stats["wakes"] += 1
+                    now = self.sim_time()
+                    self._advance(now)
+                    for data, addr in link.receive(now):
+                        if self._rebooting():
+                            continue
+                        if rec is not None:
+                            rec.frame(data)
+                        server.handle_datagram(data, addr, now)
+                    deadline = self._service(now)
+                wait = min(MAX_SLEEP_S, deadline - self.sim_time())
+                if wait > 0:
+                    r, _, _ = select.select([*link.sockets(), self._wake_r], [], [], wait)
+                    if self._wake_r in r:
+                        with contextlib.suppress(OSError):
+                            self._wake_r.recv(64)
+        except BaseException as exc:  # noqa: BLE001 - surfaced via .error and the log
+            self.error = exc
+            log.exception("mock vehicle loop died")
+
+
+__all__ = ["MockVehicle", "Snapshot"]
