@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import math
 import struct
+from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any
 
@@ -77,6 +78,7 @@ DEFAULT_INTERVALS: dict[int, float] = {
 }
 LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_IN_AIR = 1, 2
+MAX_PARSERS = 32  # peers with a parser at once (the link forgets idle ones; this bounds a burst)
 
 
 class MavServer:
@@ -87,7 +89,8 @@ class MavServer:
         self._send = send
         self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
         self.mav.robust_parsing = True
-        self._parsers: dict[tuple[str, int], mavlink.MAVLink] = {}
+        # one parser per peer (a TCP read may end mid-frame), least recently used first
+        self._parsers: OrderedDict[tuple[str, int], mavlink.MAVLink] = OrderedDict()
         self.intervals: dict[int, float] = dict(DEFAULT_INTERVALS)
         self.position_interval_s: float | None = None  # None = every sensor sample
         self.next_due: dict[int, float] = dict.fromkeys(self.intervals, 0.0)
@@ -233,12 +236,20 @@ class MavServer:
         return float(value)
 
     # ---- receiving ---------------------------------------------------------------------
+    def forget_peer(self, addr: tuple[str, int]) -> None:
+        """The link dropped a peer: drop its parser (and any partial frame) too."""
+        self._parsers.pop(addr, None)
+
     def handle_datagram(self, data: bytes, addr: tuple[str, int], now_s: float) -> None:
         parser = self._parsers.get(addr)
         if parser is None:
             parser = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
             parser.robust_parsing = True
             self._parsers[addr] = parser
+            while len(self._parsers) > MAX_PARSERS:
+                self._parsers.popitem(last=False)
+        else:
+            self._parsers.move_to_end(addr)
         try:
             msgs = parser.parse_buffer(data) or []
         except Exception as exc:  # noqa: BLE001 - a hostile datagram must not kill the mock

@@ -39,7 +39,7 @@ MODES: dict[str, tuple[int, int]] = {
 _BY_CODE = {v: k for k, v in MODES.items()}
 # COM_OBL_RC_ACT value -> mode on offboard loss (6 terminate / 7 disarm handled separately).
 LOSS_ACTIONS = {0: "POSCTL", 1: "ALTCTL", 2: "STABILIZED", 3: "AUTO.RTL", 4: "AUTO.LAND", 5: "AUTO.LOITER"}
-STREAM_GAP_S = 0.5  # PX4 wants > 2 Hz: a longer gap restarts the "streamed for 1 s" clock
+STREAM_GAP_S = 0.5  # a longer gap restarts the optional offboard_min_stream_s clock (not a PX4 rule)
 
 MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_RTL = 21, 22, 20
 MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM = 176, 400
@@ -151,11 +151,14 @@ class PX4(Autopilot):
         self.last_setpoint_s = now_s
 
     def offboard_available(self, now_s: float) -> bool:
-        return (
-            self.last_setpoint_s is not None
-            and self.stream_start_s is not None
-            and now_s - self.last_setpoint_s <= STREAM_GAP_S
-            and now_s - self.stream_start_s >= self.min_stream_s
+        """PX4 ``commander/HealthAndArmingChecks/checks/offboardCheck.cpp``: offboard is available
+        when the latest ``offboard_control_mode`` (published by ``mavlink_receiver.cpp`` for each
+        setpoint) is younger than ``COM_OF_LOSS_T``; one setpoint suffices. The profile's
+        ``offboard_min_stream_s`` (default 0) can demand a longer stream, which PX4 does not."""
+        if self.last_setpoint_s is None or now_s - self.last_setpoint_s >= self.param("COM_OF_LOSS_T"):
+            return False
+        return self.min_stream_s <= 0.0 or (
+            self.stream_start_s is not None and now_s - self.stream_start_s >= self.min_stream_s
         )
 
     def on_attitude_target(self, q, rates, thrust, type_mask, now_s) -> None:  # type: ignore[override]

@@ -115,3 +115,28 @@ def test_sitl_never_imports_eso_offboard() -> None:
             elif isinstance(node, ast.ImportFrom):
                 names = [node.module or ""]
             assert not any(n.split(".")[0] == "eso_offboard" for n in names), f"{path.name} imports {names}"
+
+
+def test_bad_bind_target_and_record_give_one_line_and_exit_2() -> None:
+    """Each is refused before "listening" is printed, with one line naming what was wrong."""
+    import socket
+
+    busy = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    busy.bind(("127.0.0.1", 0))
+    port = busy.getsockname()[1]
+    cases = {
+        ("--bind", f"127.0.0.1:{port}"): f"127.0.0.1:{port}",
+        ("--target", ":70000"): "70000",
+        ("--record", "/proc/x"): "/proc/x",
+    }
+    try:
+        for argv, named in cases.items():
+            out = subprocess.run(
+                [sys.executable, "-m", "eso_offboard_sitl", *argv], capture_output=True, text=True, timeout=20
+            )
+            assert out.returncode == 2, (argv, out)
+            assert "listening" not in out.stdout, (argv, out.stdout)
+            lines = out.stderr.strip().splitlines()
+            assert len(lines) == 1 and named in lines[0] and "Traceback" not in out.stderr, (argv, out.stderr)
+    finally:
+        busy.close()

@@ -28,25 +28,33 @@ def px4():
     assert mv.error is None
 
 
-
-def test_heartbeat_ack_addressing_and_offboard_needs_one_second_of_stream(px4) -> None:
+def test_heartbeat_ack_addressing_and_offboard_needs_one_recent_setpoint(px4) -> None:
+    """PX4 offboardCheck.cpp: available once the latest setpoint is younger than COM_OF_LOSS_T."""
     mv, cli = px4
     hb = cli.last["HEARTBEAT"]
     assert (hb.autopilot, hb.type, hb.base_mode, hb.custom_mode) == (12, 2, 29, POSCTL)
     assert cli.last["HEARTBEAT"].get_srcComponent() == 1
     ack = cli.command(400, 1.0)
     assert (ack.result, ack.target_system, ack.target_component) == (0, 255, 190)
-    cli.stream_attitude(0.3, 0.3)
-    ack = cli.command(176, 1.0, 6.0)  # too early: streamed only 0.3 s
+    ack = cli.command(176, 1.0, 6.0)  # no setpoint at all
     assert ack.result == 1  # TEMPORARILY_REJECTED
     cli.pump(0.1)  # the STATUSTEXT follows the ACK
     assert any(
         b"Offboard" in m.text.encode() if isinstance(m.text, str) else b"Offboard" in m.text
         for _, m in cli.received["STATUSTEXT"]
     )
-    cli.stream_attitude(0.9, 0.3)
+    mv.set_param("COM_OF_LOSS_T", 0.3)
+    cli.attitude_target((1.0, 0.0, 0.0, 0.0), 0.3)  # one setpoint, then too old
+    cli.pump(0.5)
+    assert cli.command(176, 1.0, 6.0).result == 1
+    mv.set_param("COM_OF_LOSS_T", 1.0)
+    cli.attitude_target((1.0, 0.0, 0.0, 0.0), 0.3)  # one recent setpoint is enough
     assert cli.command(176, 1.0, 6.0).result == 0
-    hb = cli.wait_for("HEARTBEAT", 2.0, lambda m: m.custom_mode == OFFBOARD)
+    assert mv.snapshot().mode == "OFFBOARD"
+    t_accepted = time.monotonic()
+    cli.stream_attitude(1.2, 0.3)  # keep it (COM_OF_LOSS_T) while a heartbeat (1 Hz) shows it
+    t_hb, hb = cli.received["HEARTBEAT"][-1]
+    assert t_hb > t_accepted and hb.custom_mode == OFFBOARD
     assert hb.base_mode == 157
     assert mv.snapshot().mode == "OFFBOARD"
 
