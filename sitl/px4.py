@@ -43,6 +43,9 @@ STREAM_GAP_S = 0.5  # a longer gap restarts the optional offboard_min_stream_s c
 
 MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_RTL = 21, 22, 20
 MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM = 176, 400
+MAV_CMD_DO_REPOSITION, MAV_CMD_MISSION_START = 192, 300
+MAV_DO_REPOSITION_FLAGS_CHANGE_MODE = 1
+MAV_FRAME_LOCAL_NED, MAV_FRAME_BODY_NED = 1, 8
 FORCE_MAGIC = 21196
 
 
@@ -75,6 +78,8 @@ class PX4(Autopilot):
             MIS_TAKEOFF_ALT=Param(2.5),
             MPC_LAND_SPEED=Param(0.7),
             MAV_SYS_ID=Param(1, PARAM_INT32),
+            MPC_XY_CRUISE=Param(5.0),
+            RTL_RETURN_ALT=Param(60.0),
             SYS_AUTOSTART=Param(4001, PARAM_INT32),
         )
         return params
@@ -96,6 +101,18 @@ class PX4(Autopilot):
     def param_thr_max(self) -> float:
         return self.param("MPC_THR_MAX")
 
+    def rtl_alt_m(self) -> float:
+        return self.param("RTL_RETURN_ALT")  # navigator/rtl_params.c
+
+    def cruise_speed_m_s(self) -> float:
+        return self.param("MPC_XY_CRUISE")
+
+    def land_speed_m_s(self) -> float:
+        return self.param("MPC_LAND_SPEED")
+
+    def mission_rtl(self, now_s: float) -> None:
+        self.set_mode("AUTO.RTL", now_s, "(mission item)")
+
     # ---- modes -------------------------------------------------------------------------
     def enter_mode(self, now_s: float) -> None:
         if not self.armed:
@@ -104,8 +121,10 @@ class PX4(Autopilot):
         m = self.mode
         if m == "OFFBOARD":
             self._apply_offboard()
-        elif m in ("POSCTL", "AUTO.LOITER", "AUTO.MISSION"):
+        elif m in ("POSCTL", "AUTO.LOITER"):
             self.hold_position(now_s)
+        elif m == "AUTO.MISSION":
+            self.mission_enter(now_s)
         elif m in ("ALTCTL", "STABILIZED", "MANUAL", "ACRO"):
             self.hold_altitude_level(now_s)
         elif m == "AUTO.TAKEOFF":
@@ -129,6 +148,8 @@ class PX4(Autopilot):
                 self.cascade_sp = target  # hold the take-off point, not where the switch happened
         elif self.mode == "AUTO.RTL":
             self.rtl_step(now_s, self.param("MPC_LAND_SPEED"))
+        elif self.mode == "AUTO.MISSION":
+            self.mission_step(now_s)
         if self.mode in ("AUTO.LAND", "AUTO.RTL") and self.on_ground and now_s - self.mode_entry_s > 0.5:
             self.disarm(now_s)
 
@@ -179,8 +200,21 @@ class PX4(Autopilot):
             self._apply_offboard()
 
     def on_position_target(self, vals, type_mask, coordinate_frame, now_s) -> None:  # type: ignore[override]
-        if coordinate_frame != 1:  # MAV_FRAME_LOCAL_NED only
-            self.statustext.append((4, f"Offboard: frame {coordinate_frame} not supported by mock"))
+        # mavlink/mavlink_receiver.cpp handle_message_set_position_target_local_ned: LOCAL_NED as
+        # given; BODY_NED: velocity and acceleration rotated by the attitude, position ignored
+        if coordinate_frame == MAV_FRAME_BODY_NED:
+            vals = dict(vals)
+            for keys, bits in ((("vx", "vy", "vz"), 8 | 16 | 32), (("afx", "afy", "afz"), 64 | 128 | 256)):
+                if type_mask & bits:  # PX4: any of the three ignored -> the whole vector is
+                    type_mask |= bits
+                    continue
+                ned = rot.rotate(self.att_q, (vals[keys[0]], vals[keys[1]], vals[keys[2]]))
+                vals.update(zip(keys, ned, strict=True))
+            type_mask |= 1 | 2 | 4
+        elif coordinate_frame != MAV_FRAME_LOCAL_NED:
+            self.statustext.append(
+                (4, f"SET_POSITION_TARGET_LOCAL_NED coordinate frame {coordinate_frame} unsupported")
+            )
             return
         sp = self.position_target_fields(vals, type_mask, self._yaw_now())
         if not all(
@@ -221,7 +255,7 @@ class PX4(Autopilot):
             return MAV_RESULT_UNSUPPORTED, ""
         return self._request_mode(mode_of_custom(custom_mode), now_s)
 
-    def command(self, cmd: int, p: tuple[float, ...], now_s: float) -> tuple[int, str]:
+    def command(self, cmd: int, p: tuple[float, ...], now_s: float, frame: int = 0) -> tuple[int, str]:
         if cmd == MAV_CMD_COMPONENT_ARM_DISARM:
             force = as_int(p[1]) == FORCE_MAGIC
             if p[0] >= 0.5:
@@ -250,7 +284,35 @@ class PX4(Autopilot):
             return self._request_mode("AUTO.LAND", now_s)
         if cmd == MAV_CMD_NAV_RTL:
             return self._request_mode("AUTO.RTL", now_s)
-        return MAV_RESULT_UNSUPPORTED, ""
+        if cmd == MAV_CMD_MISSION_START:
+            return self._request_mode("AUTO.MISSION", now_s)
+        if cmd == MAV_CMD_DO_REPOSITION:
+            return self._reposition(p, now_s, frame)
+        return self.shared_command(cmd, p, now_s)
+
+    def _reposition(self, p: tuple[float, ...], now_s: float, frame: int) -> tuple[int, str]:
+        """navigator/navigator_main.cpp (VEHICLE_CMD_DO_REPOSITION): fly to the point and hold
+        there in AUTO.LOITER; NaN fields keep the current value, param1 > 0 the ground speed."""
+        if not self.armed or self.on_ground or self.est is None:
+            return MAV_RESULT_DENIED, "Reposition denied: not flying"
+        if not as_int(p[1]) & MAV_DO_REPOSITION_FLAGS_CHANGE_MODE and self.mode != "AUTO.LOITER":
+            return MAV_RESULT_DENIED, "Reposition: not in a navigator mode"
+        cur = self.est.pos_ned_m
+        lat_ok, lon_ok, alt_ok = (math.isfinite(v) for v in p[4:7])
+        tgt = self.to_ned(
+            frame if frame else 0, p[4] if lat_ok else 0.0, p[5] if lon_ok else 0.0, p[6] if alt_ok else 0.0
+        )
+        target = (
+            tgt[0] if lat_ok and lon_ok else cur[0],
+            tgt[1] if lat_ok and lon_ok else cur[1],
+            tgt[2] if alt_ok else cur[2],
+        )
+        yaw = math.radians(p[3]) if math.isfinite(p[3]) else None
+        self.set_mode("AUTO.LOITER", now_s, "(reposition)")
+        if math.isfinite(p[0]) and p[0] > 0:
+            self.speed_override_m_s = p[0]
+        self.fly_to(target, self.goto_speed_m_s(), yaw)
+        return MAV_RESULT_ACCEPTED, ""
 
     def failsafe(self, action: str, now_s: float, text: str) -> None:
         self.statustext.append((2, text))

@@ -95,6 +95,7 @@ class MockVehicle:
         ):
             self.apply_param(name, value)
         self.ap.home_alt_amsl_m = prof.home_alt_m
+        self.ap.home_lat_deg, self.ap.home_lon_deg = prof.home_lat_deg, prof.home_lon_deg
         self.faults: list[Fault] = [self._checked(as_fault(f)) for f in faults]
         self._rng = random.Random(seed)
         self._lock = threading.RLock()
