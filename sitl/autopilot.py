@@ -267,7 +267,7 @@ class Autopilot:
             self._rtl_phase = "climb"
             climb_z = min(p[2], h[2] - self.rtl_alt_m()) if self.rtl_alt_m() > 0 else p[2]
             self.fly_to((p[0], p[1], climb_z), self.cruise_speed_m_s())
-        if self._rtl_phase == "climb" and self.nav.arrived(p):
+        if self._rtl_phase == "climb" and self.nav.captured:
             self._rtl_phase = "return"
             self.fly_to(
                 (h[0], h[1], self.nav.target[2] if self.nav.target else p[2]), self.cruise_speed_m_s()

@@ -1,12 +1,12 @@
 """Position targets flown at a cruise speed, and the mission (waypoint list) the vehicle executes.
 
 Both autopilots fly a goto (PX4 ``navigator/`` reposition and mission items, ArduPilot
-``AC_WPNav`` in GUIDED / AUTO) along a straight line with a speed limit. The mock moves a
-"carrot" from where the leg started towards the target with a trapezoidal speed profile (accelerate
-at ``ACCEL_M_S2`` to the cruise speed, brake to stop at the target; the carrot waits while the
-vehicle lags more than a leash) and gives the PX4-style position cascade (:mod:`.cascade`) the
-carrot as position and its velocity as feed-forward. A simplification: no jerk limit, no corner
-cutting or S-curves (PX4 ``FlightTaskAuto`` / ArduPilot ``AC_WPNav`` SCurves).
+``AC_WPNav`` in GUIDED / AUTO) along a straight line with a speed limit. The mock gives the
+PX4-style cascade (:mod:`.cascade`) a velocity set-point pointing at the target with a trapezoidal
+speed (accelerate at ``ACCEL_M_S2`` to the cruise speed, brake at ``BRAKE_M_S2`` to stop there),
+then holds the target as a position set-point. A simplification: no jerk limit, no cross-track
+control (the direction is re-aimed from where the vehicle is), no corner cutting or S-curves
+(PX4 ``FlightTaskAuto``, ArduPilot ``AC_WPNav`` SCurves).
 
 Mission items follow the MAVLink mission protocol's ``MISSION_ITEM_INT`` fields; the executed
 subset (the rest is skipped as done): NAV_WAYPOINT (16, param1 hold time, param2 acceptance
@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .cascade import NAN, CascadeSetpoint
+from .cascade import CascadeSetpoint
 
 Vec3 = tuple[float, float, float]
 
@@ -34,7 +34,9 @@ NAV_COMMANDS = (
     MAV_CMD_NAV_TAKEOFF,
 )
 ACCEL_M_S2 = 2.5  # ArduPilot WPNAV_ACCEL 250 cm/s^2 (PX4 MPC_ACC_HOR 3 m/s^2)
-LEASH_M = 1.0  # the carrot waits while the vehicle trails it by more
+BRAKE_M_S2 = 1.5  # planned braking, below ACCEL_M_S2: the velocity loop lags (no jerk limit)
+CAPTURE_M = 0.3  # from here on the target is held as a position set-point
+VEL_LAG_S = 0.5  # the mock cascade's velocity response time (tilt dynamics + velocity PI)
 DEFAULT_ACCEPT_RADIUS_M = 1.0  # horizontal; PX4 NAV_ACC_RAD is 10 m, ArduPilot WPNAV_RADIUS 2 m
 ACCEPT_VERTICAL_M = 0.5
 
@@ -59,7 +61,8 @@ class MissionItem:
 
 
 class Navigator:
-    """The carrot of the current leg, and the mission with its current item."""
+    """The current leg (``carrot``: where the position set-point is, or the vehicle while it
+    flies the leg on velocity), and the mission with its current item."""
 
     def __init__(self) -> None:
         self.target: Vec3 | None = None
@@ -71,44 +74,45 @@ class Navigator:
         self.events: list[tuple[str, int]] = []  # ("reached" | "current", seq) for the server to send
         self._hold_until: float | None = None
         self._climb_first: Vec3 | None = None  # the vertical leg before a waypoint started landed
-        self._v = 0.0  # carrot speed
+        self._v = 0.0  # speed of the leg's velocity set-point
+        self._captured = False  # within CAPTURE_M of the target: holding it
 
     # ---- legs ----------------------------------------------------------------------------
     def go(self, start_ned_m: Vec3, target_ned_m: Vec3, speed_m_s: float, yaw_rad: float) -> None:
-        """Fly from ``start`` (where the vehicle is, or the previous carrot) to ``target``."""
-        self.carrot = self.carrot if self.target is not None and self._near(start_ned_m, 5.0) else start_ned_m
+        """Fly from ``start`` (where the vehicle is) to ``target``; a new leg in flight keeps the
+        current speed set-point, a first one starts from rest."""
+        if self.target is None:
+            self._v = 0.0
+        self.carrot = start_ned_m
         self.target = target_ned_m
         self.speed_m_s = max(0.1, speed_m_s)
         self.yaw_rad = yaw_rad
-        if self.carrot == start_ned_m:
-            self._v = 0.0
-
-    def _near(self, pos: Vec3, dist_m: float) -> bool:
-        return math.dist(pos, self.carrot) < dist_m
+        self._captured = False
 
     def setpoint(self, dt_s: float, pos_ned_m: Vec3) -> CascadeSetpoint:
-        """Advance the carrot by one estimate interval; the position cascade follows it."""
+        """One estimate interval of the leg: a velocity towards the target, ramped up at
+        ``ACCEL_M_S2`` to the cruise speed and braking so as to stop there (from the vehicle's
+        own distance); within ``CAPTURE_M`` the target becomes a position set-point and stays so
+        until the next leg."""
         if self.target is None:
             return CascadeSetpoint(pos_ned_m=self.carrot, yaw_rad=self.yaw_rad)
-        d = tuple(t - c for t, c in zip(self.target, self.carrot, strict=True))
+        d = tuple(t - p for t, p in zip(self.target, pos_ned_m, strict=True))
         dist = math.sqrt(sum(v * v for v in d))
-        dt = max(dt_s, 0.0)
-        lag = math.dist(pos_ned_m, self.carrot)
-        # brake for the target as seen from the vehicle too (it trails the carrot)
-        to_go = min(dist, math.dist(pos_ned_m, self.target))
-        v_max = min(self.speed_m_s, math.sqrt(2.0 * ACCEL_M_S2 * to_go))
-        self._v = (
-            min(self._v + ACCEL_M_S2 * dt, v_max) if lag < LEASH_M else max(0.0, self._v - ACCEL_M_S2 * dt)
-        )
-        step = self._v * dt
-        if dist <= step or dist < 1e-6:
-            self.carrot, self._v = self.target, 0.0
-            vel: Vec3 = (NAN, NAN, NAN)
-        else:
-            u = tuple(v / dist for v in d)
-            self.carrot = tuple(c + step * k for c, k in zip(self.carrot, u, strict=True))  # type: ignore[assignment]
-            vel = tuple(self._v * k for k in u)  # type: ignore[assignment]
-        return CascadeSetpoint(pos_ned_m=self.carrot, vel_ned_m_s=vel, yaw_rad=self.yaw_rad)
+        if self._captured or dist < CAPTURE_M:
+            self._captured, self.carrot, self._v = True, self.target, 0.0
+            return CascadeSetpoint(pos_ned_m=self.target, yaw_rad=self.yaw_rad)
+        # brake early by the velocity loop's lag: the vehicle's speed trails the set-point
+        v_brake = math.sqrt(2.0 * BRAKE_M_S2 * max(0.0, dist - CAPTURE_M - self._v * VEL_LAG_S))
+        self._v = min(self._v + ACCEL_M_S2 * max(dt_s, 0.0), self.speed_m_s, v_brake)
+        u = tuple(v / dist for v in d)
+        self.carrot = pos_ned_m
+        vel = tuple(self._v * k for k in u)
+        return CascadeSetpoint(vel_ned_m_s=vel, yaw_rad=self.yaw_rad)  # type: ignore[arg-type]
+
+    @property
+    def captured(self) -> bool:
+        """The leg's target is reached (within ``CAPTURE_M``) and held."""
+        return self._captured
 
     def arrived(self, pos_ned_m: Vec3, radius_m: float = DEFAULT_ACCEPT_RADIUS_M) -> bool:
         if self.target is None:
