@@ -1,4 +1,4 @@
-"""ArduPilot Copter personality: GUIDED attitude targets, thrust meaning, GUID_TIMEOUT (DESIGN.md 3)."""
+"""ArduPilot Copter personality: GUIDED targets and thrust meaning, GUID_TIMEOUT, AUTO, RTL (ArduCopter/)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from .autopilot import (
 )
 from .cascade import DEFAULT_GAINS
 
-MODES: dict[str, int] = {
+MODES: dict[str, int] = {  # ArduCopter/mode.h (Mode::Number)
     "STABILIZE": 0,
     "ACRO": 1,
     "ALT_HOLD": 2,
@@ -165,6 +165,8 @@ class ArduPilot(Autopilot):
 
     # ---- setpoints ---------------------------------------------------------------------
     def on_attitude_target(self, q, rates, thrust, type_mask, now_s) -> None:  # type: ignore[override]
+        # ArduCopter/GCS_Mavlink.cpp handle_message_set_attitude_target -> mode_guided.cpp
+        # set_angle: thrust is a climb rate unless GUID_OPTIONS bit 3; GUID_TIMEOUT in tick()
         if self.mode not in GUIDED_MODES:
             return
         if type_mask & ATT_IGNORE_THRUST:

@@ -1,7 +1,7 @@
 """Autopilot personalities of the mock: PX4 and ArduPilot Copter.
 
 Each personality owns the flight modes, arming, parameters, the meaning of incoming setpoints
-and the failsafes that matter to an offboard controller (DESIGN.md section 3). It produces the
+and the failsafes that matter to an offboard controller. It produces the
 inner-loop command the plant follows: an attitude setpoint (or body rates) and a normalized thrust
 in the autopilot's own meaning. Time is passed in (seconds on the mock's monotonic sim clock).
 """

@@ -1,4 +1,4 @@
-"""PX4 personality: mode encoding, offboard rules and failsafe (DESIGN.md section 3, PX4)."""
+"""PX4 personality: mode encoding, offboard rules and failsafe, navigator commands (PX4 src/modules/)."""
 
 from __future__ import annotations
 
@@ -23,6 +23,7 @@ from .autopilot import (
 from .cascade import DEFAULT_GAINS
 
 # name -> (main mode, sub mode); custom_mode = (main << 16) | (sub << 24)
+# (src/modules/commander/px4_custom_mode.h)
 MODES: dict[str, tuple[int, int]] = {
     "MANUAL": (1, 0),
     "ALTCTL": (2, 0),
@@ -37,7 +38,8 @@ MODES: dict[str, tuple[int, int]] = {
     "STABILIZED": (7, 0),
 }
 _BY_CODE = {v: k for k, v in MODES.items()}
-# COM_OBL_RC_ACT value -> mode on offboard loss (6 terminate / 7 disarm handled separately).
+# COM_OBL_RC_ACT value -> mode on offboard loss (6 terminate / 7 disarm handled separately);
+# commander/commander_params.c, commander/failsafe/failsafe.cpp (offboard_control_signal_lost).
 LOSS_ACTIONS = {0: "POSCTL", 1: "ALTCTL", 2: "STABILIZED", 3: "AUTO.RTL", 4: "AUTO.LAND", 5: "AUTO.LOITER"}
 STREAM_GAP_S = 0.5  # a longer gap restarts the optional offboard_min_stream_s clock (not a PX4 rule)
 
@@ -271,7 +273,7 @@ class PX4(Autopilot):
             main = as_int(p[1])
             sub = as_int(p[2]) if main == 4 else 0
             return self._request_mode(_BY_CODE.get((main, sub)), now_s)
-        if cmd == MAV_CMD_NAV_TAKEOFF:
+        if cmd == MAV_CMD_NAV_TAKEOFF:  # navigator/takeoff.cpp: MIS_TAKEOFF_ALT unless param7 (AMSL)
             alt = self.param("MIS_TAKEOFF_ALT")
             if math.isfinite(p[6]) and p[6] - self.home_alt_amsl_m > 0.5:
                 alt = p[6] - self.home_alt_amsl_m  # PX4: param7 is AMSL
