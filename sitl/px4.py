@@ -83,6 +83,7 @@ class PX4(Autopilot):
             MPC_XY_CRUISE=Param(5.0),
             RTL_RETURN_ALT=Param(60.0),
             SYS_AUTOSTART=Param(4001, PARAM_INT32),
+            MAV_SIGN_CFG=Param(0, PARAM_INT32),  # src/modules/mavlink/module.yaml: 0 = optional
         )
         return params
 

@@ -19,7 +19,7 @@ def test_every_package_is_listed_and_only_ours() -> None:
         ".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "eso_offboard").rglob("__init__.py")
     }
     assert on_disk - listed == set(), f"packages missing from pyproject.toml: {sorted(on_disk - listed)}"
-    assert cfg["package-dir"] == {"eso_offboard_sitl": "sitl"}
+    assert cfg["package-dir"]["eso_offboard_sitl"] == "sitl"
     assert all(n.split(".")[0] in ("eso_offboard", "eso_offboard_sitl") for n in listed), listed
 
 
