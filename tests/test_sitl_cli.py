@@ -1,4 +1,4 @@
-"""``eso-offboard mock`` / ``python -m eso_offboard_sitl`` as a subprocess: says where it listens, answers, stops."""
+"""``eso-offboard mock`` / ``python -m eso_offboard_sitl`` as a subprocess: listens, answers, stops."""
 
 from __future__ import annotations
 
