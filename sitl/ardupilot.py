@@ -47,8 +47,8 @@ GUID_OPTIONS_SET_ATTITUDE_TARGET_PROVIDES_THRUST = 8  # bit 3
 
 MAV_CMD_NAV_RTL, MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF = 20, 21, 22
 MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM = 176, 400
-MAV_CMD_MISSION_START = 300
-# SET_POSITION_TARGET_LOCAL_NED frames Copter takes (GCS_Mavlink.cpp)
+MAV_CMD_MISSION_START, MAV_CMD_DO_REPOSITION = 300, 192
+# SET_POSITION_TARGET_LOCAL_NED frames Copter takes (GCS_MAVLink_Copter.cpp)
 MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_OFFSET_NED, MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED = 1, 7, 8, 9
 GLOBAL_TARGET_FRAMES = (5, 6, 11)  # GLOBAL_INT, GLOBAL_RELATIVE_ALT_INT, GLOBAL_TERRAIN_ALT_INT
 POS_BITS, VEL_BITS, ACC_BITS = 1 | 2 | 4, 8 | 16 | 32, 64 | 128 | 256
@@ -59,6 +59,7 @@ class ArduPilot(Autopilot):
     autopilot_id = MAV_AUTOPILOT_ARDUPILOTMEGA
     name = "ardupilot"
     linearisation_param = "MOT_THST_EXPO"
+    change_speed_default_ok = False
     guided_att_active = False  # attitude/rate targets are being followed (GUID_TIMEOUT applies)
     last_target_s = -1.0
 
@@ -165,7 +166,7 @@ class ArduPilot(Autopilot):
 
     # ---- setpoints ---------------------------------------------------------------------
     def on_attitude_target(self, q, rates, thrust, type_mask, now_s) -> None:  # type: ignore[override]
-        # ArduCopter/GCS_Mavlink.cpp handle_message_set_attitude_target -> mode_guided.cpp
+        # ArduCopter/GCS_MAVLink_Copter.cpp handle_message_set_attitude_target -> mode_guided.cpp
         # set_angle: thrust is a climb rate unless GUID_OPTIONS bit 3; GUID_TIMEOUT in tick()
         if self.mode not in GUIDED_MODES:
             return
@@ -196,7 +197,7 @@ class ArduPilot(Autopilot):
             self.climb_rate_m_s, self.ctrl = climb, "climb"
 
     def on_position_target(self, vals, type_mask, coordinate_frame, now_s) -> None:  # type: ignore[override]
-        """GCS_Mavlink.cpp handle_message_set_position_target_local_ned: LOCAL_NED from the origin;
+        """GCS_MAVLink_Copter.cpp handle_message_set_position_target_local_ned: LOCAL_NED from the origin;
         LOCAL_OFFSET_NED / BODY_NED / BODY_OFFSET_NED relative to the vehicle, the body ones with
         position and velocity rotated by yaw."""
         if self.mode != "GUIDED" or not self.armed:
@@ -221,7 +222,7 @@ class ArduPilot(Autopilot):
         self._guided_target(vals, type_mask, now_s)
 
     def on_global_target(self, vals, type_mask, coordinate_frame, now_s) -> None:  # type: ignore[no-untyped-def]
-        """GCS_Mavlink.cpp handle_message_set_position_target_global_int (lat/lon in degrees)."""
+        """GCS_MAVLink_Copter.cpp handle_message_set_position_target_global_int (lat/lon in degrees)."""
         if self.mode != "GUIDED" or not self.armed:
             return
         if coordinate_frame not in GLOBAL_TARGET_FRAMES:
@@ -290,7 +291,24 @@ class ArduPilot(Autopilot):
             return self._request_mode(MODES["RTL"], now_s)
         if cmd == MAV_CMD_MISSION_START:
             return self._request_mode(MODES["AUTO"], now_s)
+        if cmd == MAV_CMD_DO_REPOSITION:
+            return self._reposition(p, now_s, frame)
         return self.shared_command(cmd, p, now_s)
+
+    def _reposition(self, p: tuple[float, ...], now_s: float, frame: int) -> tuple[int, str]:
+        """GCS_MAVLink_Copter.cpp handle_command_int_do_reposition: a GUIDED destination; with
+        the change-mode flag (param2 bit 0) it switches to GUIDED first."""
+        if not self.armed or self.est is None or not (math.isfinite(p[4]) and math.isfinite(p[5])):
+            return MAV_RESULT_FAILED, ""
+        if self.mode != "GUIDED":
+            if not as_int(p[1]) & 1:
+                return MAV_RESULT_FAILED, ""
+            self.set_mode("GUIDED", now_s, "(reposition)")
+        alt = p[6] if math.isfinite(p[6]) else None
+        n, e, d = self.to_ned(frame, p[4], p[5], alt if alt is not None else 0.0)
+        self.guided_att_active = False
+        self.fly_to((n, e, d if alt is not None else self.est.pos_ned_m[2]), self.goto_speed_m_s())
+        return MAV_RESULT_ACCEPTED, ""
 
     def failsafe(self, action: str, now_s: float, text: str) -> None:
         self.statustext.append((2, text))

@@ -82,6 +82,7 @@ class Autopilot:
 
     autopilot_id = 0
     name = ""
+    change_speed_default_ok = True  # DO_CHANGE_SPEED <= 0 restores the default speed
     linearisation_param = ""  # the parameter that inverts the motor curve (THR_MDL_FAC / MOT_THST_EXPO)
 
     @property
@@ -435,10 +436,10 @@ class Autopilot:
     def shared_command(self, cmd: int, p: tuple[float, ...], now_s: float) -> tuple[int, str]:
         """Commands both autopilots treat alike."""
         if cmd == MAV_CMD_DO_CHANGE_SPEED:
-            # PX4 navigator / ArduPilot Copter: param2 the speed (m/s, -1 = default), until the
-            # mode changes (ArduPilot GCS_Mavlink.cpp handle_command_do_change_speed -> wp_nav)
+            # param2 the speed (m/s), until the mode changes. PX4 navigator: -1 = the default;
+            # ArduCopter GCS_MAVLink_Copter.cpp handle_MAV_CMD_DO_CHANGE_SPEED denies <= 0
             speed = p[1]
-            if not math.isfinite(speed) or speed > 50.0:
+            if not math.isfinite(speed) or speed > 50.0 or (speed <= 0 and not self.change_speed_default_ok):
                 return MAV_RESULT_DENIED, ""
             self.speed_override_m_s = speed if speed > 0 else None
             if self.ctrl == "nav":

@@ -91,7 +91,7 @@ DEFAULT_INTERVALS: dict[int, float] = {
 # What the autopilots' default streams carry that MAVSDK and DroneKit read. PX4 normal mode
 # (mavlink/mavlink_main.cpp configure_streams_to_default): GPS_RAW_INT 1 Hz, VFR_HUD 4 Hz,
 # BATTERY_STATUS 0.5 Hz; MISSION_CURRENT from mavlink_mission.cpp. ArduPilot streams groups
-# (GCS_MAVLink/GCS_Common.cpp, Copter GCS_Mavlink.cpp STREAM_*_msgs) at the SRx_ rates a GCS
+# (GCS_MAVLink/GCS_Common.cpp, ArduCopter/GCS_MAVLink_Copter.cpp STREAM_*_msgs) at the SRx_ rates a GCS
 # sets with REQUEST_DATA_STREAM: EXTENDED_STATUS (SYS_STATUS, GPS_RAW_INT, MISSION_CURRENT),
 # POSITION (GLOBAL_POSITION_INT), EXTRA1 (ATTITUDE), EXTRA2 (VFR_HUD), EXTRA3 (BATTERY_STATUS,
 # EKF_STATUS_REPORT). The mock starts the ArduPilot streams at these same rates.

@@ -234,3 +234,21 @@ def test_ardupilot_auto_mission_after_guided_takeoff(ardu) -> None:
     # lands where the waypoint's hold ended: near it (the mock overshoots a stop by up to ~1.2 m)
     assert s.pos_ned_m[1] == pytest.approx(5.0, abs=1.3) and abs(s.pos_ned_m[0]) < 0.3 and s.landed
     assert [m.seq for _, m in cli.received["MISSION_ITEM_REACHED"]][:1] == [1]
+
+
+def test_ardupilot_do_reposition_switches_to_guided_and_flies_there(ardu) -> None:
+    mv, cli = ardu
+    assert cli.command(176, 1.0, GUIDED).result == 0
+    assert cli.command(400, 1.0).result == 0
+    assert cli.command(22, 0, 0, 0, 0, 0, 0, 3.0).result == 0
+    assert _wait(mv, lambda s: s.pos_ned_m[2] < -2.7, 8.0, cli)
+    assert cli.command(176, 1.0, 5).result == 0  # LOITER: reposition without the flag is refused
+    lat, lon, _ = ned_to_global(*HOME, (-5.0, 4.0, 0.0))
+    args = (0, 0, 0, 192, 0, 0, -1, 0, 0, math.nan, int(lat * 1e7), int(lon * 1e7), 4.0)
+    cli.send(cli.mav.command_int_encode(1, 1, 6, *args[3:]))
+    assert cli.wait_for("COMMAND_ACK", 2.0, lambda m: m.command == 192).result == 4  # FAILED
+    flagged = (192, 0, 0, -1, 1, 0, math.nan, int(lat * 1e7), int(lon * 1e7), 4.0)
+    cli.send(cli.mav.command_int_encode(1, 1, 6, *flagged))
+    assert cli.wait_for("COMMAND_ACK", 2.0, lambda m: m.command == 192).result == 0
+    assert _wait(mv, lambda s: math.dist(s.pos_ned_m, (-5.0, 4.0, -4.0)) < 0.5, 12.0, cli)
+    assert mv.snapshot().mode == "GUIDED"

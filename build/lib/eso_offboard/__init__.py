@@ -10,17 +10,18 @@ The library surface (all pure, SI units, NED, vectors as 3-tuples):
   :class:`ThrustModel`;
 - trajectories: :class:`Helix` (eq. 24), :class:`Circle`, :class:`FigureEight`, :class:`Hover`,
   :class:`Waypoints`, :class:`TrajectorySample`, :func:`anchored`;
-- one tick of all of it: :class:`ControlPipeline`;
+- the control loop that drives all of it from samples and a timer: :class:`ControlLoop`
+  (:class:`LoopConfig`, :class:`Setpoint`, :class:`InputAccumulator`);
 - configuration: :func:`load_config`, :class:`Config`, :class:`ConfigError`, and
-  :func:`build_pipeline` (and friends) to assemble the objects a config describes.
+  :func:`build_loop` (and friends) to assemble the objects a config describes.
 """
 
 from eso_offboard.config import Config, ConfigError, load_config
 from eso_offboard.core.controller import ControllerParams, FiniteTimeController, eps_s_for_period
 from eso_offboard.core.linear_eso import LinearESO, LinearESOParams
+from eso_offboard.core.loop import ControlLoop, InputAccumulator, LoopConfig, Setpoint
 from eso_offboard.core.observer import ESOParams, HolderESO
 from eso_offboard.core.params import ParamError
-from eso_offboard.core.pipeline import ControlPipeline, TickOutput
 from eso_offboard.core.saturation import ForceLimits, saturate_force
 from eso_offboard.core.setpoint import ThrustModel, attitude_thrust_from_force, force_from_attitude_thrust
 from eso_offboard.core.trajectories import (
@@ -36,11 +37,12 @@ from eso_offboard.core.trajectories import (
 from eso_offboard.factory import (
     build_controller,
     build_limits,
+    build_loop,
     build_observer,
-    build_pipeline,
     build_thrust_model,
     build_trajectory,
 )
+from eso_offboard.samples import PositionSample
 
 __version__ = "0.1.0"
 
@@ -48,7 +50,7 @@ __all__ = [
     "Circle",
     "Config",
     "ConfigError",
-    "ControlPipeline",
+    "ControlLoop",
     "ControllerParams",
     "ESOParams",
     "FigureEight",
@@ -57,19 +59,22 @@ __all__ = [
     "Helix",
     "HolderESO",
     "Hover",
+    "InputAccumulator",
     "LinearESO",
     "LinearESOParams",
+    "LoopConfig",
     "ParamError",
+    "PositionSample",
+    "Setpoint",
     "ThrustModel",
-    "TickOutput",
     "TrajectorySample",
     "Waypoints",
     "anchored",
     "attitude_thrust_from_force",
     "build_controller",
     "build_limits",
+    "build_loop",
     "build_observer",
-    "build_pipeline",
     "build_thrust_model",
     "build_trajectory",
     "eps_s_for_period",

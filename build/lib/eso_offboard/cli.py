@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 # Order is the order shown in --help.
-COMMANDS = ("demo", "run", "mock", "replay", "paper")
+COMMANDS = ("demo", "run", "mock", "replay", "paper", "configs")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,7 +42,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    return int(args.func(args) or 0)
+    from eso_offboard.commands import CommandError
+    from eso_offboard.config import ConfigError
+
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as err:
+        print(f"eso-offboard {args.command}: {err}", file=sys.stderr)
+        return 2
+    except CommandError as err:
+        print(f"eso-offboard {args.command}: {err}", file=sys.stderr)
+        return err.code
 
 
 if __name__ == "__main__":

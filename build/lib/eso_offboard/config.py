@@ -1,7 +1,8 @@
 """Typed configuration, loaded from YAML in one place and validated at load.
 
-``load_config(path, overrides)`` reads a YAML file (or nothing: the defaults, which are the
-paper's Section V values) into the :class:`Config` dataclass tree. One generic loader,
+``load_config(path, overrides)`` reads a YAML file, or a bundled one by name (``default``: the
+flight defaults; ``paper``: Section V), or nothing (the dataclass defaults: the paper's gains)
+into the :class:`Config` dataclass tree. One generic loader,
 :func:`from_mapping`, maps nested mappings onto nested dataclasses using their type hints, and
 refuses, with a :class:`ConfigError` naming the file, the dotted key and the reason:
 
@@ -13,8 +14,8 @@ refuses, with a :class:`ConfigError` naming the file, the dotted key and the rea
 Numbers written as YAML 1.1 does not recognise them (``1e-3`` without a dot is a string to
 PyYAML) are accepted for ``float`` fields when ``float()`` parses them.
 
-Adding a section (runner, replay): define a dataclass with defaults for every field and add one
-field to :class:`Config`, e.g. ``runner: RunnerConfig = field(default_factory=RunnerConfig)``.
+Adding a section: define a dataclass with defaults for every field next to the code it
+configures, and add one field to :class:`Config`.
 """
 
 from __future__ import annotations
@@ -30,12 +31,17 @@ from pathlib import Path
 from typing import Any
 
 from eso_offboard.core.controller import ControllerParams
-from eso_offboard.core.linear_eso import LinearESOParams
-from eso_offboard.core.observer import ESOParams
-from eso_offboard.core.params import ParamError, bounded, check_params
+from eso_offboard.core.loop import LoopConfig, ObserverConfig
+from eso_offboard.core.params import ParamError, check_params
+from eso_offboard.core.saturation import LimitsConfig
+from eso_offboard.core.setpoint import ThrustModel
 from eso_offboard.core.trajectories import TrajectoryConfig
 from eso_offboard.replay.config import ReplayConfig
 from eso_offboard.runner.config import RunnerConfig
+from eso_offboard.runner.supervisor import SupervisorConfig
+from eso_offboard.samples import GateLimits
+
+BUNDLED = "eso_offboard.configs"  # the package the configs/ folder installs as
 
 
 class ConfigError(ValueError):
@@ -48,57 +54,21 @@ class ConfigError(ValueError):
 
 
 @dataclass(frozen=True)
-class VehicleConfig:
-    """The airframe as the controller models it (paper Section V: M = 2, g = 9.8)."""
-
-    mass_kg: float = bounded(2.0, gt=0.0)
-    gravity_m_s2: float = bounded(9.8, gt=0.0)
-    hover_thrust: float = bounded(0.5, gt=0.0, le=1.0, doc="normalized command that hovers")
-    thr_mdl_fac: float = bounded(0.0, ge=0.0, le=1.0, doc="motor curve, as PX4 THR_MDL_FAC")
-    thrust_min: float = bounded(0.05, ge=0.0, le=1.0)
-    thrust_max: float = bounded(1.0, gt=0.0, le=1.0)
-    angle_boost: bool = False
-
-    def _check(self) -> None:
-        if not self.thrust_min < self.thrust_max:
-            reason = f"must be below thrust_max ({self.thrust_max:g}), got {self.thrust_min:g}"
-            raise ParamError("thrust_min", reason)
-
-
-@dataclass(frozen=True)
-class ObserverConfig:
-    """``kind``: ``holder`` (eq. 8), ``linear`` (baseline) or ``none`` (no disturbance estimate)."""
-
-    kind: str = bounded("holder", choices=("holder", "linear", "none"))
-    holder: ESOParams = field(default_factory=ESOParams)
-    linear: LinearESOParams = field(default_factory=LinearESOParams)
-
-
-@dataclass(frozen=True, slots=True)
-class ControllerConfig(ControllerParams):
-    """The gains of (23) plus the scheme: ``use_disturbance_estimate: false`` is the baseline."""
-
-    use_disturbance_estimate: bool = True
-
-
-@dataclass(frozen=True)
-class LimitsConfig:
-    """Saturation stage. Thrust range in N; ``null`` derives it from the vehicle's thrust range."""
-
-    max_tilt_deg: float = bounded(35.0, ge=0.0, lt=90.0)
-    max_thrust_n: float | None = bounded(None, gt=0.0)
-    min_thrust_n: float | None = bounded(None, ge=0.0)
-
-
-@dataclass(frozen=True)
 class Config:
-    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    """Every section, each defined next to the code it configures. Data flows one way: YAML ->
+    :func:`load_config` -> this tree -> the assemblers (:mod:`eso_offboard.factory`,
+    :mod:`eso_offboard.runner.assemble`) -> the objects; no section module imports this one."""
+
+    vehicle: ThrustModel = field(default_factory=ThrustModel)
     observer: ObserverConfig = field(default_factory=ObserverConfig)
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    controller: ControllerParams = field(default_factory=ControllerParams)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
-    replay: ReplayConfig = field(default_factory=ReplayConfig)
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    gate: GateLimits = field(default_factory=GateLimits)
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     runner: RunnerConfig = field(default_factory=RunnerConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -152,15 +122,21 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise _Refused(key, f"expected an integer, got {value!r}")
+        if abs(value) > 2**63:
+            raise _Refused(key, f"too large ({len(str(abs(value)))} digits)")
         return value
     if tp is float:
         if isinstance(value, str) and _NUMBER.match(value.strip()):
             value = float(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise _Refused(key, f"expected a number, got {value!r}")
-        if not math.isfinite(value):
+        try:
+            number = float(value)
+        except OverflowError:
+            raise _Refused(key, f"too large for a number ({len(str(abs(value)))} digits)") from None
+        if not math.isfinite(number):
             raise _Refused(key, f"must be finite, got {value!r}")
-        return float(value)
+        return number
     if tp is str:
         if not isinstance(value, str):
             raise _Refused(key, f"expected a string, got {value!r}")
@@ -240,24 +216,60 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
     return out
 
 
+def bundled_configs() -> dict[str, str]:
+    """The configurations that ship with the package: name -> one-line description (the first
+    comment line of the file)."""
+    from importlib import resources
+
+    out: dict[str, str] = {}
+    for entry in sorted(resources.files(BUNDLED).iterdir(), key=lambda e: e.name):
+        if entry.name.endswith(".yaml"):
+            first = entry.read_text(encoding="utf-8").splitlines()[:1]
+            out[entry.name[:-5]] = first[0].lstrip("# ").strip() if first and first[0].startswith("#") else ""
+    return out
+
+
+def _read(path: str | Path) -> tuple[str, str]:
+    """``(text, file label)`` of a config file or of a bundled config named like ``default``."""
+    p = Path(path)
+    name = str(path)
+    if not p.exists() and re.fullmatch(r"[A-Za-z0-9_-]+(\.yaml)?", name):
+        from importlib import resources
+
+        stem = name.removesuffix(".yaml")
+        entry = resources.files(BUNDLED) / f"{stem}.yaml"
+        if entry.is_file():
+            return entry.read_text(encoding="utf-8"), f"{stem} (bundled)"
+        known = ", ".join(bundled_configs())
+        raise ConfigError(name, "", f"no such file, and no bundled config of that name (bundled: {known})")
+    try:
+        raw = p.read_bytes()
+    except OSError as err:
+        raise ConfigError(name, "", f"cannot read: {err.strerror or err}") from None
+    try:
+        return raw.decode("utf-8"), name
+    except UnicodeDecodeError as err:
+        raise ConfigError(name, "", f"not UTF-8 text (byte offset {err.start})") from None
+
+
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
-    """Load and validate a YAML config (``None``: defaults); ``overrides`` (nested or dotted keys)
-    are applied on top, e.g. ``{"controller.use_disturbance_estimate": False}``."""
+    """Load and validate a YAML config: a file, or the name of a bundled one (``default``,
+    ``paper``, ...; :func:`bundled_configs`); ``None``: the dataclass defaults. ``overrides``
+    (nested or dotted keys) are applied on top, e.g. ``{"controller.use_disturbance_estimate": False}``."""
     import yaml  # local: the core stays importable without it
 
-    file = str(path) if path is not None else ""
+    file = ""
     data: Any = {}
     if path is not None:
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as err:
-            raise ConfigError(file, "", f"cannot read: {err.strerror or err}") from None
+        text, file = _read(path)
         try:
             data = yaml.safe_load(text)
         except yaml.YAMLError as err:
             mark = getattr(err, "problem_mark", None)
             where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
             raise ConfigError(file, "", f"invalid YAML{where}: {getattr(err, 'problem', err)}") from None
+        except RecursionError:
+            raise ConfigError(file, "", "nested too deeply") from None
         if data is None:
             data = {}
         if not isinstance(data, Mapping):
@@ -265,4 +277,7 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
     if overrides:
         data = _merge(dict(data), _undot(overrides))
         file = f"{file} (with overrides)" if file else "overrides"
-    return from_mapping(Config, data, file)
+    try:
+        return from_mapping(Config, data, file)
+    except RecursionError:
+        raise ConfigError(file, "", "nested too deeply") from None

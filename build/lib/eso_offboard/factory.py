@@ -1,81 +1,81 @@
-"""Build the core objects a :class:`~eso_offboard.config.Config` describes.
+"""The core assembler: the objects a :class:`~eso_offboard.config.Config` describes.
 
-The paper reproduction, the replay and the live runner all assemble their observer, controller,
-limits and thrust model here, so one config means the same thing everywhere.
+The paper reproduction, the replay, the live runner and the benchmarks build their observer,
+controller, limits, thrust model and control loop here, so one config means the same thing
+everywhere.
 """
 
 from __future__ import annotations
 
-import math
+import dataclasses
 
 from eso_offboard.config import Config
 from eso_offboard.core.controller import FiniteTimeController
-from eso_offboard.core.linear_eso import LinearESO
-from eso_offboard.core.observer import HolderESO
-from eso_offboard.core.pipeline import ControlPipeline, Observer
+from eso_offboard.core.loop import ControlLoop, Observer
 from eso_offboard.core.saturation import ForceLimits
 from eso_offboard.core.setpoint import ThrustModel
 from eso_offboard.core.trajectories import Trajectory, trajectory_from_config
 
 
+def uses_estimate(cfg: Config) -> bool:
+    """The controller uses sigma^ iff ``controller.use_disturbance_estimate`` and there is an
+    observer (the paper's two schemes share every gain)."""
+    return cfg.controller.use_disturbance_estimate and cfg.observer.kind != "none"
+
+
 def build_observer(cfg: Config) -> Observer | None:
     """The observer ``cfg.observer.kind`` names (``None`` for ``none``)."""
-    g = cfg.vehicle.gravity_m_s2
-    if cfg.observer.kind == "holder":
-        return HolderESO(cfg.observer.holder, gravity_m_s2=g)
-    if cfg.observer.kind == "linear":
-        return LinearESO(cfg.observer.linear, gravity_m_s2=g)
-    return None
+    return cfg.observer.build(cfg.vehicle.gravity_m_s2)
 
 
 def build_controller(cfg: Config) -> FiniteTimeController:
-    c = cfg.controller
     return FiniteTimeController(
-        c,
+        cfg.controller,
         cfg.vehicle.mass_kg,
-        use_disturbance_estimate=c.use_disturbance_estimate,
+        use_disturbance_estimate=uses_estimate(cfg),
         gravity_m_s2=cfg.vehicle.gravity_m_s2,
     )
 
 
 def build_thrust_model(cfg: Config) -> ThrustModel:
-    v = cfg.vehicle
-    return ThrustModel(
-        hover_thrust=v.hover_thrust,
-        mass_kg=v.mass_kg,
-        thr_mdl_fac=v.thr_mdl_fac,
-        gravity_m_s2=v.gravity_m_s2,
-        thrust_min=v.thrust_min,
-        thrust_max=v.thrust_max,
-        angle_boost=v.angle_boost,
-    )
+    return cfg.vehicle
 
 
 def build_limits(cfg: Config, model: ThrustModel | None = None) -> ForceLimits:
     """Force limits; an unset thrust bound is the force at the vehicle's thrust_min / thrust_max."""
-    model = model or build_thrust_model(cfg)
-    lim = cfg.limits
-    fmax = lim.max_thrust_n if lim.max_thrust_n is not None else model.force_n(model.thrust_max)
-    fmin = lim.min_thrust_n if lim.min_thrust_n is not None else model.force_n(model.thrust_min)
-    return ForceLimits(
-        max_thrust_n=fmax,
-        min_thrust_n=fmin,
-        max_tilt_rad=math.radians(lim.max_tilt_deg),
-        hover_thrust_n=cfg.vehicle.mass_kg * cfg.vehicle.gravity_m_s2,
-    )
+    return cfg.limits.force_limits(model or cfg.vehicle)
 
 
 def build_trajectory(cfg: Config) -> Trajectory:
     return trajectory_from_config(cfg.trajectory)
 
 
-def build_pipeline(cfg: Config, trajectory: Trajectory | None = None) -> ControlPipeline:
-    """The whole tick from the config (``trajectory`` overrides the configured one)."""
-    model = build_thrust_model(cfg)
-    return ControlPipeline(
-        build_observer(cfg),
+def build_loop(
+    cfg: Config,
+    *,
+    estimating: bool = True,
+    observe: bool | None = None,
+    thrust_model: ThrustModel | None = None,
+) -> ControlLoop:
+    """The control loop from the config, holding the configured trajectory (``hold``/``track``
+    replace it). ``observe``: run an observer even where the controller does not use it (default:
+    only where it does; the paper's baseline observes without using). ``thrust_model`` overrides
+    the vehicle's (e.g. the replay's hover thrust from the log)."""
+    model = thrust_model or cfg.vehicle
+    use = uses_estimate(cfg) if observe is None else observe
+    observer = build_observer(cfg) if use else None
+    if use and observer is None:  # observing a scheme whose config has no observer: the paper's
+        observer = build_observer(
+            dataclasses.replace(cfg, observer=dataclasses.replace(cfg.observer, kind="holder"))
+        )
+    loop = ControlLoop(
+        observer,
         build_controller(cfg),
-        build_limits(cfg, model),
+        cfg.limits.force_limits(model),
         model,
-        trajectory if trajectory is not None else build_trajectory(cfg),
+        cfg.loop,
+        estimating=estimating,
     )
+    loop.trajectory = build_trajectory(cfg)
+    loop.yaw_rad = 0.0
+    return loop

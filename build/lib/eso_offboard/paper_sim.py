@@ -4,11 +4,13 @@ Plant (6): ``eta' = mu``, ``M mu' = -C mu + M g + tau_d(t) + tau`` with ``M = 2`
 ``C = diag(0.01)``, ``tau_d = (6 sin t, 4 cos t, 8 sin t cos t)`` N, the force ``tau`` applied
 exactly (no saturation, no attitude loop: the ideal plant of the paper).
 
-Integrator: the controller and the ESO run at a fixed control period ``dt_s`` (1 ms by
-default) and ``tau`` is held over it (zero-order hold); the plant is integrated with classical
-RK4 over each period with ``tau_d(t)`` evaluated inside the RK4 stages. The ESO is updated at
-every period with the exact plant state as its measurement and ``tau / M`` as its input (the
-force applied over the period just ended), with its own sub-stepping (``max_substep_s``).
+Integrator: the control loop (:class:`~eso_offboard.core.loop.ControlLoop`, the one that flies)
+runs at a fixed control period ``dt_s`` (a whole number of milliseconds, 1 ms by default: samples
+carry ``time_boot_ms``) and ``tau`` is held over it (zero-order hold); the plant is integrated with
+classical RK4 over each period with ``tau_d(t)`` evaluated inside the RK4 stages. Every period the
+loop takes the exact plant state as a sample, and ``tau / M`` of the period just ended as the
+ESO's input (``eso_input = "external"``: the force applied, unsaturated), with the ESO's own
+sub-stepping (``max_substep_s``).
 
 Initial conditions (the paper gives none): the vehicle at rest at ``eta0 = (5.5, 0.5, 0.5)`` m,
 i.e. 0.87 m off the start of the helix (24) ``(5, 0, 0)`` and with a 5 m/s velocity error; the
@@ -29,9 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from eso_offboard.config import Config
-from eso_offboard.core.observer import HolderESO
+from eso_offboard.core.loop import LoopConfig
 from eso_offboard.core.vec3 import Vec3
-from eso_offboard.factory import build_controller, build_observer, build_trajectory
+from eso_offboard.factory import build_loop
+from eso_offboard.samples import PositionSample
+
+MAX_DT_S = 0.05
+MAX_DURATION_S = 600.0
 
 
 def paper_disturbance_n(t_s: float) -> Vec3:
@@ -50,6 +56,15 @@ class PaperSetup:
     pos0_ned_m: Vec3 = (5.5, 0.5, 0.5)
     vel0_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
     window_s: tuple[float, float] = (10.0, 20.0)
+
+    def __post_init__(self) -> None:
+        dt_ms = self.dt_s * 1000.0
+        if not (1.0 <= dt_ms <= MAX_DT_S * 1000.0 and abs(dt_ms - round(dt_ms)) < 1e-9):
+            raise ValueError(
+                f"dt_s must be a whole number of ms in [1, {MAX_DT_S * 1000:g}] ms, got {self.dt_s!r}"
+            )
+        if not 0.0 < self.duration_s <= MAX_DURATION_S:
+            raise ValueError(f"duration_s must be in (0, {MAX_DURATION_S:g}] s, got {self.duration_s!r}")
 
 
 @dataclass
@@ -87,17 +102,16 @@ def simulate(
     """One run of Section V: ``use_eso`` selects (23) with ``sigma^`` (Fig. 2) or without (Fig. 1)."""
     setup = setup or PaperSetup()
     cfg = dataclasses.replace(
-        cfg, controller=dataclasses.replace(cfg.controller, use_disturbance_estimate=use_eso)
+        cfg,
+        controller=dataclasses.replace(cfg.controller, use_disturbance_estimate=use_eso),
+        loop=LoopConfig(eso_input="external", predict=False, ref_lead_s=0.0, stale_s=2.0),
     )
-    observer = build_observer(cfg)
-    if observer is None:
-        observer = HolderESO(cfg.observer.holder, gravity_m_s2=cfg.vehicle.gravity_m_s2)
-    controller = build_controller(cfg)
-    traj = build_trajectory(cfg)
+    loop = build_loop(cfg, observe=True)  # the baseline observes without using the estimate
     m_kg = cfg.vehicle.mass_kg
     g = cfg.vehicle.gravity_m_s2
     cx, cy, cz = setup.drag_diag
     dt = setup.dt_s
+    dt_ms = round(dt * 1000.0)
     n = int(round(setup.duration_s / dt))
 
     def accel(t: float, v: Vec3, f: Vec3) -> Vec3:
@@ -113,16 +127,15 @@ def simulate(
         return ((d[0] - cx * v[0]) / m_kg, (d[1] - cy * v[1]) / m_kg, (d[2] - cz * v[2]) / m_kg)
 
     pos, vel = setup.pos0_ned_m, setup.vel0_ned_m_s
-    observer.initialize(pos, vel)
     rows: list[tuple[float, ...]] = []
-    f_prev: Vec3 = (0.0, 0.0, 0.0)
     for k in range(n + 1):
         t = k * dt
-        if k > 0:
-            observer.update(dt, pos, vel, (f_prev[0] / m_kg, f_prev[1] / m_kg, f_prev[2] / m_kg))
-        ref = traj.sample(t)
-        sig = observer.sigma_m_s2
-        f = controller.force_ned_n(pos, vel, ref, sig)
+        sp = loop.on_sample(PositionSample(k * dt_ms, pos, vel), t, restart=k == 0)
+        assert sp.valid and sp.ref is not None, sp.reason
+        f = sp.force_ned_n  # the ideal plant applies (23) exactly: no saturation, no attitude loop
+        loop.set_input(t, (f[0] / m_kg, f[1] / m_kg, f[2] / m_kg))
+        ref = sp.ref
+        sig = loop.sigma_m_s2
         rows.append((t, *pos, *vel, *ref.pos_ned_m, *ref.vel_ned_m_s, *sigma_true(t, vel), *sig, *f))
         if k == n:
             break
@@ -137,7 +150,6 @@ def simulate(
         a4 = accel(t + dt, v3, f)
         pos = tuple(p0[i] + dt / 6.0 * (v0[i] + 2.0 * v1[i] + 2.0 * v2[i] + v3[i]) for i in range(3))
         vel = tuple(v0[i] + dt / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) for i in range(3))
-        f_prev = f
     a = np.asarray(rows)
     return SimResult(
         t_s=a[:, 0],

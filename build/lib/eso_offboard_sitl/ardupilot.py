@@ -1,4 +1,4 @@
-"""ArduPilot Copter personality: GUIDED attitude targets, thrust meaning, GUID_TIMEOUT (DESIGN.md 3)."""
+"""ArduPilot Copter personality: GUIDED targets and thrust meaning, GUID_TIMEOUT, AUTO, RTL (ArduCopter/)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from .autopilot import (
 )
 from .cascade import DEFAULT_GAINS
 
-MODES: dict[str, int] = {
+MODES: dict[str, int] = {  # ArduCopter/mode.h (Mode::Number)
     "STABILIZE": 0,
     "ACRO": 1,
     "ALT_HOLD": 2,
@@ -47,6 +47,11 @@ GUID_OPTIONS_SET_ATTITUDE_TARGET_PROVIDES_THRUST = 8  # bit 3
 
 MAV_CMD_NAV_RTL, MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF = 20, 21, 22
 MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM = 176, 400
+MAV_CMD_MISSION_START = 300
+# SET_POSITION_TARGET_LOCAL_NED frames Copter takes (GCS_Mavlink.cpp)
+MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_OFFSET_NED, MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED = 1, 7, 8, 9
+GLOBAL_TARGET_FRAMES = (5, 6, 11)  # GLOBAL_INT, GLOBAL_RELATIVE_ALT_INT, GLOBAL_TERRAIN_ALT_INT
+POS_BITS, VEL_BITS, ACC_BITS = 1 | 2 | 4, 8 | 16 | 32, 64 | 128 | 256
 FORCE_MAGIC = 21196
 
 
@@ -68,6 +73,8 @@ class ArduPilot(Autopilot):
             "WPNAV_SPEED_UP": Param(250.0),
             "WPNAV_SPEED_DN": Param(150.0),
             "LAND_SPEED": Param(50.0),
+            "WPNAV_SPEED": Param(1000.0),
+            "RTL_ALT": Param(1500.0),
             "SYSID_THISMAV": Param(1, PARAM_INT32),
         }
 
@@ -79,6 +86,18 @@ class ArduPilot(Autopilot):
 
     def initial_mode(self) -> str:
         return "STABILIZE"
+
+    def rtl_alt_m(self) -> float:
+        return self.param("RTL_ALT") / 100.0  # mode_rtl.cpp: climb to RTL_ALT (cm) first
+
+    def cruise_speed_m_s(self) -> float:
+        return self.param("WPNAV_SPEED") / 100.0  # AC_WPNav
+
+    def land_speed_m_s(self) -> float:
+        return self.param("LAND_SPEED") / 100.0
+
+    def mission_rtl(self, now_s: float) -> None:
+        self.set_mode("RTL", now_s, "(mission item)")
 
     def mode_names(self) -> tuple[str, ...]:
         return tuple(MODES)
@@ -114,8 +133,10 @@ class ArduPilot(Autopilot):
             self.ctrl, self.thrust = "idle", 0.0
             return
         m = self.mode
-        if m in ("GUIDED", "LOITER", "BRAKE", "POSHOLD", "AUTO", "CIRCLE"):
+        if m in ("GUIDED", "LOITER", "BRAKE", "POSHOLD", "CIRCLE"):
             self.hold_position(now_s)
+        elif m == "AUTO":
+            self.mission_enter(now_s)
         elif m in ("GUIDED_NOGPS", "STABILIZE", "ALT_HOLD", "ACRO"):
             self.hold_altitude_level(now_s)
         elif m == "LAND":
@@ -126,6 +147,8 @@ class ArduPilot(Autopilot):
     def after_estimate(self, now_s: float) -> None:
         if self.mode in ("RTL", "SMART_RTL"):
             self.rtl_step(now_s, self.param("LAND_SPEED") / 100.0)
+        elif self.mode == "AUTO":
+            self.mission_step(now_s)
         if self.mode in ("LAND", "RTL", "SMART_RTL") and self.on_ground and now_s - self.mode_entry_s > 0.5:
             self.disarm(now_s)
 
@@ -142,6 +165,8 @@ class ArduPilot(Autopilot):
 
     # ---- setpoints ---------------------------------------------------------------------
     def on_attitude_target(self, q, rates, thrust, type_mask, now_s) -> None:  # type: ignore[override]
+        # ArduCopter/GCS_Mavlink.cpp handle_message_set_attitude_target -> mode_guided.cpp
+        # set_angle: thrust is a climb rate unless GUID_OPTIONS bit 3; GUID_TIMEOUT in tick()
         if self.mode not in GUIDED_MODES:
             return
         if type_mask & ATT_IGNORE_THRUST:
@@ -171,14 +196,64 @@ class ArduPilot(Autopilot):
             self.climb_rate_m_s, self.ctrl = climb, "climb"
 
     def on_position_target(self, vals, type_mask, coordinate_frame, now_s) -> None:  # type: ignore[override]
+        """GCS_Mavlink.cpp handle_message_set_position_target_local_ned: LOCAL_NED from the origin;
+        LOCAL_OFFSET_NED / BODY_NED / BODY_OFFSET_NED relative to the vehicle, the body ones with
+        position and velocity rotated by yaw."""
         if self.mode != "GUIDED" or not self.armed:
             return
-        if coordinate_frame != 1:
-            self.statustext.append((4, f"Guided: frame {coordinate_frame} not supported by mock"))
+        frames = (
+            MAV_FRAME_LOCAL_NED,
+            MAV_FRAME_LOCAL_OFFSET_NED,
+            MAV_FRAME_BODY_NED,
+            MAV_FRAME_BODY_OFFSET_NED,
+        )
+        if coordinate_frame not in frames:
+            self.statustext.append((4, f"Guided: frame {coordinate_frame} not supported"))
             return
+        vals = dict(vals)
+        if coordinate_frame in (MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED):
+            c, s_ = math.cos(self._yaw_now()), math.sin(self._yaw_now())
+            for kx, ky in (("x", "y"), ("vx", "vy"), ("afx", "afy")):
+                vals[kx], vals[ky] = c * vals[kx] - s_ * vals[ky], s_ * vals[kx] + c * vals[ky]
+        if coordinate_frame != MAV_FRAME_LOCAL_NED and self.est is not None:
+            p = self.est.pos_ned_m
+            vals["x"], vals["y"], vals["z"] = vals["x"] + p[0], vals["y"] + p[1], vals["z"] + p[2]
+        self._guided_target(vals, type_mask, now_s)
+
+    def on_global_target(self, vals, type_mask, coordinate_frame, now_s) -> None:  # type: ignore[no-untyped-def]
+        """GCS_Mavlink.cpp handle_message_set_position_target_global_int (lat/lon in degrees)."""
+        if self.mode != "GUIDED" or not self.armed:
+            return
+        if coordinate_frame not in GLOBAL_TARGET_FRAMES:
+            self.statustext.append((4, f"Guided: frame {coordinate_frame} not supported"))
+            return
+        vals = dict(vals)
+        if not type_mask & POS_BITS:
+            n, e, d = self.to_ned(coordinate_frame, vals["lat"], vals["lon"], vals["alt"])
+            vals.update(x=n, y=e, z=d)
+        else:
+            vals.update(x=0.0, y=0.0, z=0.0)
+        self._guided_target(vals, type_mask, now_s)
+
+    def _guided_target(self, vals: dict[str, float], type_mask: int, now_s: float) -> None:
         sp = self.position_target_fields(vals, type_mask, self._yaw_now())
-        self.cascade_sp, self.ctrl, self.guided_att_active = sp, "position", False
+        self.guided_att_active = False
         self.last_target_s = now_s
+        if type_mask & (VEL_BITS | ACC_BITS) == (VEL_BITS | ACC_BITS) and not type_mask & POS_BITS:
+            # position only: mode_guided.cpp set_destination, flown by AC_WPNav at WPNAV_SPEED
+            self.fly_to(sp.pos_ned_m, self.goto_speed_m_s(), sp.yaw_rad)
+        else:
+            self.cascade_sp, self.ctrl = sp, "position"
+
+    def guided_goto(self, frame: int, lat: float, lon: float, alt: float) -> bool:
+        """A MISSION_ITEM with current = 2 (GCS_MAVLINK::handle_mission_item -> guided request):
+        fly there in GUIDED at WPNAV_SPEED. False when not in GUIDED."""
+        if self.mode != "GUIDED" or not self.armed or self.est is None:
+            return False
+        target = self.to_ned(frame, lat, lon, alt)
+        self.guided_att_active = False
+        self.fly_to(target, self.goto_speed_m_s())
+        return True
 
     # ---- commands ----------------------------------------------------------------------
     def _request_mode(self, number: int, now_s: float) -> tuple[int, str]:
@@ -191,7 +266,7 @@ class ArduPilot(Autopilot):
     def set_mode_message(self, base_mode: int, custom_mode: int, now_s: float) -> tuple[int, str]:
         return self._request_mode(custom_mode, now_s)
 
-    def command(self, cmd: int, p: tuple[float, ...], now_s: float) -> tuple[int, str]:
+    def command(self, cmd: int, p: tuple[float, ...], now_s: float, frame: int = 0) -> tuple[int, str]:
         if cmd == MAV_CMD_COMPONENT_ARM_DISARM:
             force = as_int(p[1]) == FORCE_MAGIC
             if p[0] >= 0.5:
@@ -213,7 +288,9 @@ class ArduPilot(Autopilot):
             return self._request_mode(MODES["LAND"], now_s)
         if cmd == MAV_CMD_NAV_RTL:
             return self._request_mode(MODES["RTL"], now_s)
-        return MAV_RESULT_UNSUPPORTED, ""
+        if cmd == MAV_CMD_MISSION_START:
+            return self._request_mode(MODES["AUTO"], now_s)
+        return self.shared_command(cmd, p, now_s)
 
     def failsafe(self, action: str, now_s: float, text: str) -> None:
         self.statustext.append((2, text))

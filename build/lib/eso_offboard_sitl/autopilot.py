@@ -1,7 +1,7 @@
 """Autopilot personalities of the mock: PX4 and ArduPilot Copter.
 
 Each personality owns the flight modes, arming, parameters, the meaning of incoming setpoints
-and the failsafes that matter to an offboard controller (DESIGN.md section 3). It produces the
+and the failsafes that matter to an offboard controller. It produces the
 inner-loop command the plant follows: an attitude setpoint (or body rates) and a normalized thrust
 in the autopilot's own meaning. Time is passed in (seconds on the mock's monotonic sim clock).
 """
@@ -14,6 +14,16 @@ from dataclasses import dataclass
 
 from . import rotation as rot
 from .cascade import DEFAULT_GAINS, NAN, CascadeSetpoint, PositionCascade
+from .geodesy import global_to_ned
+from .navigator import (
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_LAND,
+    MAV_CMD_NAV_LOITER_UNLIM,
+    MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MAV_CMD_NAV_TAKEOFF,
+    MissionItem,
+    Navigator,
+)
 
 log = logging.getLogger(__name__)
 
@@ -111,7 +121,12 @@ class Autopilot:
         self.mode_entry_s = 0.0
         self.home_ned_m: Vec3 = (0.0, 0.0, 0.0)
         self.home_alt_amsl_m = 0.0
-        self._rtl_landing = False
+        self.home_lat_deg = 0.0
+        self.home_lon_deg = 0.0
+        self._rtl_phase = ""  # climb | return | land
+        self.nav = Navigator()
+        self.speed_override_m_s: float | None = None  # DO_CHANGE_SPEED (until the mode changes)
+        self._mission_item: MissionItem | None = None
 
     # ---- parameters -------------------------------------------------------------------
     def default_params(self, hover: float, tilt_deg: float, motor_factor: float) -> dict[str, Param]:
@@ -156,6 +171,7 @@ class Autopilot:
     def set_mode(self, mode: str, now_s: float, reason: str = "") -> None:
         if mode != self.mode:
             log.info("%s: mode %s -> %s %s", self.name, self.mode, mode, reason)
+            self.speed_override_m_s = None
         self.mode = mode
         self.mode_entry_s = now_s
         self.enter_mode(now_s)
@@ -200,38 +216,145 @@ class Autopilot:
         self.q_sp, self.rates_sp = rot.from_euler(0.0, 0.0, yaw), None
         self.climb_rate_m_s, self.ctrl = 0.0, "climb"
 
-    def land_here(self, now_s: float, speed_m_s: float) -> None:
+    def land_here(self, now_s: float, speed_m_s: float, xy: tuple[float, float] | None = None) -> None:
+        """Descend at ``speed`` holding the current horizontal position (or ``xy``)."""
         if self.est is None:
             self.ctrl, self.thrust = "ground", 0.0
             return
-        p = self.est.pos_ned_m
+        p = self.est.pos_ned_m if xy is None else (xy[0], xy[1], 0.0)
         self.cascade_sp = CascadeSetpoint(
             pos_ned_m=(p[0], p[1], NAN), vel_ned_m_s=(NAN, NAN, speed_m_s), yaw_rad=self._yaw_now()
         )
         self.ctrl = "position"
 
+    def rtl_alt_m(self) -> float:
+        """The altitude above home the return climbs to first (0 = return at the current one)."""
+        return 0.0
+
+    def cruise_speed_m_s(self) -> float:
+        """Horizontal speed of gotos and missions (the personality's parameter)."""
+        return 5.0
+
+    def goto_speed_m_s(self) -> float:
+        return self.speed_override_m_s or self.cruise_speed_m_s()
+
+    def fly_to(self, target_ned_m: Vec3, speed_m_s: float, yaw_rad: float | None = None) -> None:
+        """Fly a straight leg to ``target`` at ``speed`` (:class:`~.navigator.Navigator`)."""
+        if self.ctrl != "nav":
+            self.nav.target = None  # a new leg starts where the vehicle is
+        start = self.est.pos_ned_m if self.est is not None else target_ned_m
+        self.nav.go(start, target_ned_m, speed_m_s, self._yaw_now() if yaw_rad is None else yaw_rad)
+        self.ctrl = "nav"
+
+    def to_ned(self, frame: int, x: float, y: float, z: float) -> Vec3:
+        """A MAVLink position (frame 0/5 AMSL, 3/6/10/11 relative to home, 1 local NED) in NED."""
+        if frame in (1,):
+            return (x, y, z)
+        north, east, down = global_to_ned(self.home_lat_deg, self.home_lon_deg, self.home_alt_amsl_m, x, y, z)
+        if frame in (3, 6, 10, 11):  # altitude relative to home (terrain taken as flat home)
+            down = -z
+        return (north, east, down)
+
     def rtl_step(self, now_s: float, land_speed_m_s: float, entering: bool = False) -> None:
-        """Return: fly to home at the current altitude, then land there."""
-        if entering:
-            self._rtl_landing = False
+        """Return: climb to :meth:`rtl_alt_m` if lower, fly home at that altitude, land there."""
         if self.est is None or self.on_ground:
+            if entering:
+                self._rtl_phase = "land"
             self.ctrl, self.thrust = "ground", 0.0
             return
         p, h = self.est.pos_ned_m, self.home_ned_m
-        if math.hypot(p[0] - h[0], p[1] - h[1]) > 1.0:
-            if entering:
-                self.cascade_sp = CascadeSetpoint(pos_ned_m=(h[0], h[1], p[2]), yaw_rad=self._yaw_now())
-                self.ctrl = "position"
-        elif not self._rtl_landing:
-            self._rtl_landing = True
-            self.land_here(now_s, land_speed_m_s)
+        if entering:
+            self._rtl_phase = "climb"
+            climb_z = min(p[2], h[2] - self.rtl_alt_m()) if self.rtl_alt_m() > 0 else p[2]
+            self.fly_to((p[0], p[1], climb_z), self.cruise_speed_m_s())
+        if self._rtl_phase == "climb" and self.nav.captured:
+            self._rtl_phase = "return"
+            self.fly_to(
+                (h[0], h[1], self.nav.target[2] if self.nav.target else p[2]), self.cruise_speed_m_s()
+            )
+        elif self._rtl_phase == "return" and self.nav.arrived(p):
+            self._rtl_phase = "land"
+            self.land_here(now_s, land_speed_m_s, (h[0], h[1]))
+
+    # ---- missions ----------------------------------------------------------------------
+    def mission_enter(self, now_s: float) -> None:
+        """The AUTO / AUTO.MISSION mode started: fly the current item."""
+        self._mission_item = None
+        if self.est is None:
+            return
+        self._mission_next(now_s)
+
+    def _mission_next(self, now_s: float) -> None:
+        speeds: list[float] = []
+        it = self.nav.next_nav_item(speeds)
+        if speeds:
+            self.speed_override_m_s = speeds[-1]
+        self._mission_item = it
+        assert self.est is not None
+        p = self.est.pos_ned_m
+        if it is None:  # mission over: hold where we are (both autopilots loiter at the end)
+            if not self.on_ground:
+                self.fly_to(p, self.goto_speed_m_s())
+            return
+        if it.command == MAV_CMD_NAV_TAKEOFF:
+            self.nav.begin_waypoint(p, (p[0], p[1], -abs(it.z)), True, self.goto_speed_m_s(), self._yaw_now())
+        elif it.command == MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self.mission_rtl(now_s)
+        elif it.command == MAV_CMD_NAV_LAND:
+            self.land_here(now_s, self.land_speed_m_s())
+        else:
+            target = self.to_ned(it.frame, it.x, it.y, it.z)
+            if it.x == 0 and it.y == 0 and it.frame not in (1,):  # no position: here, at its altitude
+                target = (p[0], p[1], target[2])
+            self.nav.begin_waypoint(p, target, self.on_ground, self.goto_speed_m_s(), self._yaw_now())
+        if it.command != MAV_CMD_NAV_LAND:
+            self.ctrl = "nav"
+
+    def mission_step(self, now_s: float) -> None:
+        """Called on each estimate in AUTO: advance when the current item is done."""
+        it = self._mission_item
+        if it is None or self.est is None:
+            return
+        if it.command == MAV_CMD_NAV_LAND and self.on_ground and self.armed:
+            self.nav.events.append(("reached", it.seq))
+            self._mission_item = None
+            self.disarm(now_s)  # landed: both autopilots disarm (PX4 COM_DISARM_LAND, Copter auto)
+            return
+        if it.command in (MAV_CMD_NAV_LOITER_UNLIM, MAV_CMD_NAV_LAND, MAV_CMD_NAV_RETURN_TO_LAUNCH):
+            return  # holds / lands for good
+        if self.nav.waypoint_progress(self.est.pos_ned_m, it, now_s, self.goto_speed_m_s()):
+            self.nav.events.append(("reached", it.seq))
+            self.nav.set_current(self.nav.current + 1)
+            self._mission_next(now_s)
+
+    def mission_rtl(self, now_s: float) -> None:
+        """A RETURN_TO_LAUNCH item: the personality switches to its RTL mode."""
+
+    def land_speed_m_s(self) -> float:
+        return 0.7
 
     def on_estimate(self, est: Estimate, dt_s: float, now_s: float) -> None:
         """A new estimate (each published sample): run the position/climb loops."""
         self.est = est
         if not self.armed:
             return
-        if self.ctrl == "position":
+        if self.ctrl == "nav":
+            # a goto's velocity set-points stay within its speed (PX4 FlightTaskAuto limits them
+            # to the cruise speed; AC_WPNav likewise): the cascade's MPC_XY_VEL_MAX for this update
+            self.cascade_sp = self.nav.setpoint(dt_s, est.pos_ned_m)
+            gains = self.cascade.params
+            self.cascade.params = {
+                **gains,
+                "MPC_XY_VEL_MAX": min(gains.get("MPC_XY_VEL_MAX", 12.0), self.nav.speed_m_s),
+            }
+            try:
+                self.q_sp, self.thrust = self.cascade.update(
+                    dt_s, est.pos_ned_m, est.vel_ned_m_s, self.cascade_sp
+                )
+            finally:
+                self.cascade.params = gains
+            self.rates_sp = None
+        elif self.ctrl == "position":
             self.q_sp, self.thrust = self.cascade.update(
                 dt_s, est.pos_ned_m, est.vel_ned_m_s, self.cascade_sp
             )
@@ -294,9 +417,34 @@ class Autopilot:
     ) -> None:
         raise NotImplementedError
 
-    def command(self, cmd: int, p: tuple[float, ...], now_s: float) -> tuple[int, str]:
-        """COMMAND_LONG / COMMAND_INT -> (MAV_RESULT, statustext or '')."""
+    def on_global_target(
+        self, vals: dict[str, float], type_mask: int, coordinate_frame: int, now_s: float
+    ) -> None:
+        """SET_POSITION_TARGET_GLOBAL_INT (``lat``/``lon`` in degrees); ignored unless overridden."""
+
+    def guided_goto(self, frame: int, lat: float, lon: float, alt: float) -> bool:
+        """A guided MISSION_ITEM (current = 2); only ArduPilot takes it."""
+        return False
+
+    def command(self, cmd: int, p: tuple[float, ...], now_s: float, frame: int = 0) -> tuple[int, str]:
+        """COMMAND_LONG / COMMAND_INT -> (MAV_RESULT, statustext or ''). ``p[4]``/``p[5]`` are
+        degrees for global frames (COMMAND_INT's 1e7 integers are scaled by the server);
+        ``frame`` is COMMAND_INT's (COMMAND_LONG: 0, global with AMSL altitude)."""
         raise NotImplementedError
+
+    def shared_command(self, cmd: int, p: tuple[float, ...], now_s: float) -> tuple[int, str]:
+        """Commands both autopilots treat alike."""
+        if cmd == MAV_CMD_DO_CHANGE_SPEED:
+            # PX4 navigator / ArduPilot Copter: param2 the speed (m/s, -1 = default), until the
+            # mode changes (ArduPilot GCS_Mavlink.cpp handle_command_do_change_speed -> wp_nav)
+            speed = p[1]
+            if not math.isfinite(speed) or speed > 50.0:
+                return MAV_RESULT_DENIED, ""
+            self.speed_override_m_s = speed if speed > 0 else None
+            if self.ctrl == "nav":
+                self.nav.speed_m_s = self.goto_speed_m_s()
+            return MAV_RESULT_ACCEPTED, ""
+        return MAV_RESULT_UNSUPPORTED, ""
 
     def set_mode_message(self, base_mode: int, custom_mode: int, now_s: float) -> tuple[int, str]:
         raise NotImplementedError

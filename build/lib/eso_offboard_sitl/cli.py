@@ -88,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
             disturbance=args.disturbance,
             tcp_bind=args.tcp,
         )
+        mv.start()  # binds and opens the record: its errors come before "listening"
     except (ProfileError, FaultError, KeyError, ValueError, OSError) as exc:
         sys.stderr.write(f"mock: {exc}\n")
         return 2
@@ -96,7 +97,6 @@ def run(args: argparse.Namespace) -> int:
     stop: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _frame: stop.append(signum))
-    mv.start()
     host, port = mv.address
     targets = ",".join(f"{h}:{p}" for h, p in (args.target or [("127.0.0.1", 14540), ("127.0.0.1", 14550)]))
     # The one line a parent process reads to find the mock (CLI output, not logging).

@@ -1,8 +1,12 @@
 """Transport of the mock with per-direction packet faults (loss, duplication, reordering, delay).
 
 Like PX4 SITL: one UDP socket bound to ``bind``, sending every frame to the configured targets
-and to every address that has sent a datagram to it (several peers at once). Optionally a TCP
-listener (``tcp_bind``): every connected client gets every frame and may send frames. Faulted
+and to every address that has sent a datagram to it (several peers at once). Such learned peers
+expire: one silent for ``PEER_IDLE_S`` is forgotten, and at most ``MAX_PEERS`` are kept (the
+least recently heard goes first), so one-shot datagrams from many source ports cost nothing
+for long. (The peer table is the mock's own: PX4's UDP instance sends to its configured remote
+and one source address learned from received packets, ``mavlink/mavlink_receiver.cpp``.)
+Optionally a TCP listener (``tcp_bind``): every connected client gets every frame and may send frames. Faulted
 packets are held in a heap with their release time; the vehicle loop polls :meth:`due` and
 sleeps until :meth:`next_deadline`.
 """
@@ -13,12 +17,15 @@ import heapq
 import random
 import select
 import socket
+from collections import OrderedDict
 from collections.abc import Callable, Iterable
 
 from .faults import Fault
 
 Addr = tuple[str, int]
 Recorder = Callable[[bytes], None]
+MAX_PEERS = 16  # learned peers kept at once
+PEER_IDLE_S = 10.0  # a learned peer silent this long is forgotten
 
 
 class UdpLink:
@@ -30,7 +37,9 @@ class UdpLink:
         self.sock.bind(bind)
         self.sock.setblocking(False)
         self.address: Addr = self.sock.getsockname()
-        self.peers: list[Addr] = [(socket.gethostbyname(h), int(p)) for h, p in targets]
+        self.targets: list[Addr] = [(socket.gethostbyname(h), int(p)) for h, p in targets]
+        self.learned: OrderedDict[Addr, float] = OrderedDict()  # peer -> last heard (t_s), oldest first
+        self.on_peer_expired: Callable[[Addr], None] | None = None
         self._rng = random.Random(seed ^ 0x5EED)
         self._held: list[tuple[float, int, str, bytes, Addr | None]] = []
         self._seq = 0
@@ -92,6 +101,31 @@ class UdpLink:
             else:
                 self._hold(t_s + d, "out", frame, None)
 
+    @property
+    def peers(self) -> list[Addr]:
+        """Where every frame goes: the configured targets, then the learned peers."""
+        return self.targets + [a for a in self.learned if a not in self.targets]
+
+    def _heard(self, addr: Addr, t_s: float) -> None:
+        self.learned[addr] = t_s
+        self.learned.move_to_end(addr)
+
+    def _forget(self, addr: Addr) -> None:
+        self.learned.pop(addr, None)
+        if self.on_peer_expired is not None:
+            self.on_peer_expired(addr)
+
+    def expire(self, t_s: float) -> None:
+        """Forget learned peers silent for ``PEER_IDLE_S``, and the oldest beyond ``MAX_PEERS``
+        (after the datagrams of a burst were handled, so their parsers go too)."""
+        while len(self.learned) > MAX_PEERS:
+            self._forget(next(iter(self.learned)))
+        while self.learned:
+            addr, last = next(iter(self.learned.items()))
+            if t_s - last < PEER_IDLE_S:
+                break
+            self._forget(addr)
+
     def _transmit(self, frame: bytes) -> None:
         for peer in self.peers:
             try:
@@ -118,8 +152,7 @@ class UdpLink:
                 break
             except OSError:  # e.g. ICMP port unreachable surfaced on Linux
                 continue
-            if addr not in self.peers:
-                self.peers.append(addr)
+            self._heard(addr, t_s)
             self._incoming(data, addr, t_s, out)
         self._tcp_receive(t_s, out)
         return out + self.due(t_s)
@@ -162,8 +195,10 @@ class UdpLink:
             self._incoming(data, addr, t_s, out)
 
     def _drop_tcp(self, c: socket.socket) -> None:
-        self.tcp_clients.pop(c, None)
+        addr = self.tcp_clients.pop(c, None)
         c.close()
+        if addr is not None and self.on_peer_expired is not None:
+            self.on_peer_expired(addr)
 
     def due(self, t_s: float) -> list[tuple[bytes, Addr]]:
         """Release held packets whose time has come: outgoing ones are sent, incoming returned."""

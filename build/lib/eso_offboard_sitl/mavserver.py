@@ -5,6 +5,16 @@ a superset of ``common``). Every COMMAND_LONG / COMMAND_INT addressed to us (tar
 a COMMAND_ACK addressed to the sender's system and component. Parameters of the personality are
 served with the PARAM protocol (PX4: int parameters byte-wise in the float field; ArduPilot:
 cast), matching the capability bit in AUTOPILOT_VERSION.
+
+MAVLink 2 signing: a SETUP_SIGNING message sets the key and initial timestamp (an all-zero key
+and timestamp turn signing off). With a key, every frame we send is signed and a frame that is
+unsigned or badly signed is dropped (``stats["rx_rejected_signature"]``) unless the personality
+accepts it unsigned: PX4 (``src/modules/mavlink/mavlink_sign_control.cpp``,
+``MavlinkSignControl::accept_unsigned``) always lets RADIO_STATUS, ADSB_VEHICLE and COLLISION
+through and otherwise follows ``MAV_SIGN_CFG`` (0: signing optional, everything accepted; 1:
+required except on USB; 2: always required; the mock's links are network links, never USB);
+ArduPilot (``libraries/GCS_MAVLink/GCS_Signing.cpp``, ``accept_unsigned_callback``) lets only
+RADIO_STATUS and RADIO through (its channel 0, USB, is trusted; the mock's links are not it).
 """
 
 from __future__ import annotations
@@ -12,6 +22,7 @@ from __future__ import annotations
 import logging
 import math
 import struct
+from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any
 
@@ -31,6 +42,7 @@ from .autopilot import (
     as_int,
 )
 from .geodesy import ned_to_global
+from .mission import MissionProtocol
 from .view import VehicleView
 
 log = logging.getLogger(__name__)
@@ -40,6 +52,7 @@ MAV_CMD_REQUEST_MESSAGE = 512
 MAV_CMD_REQUEST_PROTOCOL_VERSION = 519
 MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 MAV_CMD_GET_HOME_POSITION = 410
+MAV_CMD_DO_SET_MISSION_CURRENT = 224
 
 # SYS_STATUS sensor bits reported present, enabled and healthy (MAVSDK's health reads them).
 SENSORS_OK = (
@@ -75,8 +88,40 @@ DEFAULT_INTERVALS: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.2,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.1,
 }
+# What the autopilots' default streams carry that MAVSDK and DroneKit read. PX4 normal mode
+# (mavlink/mavlink_main.cpp configure_streams_to_default): GPS_RAW_INT 1 Hz, VFR_HUD 4 Hz,
+# BATTERY_STATUS 0.5 Hz; MISSION_CURRENT from mavlink_mission.cpp. ArduPilot streams groups
+# (GCS_MAVLink/GCS_Common.cpp, Copter GCS_Mavlink.cpp STREAM_*_msgs) at the SRx_ rates a GCS
+# sets with REQUEST_DATA_STREAM: EXTENDED_STATUS (SYS_STATUS, GPS_RAW_INT, MISSION_CURRENT),
+# POSITION (GLOBAL_POSITION_INT), EXTRA1 (ATTITUDE), EXTRA2 (VFR_HUD), EXTRA3 (BATTERY_STATUS,
+# EKF_STATUS_REPORT). The mock starts the ArduPilot streams at these same rates.
+MSG = mavlink
+DEFAULT_INTERVALS.update(
+    {
+        MSG.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
+        MSG.MAVLINK_MSG_ID_VFR_HUD: 0.25,
+        MSG.MAVLINK_MSG_ID_BATTERY_STATUS: 2.0,
+        MSG.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    }
+)
+ARDUPILOT_INTERVALS = {MSG.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0}
+DATA_STREAMS = {  # MAV_DATA_STREAM id -> messages (ArduPilot's groups, as far as the mock has them)
+    2: (MSG.MAVLINK_MSG_ID_SYS_STATUS, MSG.MAVLINK_MSG_ID_GPS_RAW_INT, MSG.MAVLINK_MSG_ID_MISSION_CURRENT),
+    6: (MSG.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,),
+    10: (MSG.MAVLINK_MSG_ID_ATTITUDE,),
+    11: (MSG.MAVLINK_MSG_ID_VFR_HUD,),
+    12: (MSG.MAVLINK_MSG_ID_BATTERY_STATUS, MSG.MAVLINK_MSG_ID_EKF_STATUS_REPORT),
+}
+GPS_FIX_TYPE_3D, GPS_SATELLITES = 3, 12
+# EKF_STATUS_REPORT flags: attitude, velocity horiz/vert, position horiz rel/abs, vert abs,
+# predicted horiz rel/abs (AP_NavEKF3 send_status_report); DroneKit's is_armable reads them
+EKF_FLAGS_OK = 1 | 2 | 4 | 8 | 16 | 32 | 256 | 512
+BATTERY_CELLS_MV = (4050, 4050, 4050, 4050)
+GLOBAL_FRAMES = (0, 3, 5, 6, 10, 11)
+INT32_MAX = 2**31 - 1
 LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_IN_AIR = 1, 2
+MAX_PARSERS = 32  # peers with a parser at once (the link forgets idle ones; this bounds a burst)
 
 
 class MavServer:
@@ -87,11 +132,20 @@ class MavServer:
         self._send = send
         self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
         self.mav.robust_parsing = True
-        self._parsers: dict[tuple[str, int], mavlink.MAVLink] = {}
-        self.intervals: dict[int, float] = dict(DEFAULT_INTERVALS)
+        # one parser per peer (a TCP read may end mid-frame), least recently used first
+        self._parsers: OrderedDict[tuple[str, int], mavlink.MAVLink] = OrderedDict()
+        self.defaults: dict[int, float] = dict(DEFAULT_INTERVALS)
+        if vehicle.ap.autopilot_id != MAV_AUTOPILOT_PX4:
+            self.defaults.update(ARDUPILOT_INTERVALS)
+        self.intervals: dict[int, float] = dict(self.defaults)
+        self.mission = MissionProtocol(
+            vehicle.ap.nav, self.mav, self.send, vehicle.home, vehicle.ap.autopilot_id != MAV_AUTOPILOT_PX4
+        )
         self.position_interval_s: float | None = None  # None = every sensor sample
         self.next_due: dict[int, float] = dict.fromkeys(self.intervals, 0.0)
-        self.stats = {"rx_msgs": 0, "rx_bad": 0}
+        self.stats = {"rx_msgs": 0, "rx_bad": 0, "rx_rejected_signature": 0}
+        self.signing_key: bytes | None = None
+        self._signing_timestamp = 0
 
     @property
     def ap(self) -> Autopilot:
@@ -175,6 +229,36 @@ class MavServer:
             q = ap.q_sp or s.q_wxyz
             r = ap.rates_sp or (0.0, 0.0, 0.0)
             self.send(m.attitude_target_encode(tb, 0, list(q), r[0], r[1], r[2], float(ap.thrust)))
+        elif msg_id == mavlink.MAVLINK_MSG_ID_GPS_RAW_INT:
+            h = v.home
+            lat, lon, alt = ned_to_global(h.lat_deg, h.lon_deg, h.alt_amsl_m, s.pos_ned_m)
+            vel = s.vel_ned_m_s
+            cog = math.degrees(math.atan2(vel[1], vel[0])) % 360.0
+            self.send(
+                m.gps_raw_int_encode(
+                    int(v.sim_time() * 1e6), GPS_FIX_TYPE_3D, int(lat * 1e7), int(lon * 1e7),
+                    int(alt * 1000), 80, 120, int(math.hypot(vel[0], vel[1]) * 100),
+                    int(cog * 100) % 36000, GPS_SATELLITES,
+                )
+            )  # fmt: skip
+        elif msg_id == mavlink.MAVLINK_MSG_ID_VFR_HUD:
+            h = v.home
+            vel = s.vel_ned_m_s
+            hdg = int(round(math.degrees(rot.yaw_of(s.q_wxyz)))) % 360
+            gs = math.hypot(vel[0], vel[1])
+            self.send(
+                m.vfr_hud_encode(
+                    gs, gs, hdg, int(round(100 * ap.thrust)), h.alt_amsl_m - s.pos_ned_m[2], -vel[2]
+                )
+            )
+        elif msg_id == mavlink.MAVLINK_MSG_ID_BATTERY_STATUS:
+            # a constant healthy 4S pack (the mock has no battery model), as SYS_STATUS says
+            cells = [*BATTERY_CELLS_MV, *([65535] * 6)]
+            self.send(m.battery_status_encode(0, 1, 1, 2500, cells, 1000, 500, -1, 90))
+        elif msg_id == mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT:
+            self.send(m.ekf_status_report_encode(EKF_FLAGS_OK, 0.02, 0.02, 0.02, 0.02, 0.0))
+        elif msg_id == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
+            self.mission.send_current()
         elif msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             self.send_autopilot_version()
         elif msg_id == LOCAL_POSITION_NED:
@@ -214,6 +298,7 @@ class MavServer:
             nxt = min(nxt, due)
         while self.ap.statustext:
             self.statustext(*self.ap.statustext.pop(0))
+        self.mission.send_events()
         return nxt
 
     # ---- parameters --------------------------------------------------------------------
@@ -233,18 +318,30 @@ class MavServer:
         return float(value)
 
     # ---- receiving ---------------------------------------------------------------------
+    def forget_peer(self, addr: tuple[str, int]) -> None:
+        """The link dropped a peer: drop its parser (and any partial frame) too."""
+        self._parsers.pop(addr, None)
+
     def handle_datagram(self, data: bytes, addr: tuple[str, int], now_s: float) -> None:
         parser = self._parsers.get(addr)
         if parser is None:
             parser = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
             parser.robust_parsing = True
             self._parsers[addr] = parser
+            if self.signing_key is not None:
+                self._apply_signing(parser)
+            while len(self._parsers) > MAX_PARSERS:
+                self._parsers.popitem(last=False)
+        else:
+            self._parsers.move_to_end(addr)
+        rejects = parser.signing.reject_count
         try:
             msgs = parser.parse_buffer(data) or []
         except Exception as exc:  # noqa: BLE001 - a hostile datagram must not kill the mock
             self.stats["rx_bad"] += 1
             log.debug("bad datagram from %s: %s", addr, exc)
             return
+        self.stats["rx_rejected_signature"] += parser.signing.reject_count - rejects
         for msg in msgs:
             if msg.get_type() == "BAD_DATA":
                 self.stats["rx_bad"] += 1
@@ -278,14 +375,30 @@ class MavServer:
                     k: getattr(msg, k) for k in ("x", "y", "z", "vx", "vy", "vz", "afx", "afy", "afz", "yaw")
                 }
                 ap.on_position_target(vals, msg.type_mask, msg.coordinate_frame, now_s)
+        elif t == "SET_POSITION_TARGET_GLOBAL_INT":
+            if self._for_us(msg):
+                vals = {k: getattr(msg, k) for k in ("vx", "vy", "vz", "afx", "afy", "afz", "yaw")}
+                vals.update(lat=msg.lat_int * 1e-7, lon=msg.lon_int * 1e-7, alt=msg.alt)
+                ap.on_global_target(vals, msg.type_mask, msg.coordinate_frame, now_s)
+        elif t.startswith("MISSION_"):
+            if self._for_us(msg) and not self._guided_item(msg):
+                self.mission.handle(msg)
+        elif t == "REQUEST_DATA_STREAM":
+            if self._for_us(msg) and ap.autopilot_id != MAV_AUTOPILOT_PX4:
+                self._request_data_stream(msg.req_stream_id, msg.req_message_rate, msg.start_stop, now_s)
         elif t in ("COMMAND_LONG", "COMMAND_INT"):
             if not self._for_us(msg):
                 return
+            frame = 0
             if t == "COMMAND_LONG":
                 p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
             else:
-                p = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-            result, text = self._command(msg.command, p, now_s)
+                frame = msg.frame
+                x, y = (math.nan if v == INT32_MAX else float(v) for v in (msg.x, msg.y))
+                if frame in GLOBAL_FRAMES:
+                    x, y = x * 1e-7, y * 1e-7
+                p = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
+            result, text = self._command(msg.command, p, now_s, frame)
             self.send(
                 self.mav.command_ack_encode(
                     msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
@@ -330,11 +443,74 @@ class MavServer:
                             0, msg.get_srcSystem(), msg.get_srcComponent(), list(answer)
                         )
                     )
+        elif t == "SETUP_SIGNING":
+            if msg.target_system in (0, 1):
+                self._setup_signing(bytes(msg.secret_key), int(msg.initial_timestamp))
         elif t == "TIMESYNC":
             if msg.tc1 == 0:
                 self.send(self.mav.timesync_encode(int(self.v.sim_time() * 1e9), msg.ts1))
 
-    def _command(self, cmd: int, p: tuple[float, ...], now_s: float) -> tuple[int, str]:
+    def _guided_item(self, msg: Any) -> bool:
+        """ArduPilot's guided goto: a MISSION_ITEM(_INT) with current = 2 is a destination, not
+        part of an upload (GCS_Common.cpp handle_mission_item -> handle_guided_request)."""
+        t = msg.get_type()
+        if t not in ("MISSION_ITEM", "MISSION_ITEM_INT") or msg.current != 2:
+            return False
+        if self.ap.autopilot_id == MAV_AUTOPILOT_PX4:
+            return False
+        item = MissionProtocol.item_from(msg, t == "MISSION_ITEM_INT")
+        ok = self.ap.guided_goto(item.frame, item.x, item.y, item.z)
+        self.send(
+            self.mav.mission_ack_encode(
+                msg.get_srcSystem(), msg.get_srcComponent(), 0 if ok else 1, getattr(msg, "mission_type", 0)
+            )
+        )
+        return True
+
+    def _request_data_stream(self, stream_id: int, rate_hz: int, start: int, now_s: float) -> None:
+        """ArduPilot GCS_Common.cpp handle_request_data_stream: set the group's rate (0 = stop)."""
+        groups = DATA_STREAMS.values() if stream_id == 0 else [DATA_STREAMS.get(stream_id, ())]
+        for ids in groups:
+            for msg_id in ids:
+                if msg_id in self.intervals:
+                    self.intervals[msg_id] = 1.0 / rate_hz if start and rate_hz > 0 else -1.0
+                    self.next_due[msg_id] = now_s
+
+    # ---- signing -----------------------------------------------------------------------
+    def _setup_signing(self, key: bytes, initial_timestamp: int) -> None:
+        """PX4 ``MavlinkSignControl::check_for_signing`` / ArduPilot ``handle_setup_signing``:
+        the new key and timestamp take effect at once on every link."""
+        if initial_timestamp == 0 and not any(key):
+            self.signing_key = None
+            for m in (self.mav, *self._parsers.values()):
+                m.signing.secret_key, m.signing.sign_outgoing = None, False
+                m.signing.allow_unsigned_callback = None
+            log.info("signing disabled")
+            return
+        self.signing_key, self._signing_timestamp = key, initial_timestamp
+        for m in (self.mav, *self._parsers.values()):
+            self._apply_signing(m)
+        log.info("signing enabled")
+
+    def _apply_signing(self, m: Any) -> None:
+        s = m.signing
+        s.secret_key, s.sign_outgoing, s.link_id = self.signing_key, m is self.mav, 0
+        s.allow_unsigned_callback = self._accept_unsigned
+        s.timestamp = max(s.timestamp, self._signing_timestamp)
+
+    def _accept_unsigned(self, _mav: Any, msg_id: int) -> bool:
+        if self.ap.autopilot_id == MAV_AUTOPILOT_PX4:
+            if msg_id in (
+                mavlink.MAVLINK_MSG_ID_RADIO_STATUS,
+                mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE,
+                mavlink.MAVLINK_MSG_ID_COLLISION,
+            ):
+                return True
+            cfg = self.ap.params.get("MAV_SIGN_CFG")
+            return cfg is None or int(cfg.value) == 0
+        return msg_id in (mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO)
+
+    def _command(self, cmd: int, p: tuple[float, ...], now_s: float, frame: int = 0) -> tuple[int, str]:
         if cmd == MAV_CMD_SET_MESSAGE_INTERVAL:
             msg_id, interval_us = as_int(p[0], -1), p[1] if math.isfinite(p[1]) else 0.0
             if msg_id == LOCAL_POSITION_NED:
@@ -344,17 +520,17 @@ class MavServer:
                     else (math.inf if interval_us < 0 else max(interval_us / 1e6, 0.001))
                 )
                 return MAV_RESULT_ACCEPTED, ""
-            if msg_id not in DEFAULT_INTERVALS:
+            if msg_id not in self.defaults:
                 return MAV_RESULT_DENIED, ""
             if interval_us == 0:
-                self.intervals[msg_id] = DEFAULT_INTERVALS[msg_id]
+                self.intervals[msg_id] = self.defaults[msg_id]
             else:
                 self.intervals[msg_id] = -1.0 if interval_us < 0 else max(interval_us / 1e6, 0.001)
             self.next_due[msg_id] = now_s
             return MAV_RESULT_ACCEPTED, ""
         if cmd == MAV_CMD_REQUEST_MESSAGE:
             msg_id = as_int(p[0], -1)
-            if msg_id in DEFAULT_INTERVALS or msg_id in (
+            if msg_id in self.defaults or msg_id in (
                 LOCAL_POSITION_NED,
                 mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
             ):
@@ -373,8 +549,11 @@ class MavServer:
         if cmd == MAV_CMD_GET_HOME_POSITION:
             self.send_stream(mavlink.MAVLINK_MSG_ID_HOME_POSITION)
             return MAV_RESULT_ACCEPTED, ""
+        if cmd == MAV_CMD_DO_SET_MISSION_CURRENT:
+            ok = self.mission.set_current(as_int(p[0], -1))
+            return (MAV_RESULT_ACCEPTED if ok else MAV_RESULT_DENIED), ""
         try:
-            result = self.ap.command(cmd, p, now_s)
+            result = self.ap.command(cmd, p, now_s, frame)
         except (ValueError, KeyError, OverflowError) as exc:
             log.warning("command %d with params %s failed: %s", cmd, p, exc)
             return MAV_RESULT_FAILED, ""

@@ -71,7 +71,7 @@ class Profile:
     tilt_limit_deg: float = 35.0  # applied to every attitude setpoint
     physics_rate_hz: float = 1000.0
     truth_rate_hz: float = 100.0  # rows per second of the truth CSV
-    offboard_min_stream_s: float = 1.0  # PX4: setpoints must have streamed this long before OFFBOARD
+    offboard_min_stream_s: float = 0.0  # > 0: stricter than PX4 (one recent setpoint), stream this long
     home_lat_deg: float = 47.397742
     home_lon_deg: float = 8.545594
     home_alt_m: float = 488.0

@@ -1,4 +1,4 @@
-"""PX4 personality: mode encoding, offboard rules and failsafe (DESIGN.md section 3, PX4)."""
+"""PX4 personality: mode encoding, offboard rules and failsafe, navigator commands (PX4 src/modules/)."""
 
 from __future__ import annotations
 
@@ -23,6 +23,7 @@ from .autopilot import (
 from .cascade import DEFAULT_GAINS
 
 # name -> (main mode, sub mode); custom_mode = (main << 16) | (sub << 24)
+# (src/modules/commander/px4_custom_mode.h)
 MODES: dict[str, tuple[int, int]] = {
     "MANUAL": (1, 0),
     "ALTCTL": (2, 0),
@@ -37,12 +38,16 @@ MODES: dict[str, tuple[int, int]] = {
     "STABILIZED": (7, 0),
 }
 _BY_CODE = {v: k for k, v in MODES.items()}
-# COM_OBL_RC_ACT value -> mode on offboard loss (6 terminate / 7 disarm handled separately).
+# COM_OBL_RC_ACT value -> mode on offboard loss (6 terminate / 7 disarm handled separately);
+# commander/commander_params.c, commander/failsafe/failsafe.cpp (offboard_control_signal_lost).
 LOSS_ACTIONS = {0: "POSCTL", 1: "ALTCTL", 2: "STABILIZED", 3: "AUTO.RTL", 4: "AUTO.LAND", 5: "AUTO.LOITER"}
-STREAM_GAP_S = 0.5  # PX4 wants > 2 Hz: a longer gap restarts the "streamed for 1 s" clock
+STREAM_GAP_S = 0.5  # a longer gap restarts the optional offboard_min_stream_s clock (not a PX4 rule)
 
 MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_RTL = 21, 22, 20
 MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM = 176, 400
+MAV_CMD_DO_REPOSITION, MAV_CMD_MISSION_START = 192, 300
+MAV_DO_REPOSITION_FLAGS_CHANGE_MODE = 1
+MAV_FRAME_LOCAL_NED, MAV_FRAME_BODY_NED = 1, 8
 FORCE_MAGIC = 21196
 
 
@@ -75,7 +80,10 @@ class PX4(Autopilot):
             MIS_TAKEOFF_ALT=Param(2.5),
             MPC_LAND_SPEED=Param(0.7),
             MAV_SYS_ID=Param(1, PARAM_INT32),
+            MPC_XY_CRUISE=Param(5.0),
+            RTL_RETURN_ALT=Param(60.0),
             SYS_AUTOSTART=Param(4001, PARAM_INT32),
+            MAV_SIGN_CFG=Param(0, PARAM_INT32),  # src/modules/mavlink/module.yaml: 0 = optional
         )
         return params
 
@@ -96,6 +104,18 @@ class PX4(Autopilot):
     def param_thr_max(self) -> float:
         return self.param("MPC_THR_MAX")
 
+    def rtl_alt_m(self) -> float:
+        return self.param("RTL_RETURN_ALT")  # navigator/rtl_params.c
+
+    def cruise_speed_m_s(self) -> float:
+        return self.param("MPC_XY_CRUISE")
+
+    def land_speed_m_s(self) -> float:
+        return self.param("MPC_LAND_SPEED")
+
+    def mission_rtl(self, now_s: float) -> None:
+        self.set_mode("AUTO.RTL", now_s, "(mission item)")
+
     # ---- modes -------------------------------------------------------------------------
     def enter_mode(self, now_s: float) -> None:
         if not self.armed:
@@ -104,8 +124,10 @@ class PX4(Autopilot):
         m = self.mode
         if m == "OFFBOARD":
             self._apply_offboard()
-        elif m in ("POSCTL", "AUTO.LOITER", "AUTO.MISSION"):
+        elif m in ("POSCTL", "AUTO.LOITER"):
             self.hold_position(now_s)
+        elif m == "AUTO.MISSION":
+            self.mission_enter(now_s)
         elif m in ("ALTCTL", "STABILIZED", "MANUAL", "ACRO"):
             self.hold_altitude_level(now_s)
         elif m == "AUTO.TAKEOFF":
@@ -129,6 +151,8 @@ class PX4(Autopilot):
                 self.cascade_sp = target  # hold the take-off point, not where the switch happened
         elif self.mode == "AUTO.RTL":
             self.rtl_step(now_s, self.param("MPC_LAND_SPEED"))
+        elif self.mode == "AUTO.MISSION":
+            self.mission_step(now_s)
         if self.mode in ("AUTO.LAND", "AUTO.RTL") and self.on_ground and now_s - self.mode_entry_s > 0.5:
             self.disarm(now_s)
 
@@ -151,11 +175,14 @@ class PX4(Autopilot):
         self.last_setpoint_s = now_s
 
     def offboard_available(self, now_s: float) -> bool:
-        return (
-            self.last_setpoint_s is not None
-            and self.stream_start_s is not None
-            and now_s - self.last_setpoint_s <= STREAM_GAP_S
-            and now_s - self.stream_start_s >= self.min_stream_s
+        """PX4 ``commander/HealthAndArmingChecks/checks/offboardCheck.cpp``: offboard is available
+        when the latest ``offboard_control_mode`` (published by ``mavlink_receiver.cpp`` for each
+        setpoint) is younger than ``COM_OF_LOSS_T``; one setpoint suffices. The profile's
+        ``offboard_min_stream_s`` (default 0) can demand a longer stream, which PX4 does not."""
+        if self.last_setpoint_s is None or now_s - self.last_setpoint_s >= self.param("COM_OF_LOSS_T"):
+            return False
+        return self.min_stream_s <= 0.0 or (
+            self.stream_start_s is not None and now_s - self.stream_start_s >= self.min_stream_s
         )
 
     def on_attitude_target(self, q, rates, thrust, type_mask, now_s) -> None:  # type: ignore[override]
@@ -176,8 +203,21 @@ class PX4(Autopilot):
             self._apply_offboard()
 
     def on_position_target(self, vals, type_mask, coordinate_frame, now_s) -> None:  # type: ignore[override]
-        if coordinate_frame != 1:  # MAV_FRAME_LOCAL_NED only
-            self.statustext.append((4, f"Offboard: frame {coordinate_frame} not supported by mock"))
+        # mavlink/mavlink_receiver.cpp handle_message_set_position_target_local_ned: LOCAL_NED as
+        # given; BODY_NED: velocity and acceleration rotated by the attitude, position ignored
+        if coordinate_frame == MAV_FRAME_BODY_NED:
+            vals = dict(vals)
+            for keys, bits in ((("vx", "vy", "vz"), 8 | 16 | 32), (("afx", "afy", "afz"), 64 | 128 | 256)):
+                if type_mask & bits:  # PX4: any of the three ignored -> the whole vector is
+                    type_mask |= bits
+                    continue
+                ned = rot.rotate(self.att_q, (vals[keys[0]], vals[keys[1]], vals[keys[2]]))
+                vals.update(zip(keys, ned, strict=True))
+            type_mask |= 1 | 2 | 4
+        elif coordinate_frame != MAV_FRAME_LOCAL_NED:
+            self.statustext.append(
+                (4, f"SET_POSITION_TARGET_LOCAL_NED coordinate frame {coordinate_frame} unsupported")
+            )
             return
         sp = self.position_target_fields(vals, type_mask, self._yaw_now())
         if not all(
@@ -218,7 +258,7 @@ class PX4(Autopilot):
             return MAV_RESULT_UNSUPPORTED, ""
         return self._request_mode(mode_of_custom(custom_mode), now_s)
 
-    def command(self, cmd: int, p: tuple[float, ...], now_s: float) -> tuple[int, str]:
+    def command(self, cmd: int, p: tuple[float, ...], now_s: float, frame: int = 0) -> tuple[int, str]:
         if cmd == MAV_CMD_COMPONENT_ARM_DISARM:
             force = as_int(p[1]) == FORCE_MAGIC
             if p[0] >= 0.5:
@@ -234,7 +274,7 @@ class PX4(Autopilot):
             main = as_int(p[1])
             sub = as_int(p[2]) if main == 4 else 0
             return self._request_mode(_BY_CODE.get((main, sub)), now_s)
-        if cmd == MAV_CMD_NAV_TAKEOFF:
+        if cmd == MAV_CMD_NAV_TAKEOFF:  # navigator/takeoff.cpp: MIS_TAKEOFF_ALT unless param7 (AMSL)
             alt = self.param("MIS_TAKEOFF_ALT")
             if math.isfinite(p[6]) and p[6] - self.home_alt_amsl_m > 0.5:
                 alt = p[6] - self.home_alt_amsl_m  # PX4: param7 is AMSL
@@ -247,7 +287,35 @@ class PX4(Autopilot):
             return self._request_mode("AUTO.LAND", now_s)
         if cmd == MAV_CMD_NAV_RTL:
             return self._request_mode("AUTO.RTL", now_s)
-        return MAV_RESULT_UNSUPPORTED, ""
+        if cmd == MAV_CMD_MISSION_START:
+            return self._request_mode("AUTO.MISSION", now_s)
+        if cmd == MAV_CMD_DO_REPOSITION:
+            return self._reposition(p, now_s, frame)
+        return self.shared_command(cmd, p, now_s)
+
+    def _reposition(self, p: tuple[float, ...], now_s: float, frame: int) -> tuple[int, str]:
+        """navigator/navigator_main.cpp (VEHICLE_CMD_DO_REPOSITION): fly to the point and hold
+        there in AUTO.LOITER; NaN fields keep the current value, param1 > 0 the ground speed."""
+        if not self.armed or self.on_ground or self.est is None:
+            return MAV_RESULT_DENIED, "Reposition denied: not flying"
+        if not as_int(p[1]) & MAV_DO_REPOSITION_FLAGS_CHANGE_MODE and self.mode != "AUTO.LOITER":
+            return MAV_RESULT_DENIED, "Reposition: not in a navigator mode"
+        cur = self.est.pos_ned_m
+        lat_ok, lon_ok, alt_ok = (math.isfinite(v) for v in p[4:7])
+        tgt = self.to_ned(
+            frame if frame else 0, p[4] if lat_ok else 0.0, p[5] if lon_ok else 0.0, p[6] if alt_ok else 0.0
+        )
+        target = (
+            tgt[0] if lat_ok and lon_ok else cur[0],
+            tgt[1] if lat_ok and lon_ok else cur[1],
+            tgt[2] if alt_ok else cur[2],
+        )
+        yaw = math.radians(p[3]) if math.isfinite(p[3]) else None
+        self.set_mode("AUTO.LOITER", now_s, "(reposition)")
+        if math.isfinite(p[0]) and p[0] > 0:
+            self.speed_override_m_s = p[0]
+        self.fly_to(target, self.goto_speed_m_s(), yaw)
+        return MAV_RESULT_ACCEPTED, ""
 
     def failsafe(self, action: str, now_s: float, text: str) -> None:
         self.statustext.append((2, text))

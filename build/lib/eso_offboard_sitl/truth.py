@@ -14,7 +14,7 @@ big-endian wall-clock timestamp in microseconds (the format ``pymavlink.mavutil`
 - ``x,y,z_m``, ``vx,vy,vz_m_s``, ``ax,ay,az_m_s2``: true position/velocity/acceleration, NED.
 - ``qw,qx,qy,qz``: true attitude; ``thrust_n``: realised rotor force.
 - ``tau_d_{x,y,z}_n``: disturbance force tau_d; ``sigma_{x,y,z}_m_s2``: true sigma.
-  ``sigma = (tau_d - C mu) / M`` (paper (7), DESIGN.md) is everything acting on the vehicle
+  ``sigma = (tau_d - C mu) / M`` (paper (7)) is everything acting on the vehicle
   except gravity, the realised rotor thrust and ground reaction, per unit mass: the external
   force (paper, constant, gusts) plus all aerodynamic drag (linear and quadratic, relative to
   the wind). ``tau_d`` is defined as ``M sigma + C mu`` so the identity holds exactly; with

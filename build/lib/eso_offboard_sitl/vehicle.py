@@ -74,7 +74,9 @@ class MockVehicle:
             prof = prof.with_disturbance(disturbance)
         self.profile = prof
         self.seed = seed
-        self._targets = list(targets)
+        self._targets = [_checked_addr("target", a, 1) for a in targets]
+        bind = _checked_addr("bind", bind, 0)
+        tcp_bind = None if tcp_bind is None else _checked_addr("tcp", tcp_bind, 0)
         self._bind = bind
         self._tcp_bind = tcp_bind
         self.tcp_address: tuple[str, int] | None = None
@@ -93,6 +95,7 @@ class MockVehicle:
         ):
             self.apply_param(name, value)
         self.ap.home_alt_amsl_m = prof.home_alt_m
+        self.ap.home_lat_deg, self.ap.home_lon_deg = prof.home_lat_deg, prof.home_lon_deg
         self.faults: list[Fault] = [self._checked(as_fault(f)) for f in faults]
         self._rng = random.Random(seed)
         self._lock = threading.RLock()
@@ -132,15 +135,27 @@ class MockVehicle:
         """Bind, start the background thread, return once listening."""
         if self._started:
             return self
+        try:
+            link = UdpLink(self._bind, self._targets, self.seed, self._tcp_bind)
+        except OSError as exc:  # address in use, unknown host, no permission
+            where = f"{self._bind[0]}:{self._bind[1]}" + (
+                f" (tcp {self._tcp_bind[0]}:{self._tcp_bind[1]})" if self._tcp_bind else ""
+            )
+            raise OSError(f"cannot open the link on {where}: {exc.strerror or exc}") from exc
+        if self._record_dir is not None:
+            try:
+                self.recorder = Recorder(self._record_dir)
+            except OSError as exc:
+                link.close()
+                raise OSError(f"record {self._record_dir}: {exc.strerror or exc}") from exc
+            link.on_sent = self.recorder.frame
         self._started = True
-        self.link = UdpLink(self._bind, self._targets, self.seed, self._tcp_bind)
+        self.link = link
         self.address = self.link.address
         self.tcp_address = self.link.tcp_address
         self.link.faults = [f for f in self.faults if f.kind.startswith("packet_")]
-        if self._record_dir is not None:
-            self.recorder = Recorder(self._record_dir)
-            self.link.on_sent = self.recorder.frame
         self.server = MavServer(self, self.link_send)
+        self.link.on_peer_expired = self.server.forget_peer
         self._t0 = time.monotonic()
         self._thread = threading.Thread(
             target=self._run, name=f"mock-{self.ap.name}-{self.address[1]}", daemon=True
@@ -369,6 +384,7 @@ class MockVehicle:
             self._rebooting_until = -1.0
             self._boot_s = self._steps * self._dt  # time_boot_ms restarts
         link.due(now_s)
+        link.expire(now_s)
         while self._pending and self._pending[0][0] <= now_s:
             _, t, pos, vel = self._pending.popleft()
             dt = t - self._last_est_t if self._last_est_t is not None else 1.0 / self.profile.sensor.rate_hz
@@ -460,6 +476,13 @@ class MockVehicle:
         except BaseException as exc:  # noqa: BLE001 - surfaced via .error and the log
             self.error = exc
             log.exception("mock vehicle loop died")
+
+
+def _checked_addr(what: str, addr: tuple[str, int], min_port: int) -> tuple[str, int]:
+    host, port = addr
+    if not isinstance(port, int) or not min_port <= port <= 65535:
+        raise ValueError(f"{what} {host}:{port}: port must be {min_port}..65535")
+    return host, port
 
 
 __all__ = ["MockVehicle", "Snapshot"]

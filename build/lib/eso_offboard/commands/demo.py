@@ -15,14 +15,15 @@ import json
 import sys
 from pathlib import Path
 
-from eso_offboard.commands.run import DEFAULT_CONFIG
+from eso_offboard.autopilot import names as autopilot_names
+from eso_offboard.commands import CommandError, add_config_options
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="fly the paper helix against the mock with and without the ESO")
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
-    p.add_argument("--config", type=Path, default=DEFAULT_CONFIG if DEFAULT_CONFIG.exists() else None)
-    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
+    add_config_options(p, "default", "observer.kind=linear")
+    p.add_argument("--autopilot", choices=autopilot_names(), default="px4")
     p.add_argument("--duration", type=float, default=20.0, help="tracking time per flight, s (default 20)")
     p.add_argument("--seed", type=int, default=0, help="mock sensor-noise seed")
     p.add_argument("--no-cascade", action="store_true", help="skip the autopilot-cascade baseline flight")
@@ -33,10 +34,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     import asyncio
 
-    from eso_offboard.config import ConfigError, load_config
+    from eso_offboard.config import load_config, parse_overrides
     from eso_offboard.runner.mockflight import fly_mock
 
-    base = {"runner.engage": "auto", "runner.auto_arm": True, "runner.duration_s": args.duration}
+    base = {
+        **parse_overrides(args.set),
+        "supervisor.engage": "auto",
+        "supervisor.auto_arm": True,
+        "supervisor.duration_s": args.duration,
+    }
     flights = [
         ("with_eso", "attitude", {}),
         ("without_eso", "attitude", {"controller.use_disturbance_estimate": False}),
@@ -46,10 +52,7 @@ def _run(args: argparse.Namespace) -> int:
     say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
     results = {}
     for name, setpoint, over in flights:
-        try:
-            cfg = load_config(args.config, {**base, **over})
-        except ConfigError as err:
-            raise SystemExit(f"eso-offboard demo: {err}") from None
+        cfg = load_config(args.config, {**base, **over})
         rec = args.out / name
         rec.mkdir(parents=True, exist_ok=True)
         say(f"flying {name.replace('_', ' ')} ({args.duration:g} s helix, mock {args.autopilot}) ...")
@@ -57,9 +60,7 @@ def _run(args: argparse.Namespace) -> int:
             fly_mock(cfg, autopilot=args.autopilot, seed=args.seed, setpoint=setpoint, record_dir=rec)
         )
         if res.exit_code != 0 or not res.errors:
-            raise SystemExit(
-                f"eso-offboard demo: flight {name} failed (exit {res.exit_code}): {res.messages}"
-            )
+            raise CommandError(f"flight {name} failed (exit {res.exit_code}): {res.messages}", 1)
         results[name] = res
     metrics = {
         name: {**r.summary(), "rms_sigma_err_m_s2": round(r.rms_sigma_err_m_s2, 3)}

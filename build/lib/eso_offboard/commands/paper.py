@@ -5,9 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from eso_offboard.commands import add_set_option
-
-_DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "paper.yaml"
+from eso_offboard.commands import CommandError, add_config_options
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -22,41 +20,45 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory")
     p.add_argument(
-        "--config",
-        type=Path,
-        default=_DEFAULT_CONFIG if _DEFAULT_CONFIG.exists() else None,
-        help="config YAML (default: configs/paper.yaml, else the built-in defaults, the paper values)",
-    )
-    p.add_argument(
         "--duration",
         type=float,
         default=20.0,
         metavar="S",
         help="simulated time (default 20 s; metrics over [10, 20] s, or the second half if shorter)",
     )
-    p.add_argument("--dt", type=float, default=0.001, metavar="S", help="control period (default 1 ms)")
+    p.add_argument(
+        "--dt",
+        type=float,
+        default=0.001,
+        metavar="S",
+        help="control period, whole ms up to 50 (default 1 ms)",
+    )
     p.add_argument("--no-figures", action="store_true", help="write metrics.json only")
-    add_set_option(p, "controller.eps_e_m=0.01")
+    add_config_options(p, "paper", "controller.eps_e_m=0.01")
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     import json
 
-    from eso_offboard.config import ConfigError, load_config, parse_overrides
+    from eso_offboard.config import load_config, parse_overrides
     from eso_offboard.paper_sim import PaperSetup, run_paper
 
-    if not (args.dt > 0 and args.duration > 0):
-        raise SystemExit("eso-offboard paper: --dt and --duration must be > 0")
-    try:
-        cfg = load_config(args.config, parse_overrides(args.set))
-    except ConfigError as err:
-        raise SystemExit(f"eso-offboard paper: {err}") from None
+    cfg = load_config(args.config, parse_overrides(args.set))
     window = (10.0, 20.0) if args.duration >= 20.0 else (args.duration / 2, args.duration)
-    setup = PaperSetup(duration_s=args.duration, dt_s=args.dt, window_s=window)
-    runs, metrics = run_paper(cfg, setup)
+    try:
+        setup = PaperSetup(duration_s=args.duration, dt_s=args.dt, window_s=window)
+    except ValueError as err:
+        raise CommandError(f"--dt/--duration: {err}", 2) from None
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise CommandError(f"--out {out}: {err.strerror or err}", 2) from None
+    runs, metrics = run_paper(cfg, setup)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     if not args.no_figures:
         from eso_offboard.paper_plots import write_figures

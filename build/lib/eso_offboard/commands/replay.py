@@ -56,7 +56,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("files", nargs="+", metavar="FILE", help="log files (.tlog, .bin, .ulg)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--config", metavar="YAML", help="configuration file (default: built-in defaults)")
-    add_set_option(p, "replay.gap_reset_s=2")
+    add_set_option(p, "gate.gap_reset_s=2")
     p.add_argument("--sysid", type=int, metavar="N", help="tlog: replay system N (default: auto-detect)")
     p.add_argument(
         "--reference",

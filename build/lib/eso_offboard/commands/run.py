@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import ipaddress
+import logging
+import sys
 from pathlib import Path
 
-from eso_offboard.commands import add_set_option
+from eso_offboard.autopilot import names as autopilot_names
+from eso_offboard.commands import CommandError, add_config_options
 
-DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "default.yaml"
 TRAJECTORIES = ("hover", "helix", "circle", "figure_eight", "waypoints")
+log = logging.getLogger(__name__)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -19,24 +23,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             "Connect to an autopilot, stream hover setpoints, and once OFFBOARD (PX4) / GUIDED "
             "(ArduPilot) is engaged fly the trajectory, then hand back (hold or land). By default it "
             "waits for the pilot to switch the mode; --engage auto requests it. Ctrl-C hands back. "
-            "While disengaged after a fault, SIGUSR1 (kill -USR1 PID) asks to engage again."
+            "While disengaged after a fault, SIGUSR1 (kill -USR1 PID) asks to engage again. "
+            "Exit status: 0 done, 1 error or hand-back not acknowledged, 2 usage, configuration or "
+            "connection error, or no vehicle, 3 refused, 4 disengaged after a fault."
         ),
     )
     p.add_argument(
         "--connect",
-        default="udpin://0.0.0.0:14540",
+        default="udpin://127.0.0.1:14540",
         help="udpin://H:P, udpout://H:P, tcpin://H:P, tcpout://H:P or serial:///dev/X:BAUD "
-        "(default udpin://0.0.0.0:14540, PX4 SITL's offboard port)",
+        "(default udpin://127.0.0.1:14540, PX4 SITL's offboard port; udpin://0.0.0.0:P listens on "
+        "every interface)",
     )
-    p.add_argument(
-        "--config",
-        type=Path,
-        default=DEFAULT_CONFIG if DEFAULT_CONFIG.exists() else None,
-        help="YAML config (default configs/default.yaml of the source tree)",
-    )
-    add_set_option(p, "runner.rate_hz=100")
+    add_config_options(p, "default", "runner.rate_hz=100")
     p.add_argument("--trajectory", choices=TRAJECTORIES, help="override trajectory.kind")
-    p.add_argument("--duration", type=float, help="tracking time in s (runner.duration_s)")
+    p.add_argument("--duration", type=float, help="tracking time in s (supervisor.duration_s)")
     p.add_argument("--engage", choices=("pilot", "auto"), help="who switches to OFFBOARD/GUIDED")
     p.add_argument(
         "--auto-arm",
@@ -45,7 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--handback", choices=("hold", "land"), help="mode to hand back to at the end")
     p.add_argument("--no-eso", action="store_true", help="baseline: same gains, no disturbance estimate")
-    p.add_argument("--autopilot", choices=("px4", "ardupilot"), help="refuse to fly anything else")
+    p.add_argument("--autopilot", choices=autopilot_names(), help="refuse to fly anything else")
     p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink")
     p.add_argument(
         "--record-dir",
@@ -65,48 +66,63 @@ def overrides_from(args: argparse.Namespace) -> dict[str, object]:
     if args.trajectory:
         out["trajectory.kind"] = args.trajectory
     if args.duration is not None:
-        out["runner.duration_s"] = args.duration
+        out["supervisor.duration_s"] = args.duration
     if args.auto_arm:
-        out["runner.auto_arm"] = True
-        out["runner.engage"] = "auto"
+        out["supervisor.auto_arm"] = True
+        out["supervisor.engage"] = "auto"
     if args.engage:
-        out["runner.engage"] = args.engage
+        out["supervisor.engage"] = args.engage
     if args.handback:
-        out["runner.handback"] = args.handback
+        out["supervisor.handback"] = args.handback
     if args.no_eso:
         out["controller.use_disturbance_estimate"] = False
     return out
 
 
+def beyond_loopback(url: str) -> bool:
+    """A network listener (or sender) not confined to this machine."""
+    from eso_offboard.link.endpoint import parse_endpoint
+
+    ep = parse_endpoint(url)
+    if ep.scheme == "serial":
+        return False
+    try:
+        return not ipaddress.ip_address(ep.host).is_loopback
+    except ValueError:
+        return ep.host not in ("localhost",)
+
+
 def _run(args: argparse.Namespace) -> int:
     import asyncio
 
-    from eso_offboard.config import ConfigError, load_config
+    from eso_offboard.config import load_config
+    from eso_offboard.runner.assemble import build_link, tracking_duration_s
     from eso_offboard.runner.record import record_dir
     from eso_offboard.runner.runner import Runner
-    from eso_offboard.runner.status import StatusLine
+    from eso_offboard.runner.telemetry import StatusLine
 
+    if not 0.0 < args.vehicle_timeout <= 3600.0:
+        raise CommandError(f"--vehicle-timeout must be in (0, 3600] s, got {args.vehicle_timeout:g}", 2)
+    cfg = load_config(args.config, overrides_from(args))
+    tracking_duration_s(cfg)  # refuses a trajectory that never ends without a duration
     try:
-        cfg = load_config(args.config, overrides_from(args))
-    except ConfigError as err:
-        raise SystemExit(f"eso-offboard run: {err}") from None
-    rec = None if args.no_record else record_dir(args.record_dir, "run")
-    if args.backend == "mavsdk":
-        from eso_offboard.link.mavsdk_backend import MavsdkLink
-
-        link = MavsdkLink(args.connect, tlog_path=None)
-    else:
-        from eso_offboard.link.mavlink import VehicleLink
-
-        try:
-            link = VehicleLink(
+        if beyond_loopback(args.connect):
+            log.warning(
+                "%s is reachable from the network and MAVLink signing is off: anyone who can reach it "
+                "can talk to this controller; use serial, a loopback address, or a signing key",
                 args.connect,
-                tlog_path=rec / "flight.tlog" if rec else None,
-                source_system=cfg.runner.source_system,
-                source_component=cfg.runner.source_component,
             )
-        except ValueError as err:
-            raise SystemExit(f"eso-offboard run: {err}") from None
+        rec = None
+        if not args.no_record:
+            try:
+                rec = record_dir(args.record_dir, "run")
+            except OSError as err:
+                raise CommandError(f"--record-dir {args.record_dir}: {err.strerror or err}", 2) from None
+        link = build_link(
+            cfg, args.connect, backend=args.backend, tlog_path=rec / "flight.tlog" if rec else None
+        )
+    except ValueError as err:
+        raise CommandError(str(err), 2) from None
     runner = Runner(
         cfg,
         link,
@@ -116,11 +132,16 @@ def _run(args: argparse.Namespace) -> int:
         install_signals=True,
         exit_on_disengage=False,
         vehicle_timeout_s=args.vehicle_timeout,
+        on_open=lambda where: print(f"eso-offboard run: listening on {where}", file=sys.stderr),
     )
     code = asyncio.run(runner.run())
     sup = runner.supervisor
     for msg in sup.messages if sup else ():
-        print(f"eso-offboard run: {msg}")
+        print(f"eso-offboard run: {msg}", file=sys.stderr)
+    if runner.blocked:
+        print(f"eso-offboard run: {runner.blocked} setpoints blocked by the guard", file=sys.stderr)
+    if runner.open_error:
+        print(f"eso-offboard run: {runner.open_error}", file=sys.stderr)
     if rec:
-        print(f"flight record: {rec}")
+        print(f"flight record: {rec}", file=sys.stderr)
     return code

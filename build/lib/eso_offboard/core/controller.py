@@ -52,6 +52,7 @@ class ControllerParams:
     lam: float = bounded(1.8, gt=0.0, doc="lambda")
     eps_e_m: float = bounded(1e-3, gt=0.0, doc="regularisation of e^T e (m)")
     eps_s: float = bounded(1e-3, gt=0.0, doc="regularisation of s^T P s (sqrt of its units)")
+    use_disturbance_estimate: bool = True  # False: (23) with sigma^ = 0, the paper's baseline
 
     def __post_init__(self) -> None:
         if len(self.p_diag) != 3:
@@ -77,7 +78,7 @@ class FiniteTimeController:
         self,
         params: ControllerParams | None = None,
         mass_kg: float = 1.0,
-        use_disturbance_estimate: bool = True,
+        use_disturbance_estimate: bool | None = None,
         gravity_m_s2: float = 9.8,
     ) -> None:
         self.params = params if params is not None else ControllerParams()
@@ -86,7 +87,10 @@ class FiniteTimeController:
         if not (math.isfinite(gravity_m_s2) and gravity_m_s2 >= 0.0):
             raise ParamError("gravity_m_s2", f"must be finite and >= 0, got {gravity_m_s2!r}")
         self.mass_kg = float(mass_kg)
-        self.use_disturbance_estimate = bool(use_disturbance_estimate)
+        use = use_disturbance_estimate
+        if use is None:
+            use = self.params.use_disturbance_estimate
+        self.use_disturbance_estimate = bool(use)
         self.gravity_m_s2 = float(gravity_m_s2)
         p = self.params
         self._a = 1.0 - 1.0 / p.p

@@ -21,9 +21,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+from eso_offboard.core.fence import FenceConfig
 from eso_offboard.core.params import ParamError, bounded, check_params
+from eso_offboard.core.setpoint import ThrustModel
 from eso_offboard.core.vec3 import Vec3
 
 
@@ -53,6 +55,29 @@ class ForceLimits:
             else 0.5 * (self.min_thrust_n + self.max_thrust_n)
         )
         return (0.0, 0.0, -min(max(h, self.min_thrust_n), self.max_thrust_n))
+
+
+@dataclass(frozen=True)
+class LimitsConfig:
+    """The ``limits`` config section: what the controller may ask for and what the last-line
+    guard lets out (both built from here). Thrust range in N; ``null`` derives it from the
+    vehicle's ``thrust_min`` / ``thrust_max``."""
+
+    max_tilt_deg: float = bounded(35.0, ge=0.0, lt=90.0)
+    max_thrust_n: float | None = bounded(None, gt=0.0)
+    min_thrust_n: float | None = bounded(None, ge=0.0)
+    fence: FenceConfig = field(default_factory=FenceConfig)
+
+    def force_limits(self, model: ThrustModel) -> ForceLimits:
+        """The saturation stage's limits for ``model``."""
+        fmax = self.max_thrust_n if self.max_thrust_n is not None else model.force_n(model.thrust_max)
+        fmin = self.min_thrust_n if self.min_thrust_n is not None else model.force_n(model.thrust_min)
+        return ForceLimits(
+            max_thrust_n=fmax,
+            min_thrust_n=fmin,
+            max_tilt_rad=math.radians(self.max_tilt_deg),
+            hover_thrust_n=model.mass_kg * model.gravity_m_s2,
+        )
 
 
 def saturate_force(force_ned_n: Sequence[float], limits: ForceLimits) -> Vec3:

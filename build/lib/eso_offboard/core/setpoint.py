@@ -1,7 +1,8 @@
 """From a force (N, NED) and a yaw to an attitude quaternion and a normalized thrust, and back.
 
-Attitude (DESIGN.md section 2, PX4's ``bodyzToAttitude``): thrust acts along body ``-z`` (FRD),
-so ``z_B = -F/|F|``; with ``y_C = (-sin yaw, cos yaw, 0)``, ``x_B = normalize(y_C x z_B)``,
+Attitude (PX4's ``bodyzToAttitude`` in
+``src/modules/mc_pos_control/PositionControl/ControlMath.cpp``): thrust acts along body ``-z``
+(FRD), so ``z_B = -F/|F|``; with ``y_C = (-sin yaw, cos yaw, 0)``, ``x_B = normalize(y_C x z_B)``,
 ``y_B = z_B x x_B`` and ``R = [x_B y_B z_B]`` (body FRD -> NED, columns the body axes in NED).
 ``q_wxyz`` is the Hamilton quaternion of ``R``: the attitude ``SET_ATTITUDE_TARGET.q`` expects
 (rotation from local NED to body FRD, as MAVLink words it); pure yaw ``psi`` gives
@@ -40,14 +41,16 @@ from eso_offboard.core.vec3 import Quat, Vec3
 
 @dataclass(frozen=True, slots=True)
 class ThrustModel:
-    """Normalized thrust <-> force magnitude. ``hover_thrust``: the command that hovers at
-    ``mass_kg`` (``MPC_THR_HOVER`` / ``MOT_THST_HOVER`` as a prior)."""
+    """The airframe as the controller models it (the ``vehicle`` config section): normalized
+    thrust <-> force magnitude. ``hover_thrust``: the command that hovers at ``mass_kg``
+    (``MPC_THR_HOVER`` / ``MOT_THST_HOVER`` as a prior); ``thrust_min``/``thrust_max``: the range of
+    every command sent. Defaults: a 2 kg vehicle with thrust-to-weight 2 (paper Section V: M = 2)."""
 
-    hover_thrust: float = bounded(0.5, gt=0.0, le=1.0)
-    mass_kg: float = bounded(1.0, gt=0.0)
-    thr_mdl_fac: float = bounded(0.0, ge=0.0, le=1.0)
-    gravity_m_s2: float = bounded(9.8, gt=0.0)
-    thrust_min: float = bounded(0.0, ge=0.0, le=1.0)
+    hover_thrust: float = bounded(0.5, gt=0.0, le=1.0, doc="normalized command that hovers")
+    mass_kg: float = bounded(2.0, gt=0.0, le=1000.0)
+    thr_mdl_fac: float = bounded(0.0, ge=0.0, le=1.0, doc="motor curve, as PX4 THR_MDL_FAC")
+    gravity_m_s2: float = bounded(9.8, gt=0.0, le=100.0)
+    thrust_min: float = bounded(0.05, ge=0.0, le=1.0)
     thrust_max: float = bounded(1.0, gt=0.0, le=1.0)
     angle_boost: bool = False
 

@@ -1,7 +1,7 @@
 """3-vectors as plain float tuples.
 
 The control tick runs on tuples of floats rather than numpy arrays: for 3 components the
-per-call overhead of numpy dominates (QUALITY.md S1 wants a tick under 10 us).
+per-call overhead of numpy dominates (a whole control tick takes a few microseconds).
 """
 
 from __future__ import annotations

@@ -13,6 +13,7 @@ A malformed string raises :class:`ValueError` naming the string and what is wron
 
 from __future__ import annotations
 
+import ipaddress
 from dataclasses import dataclass
 
 SCHEMES = ("udpin", "udpout", "tcpin", "tcpout", "serial")
@@ -25,6 +26,16 @@ class Endpoint:
     port: int = 0
     device: str = ""
     baud: int = 0
+
+    @property
+    def loopback(self) -> bool:
+        """HOST is a loopback address or ``localhost`` (not resolved: any other name is not)."""
+        if self.host == "localhost":
+            return True
+        try:
+            return ipaddress.ip_address(self.host).is_loopback
+        except ValueError:
+            return False
 
     def __str__(self) -> str:
         if self.scheme == "serial":

@@ -1,4 +1,4 @@
-"""The last line before every setpoint leaves the process (QUALITY.md R3).
+"""The last line before every setpoint leaves the process.
 
 Whatever the estimator and controller computed, nothing non-finite, non-unit or beyond the
 configured thrust and tilt limits goes on the wire: such a setpoint is dropped (and counted),

@@ -7,8 +7,20 @@ buffer is bounded. Every received message is stamped with the injected monotonic
 arrival; samples carry the vehicle's own ``time_boot_ms``.
 
 We present ourselves as an onboard controller (``MAV_TYPE_ONBOARD_CONTROLLER``, component 191)
-sending HEARTBEAT at 1 Hz. The vehicle is the first system whose component 1 sends a HEARTBEAT
-with a real ``autopilot`` field; messages from anything else are ignored.
+sending HEARTBEAT at 1 Hz.
+
+The vehicle is pinned once identified (see :class:`VehicleLink`): an autopilot is a component 1
+sending HEARTBEAT with a real ``autopilot`` field that is not a ground station; the first one
+heard, after an identification window in which no other appears (two: refused, naming both,
+unless ``sysid`` picks one), is the vehicle: its system and component ids and the transport
+source it speaks from (UDP address and port, TCP connection). Every source has its own parser, so
+bytes from one cannot corrupt another's frames; the table of parsers is bounded. Only the pinned
+source with the pinned ids reaches the callbacks and answers our requests; everything else is
+counted, logged (rate-limited) and, when it is an offboard setpoint for the vehicle, reported as
+a :class:`ForeignSetpoint`.
+
+With a signing key (:mod:`eso_offboard.link.signing`) every outgoing frame is signed and every
+incoming frame that is unsigned or badly signed is dropped and counted before it is decoded.
 """
 
 from __future__ import annotations
@@ -19,6 +31,7 @@ import math
 import os
 import struct
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,19 +40,30 @@ from typing import Any
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
+from eso_offboard.autopilot import Autopilot, CommandResult  # noqa: E402
 from eso_offboard.core.vec3 import Quat, Vec3  # noqa: E402
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
 from eso_offboard.link.guard import SetpointGuard  # noqa: E402
-from eso_offboard.link.transport import Transport, open_transport  # noqa: E402
+from eso_offboard.link.signing import UNSIGNED_ALLOWED, StrictMAVLink, enable_signing  # noqa: E402
+from eso_offboard.link.transport import Source, Transport, describe, open_transport  # noqa: E402
+from eso_offboard.records import RecordFile  # noqa: E402
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample  # noqa: E402
 
 log = logging.getLogger(__name__)
 
 MAX_RX_BUFFER_BYTES = 4096  # > 1 full MAVLink 2 frame (280 bytes) many times over
+MAX_SOURCES = 32  # parsers kept for sources other than the vehicle (least recently heard evicted)
+MAX_CANDIDATES = 16  # autopilots remembered during identification
+IDENTIFY_WINDOW_S = 1.2  # > one heartbeat period (1 Hz): a second autopilot shows up within it
+FOREIGN_LOG_INTERVAL_S = 5.0
+MAV_AUTOPILOT_INVALID = mavlink2.MAV_AUTOPILOT_INVALID
+MAV_TYPE_GCS = mavlink2.MAV_TYPE_GCS
+OFFBOARD_SETPOINTS = frozenset(
+    {"SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"}
+)
 MSG_ID_LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 MSG_ID_ATTITUDE_QUATERNION = mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 CMD_SET_MESSAGE_INTERVAL = mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL
-MAV_RESULT_ACCEPTED = mavlink2.MAV_RESULT_ACCEPTED
 _INT_PARAM_TYPES = {
     mavlink2.MAV_PARAM_TYPE_INT8,
     mavlink2.MAV_PARAM_TYPE_INT16,
@@ -56,20 +80,36 @@ _SAT = mavlink2.MAVLink_set_attitude_target_message
 _SAT_PAYLOAD = struct.Struct(_SAT.unpacker.format)  # wire order: time, q[4], rates[3], thrust, ids, mask
 _SAT_CRC_EXTRA = bytes((_SAT.crc_extra,))
 _V2_HEADER = struct.Struct("<BBBBBBBHB")
+_UNKNOWN = mavlink2.MAVLink_unknown
 _LPN = mavlink2.MAVLink_local_position_ned_message
 _LPN_PAYLOAD = struct.Struct(_LPN.unpacker.format)  # time_boot_ms, x, y, z, vx, vy, vz
 _LPN_CRC_EXTRA = bytes((_LPN.crc_extra,))  # magic, len, incompat, compat, seq, sys, comp, msgid (24 bit)
 
 
 class Codec:
-    """pymavlink framing with robust parsing and a bounded receive buffer."""
+    """pymavlink framing with robust parsing and a bounded receive buffer; with ``signing_key``
+    outgoing frames are signed and incoming ones must be (see :mod:`eso_offboard.link.signing`)."""
 
-    def __init__(self, source_system: int, source_component: int, sink: Callable[[bytes], None]) -> None:
+    def __init__(
+        self,
+        source_system: int,
+        source_component: int,
+        sink: Callable[[bytes], None],
+        signing_key: bytes | None = None,
+    ) -> None:
         self._sink = sink
-        self.mav = mavlink2.MAVLink(self, srcSystem=source_system, srcComponent=source_component)
+        self.mav = StrictMAVLink(self, srcSystem=source_system, srcComponent=source_component)
         self.mav.robust_parsing = True
+        if signing_key is not None:
+            enable_signing(self.mav, signing_key, sign_outgoing=True)
+        self.signed = signing_key is not None
         self.bad_frames = 0
         self.overflows = 0
+
+    @property
+    def signature_rejects(self) -> int:
+        """Frames dropped because they were unsigned or badly signed (0 without a key)."""
+        return int(self.mav.signing.reject_count)
 
     def write(self, data: bytes) -> None:  # pymavlink's "file"
         self._sink(bytes(data))
@@ -85,7 +125,11 @@ class Codec:
             msgs = ()
             mav.buf, mav.buf_index = bytearray(), 0
         for m in msgs:
-            if m.get_type() == "BAD_DATA":
+            # pymavlink hands out a frame with an unknown message id unchecked (no CRC, no
+            # signature): it is noise, not a message
+            if m.get_type() == "BAD_DATA" or isinstance(m, _UNKNOWN):
+                self.bad_frames += 1
+            elif self.signed and not m._signed and m.get_msgId() not in UNSIGNED_ALLOWED:
                 self.bad_frames += 1
             else:
                 out.append(m)
@@ -101,9 +145,12 @@ class Codec:
         """``(source system, LOCAL_POSITION_NED fields)`` if ``data`` is exactly one unsigned
         MAVLink 2 LOCAL_POSITION_NED frame with a valid CRC and no partial frame is buffered;
         else None (the datagram then goes through pymavlink's parser). The fast path of the
-        sample-to-setpoint latency (QUALITY.md S2); a test checks it against pymavlink."""
+        sample-to-setpoint latency (QUALITY.md S2); a test checks it against pymavlink. With
+        signing on it is never taken: every frame goes through the signature check."""
         n = len(data)
-        if n < 12 or data[0] != 0xFD or data[2] != 0 or data[7] != _LPN.id or data[8] or data[9]:
+        if self.signed or n < 12 or data[0] != 0xFD or data[2] != 0:
+            return None
+        if data[7] != _LPN.id or data[8] or data[9]:
             return None
         plen = data[1]
         if n != plen + 12 or plen > _LPN_PAYLOAD.size or self.mav.buf_len():
@@ -143,38 +190,83 @@ class Codec:
         self._sink(frame)
 
 
-class TlogWriter:
-    """A ``.tlog``: per frame an 8-byte big-endian timestamp (us since the epoch), then the frame."""
+def _discard(data: bytes) -> None:
+    """Receive-only parsers never send."""
 
-    def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self._f = open(path, "wb")  # noqa: SIM115 - closed by close()
+
+class TlogWriter(RecordFile):
+    """A ``.tlog``: per frame an 8-byte big-endian timestamp (us since the epoch), then the frame;
+    best-effort (:class:`~eso_offboard.records.RecordFile`)."""
 
     def write(self, data: bytes) -> None:
         # Wall time only labels the record (tlog convention); no timeout ever reads it.
-        self._f.write(struct.pack(">Q", int(time.time() * 1e6)) + data)
-
-    def close(self) -> None:
-        self._f.close()
+        super().write(struct.pack(">Q", int(time.time() * 1e6)) + data)
 
 
 @dataclass(slots=True)
 class LinkStats:
-    rx_msgs: int = 0
+    rx_msgs: int = 0  # decoded messages, all sources
     tx_msgs: int = 0
     setpoints_sent: int = 0
     setpoints_blocked: int = 0
-    foreign_msgs: int = 0
-    counts: dict[str, int] = field(default_factory=dict)
+    foreign_msgs: int = 0  # decoded messages not from the pinned vehicle (ignored)
+    foreign_setpoints: int = 0  # of which offboard setpoints for the vehicle (see ForeignSetpoint)
+    bad_frames: int = 0  # undecodable bytes, all sources
+    signature_rejects: int = 0  # unsigned or badly signed frames dropped (signing on)
+    sources_evicted: int = 0  # parsers dropped from the bounded table
+    counts: dict[str, int] = field(default_factory=dict)  # vehicle messages by type
+    foreign_by_source: dict[str, int] = field(default_factory=dict)  # bounded like the parsers
+
+
+@dataclass(slots=True)
+class ForeignSetpoint:
+    """Someone other than us sending offboard setpoints to the vehicle, as seen on our link."""
+
+    source: str  # transport source, e.g. "udp 127.0.0.1:14551"
+    system: int
+    component: int
+    msg_type: str
+    count: int
+    first_s: float
+    last_s: float
+
+    @property
+    def who(self) -> str:
+        return f"system {self.system} component {self.component} at {self.source} ({self.msg_type})"
+
+
+@dataclass(slots=True)
+class _Candidate:
+    source: Source
+    system: int
+    component: int
+    heartbeat: Any
+    first_s: float
+    last_s: float
+
+    def describe(self) -> str:
+        names = {mavlink2.MAV_AUTOPILOT_PX4: "PX4", mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot"}
+        ap = names.get(self.heartbeat.autopilot, f"autopilot {self.heartbeat.autopilot}")
+        return f"system {self.system} component {self.component} ({ap}) at {describe(self.source)}"
 
 
 class VehicleLink:
     """One autopilot over one transport, pymavlink backend.
 
     Callbacks (set by the runner, all called from the event loop with the arrival time
-    ``t_s`` of the monotonic clock): ``on_heartbeat(ModeSample, t_s)``,
-    ``on_position(PositionSample, t_s)``, ``on_attitude(AttitudeSample, t_s)``,
-    ``on_statustext(text, t_s)``.
+    ``t_s`` of the monotonic clock), for the pinned vehicle only: ``on_heartbeat(ModeSample,
+    t_s)``, ``on_position(PositionSample, t_s)``, ``on_attitude(AttitudeSample, t_s)``,
+    ``on_statustext(text, t_s)``, ``on_alive(t_s)`` for every message of any type; and
+    ``on_other_sender(who, t_s)`` when another system or component sends offboard setpoints to
+    the vehicle (:attr:`foreign_setpoint` holds the details of the latest one).
+
+    Identification: ``wait_vehicle`` returns once an autopilot has been heard and
+    ``identify_window_s`` has passed since without a second one (``sysid``: only that system
+    id counts). Two candidates: it returns False with :attr:`identify_error` naming both. The
+    winner is pinned: :attr:`vehicle_source`, :attr:`target_system`, :attr:`target_component`;
+    the transport then sends to it only. :attr:`last_rx_s` is the arrival time of the latest
+    message of any type from the pinned vehicle (liveness); the mode still comes from
+    heartbeats (:attr:`last_heartbeat_s`).
     """
 
     backend = "pymavlink"
@@ -186,31 +278,51 @@ class VehicleLink:
         source_system: int = 1,
         source_component: int = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER,
         clock: Callable[[], float] = time.monotonic,
-        guard: SetpointGuard | None = None,
+        guard: SetpointGuard,
         tlog_path: Path | None = None,
+        sysid: int | None = None,
+        identify_window_s: float = IDENTIFY_WINDOW_S,
+        signing_key: bytes | None = None,
     ) -> None:
         self.endpoint = parse_endpoint(endpoint) if isinstance(endpoint, str) else endpoint
         self.clock = clock
-        self.guard = guard or SetpointGuard()
+        self.guard = guard
         self.stats = LinkStats()
         self.transport: Transport | None = None
-        self.codec = Codec(source_system, source_component, self._send_bytes)
+        self.signing_key = signing_key
+        self.codec = Codec(source_system, source_component, self._send_bytes, signing_key)
+        self._parsers: OrderedDict[Source, Codec] = OrderedDict()
+        self._vehicle_codec: Codec = self.codec  # the pinned source's parser, once pinned
         self._tlog = TlogWriter(tlog_path) if tlog_path else None
+        self.sysid = sysid
+        self.identify_window_s = identify_window_s
+        self.identify_error: str | None = None
+        self.vehicle_source: Source | None = None
         self.target_system: int | None = None
         self.target_component = 1
         self.autopilot: int | None = None
         self.last_heartbeat: ModeSample | None = None
         self.last_heartbeat_s: float | None = None
+        self.last_rx_s: float | None = None
         self.last_time_boot_ms = 0
+        self.foreign_setpoint: ForeignSetpoint | None = None  # the latest one seen
+        self._foreign_setpoints: dict[tuple[Source, int, int], ForeignSetpoint] = {}
+        self._candidates: dict[tuple[Source, int, int], _Candidate] = {}
+        self._first_candidate_s: float | None = None
+        self._foreign_log_s: dict[Source, float] = {}
+        self._sent_times_ms: OrderedDict[int, None] = OrderedDict()  # our recent setpoint stamps
         self._t0 = clock()
         self._acks: dict[int, asyncio.Future[int]] = {}
         self._params: dict[str, asyncio.Future[float]] = {}
         self._identified = asyncio.Event()
+        self._heard = asyncio.Event()
         self._hb_task: asyncio.Task[None] | None = None
         self.on_heartbeat: Callable[[ModeSample, float], None] = lambda m, t: None
         self.on_position: Callable[[PositionSample, float], None] = lambda s, t: None
         self.on_attitude: Callable[[AttitudeSample, float], None] = lambda s, t: None
         self.on_statustext: Callable[[str, float], None] = lambda s, t: None
+        self.on_alive: Callable[[float], None] = lambda t: None
+        self.on_other_sender: Callable[[str, float], None] = lambda who, t: None
 
     # -- lifecycle -------------------------------------------------------------------------
     async def open(self) -> None:
@@ -226,62 +338,121 @@ class VehicleLink:
             self.transport.close()
         if self._tlog is not None:
             self._tlog.close()
-            self._tlog = None
+
+    @property
+    def local_url(self) -> str:
+        """The endpoint as opened (with the port actually bound for ``...:0``)."""
+        t, ep = self.transport, self.endpoint
+        if t is None or ep.scheme == "serial" or not getattr(t, "local_address", None):
+            return str(ep)
+        host, port = t.local_address[:2]
+        return f"{ep.scheme}://{host}:{port}" if ep.scheme.endswith("in") else f"{ep} (from {host}:{port})"
 
     async def wait_vehicle(self, timeout_s: float) -> bool:
-        try:
-            await asyncio.wait_for(self._identified.wait(), timeout_s)
-        except TimeoutError:
-            return False
-        return True
+        """True once the vehicle is pinned; False after ``timeout_s`` or when identification is
+        refused (:attr:`identify_error` says why)."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout_s
+        while not self._identified.is_set():
+            remaining = deadline - loop.time()
+            if remaining <= 0:
+                break
+            try:
+                await asyncio.wait_for(self._heard.wait(), remaining)
+            except TimeoutError:
+                break
+            assert self._first_candidate_s is not None
+            wait_s = self._first_candidate_s + self.identify_window_s - self.clock()
+            await asyncio.sleep(max(0.0, min(wait_s, deadline - loop.time())))
+            self._decide(self.clock())
+            if self.identify_error is not None:
+                log.error("%s", self.identify_error)
+                return False
+            if not self._identified.is_set():  # only other system ids so far: keep listening
+                self._heard.clear()
+        if not self._identified.is_set() and self.sysid is not None and self._candidates:
+            seen = "; ".join(c.describe() for c in self._candidates.values())
+            self.identify_error = f"no autopilot with system id {self.sysid} on {self.endpoint}; heard {seen}"
+        return self._identified.is_set()
+
+    def parser(self, source: Source) -> Codec:
+        """The parser for ``source`` (created on first use; the table is bounded)."""
+        codec = self._parsers.get(source)
+        if codec is not None:
+            self._parsers.move_to_end(source)
+            return codec
+        if len(self._parsers) >= MAX_SOURCES:
+            for old in self._parsers:
+                if old != self.vehicle_source:
+                    del self._parsers[old]
+                    self.stats.sources_evicted += 1
+                    break
+        codec = Codec(0, 0, _discard, self.signing_key)
+        self._parsers[source] = codec
+        return codec
 
     # -- receive ---------------------------------------------------------------------------
-    def _on_bytes(self, data: bytes) -> None:
+    def _on_bytes(self, data: bytes, source: Source = ("udp", "?", 0)) -> None:
         t_s = self.clock()
-        fast = self.codec.position_frame(data)
-        if fast is not None:
-            self.stats.rx_msgs += 1
-            if self._tlog is not None:
-                self._tlog.write(data)
-            src, (t_ms, x, y, z, vx, vy, vz) = fast
-            if self.target_system is None:
-                return  # identified by HEARTBEAT only
-            if src != self.target_system:
-                self.stats.foreign_msgs += 1
+        pinned = source == self.vehicle_source
+        if pinned:
+            codec = self._vehicle_codec
+            fast = codec.position_frame(data)
+            if fast is not None:
+                self.stats.rx_msgs += 1
+                if self._tlog is not None:
+                    self._tlog.write(data)
+                src, (t_ms, x, y, z, vx, vy, vz) = fast
+                if src != self.target_system or data[6] != self.target_component:
+                    self.stats.foreign_msgs += 1
+                    self._count_foreign(source, t_s, "LOCAL_POSITION_NED")
+                    return
+                self.last_rx_s = t_s
+                counts = self.stats.counts
+                counts["LOCAL_POSITION_NED"] = counts.get("LOCAL_POSITION_NED", 0) + 1
+                self.on_alive(t_s)
+                self._position(PositionSample(t_ms, (x, y, z), (vx, vy, vz)), t_s)
                 return
-            counts = self.stats.counts
-            counts["LOCAL_POSITION_NED"] = counts.get("LOCAL_POSITION_NED", 0) + 1
-            self._position(PositionSample(t_ms, (x, y, z), (vx, vy, vz)), t_s)
-            return
-        for msg in self.codec.feed(data):
+        else:
+            codec = self.parser(source)
+        bad, rejects = codec.bad_frames, codec.signature_rejects
+        msgs = codec.feed(data)
+        self.stats.bad_frames += codec.bad_frames - bad
+        self.stats.signature_rejects += codec.signature_rejects - rejects
+        if pinned and codec.signed:
+            # Sign on from the vehicle's latest good timestamp if it is ahead of ours (a companion
+            # computer without a set clock): a receiver rejects a new stream more than a minute
+            # behind its own, as the C library's shared signing state avoids.
+            ours, theirs = self.codec.mav.signing, codec.mav.signing
+            if theirs.timestamp > ours.timestamp:
+                ours.timestamp = theirs.timestamp
+        for msg in msgs:
             self.stats.rx_msgs += 1
-            if self._tlog is not None:
+            if pinned and self._tlog is not None:
                 self._tlog.write(msg.get_msgbuf())
-            self._dispatch(msg, t_s)
+            self._dispatch(msg, t_s, source)
 
-    def _dispatch(self, msg: Any, t_s: float) -> None:
-        mtype = msg.get_type()
-        src = msg.get_srcSystem()
-        if self.target_system is None:
-            if mtype == "HEARTBEAT" and msg.get_srcComponent() == 1 and msg.autopilot != 8 and msg.type != 6:
-                self.target_system = src
-                self.autopilot = msg.autopilot
-                log.info("vehicle: system %d autopilot %d type %d", src, msg.autopilot, msg.type)
-                self._identified.set()
-            else:
-                return
-        if src != self.target_system:
-            self.stats.foreign_msgs += 1
+    def _dispatch(self, msg: Any, t_s: float, source: Source = ("udp", "?", 0)) -> None:
+        if self.vehicle_source is None:
+            self._identify(msg, t_s, source)
             return
+        if (
+            source != self.vehicle_source
+            or msg.get_srcSystem() != self.target_system
+            or msg.get_srcComponent() != self.target_component
+        ):
+            self._foreign(msg, t_s, source)
+            return
+        self.last_rx_s = t_s
+        mtype = msg.get_type()
         self.stats.counts[mtype] = self.stats.counts.get(mtype, 0) + 1
+        self.on_alive(t_s)
         if mtype == "LOCAL_POSITION_NED":
             pos, vel = (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz)
             self._position(PositionSample(msg.time_boot_ms, pos, vel), t_s)
         elif mtype == "ATTITUDE_QUATERNION":
             self.on_attitude(AttitudeSample(msg.time_boot_ms, (msg.q1, msg.q2, msg.q3, msg.q4)), t_s)
         elif mtype == "HEARTBEAT":
-            if msg.get_srcComponent() != self.target_component:
-                return
             mode = ModeSample(
                 self.last_time_boot_ms, msg.autopilot, msg.base_mode, msg.custom_mode, msg.system_status
             )
@@ -298,6 +469,117 @@ class VehicleLink:
                 fut.set_result(self._param_value(msg))
         elif mtype == "STATUSTEXT":
             self.on_statustext(str(msg.text), t_s)
+
+    # -- identification --------------------------------------------------------------------
+    @staticmethod
+    def _is_autopilot(msg: Any) -> bool:
+        return (
+            msg.get_type() == "HEARTBEAT"
+            and msg.get_srcComponent() == 1
+            and msg.autopilot != MAV_AUTOPILOT_INVALID
+            and msg.type != MAV_TYPE_GCS
+        )
+
+    def _identify(self, msg: Any, t_s: float, source: Source) -> None:
+        if not self._is_autopilot(msg):
+            return
+        key = (source, msg.get_srcSystem(), msg.get_srcComponent())
+        cand = self._candidates.get(key)
+        if cand is None:
+            if len(self._candidates) >= MAX_CANDIDATES:
+                return
+            cand = self._candidates[key] = _Candidate(source, key[1], key[2], msg, t_s, t_s)
+            log.info("heard an autopilot: %s", cand.describe())
+        cand.heartbeat, cand.last_s = msg, t_s
+        if self.sysid is not None and key[1] != self.sysid:
+            return
+        if self._first_candidate_s is None:
+            self._first_candidate_s = t_s
+        self._heard.set()
+        if t_s - self._first_candidate_s >= self.identify_window_s:
+            self._decide(t_s)
+
+    def _decide(self, t_s: float) -> None:
+        """Pin the vehicle if exactly one autopilot (with ``sysid``, if given) was heard."""
+        if self.vehicle_source is not None or self.identify_error is not None:
+            return
+        matches = [c for c in self._candidates.values() if self.sysid is None or c.system == self.sysid]
+        if not matches:
+            return
+        if len(matches) > 1:
+            names = " and ".join(c.describe() for c in matches)
+            fix = (
+                f"both claim system {self.sysid}: check the network"
+                if self.sysid is not None
+                else "pick one with --sysid N"
+            )
+            self.identify_error = f"two autopilots on {self.endpoint}: {names}; {fix}"
+            return
+        (c,) = matches
+        hb = c.heartbeat
+        self.vehicle_source, self.target_system, self.target_component = c.source, c.system, c.component
+        self._vehicle_codec = self.parser(c.source)
+        self.autopilot = hb.autopilot
+        self.last_rx_s = self.last_heartbeat_s = c.last_s
+        self.last_heartbeat = ModeSample(0, hb.autopilot, hb.base_mode, hb.custom_mode, hb.system_status)
+        if self.transport is not None:
+            self.transport.pin(c.source)
+        others = [o.describe() for o in self._candidates.values() if o is not c]
+        log.info(
+            "vehicle: %s, type %d%s",
+            c.describe(),
+            hb.type,
+            f" (ignoring {', '.join(others)})" if others else "",
+        )
+        self._identified.set()
+
+    # -- everything that is not the vehicle -------------------------------------------------
+    def _foreign(self, msg: Any, t_s: float, source: Source) -> None:
+        self.stats.foreign_msgs += 1
+        mtype = msg.get_type()
+        self._count_foreign(source, t_s, mtype)
+        if mtype not in OFFBOARD_SETPOINTS:
+            return
+        system, component = msg.get_srcSystem(), msg.get_srcComponent()
+        if getattr(msg, "target_system", -1) not in (0, self.target_system):
+            return
+        mine = self.codec.mav
+        if (system, component) == (mine.srcSystem, mine.srcComponent) and (
+            getattr(msg, "time_boot_ms", -1) in self._sent_times_ms
+        ):
+            return  # our own setpoint echoed back by a router
+        key = (source, system, component)
+        fs = self._foreign_setpoints.get(key)
+        if fs is None:
+            if len(self._foreign_setpoints) >= MAX_SOURCES:
+                self._foreign_setpoints.pop(next(iter(self._foreign_setpoints)))
+            fs = self._foreign_setpoints[key] = ForeignSetpoint(
+                describe(source), system, component, mtype, 0, t_s, t_s
+            )
+            log.warning("another sender of offboard setpoints to the vehicle: %s", fs.who)
+        fs.count += 1
+        fs.last_s, fs.msg_type = t_s, mtype
+        self.foreign_setpoint = fs
+        self.stats.foreign_setpoints += 1
+        self.on_other_sender(fs.who, t_s)
+
+    def _count_foreign(self, source: Source, t_s: float, mtype: str) -> None:
+        name = describe(source)
+        by = self.stats.foreign_by_source
+        if name not in by and len(by) >= MAX_SOURCES:
+            by.pop(next(iter(by)))
+        by[name] = by.get(name, 0) + 1
+        last = self._foreign_log_s.get(source)
+        if last is None or t_s - last >= FOREIGN_LOG_INTERVAL_S:
+            if len(self._foreign_log_s) >= MAX_SOURCES:
+                self._foreign_log_s.pop(next(iter(self._foreign_log_s)))
+            self._foreign_log_s[source] = t_s
+            log.warning(
+                "ignoring traffic that is not the vehicle's: %s from %s (%d so far from there)",
+                mtype,
+                name,
+                by[name],
+            )
 
     def _position(self, sample: PositionSample, t_s: float) -> None:
         self.last_time_boot_ms = sample.time_boot_ms
@@ -327,6 +609,16 @@ class VehicleLink:
         """Our own boot time for outgoing messages (monotonic, from link creation)."""
         return int((self.clock() - self._t0) * 1000) & 0xFFFFFFFF
 
+    def _stamp_setpoint(self) -> int:
+        """``time_boot_ms`` for an outgoing setpoint, remembered (bounded) so that our own
+        setpoint echoed back by a router is not taken for another sender's."""
+        t_ms = self.time_boot_ms()
+        sent = self._sent_times_ms
+        sent[t_ms] = None
+        if len(sent) > 256:
+            sent.popitem(last=False)
+        return t_ms
+
     async def _heartbeat_loop(self) -> None:
         mav = self.codec.mav
         while True:
@@ -349,8 +641,9 @@ class VehicleLink:
             return False
         q, thr = checked
         self.stats.tx_msgs += 1
+        t_ms = self._stamp_setpoint()
         self.codec.send_attitude_target(
-            self.time_boot_ms(), (self.target_system, self.target_component), ATTITUDE_TYPE_MASK, q, thr
+            t_ms, (self.target_system, self.target_component), ATTITUDE_TYPE_MASK, q, thr
         )
         self.stats.setpoints_sent += 1
         return True
@@ -367,7 +660,7 @@ class VehicleLink:
         mask = 0b0000_1000_0000_0000  # ignore yaw rate only (bit 11)
         self._send(
             self.codec.mav.set_position_target_local_ned_encode(
-                self.time_boot_ms(),
+                self._stamp_setpoint(),
                 self.target_system,
                 self.target_component,
                 mavlink2.MAV_FRAME_LOCAL_NED,
@@ -388,6 +681,10 @@ class VehicleLink:
         if math.isfinite(value):
             msg = self.codec.mav.named_value_float_encode(self.time_boot_ms(), name.encode()[:10], value)
             self._send(msg)
+
+    def send_statustext(self, text: str, severity: int = 6) -> None:
+        """STATUSTEXT (severity: MAV_SEVERITY, 6 = INFO); at most 50 characters."""
+        self._send(self.codec.mav.statustext_encode(severity, text.encode()[:50]))
 
     def send_command(self, command: int, params: tuple[float, ...]) -> None:
         p = (*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[:7]
@@ -436,26 +733,26 @@ class VehicleLink:
                 pending.pop(key, None)
         return None
 
-    async def set_message_interval(self, msg_id: int, rate_hz: float) -> int | None:
-        return await self.command(CMD_SET_MESSAGE_INTERVAL, (float(msg_id), 1e6 / rate_hz))
+    async def set_message_interval(self, msg_id: int, rate_hz: float) -> CommandResult:
+        result = await self.command(CMD_SET_MESSAGE_INTERVAL, (float(msg_id), 1e6 / rate_hz))
+        return CommandResult.from_mav_result(result)
 
-    # -- autopilot actions (``adapter``: an :mod:`eso_offboard.runner.adapters` adapter) -----
-    async def engage(self, adapter: Any) -> bool | None:
-        """Request OFFBOARD / GUIDED: True accepted, False refused, None no answer."""
-        cmd, params = adapter.engage_command()
-        result = await self.command(cmd, params, timeout_s=1.0, retries=2)
-        return None if result is None else result == MAV_RESULT_ACCEPTED
+    # -- autopilot actions (the sequences come from the autopilot module) ---------------------
+    async def engage(self, autopilot: Autopilot) -> CommandResult:
+        """Request OFFBOARD / GUIDED."""
+        cmd, params = autopilot.engage_command()
+        return CommandResult.from_mav_result(await self.command(cmd, params, timeout_s=1.0, retries=2))
 
-    async def handback(self, adapter: Any, kind: str) -> bool:
+    async def handback(self, autopilot: Autopilot, kind: str) -> CommandResult:
         """Request hold / land once (re-sent only without an answer, within ~0.6 s)."""
-        cmd, params = adapter.handback_command(kind)
-        return await self.command(cmd, params, timeout_s=0.3, retries=2) == MAV_RESULT_ACCEPTED
+        cmd, params = autopilot.handback_command(kind)
+        return CommandResult.from_mav_result(await self.command(cmd, params, timeout_s=0.3, retries=2))
 
-    async def takeoff(self, adapter: Any, altitude_m: float) -> str | None:
-        """Arm and take off; None on success, else what failed."""
-        for cmd, params in adapter.takeoff_commands(altitude_m):
-            result = await self.command(cmd, params, timeout_s=1.0, retries=3)
-            if result != MAV_RESULT_ACCEPTED:
-                return f"command {cmd} result {result}"
+    async def takeoff(self, autopilot: Autopilot, altitude_m: float) -> tuple[CommandResult, str]:
+        """Arm and take off: the first result that is not ACCEPTED and its command."""
+        for cmd, params in autopilot.takeoff_commands(altitude_m):
+            result = CommandResult.from_mav_result(await self.command(cmd, params, timeout_s=1.0, retries=3))
+            if not result.accepted:
+                return result, f"command {cmd}: {result.name}"
             await asyncio.sleep(0.2)
-        return None
+        return CommandResult.ACCEPTED, ""

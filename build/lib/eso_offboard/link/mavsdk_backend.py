@@ -30,6 +30,23 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from eso_offboard.autopilot import Autopilot, CommandResult
+from eso_offboard.autopilot.px4 import (
+    AUTO_LAND,
+    AUTO_LOITER,
+    AUTO_MISSION,
+    AUTO_RTL,
+    AUTO_TAKEOFF,
+    MAIN_ACRO,
+    MAIN_ALTCTL,
+    MAIN_AUTO,
+    MAIN_MANUAL,
+    MAIN_OFFBOARD,
+    MAIN_POSCTL,
+    MAIN_STABILIZED,
+    MAV_AUTOPILOT_PX4,
+    custom_mode,
+)
 from eso_offboard.core.attitude import euler_from_quat
 from eso_offboard.core.vec3 import Quat, Vec3
 from eso_offboard.link.guard import SetpointGuard
@@ -37,20 +54,20 @@ from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample
 
 log = logging.getLogger(__name__)
 
-# MAVSDK FlightMode -> PX4 HEARTBEAT custom_mode ((main << 16) | (sub << 24)), DESIGN.md section 3
+# MAVSDK FlightMode -> PX4 HEARTBEAT custom_mode
 _PX4_CUSTOM = {
-    "READY": 4 << 16 | 3 << 24,
-    "TAKEOFF": 4 << 16 | 2 << 24,
-    "HOLD": 4 << 16 | 3 << 24,
-    "MISSION": 4 << 16 | 4 << 24,
-    "RETURN_TO_LAUNCH": 4 << 16 | 5 << 24,
-    "LAND": 4 << 16 | 6 << 24,
-    "OFFBOARD": 6 << 16,
-    "MANUAL": 1 << 16,
-    "ALTCTL": 2 << 16,
-    "POSCTL": 3 << 16,
-    "ACRO": 5 << 16,
-    "STABILIZED": 7 << 16,
+    "READY": custom_mode(MAIN_AUTO, AUTO_LOITER),
+    "TAKEOFF": custom_mode(MAIN_AUTO, AUTO_TAKEOFF),
+    "HOLD": custom_mode(MAIN_AUTO, AUTO_LOITER),
+    "MISSION": custom_mode(MAIN_AUTO, AUTO_MISSION),
+    "RETURN_TO_LAUNCH": custom_mode(MAIN_AUTO, AUTO_RTL),
+    "LAND": custom_mode(MAIN_AUTO, AUTO_LAND),
+    "OFFBOARD": custom_mode(MAIN_OFFBOARD),
+    "MANUAL": custom_mode(MAIN_MANUAL),
+    "ALTCTL": custom_mode(MAIN_ALTCTL),
+    "POSCTL": custom_mode(MAIN_POSCTL),
+    "ACRO": custom_mode(MAIN_ACRO),
+    "STABILIZED": custom_mode(MAIN_STABILIZED),
 }
 
 
@@ -68,12 +85,12 @@ class MavsdkLink:
         url: str,
         *,
         clock: Callable[[], float] = time.monotonic,
-        guard: SetpointGuard | None = None,
+        guard: SetpointGuard,
         tlog_path: Any = None,
     ) -> None:
         self.endpoint = url
         self.clock = clock
-        self.guard = guard or SetpointGuard()
+        self.guard = guard
         self.autopilot: int | None = None
         self.last_heartbeat: ModeSample | None = None
         self.last_heartbeat_s: float | None = None
@@ -90,6 +107,8 @@ class MavsdkLink:
         self.on_position: Callable[[PositionSample, float], None] = lambda s, t: None
         self.on_attitude: Callable[[AttitudeSample, float], None] = lambda s, t: None
         self.on_statustext: Callable[[str, float], None] = lambda s, t: None
+        self.on_alive: Callable[[float], None] = lambda t: None
+        self.on_other_sender: Callable[[str, float], None] = lambda who, t: None
 
     def _ms(self) -> int:
         return int((self.clock() - self._t0) * 1000)
@@ -101,6 +120,10 @@ class MavsdkLink:
 
         self._drone = Mavsdk(Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER))
         await self._drone.add_any_connection(self.endpoint)
+
+    @property
+    def local_url(self) -> str:
+        return str(self.endpoint)
 
     async def wait_vehicle(self, timeout_s: float) -> bool:
         from mavsdk.asyncio import Autopilot
@@ -116,7 +139,7 @@ class MavsdkLink:
         if kind != Autopilot.PX4:
             log.error("the mavsdk backend flies PX4 only (vehicle reports %s); use --backend pymavlink", kind)
             return False
-        self.autopilot = 12
+        self.autopilot = MAV_AUTOPILOT_PX4
         self._system = system
         self.action, self.offboard = ActionAsync(system), OffboardAsync(system)
         self.telemetry, self.param = TelemetryAsync(system), ParamAsync(system)
@@ -172,7 +195,7 @@ class MavsdkLink:
         while True:
             if self._connected:
                 custom = _PX4_CUSTOM.get(self._flight_mode, 0)
-                mode = ModeSample(self._ms(), 12, 1 | (128 if self._armed else 0), custom, 4)
+                mode = ModeSample(self._ms(), MAV_AUTOPILOT_PX4, 1 | (128 if self._armed else 0), custom, 4)
                 self.last_heartbeat, self.last_heartbeat_s = mode, self.clock()
                 self.on_heartbeat(mode, self.last_heartbeat_s)
             await asyncio.sleep(0.25)
@@ -214,6 +237,9 @@ class MavsdkLink:
     def send_named_float(self, name: str, value: float) -> None:
         """Not available through MAVSDK (see the module docstring)."""
 
+    def send_statustext(self, text: str, severity: int = 6) -> None:
+        """Not available through MAVSDK (see the module docstring)."""
+
     # -- parameters, rates, actions ---------------------------------------------------------
     async def read_param(self, name: str, timeout_s: float = 1.0, retries: int = 3) -> float | None:
         for getter in (self.param.get_param_float, self.param.get_param_int):
@@ -223,44 +249,46 @@ class MavsdkLink:
                 log.debug("param %s via %s: %s", name, getter.__name__, exc)
         return None
 
-    async def set_message_interval(self, msg_id: int, rate_hz: float) -> int | None:
+    async def set_message_interval(self, msg_id: int, rate_hz: float) -> CommandResult:
         setter = {
             32: self.telemetry.set_rate_position_velocity_ned,
             31: self.telemetry.set_rate_attitude_quaternion,
         }.get(msg_id)
         if setter is None:
-            return None
+            return CommandResult.UNSUPPORTED
         try:
             await setter(rate_hz)
         except Exception as exc:
             log.warning("set rate of message %d: %s", msg_id, exc)
-            return None
-        return 0
+            return CommandResult.FAILED
+        return CommandResult.ACCEPTED
 
-    async def engage(self, adapter: Any) -> bool | None:
+    async def engage(self, autopilot: Autopilot) -> CommandResult:
         try:
             await self.offboard.start()
         except Exception as exc:
             log.error("offboard start refused: %s", exc)
-            return False
+            return CommandResult.DENIED
         # start() returns once the vehicle accepted; the telemetry flight mode catches up later
         # and must not read as "the pilot left OFFBOARD" meanwhile
         self._flight_mode = "OFFBOARD"
-        return True
+        return CommandResult.ACCEPTED
 
-    async def handback(self, adapter: Any, kind: str) -> bool:
+    async def handback(self, autopilot: Autopilot, kind: str) -> CommandResult:
         try:
             await asyncio.wait_for(self.action.hold() if kind == "hold" else self.action.land(), 0.7)
+        except TimeoutError:
+            return CommandResult.NO_ANSWER
         except Exception as exc:
             log.error("hand-back (%s) failed: %s", kind, exc)
-            return False
-        return True
+            return CommandResult.FAILED
+        return CommandResult.ACCEPTED
 
-    async def takeoff(self, adapter: Any, altitude_m: float) -> str | None:
+    async def takeoff(self, autopilot: Autopilot, altitude_m: float) -> tuple[CommandResult, str]:
         try:
             await self.action.set_takeoff_altitude(altitude_m)
             await self.action.arm()
             await self.action.takeoff()
         except Exception as exc:
-            return f"{type(exc).__name__}: {exc}"
-        return None
+            return CommandResult.FAILED, f"{type(exc).__name__}: {exc}"
+        return CommandResult.ACCEPTED, ""

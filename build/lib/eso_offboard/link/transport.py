@@ -1,11 +1,22 @@
 """Byte transports on asyncio for the endpoints of :mod:`eso_offboard.link.endpoint`.
 
-Every transport delivers received bytes to ``on_bytes(data)`` from the event loop (no thread,
-no blocking call) and sends with :meth:`Transport.send`, which never blocks either: UDP and TCP
-go through asyncio's buffers, serial writes are non-blocking with a bounded backlog (bytes beyond
-it are dropped and counted, a setpoint that cannot go out now is worthless later anyway).
+Every transport delivers received bytes to ``on_bytes(data, source)`` from the event loop (no
+thread, no blocking call) and sends with :meth:`Transport.send`, which never blocks either: UDP
+and TCP go through asyncio's buffers, serial writes are non-blocking with a bounded backlog (bytes
+beyond it are dropped and counted, a setpoint that cannot go out now is worthless later anyway).
 
-``udpin`` replies to the sender of the latest datagram, as PX4 and MAVSDK do.
+``source`` names where the bytes came from (:data:`Source`: a UDP address and port, one TCP
+connection, the serial device), so the link can parse each source separately and keep the
+vehicle's apart. Once the link has identified the vehicle it calls :meth:`Transport.pin` with the
+vehicle's source, and from then on everything we send goes there only:
+
+- ``udpin``: until pinned, replies go to the sender of the latest datagram (as PX4 and MAVSDK
+  do), so our heartbeat reaches a vehicle that waits for one; once pinned, to the vehicle's
+  address and port only, whoever else sends.
+- ``udpout``: always to the configured address.
+- ``tcpin``: every client is accepted (up to :data:`MAX_TCP_CLIENTS`) and read separately; sends
+  go to the pinned connection, before that to the first client still connected. A later client
+  never replaces an earlier one.
 """
 
 from __future__ import annotations
@@ -19,8 +30,16 @@ from eso_offboard.link.endpoint import Endpoint
 
 log = logging.getLogger(__name__)
 
-OnBytes = Callable[[bytes], None]
+Source = tuple[str, str, int]  # ("udp", host, port) | ("tcp", host, port) | ("serial", device, 0)
+OnBytes = Callable[[bytes, Source], None]
 MAX_WRITE_BACKLOG_BYTES = 16_384
+MAX_TCP_CLIENTS = 8  # connections beyond this are closed at once (and counted)
+
+
+def describe(source: Source) -> str:
+    """``udp 127.0.0.1:14550``, ``tcp 10.0.0.2:5760``, ``serial /dev/ttyAMA0``."""
+    kind, where, port = source
+    return f"{kind} {where}" if kind == "serial" else f"{kind} {where}:{port}"
 
 
 class Transport:
@@ -32,6 +51,11 @@ class Transport:
         self.bytes_out = 0
         self.dropped_out = 0
         self.local_address: tuple[str, int] | None = None
+        self.pinned: Source | None = None
+
+    def pin(self, source: Source) -> None:
+        """From now on send to ``source`` only (the identified vehicle)."""
+        self.pinned = source
 
     def send(self, data: bytes) -> None:  # pragma: no cover - interface
         raise NotImplementedError
@@ -39,10 +63,10 @@ class Transport:
     def close(self) -> None:  # pragma: no cover - interface
         raise NotImplementedError
 
-    def _deliver(self, data: bytes) -> None:
+    def _deliver(self, data: bytes, source: Source) -> None:
         self.bytes_in += len(data)
         try:
-            self.on_bytes(data)
+            self.on_bytes(data, source)
         except Exception:  # a bug in a consumer must not kill the transport
             log.exception("receive handler failed")
 
@@ -52,9 +76,10 @@ class _UdpProtocol(asyncio.DatagramProtocol):
         self.owner = owner
 
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
-        if self.owner.learn_peer:
-            self.owner.peer = addr
-        self.owner._deliver(data)
+        owner = self.owner
+        if owner.learn_peer and owner.pinned is None:
+            owner.peer = addr[:2]
+        owner._deliver(data, ("udp", addr[0], addr[1]))
 
     def error_received(self, exc: Exception) -> None:
         log.debug("udp error: %s", exc)
@@ -66,6 +91,11 @@ class UdpTransport(Transport):
         self.peer = peer
         self.learn_peer = learn_peer
         self._t: asyncio.DatagramTransport | None = None
+
+    def pin(self, source: Source) -> None:
+        super().pin(source)
+        if self.learn_peer:
+            self.peer = (source[1], source[2])
 
     def send(self, data: bytes) -> None:
         if self._t is None or self.peer is None or self._t.is_closing():
@@ -80,37 +110,68 @@ class UdpTransport(Transport):
 
 
 class _TcpProtocol(asyncio.Protocol):
+    """One TCP connection; its bytes are delivered with its own :data:`Source`."""
+
     def __init__(self, owner: TcpTransport) -> None:
         self.owner = owner
+        self.t: asyncio.Transport | None = None
+        self.source: Source = ("tcp", "?", 0)
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        if self.owner._t is not None:
-            self.owner._t.close()  # one client at a time: the newest wins
-        self.owner._t = transport  # type: ignore[assignment]
+        self.t = transport  # type: ignore[assignment]
+        peer = transport.get_extra_info("peername") or ("?", 0)
+        self.source = ("tcp", str(peer[0]), int(peer[1]))
+        owner = self.owner
+        if len(owner.clients) >= MAX_TCP_CLIENTS:
+            owner.refused_clients += 1
+            log.warning("tcp: refusing %s, already %d clients", describe(self.source), len(owner.clients))
+            transport.close()
+            return
+        if owner.clients:
+            log.warning(
+                "tcp: another client %s (the first, %s, keeps the link)",
+                describe(self.source),
+                describe(owner.clients[0].source),
+            )
+        owner.clients.append(self)
 
     def data_received(self, data: bytes) -> None:
-        self.owner._deliver(data)
+        self.owner._deliver(data, self.source)
 
     def connection_lost(self, exc: Exception | None) -> None:
-        log.info("tcp connection lost: %s", exc)
+        owner = self.owner
+        if self in owner.clients:
+            owner.clients.remove(self)
+        level = logging.ERROR if self.source == owner.pinned else logging.INFO
+        log.log(level, "tcp connection %s lost: %s", describe(self.source), exc)
 
 
 class TcpTransport(Transport):
     def __init__(self, on_bytes: OnBytes) -> None:
         super().__init__(on_bytes)
-        self._t: asyncio.Transport | None = None
+        self.clients: list[_TcpProtocol] = []  # in connection order
+        self.refused_clients = 0
         self._server: asyncio.base_events.Server | None = None
 
+    def _target(self) -> asyncio.Transport | None:
+        """The pinned connection, or before pinning the first one still open."""
+        for c in self.clients:
+            if self.pinned is None or c.source == self.pinned:
+                return c.t
+        return None
+
     def send(self, data: bytes) -> None:
-        if self._t is None or self._t.is_closing():
+        t = self._target()
+        if t is None or t.is_closing():
             self.dropped_out += len(data)
             return
-        self._t.write(data)
+        t.write(data)
         self.bytes_out += len(data)
 
     def close(self) -> None:
-        if self._t is not None:
-            self._t.close()
+        for c in list(self.clients):
+            if c.t is not None:
+                c.t.close()
         if self._server is not None:
             self._server.close()
 
@@ -120,6 +181,7 @@ class SerialTransport(Transport):
 
     def __init__(self, on_bytes: OnBytes, device: str, baud: int) -> None:
         super().__init__(on_bytes)
+        self.device = device
         import termios
         import tty
 
@@ -141,7 +203,7 @@ class SerialTransport(Transport):
         except BlockingIOError:
             return
         if data:
-            self._deliver(data)
+            self._deliver(data, ("serial", self.device, 0))
 
     def _writable(self) -> None:
         try:
@@ -180,7 +242,9 @@ async def open_transport(endpoint: Endpoint, on_bytes: OnBytes) -> Transport:
     if endpoint.scheme in ("udpin", "udpout"):
         inbound = endpoint.scheme == "udpin"
         udp = UdpTransport(on_bytes, None if inbound else (endpoint.host, endpoint.port), learn_peer=inbound)
-        local = (endpoint.host, endpoint.port) if inbound else ("0.0.0.0", 0)
+        # udpout to a loopback peer listens on loopback only: nobody else can reach our port
+        any_host = "127.0.0.1" if endpoint.loopback else "0.0.0.0"
+        local = (endpoint.host, endpoint.port) if inbound else (any_host, 0)
         t, _ = await loop.create_datagram_endpoint(lambda: _UdpProtocol(udp), local_addr=local)
         udp._t = t
         udp.local_address = t.get_extra_info("sockname")[:2]

@@ -109,5 +109,5 @@ def replay_files(
                 summaries.append(summary)
                 bar.update(1)
             bar.close()
-    write_summary(summaries, asdict(cfg.replay), out_dir / "summary.json")
+    write_summary(summaries, {**asdict(cfg.replay), "gate": asdict(cfg.gate)}, out_dir / "summary.json")
     return summaries

@@ -16,10 +16,9 @@ THRUST_ASSUMPTIONS = ("level_along_attitude", "hover_along_attitude", "minus_z")
 class ReplayConfig:
     """Replay settings.
 
-    - ``gap_reset_s``: a position gap longer than this restarts the observer (and the statistics
-      skip the next ``warmup_s``); ``reboot_back_s``: ``time_boot_ms`` going back by more than
-      this is a reboot (less: an out-of-order sample, rejected); a sample stamped more than
-      ``max_time_jump_s`` ahead of the latest time is a damaged stamp and dropped (counted).
+    - Restarts and plausibility come from the ``gate`` section, as in flight; a sample stamped
+      more than ``max_time_jump_s`` ahead of the latest time is a damaged stamp and dropped
+      (counted).
     - ``thrust_assumption``: the applied force where the log has no thrust (or it is older than
       ``thrust_timeout_s``): ``level_along_attitude`` (thrust along the measured attitude whose
       vertical part balances gravity, ``M g / cos(tilt)``, tilt capped at 60 deg),
@@ -34,8 +33,6 @@ class ReplayConfig:
       ``trajectory``, anchored where each observer segment starts (CLI ``--reference``).
     """
 
-    gap_reset_s: float = bounded(1.0, gt=0.0, doc="position gap that restarts the observer (s)")
-    reboot_back_s: float = bounded(2.0, gt=0.0, doc="time going back by more than this is a reboot (s)")
     max_time_jump_s: float = bounded(86_400.0, gt=0.0, doc="a sample this far ahead is dropped (s)")
     thrust_assumption: str = bounded("level_along_attitude", choices=THRUST_ASSUMPTIONS)
     thrust_timeout_s: float = bounded(1.0, gt=0.0, doc="older thrust samples count as missing (s)")
@@ -43,6 +40,3 @@ class ReplayConfig:
     hover_thrust_from_log: bool = True
     warmup_s: float = bounded(2.0, ge=0.0, doc="observer transient left out of the statistics (s)")
     reference: bool = False
-    max_abs_pos_m: float = bounded(10_000.0, gt=0.0, doc="plausibility bound on |position| (m)")
-    max_abs_vel_m_s: float = bounded(100.0, gt=0.0, doc="plausibility bound on |velocity| (m/s)")
-    max_accel_m_s2: float = bounded(50.0, gt=0.0, doc="bounds the position jump between samples")

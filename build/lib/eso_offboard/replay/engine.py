@@ -11,7 +11,7 @@ thrust), held from each attitude/thrust sample to the next and averaged over the
 observer integrates (eq. 8 takes one ``tau/M`` per update). Where the log has no thrust (or it is
 stale) the configured assumption is used and accounted for (``input_time_s`` in the summary).
 
-Restarts: the first accepted sample, a gap longer than ``replay.gap_reset_s`` and a reboot
+Restarts: the first accepted sample, a gap longer than ``gate.gap_reset_s`` and a reboot
 (``time_boot_ms`` going back) re-initialise the observer from the measurement; the disturbance
 statistics skip ``replay.warmup_s`` after each restart.
 """
@@ -46,7 +46,6 @@ from eso_offboard.replay.readers.base import LogData, LogInfo
 from eso_offboard.replay.stats import disturbance_stats
 from eso_offboard.samples import (
     AttitudeSample,
-    GateLimits,
     ModeSample,
     PositionSample,
     SampleGate,
@@ -248,22 +247,14 @@ def replay(data: LogData, cfg: Config, progress: Callable[[int], None] | None = 
     limits = build_limits(cfg, model) if r.reference else None
     trajectory = build_trajectory(cfg) if r.reference else None
     seg_traj = None
-    gate = SampleGate(
-        GateLimits(
-            max_abs_pos_m=r.max_abs_pos_m,
-            max_abs_vel_m_s=r.max_abs_vel_m_s,
-            max_accel_m_s2=r.max_accel_m_s2,
-            gap_reset_s=r.gap_reset_s,
-            reboot_back_s=r.reboot_back_s,
-        )
-    )
+    gate = SampleGate(cfg.gate)
     inp = _Input(model, cfg)
     mass = cfg.vehicle.mass_kg
     names = BASE_COLUMNS + (REFERENCE_COLUMNS if r.reference else [])
     cols: dict[str, list[Any]] = {n: [] for n in names}
     col = [cols[n] for n in names]
     mode: ModeSample | None = None
-    clock = BootClock(round(r.reboot_back_s * 1000.0), round(r.max_time_jump_s * 1000.0))
+    clock = BootClock(round(cfg.gate.reboot_back_s * 1000.0), round(r.max_time_jump_s * 1000.0))
     time_jumps: Counter[str] = Counter()
     segment = seg_start_ms = 0
     prev: PositionSample | None = None

@@ -1,10 +1,9 @@
 """One flight of the live runner against the in-process mock vehicle, scored with its true state.
 
-This is the harness behind ``eso-offboard demo`` and the closed-loop tests (QUALITY.md Q2, Q3,
-R4-R10): the runner talks to the mock over real UDP on 127.0.0.1 exactly as it would to PX4 SITL;
-only the scoring reads the mock's true state (:meth:`eso_offboard_sitl.MockVehicle.snapshot`), sampled every
-20 ms against the runner's reference for the same instant (both on this process's monotonic
-clock).
+This is the harness behind ``eso-offboard demo``, the benchmarks and the closed-loop tests: the
+runner talks to the mock over real UDP on 127.0.0.1 exactly as it would to PX4 SITL; only the
+scoring reads the mock's true state (:meth:`eso_offboard_sitl.MockVehicle.snapshot`), sampled every 20 ms
+against the runner's reference for the same instant (both on this process's monotonic clock).
 
 Paper phase. The paper's disturbance ``tau_d(t)`` and helix ``eta_d(t)`` share one clock. The
 mock's disturbance clock starts at arming, the runner's trajectory when it starts tracking, so
@@ -22,7 +21,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from eso_offboard.autopilot import autopilot_for
 from eso_offboard.config import Config
+from eso_offboard.runner.assemble import build_link, tracking_duration_s
 from eso_offboard.runner.runner import Runner
 
 PAPER_PHASE_RAD = -0.2  # disturbance minus helix phase after the ramp (32.3 deg worst tilt)
@@ -65,22 +66,20 @@ async def fly_mock(
     """Start a mock, fly ``cfg`` (engage auto, auto-arm) over UDP, stop the mock, score it.
 
     ``during(runner, mock)``: an optional coroutine function run alongside (fault injection).
-    ``link_factory(url)`` builds the link (default: the pymavlink :class:`VehicleLink`).
+    ``link_factory(cfg, url)`` builds the link (default: :func:`~eso_offboard.runner.assemble.build_link`).
     ``runner_kw``: extra :class:`Runner` arguments (e.g. ``exit_on_disengage=False``).
     """
-    from eso_offboard.link.mavlink import VehicleLink
     from eso_offboard_sitl import MockVehicle
 
-    if autopilot == "ardupilot":
-        params = {"GUID_OPTIONS": 8.0, **(params or {})}
+    params = {**autopilot_for(autopilot).required_params, **(params or {})}
     tlog = record_dir / "flight.tlog" if record_dir else None
     if link_factory is None:
-        link = VehicleLink("udpin://127.0.0.1:0", tlog_path=tlog)
+        link = build_link(cfg, "udpin://127.0.0.1:0", tlog_path=tlog)
         await link.open()
         port = link.transport.local_address[1]
     else:
         port = _free_udp_port()
-        link = link_factory(f"udpin://127.0.0.1:{port}")
+        link = link_factory(cfg, f"udpin://127.0.0.1:{port}")
     mock = MockVehicle(
         autopilot=autopilot,
         profile=profile,
@@ -90,7 +89,7 @@ async def fly_mock(
         disturbance=disturbance,
         faults=list(faults),
     )
-    ramp = cfg.runner.ramp_s
+    ramp = cfg.loop.ramp_s
 
     def gate(now: float) -> bool:
         d0 = mock.snapshot().dist_t_s
@@ -110,8 +109,9 @@ async def fly_mock(
     async def score() -> None:
         while True:
             await asyncio.sleep(0.02)
-            t0 = runner._traj_t0
-            if t0 is None or runner.state.value != "engaged":
+            sup = runner.supervisor
+            t0 = sup.track_start_s if sup is not None else None
+            if t0 is None or not sup.tracking:
                 continue
             snap = mock.snapshot()
             # the instant the true state belongs to, on our monotonic clock (the physics runs in
@@ -122,7 +122,7 @@ async def fly_mock(
             if ref is not None:
                 e = (true[0] - ref[0], true[1] - ref[1], true[2] - ref[2])
                 errors.append((now - t0, math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2), e))
-                sigma_errors.append(math.dist(snap.sigma_m_s2, runner.control.sigma_m_s2))
+                sigma_errors.append(math.dist(snap.sigma_m_s2, runner.loop.sigma_m_s2))
 
     mock.start()
     loop = asyncio.get_running_loop()
@@ -135,7 +135,7 @@ async def fly_mock(
         for t in tasks:
             t.cancel()
         mock.stop()
-    dur = runner.duration_s
+    dur = tracking_duration_s(cfg)
     half = [e for t, e, _ in errors if t >= 0.5 * dur]
     last = [v for t, _, v in errors if t >= dur - 5.0]
     rms = math.sqrt(sum(e * e for e in half) / len(half)) if half else math.nan

@@ -1,13 +1,14 @@
-"""The local flight record: a CSV of internal states per tick (the tlog of our traffic is
-written by the link, see :class:`eso_offboard.link.mavlink.TlogWriter`)."""
+"""The local flight record: a CSV of internal states per sent setpoint (the tlog of our traffic
+is written by the link, :class:`eso_offboard.link.mavlink.TlogWriter`). Both are best-effort
+(:class:`eso_offboard.records.RecordFile`): recording never ends a flight."""
 
 from __future__ import annotations
 
-import csv
 import time
 from pathlib import Path
 
-from eso_offboard.runner.control import Command
+from eso_offboard.core.loop import Setpoint
+from eso_offboard.records import RecordFile
 
 COLUMNS = (
     "t_s",
@@ -55,28 +56,15 @@ class StateRecord:
     """``states.csv``: one row per sent setpoint (``t_s`` on the runner's monotonic clock)."""
 
     def __init__(self, path: Path) -> None:
-        self.path = path
-        self._f = open(path, "w", newline="")  # noqa: SIM115 - closed by close()
-        self._w = csv.writer(self._f)
-        self._w.writerow(COLUMNS)
+        self.file = RecordFile(path)
+        self.file.write((",".join(COLUMNS) + "\n").encode())
 
-    def write(self, tick: str, state: str, c: Command) -> None:
+    def write(self, tick: str, state: str, c: Setpoint) -> None:
         r = c.ref
-        self._w.writerow(
-            (
-                f"{c.t_s:.6f}",
-                tick,
-                state,
-                *c.pos_ned_m,
-                *c.vel_ned_m_s,
-                *r.pos_ned_m,
-                *r.vel_ned_m_s,
-                *c.sigma_m_s2,
-                *c.force_sat_ned_n,
-                *c.q_wxyz,
-                c.thrust,
-            )
-        )
+        assert r is not None
+        values = (*c.pos_ned_m, *c.vel_ned_m_s, *r.pos_ned_m, *r.vel_ned_m_s, *c.sigma_m_s2,
+                  *c.force_sat_ned_n, *c.q_wxyz, c.thrust)  # fmt: skip
+        self.file.write(f"{c.t_s:.6f},{tick},{state},{','.join(map(repr, values))}\n".encode())
 
     def close(self) -> None:
-        self._f.close()
+        self.file.close()

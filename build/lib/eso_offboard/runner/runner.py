@@ -1,15 +1,18 @@
 """The live runner: link + supervisor + control loop on one asyncio event loop.
 
-Timing (QUALITY.md S2/S3): a small thread keeps the fixed-rate clock (absolute deadlines
-``t0 + k T`` slept with ``time.sleep``, which is finer than the event loop's millisecond
-timeouts) and posts each tick to the loop with ``call_soon_threadsafe``; every piece of state is
-touched on the loop thread only. A timer tick runs the supervisor's timeouts and sends a
-setpoint from the state predicted to now. A fresh ``LOCAL_POSITION_NED`` is handled inside the
-datagram callback: gate, ESO update, setpoint, send, before the callback returns, so its latency
-does not wait for the timer. Nothing in either path blocks.
+The runner decides nothing: it pumps events from the link into the gate, the loop and the
+supervisor, and carries out the supervisor's actions.
 
-Every timeout reads the injected monotonic clock (``time.monotonic`` by default, QUALITY.md R13);
-wall time only names the record folder and stamps tlog frames.
+Timing: a small thread keeps the fixed-rate clock (absolute deadlines ``t0 + k T`` slept with
+``time.sleep``, which is finer than the event loop's millisecond timeouts) and posts each tick to
+the loop with ``call_soon_threadsafe``; every piece of state is touched on the loop thread only.
+A timer tick runs the supervisor's timeouts and sends a setpoint from the state predicted to now.
+A fresh ``LOCAL_POSITION_NED`` is handled inside the datagram callback: gate, setpoint, send, then
+the ESO update, before the callback returns, so its latency does not wait for the timer.
+Nothing in either path blocks.
+
+Every timeout reads the injected monotonic clock (``time.monotonic`` by default); wall time only
+names the record folder and stamps tlog frames.
 """
 
 from __future__ import annotations
@@ -28,16 +31,18 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from eso_offboard.autopilot import Autopilot, CommandResult, UnsupportedAutopilot, autopilot_for
 from eso_offboard.config import Config
 from eso_offboard.core.attitude import yaw_from_quat
-from eso_offboard.core.trajectories import trajectory_from_config
-from eso_offboard.core.vec3 import Vec3
-from eso_offboard.runner.adapters import ArduPilotAdapter, Px4Adapter, adapter_for
-from eso_offboard.runner.build import control_loop
+from eso_offboard.core.fence import FencedTrajectory
+from eso_offboard.core.loop import Setpoint
+from eso_offboard.factory import build_trajectory
+from eso_offboard.link.protocol import Link
+from eso_offboard.runner.assemble import build_gate, build_live_loop, build_supervisor
 from eso_offboard.runner.record import StateRecord
-from eso_offboard.runner.status import StatusLine, format_status
-from eso_offboard.runner.supervisor import Action, ActionKind, State, Supervisor, SupervisorConfig
-from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, SampleGate, Verdict
+from eso_offboard.runner.supervisor import Action, ActionKind, State, Supervisor
+from eso_offboard.runner.telemetry import MAV_SEVERITY_WARNING, GroundStation, StatusLine, format_status
+from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, Verdict
 
 log = logging.getLogger(__name__)
 
@@ -96,15 +101,16 @@ def set_realtime(priority: int) -> None:
 class Runner:
     """One flight: connect, supervise, control, hand back. ``await run()`` returns an exit code.
 
-    ``link`` is a :class:`eso_offboard.link.mavlink.VehicleLink` (or the MAVSDK backend with the
-    same surface). ``setpoint = "attitude"`` flies our controller; ``"position"`` streams the
-    reference as SET_POSITION_TARGET_LOCAL_NED for the autopilot's own cascade (the baseline).
+    ``link`` implements :class:`~eso_offboard.link.protocol.Link`. ``setpoint = "attitude"`` flies
+    our controller; ``"position"`` streams the reference as SET_POSITION_TARGET_LOCAL_NED for the
+    autopilot's own cascade (the baseline). ``track_gate(now)``: tracking starts only once it is
+    true (e.g. to align a disturbance's phase in simulation).
     """
 
     def __init__(
         self,
         cfg: Config,
-        link: Any,
+        link: Link,
         *,
         clock: Callable[[], float] = time.monotonic,
         record_dir: Path | None = None,
@@ -115,58 +121,59 @@ class Runner:
         exit_on_disengage: bool = True,
         vehicle_timeout_s: float = 10.0,
         track_gate: Callable[[float], bool] | None = None,
+        on_open: Callable[[str], None] | None = None,
     ) -> None:
         if setpoint not in ("attitude", "position"):
             raise ValueError(f"setpoint must be 'attitude' or 'position', got {setpoint!r}")
         self.cfg, self.rcfg, self.link, self.clock = cfg, cfg.runner, link, clock
         self.setpoint = setpoint
-        self.autopilot = autopilot
+        self.autopilot_name = autopilot
         self.install_signals = install_signals
         self.exit_on_disengage = exit_on_disengage
         self.vehicle_timeout_s = vehicle_timeout_s
+        self.track_gate = track_gate
+        self.on_open = on_open
+        self.open_error = ""  # why the link could not be opened
         self.status = status or StatusLine(enabled=False)
-        self.control = control_loop(cfg)
-        self.trajectory = trajectory_from_config(cfg.trajectory)
-        self.gate = SampleGate()
-        self.adapter: Px4Adapter | ArduPilotAdapter | None = None
+        self.loop = build_live_loop(cfg)
+        self.gate = build_gate(cfg)
+        self.trajectory = build_trajectory(cfg)
+        self.gcs = GroundStation(link, self.rcfg.gcs_rate_hz)
+        self.autopilot: Autopilot | None = None
         self.supervisor: Supervisor | None = None
         self.record = StateRecord(record_dir / "states.csv") if record_dir else None
         self.exit_code: int | None = None
         self.finished_s: float | None = None  # monotonic time run() returned
         self.timer_ticks: deque[float] = deque(maxlen=100_000)  # loop-side time of each timer tick
         self.sample_ticks = 0
-        self.setpoints = 0
-        self.handback_requests = 0
-        self.engage_requests = 0
-        self._engaged_t0: float | None = None
-        self._traj_t0: float | None = None  # when the trajectory clock started (runner time)
-        self._hold_pos: Vec3 | None = None
-        self.track_gate = track_gate
-        r = cfg.runner
-        self.duration_s = r.duration_s if r.duration_s > 0 else self.trajectory.duration_s + 0.5 * r.ramp_s
+        self.setpoints = 0  # sent
+        self.blocked = 0  # refused by the link's guard
+        self.handback_failed = False
+        self._stopped_idle = False
         self._yaw = 0.0
         self._done: asyncio.Future[int] | None = None
         self._tasks: set[asyncio.Task[Any]] = set()
-        self._last_gcs_s = -math.inf
         self._last_status_s = -math.inf
+        self._messages_said = 0
         self._timer: FixedRateTimer | None = None
 
     # -- public ----------------------------------------------------------------------------
     def request_stop(self, reason: str) -> None:
-        if self.supervisor is None:
+        sup = self.supervisor
+        if sup is None:
             self._finish(EXIT_OK)
             return
-        self._execute(self.supervisor.request_stop(self.clock(), reason))
+        self._stopped_idle = sup.state is State.IDLE  # stopped while disengaged after a fault
+        self._execute(sup.request_stop(self.clock(), reason))
 
     def request_engage(self) -> None:
         if self.supervisor is not None:
             self._execute(self.supervisor.request_engage(self.clock()))
 
-    def reference_at(self, now_s: float) -> Vec3 | None:
+    def reference_at(self, now_s: float) -> tuple[float, float, float] | None:
         """The reference position the controller aims at for ``now_s`` (None before streaming)."""
-        if self.control.trajectory is None:
-            return None
-        return self.control.reference(now_s).pos_ned_m
+        ref = self.loop.reference(now_s)
+        return None if ref is None else ref.pos_ned_m
 
     @property
     def state(self) -> State:
@@ -179,10 +186,19 @@ class Runner:
         link.on_heartbeat = self._on_heartbeat
         link.on_position = self._on_position
         link.on_attitude = self._on_attitude
+        link.on_alive = self._on_alive
+        link.on_other_sender = self._on_other_sender
         link.on_statustext = lambda text, t: log.info("vehicle: %s", text)
         signals = (signal.SIGINT, signal.SIGTERM) if self.install_signals else ()
         try:
-            await link.open()
+            try:
+                await link.open()
+            except OSError as exc:
+                self.open_error = f"cannot open {link.endpoint}: {exc.strerror or exc}"
+                log.error("%s", self.open_error)
+                return EXIT_NO_VEHICLE
+            if self.on_open is not None:
+                self.on_open(link.local_url)
             for sig in signals:
                 loop.add_signal_handler(sig, self.request_stop, sig.name)
             if self.install_signals:
@@ -195,7 +211,8 @@ class Runner:
             if not waiting.result():
                 log.error("no vehicle heartbeat on %s within %g s", link.endpoint, self.vehicle_timeout_s)
                 return EXIT_NO_VEHICLE
-            self._setup_supervisor()
+            if not self._setup_supervisor():
+                return EXIT_REFUSED
             # Everything allocated so far (pymavlink's dialect tables, numpy, ...) is permanent:
             # move it out of the collector's reach so a full collection cannot stall a tick.
             gc.collect()
@@ -211,6 +228,8 @@ class Runner:
             self._spawn(self._startup())
             code = await self._done
             await self._drain()
+            if code == EXIT_OK and self.handback_failed:
+                code = self.exit_code = EXIT_ERROR
             return code
         finally:
             if self._timer is not None:
@@ -226,61 +245,60 @@ class Runner:
             self.finished_s = self.clock()
 
     # -- setup -----------------------------------------------------------------------------
-    def _setup_supervisor(self) -> None:
-        detected = adapter_for(self.link.autopilot)
-        if self.autopilot is not None and self.autopilot != detected.name:
-            raise RuntimeError(
-                f"configured autopilot {self.autopilot!r} but the vehicle reports {detected.name!r}"
+    def _setup_supervisor(self) -> bool:
+        try:
+            detected = autopilot_for(self.link.autopilot)
+        except UnsupportedAutopilot as exc:
+            log.error("%s", exc)
+            return False
+        if self.autopilot_name is not None and self.autopilot_name != detected.name:
+            log.error(
+                "configured autopilot %r but the vehicle reports %r", self.autopilot_name, detected.name
             )
-        self.adapter = detected
-        r = self.rcfg
-        self.supervisor = Supervisor(
-            detected,
-            SupervisorConfig(
-                auto_engage=r.engage == "auto",
-                auto_arm=r.auto_arm,
-                takeoff_alt_m=r.takeoff_alt_m,
-                prestream_s=r.prestream_s,
-                stale_s=r.stale_s,
-                heartbeat_lost_s=r.heartbeat_lost_s,
-                precondition_timeout_s=r.precondition_timeout_s,
-            ),
-        )
-        if self.link.last_heartbeat is not None:
+            return False
+        self.autopilot = detected
+        self.supervisor = build_supervisor(self.cfg, detected, self.track_gate)
+        if self.link.last_heartbeat is not None and self.link.last_heartbeat_s is not None:
             self.supervisor.on_heartbeat(self.link.last_heartbeat, self.link.last_heartbeat_s)
+        return True
 
     async def _startup(self) -> None:
-        link, adapter, sup = self.link, self.adapter, self.supervisor
-        assert adapter is not None and sup is not None
+        link, ap, sup = self.link, self.autopilot, self.supervisor
+        assert ap is not None and sup is not None
         await link.set_message_interval(32, self.rcfg.position_rate_hz)  # LOCAL_POSITION_NED
         await link.set_message_interval(31, self.rcfg.attitude_rate_hz)  # ATTITUDE_QUATERNION
-        values = {name: await link.read_param(name) for name in adapter.param_names}
-        check = adapter.check_params(values, self.rcfg.heartbeat_lost_s)
+        values = {name: await link.read_param(name) for name in ap.param_names}
+        check = ap.check_params(values)
         for note in check.notes:
             log.info("vehicle parameter: %s", note)
-        if check.hover_thrust is not None and abs(check.hover_thrust - self.cfg.vehicle.hover_thrust) > 0.05:
+        hover = self.cfg.vehicle.hover_thrust
+        if check.hover_thrust is not None and abs(check.hover_thrust - hover) > 0.05:
             log.warning(
                 "vehicle hover thrust %.2f differs from vehicle.hover_thrust %.2f in the config "
                 "(the ESO absorbs the difference; calibrate the config)",
                 check.hover_thrust,
-                self.cfg.vehicle.hover_thrust,
+                hover,
             )
-        if check.angle_boost != self.control.thrust_model.angle_boost and adapter.name == "ardupilot":
-            self.control.thrust_model = dataclasses.replace(
-                self.control.thrust_model, angle_boost=check.angle_boost
-            )
+        model = self.loop.thrust_model
+        if check.angle_boost is not None and check.angle_boost != model.angle_boost:
+            self.loop.thrust_model = dataclasses.replace(model, angle_boost=check.angle_boost)
         self._execute(sup.on_params(check, self.clock()))
-        for msg in sup.messages:
-            log.error("%s", msg)
 
     # -- events (event-loop thread) --------------------------------------------------------
+    def _on_alive(self, t_s: float) -> None:
+        if self.supervisor is not None:
+            self.supervisor.on_alive(t_s)
+
     def _on_heartbeat(self, mode: ModeSample, t_s: float) -> None:
         if self.supervisor is not None:
             self._execute(self.supervisor.on_heartbeat(mode, t_s))
 
+    def _on_other_sender(self, who: str, t_s: float) -> None:
+        if self.supervisor is not None:
+            self._execute(self.supervisor.on_other_sender(who, t_s))
+
     def _on_attitude(self, s: AttitudeSample, t_s: float) -> None:
-        if all(math.isfinite(v) for v in s.q_wxyz):
-            self.control.on_attitude(s.q_wxyz, t_s)
+        self.loop.on_attitude(s.q_wxyz, t_s)
 
     def _on_position(self, s: PositionSample, t_s: float) -> None:
         sup = self.supervisor
@@ -290,12 +308,12 @@ class Runner:
         if not verdict.accepted:
             return
         try:
-            self._execute(sup.on_position(s, t_s, reboot=verdict is Verdict.REBOOT))
-            self.control.on_sample(s, t_s, restart=verdict.restarts)
+            sp = self.loop.on_sample(s, t_s, restart=verdict.restarts, defer_observer=True)
+            self._execute(sup.on_position(s, self.loop.sample_t_s, reboot=verdict is Verdict.REBOOT))
             if self.rcfg.send_on_sample:
                 self.sample_ticks += 1
-                self._command(t_s, "sample")
-            self.control.update_observer()  # after the setpoint left: off the latency path
+                self._send(sp, "sample")
+            self.loop.update_observer()  # after the setpoint left: off the latency path
         except Exception as exc:
             self._fail(exc)
 
@@ -307,137 +325,146 @@ class Runner:
             return
         try:
             self._execute(sup.tick(now))
-            self._command(now, "timer")
-            self._visibility(now)
+            self._send(self.loop.on_timer(now), "timer")
+            self._show(now)
         except Exception as exc:
             self._fail(exc)
             return
-        if sup.state is State.DONE:
-            self._finish(EXIT_OK)
+        if sup.state is State.DONE and not self._pending_handback():
+            self._finish(EXIT_DISENGAGED if self._stopped_idle else EXIT_OK)
         elif sup.state is State.REFUSED:
             self._finish(EXIT_REFUSED)
-        elif sup.state is State.IDLE and self.exit_on_disengage:
+        elif sup.state is State.IDLE and self.exit_on_disengage and not self._pending_handback():
             self._finish(EXIT_DISENGAGED)
 
     def _fail(self, exc: Exception) -> None:
-        """Hand back on any doubt (R9): a bug in a tick stops the flight, it does not fly on."""
+        """Hand back on any doubt: a bug in a tick stops the flight, it does not fly on."""
         log.exception("control tick failed")
         if self.supervisor is not None:
             self._execute(self.supervisor.request_stop(self.clock(), f"exception: {exc!r}"))
         self._finish(EXIT_ERROR)
 
-    # -- control ---------------------------------------------------------------------------
-    def _command(self, now: float, tick: str) -> None:
+    # -- output ----------------------------------------------------------------------------
+    def _send(self, sp: Setpoint, tick: str) -> None:
         sup = self.supervisor
-        assert sup is not None
-        ctl = self.control
-        if not sup.streaming or not sup.fresh(now) or ctl.sample is None:
+        if not sp.valid or sup is None or not sup.streaming:
             return
-        if now - ctl.sample_t_s > self.rcfg.stale_s:
-            # The supervisor times freshness from arrival; the sample's own (dated) age can be
-            # larger when it queued on the way. Never command from data older than stale_s (R5).
-            return
-        if sup.tracking:
-            if self._engaged_t0 != sup.track_t0_s:  # a new engagement: our setpoints fly now
-                self._engaged_t0 = sup.track_t0_s
-                ctl.start_estimation()
-            if self._traj_t0 is None and (self.track_gate is None or self.track_gate(now)):
-                assert sup.hover_pos_ned_m is not None
-                self._traj_t0 = now
-                ctl.track(self.trajectory, sup.hover_pos_ned_m, now, self._yaw, ramp_s=self.rcfg.ramp_s)
-                log.info("tracking %s from %s", self.cfg.trajectory.kind, sup.hover_pos_ned_m)
-            if self._traj_t0 is not None and now - self._traj_t0 >= self.duration_s:
-                self._execute(sup.request_stop(now, "trajectory finished"))
-                return
-        elif self._hold_pos != sup.hover_pos_ned_m or self._traj_t0 is not None:
-            assert sup.hover_pos_ned_m is not None
-            self._hold_pos, self._traj_t0 = sup.hover_pos_ned_m, None
-            q = ctl.attitude_q
-            self._yaw = yaw_from_quat(q) if q is not None else 0.0
-            ctl.hold(sup.hover_pos_ned_m, self._yaw)
-        cmd = ctl.command(now, defer_observer=tick == "sample")
         if self.setpoint == "attitude":
-            sent = self.link.send_attitude_target(cmd.q_wxyz, cmd.thrust)
+            sent = self.link.send_attitude_target(sp.q_wxyz, sp.thrust)
         else:
-            r = cmd.ref
+            r = sp.ref
+            assert r is not None
             sent = self.link.send_position_target(
-                r.pos_ned_m, r.vel_ned_m_s, r.acc_ned_m_s2, self._yaw + r.yaw_rad
+                r.pos_ned_m, r.vel_ned_m_s, r.acc_ned_m_s2, self.loop.yaw_rad + r.yaw_rad
             )
         if sent:
             self.setpoints += 1
+        else:
+            self.blocked += 1
         if self.record is not None:
-            self.record.write(tick, sup.state.value, cmd)
+            self.record.write(tick, sup.state.value, sp)
 
-    def _visibility(self, now: float) -> None:
-        c = self.control.last
+    def _show(self, now: float) -> None:
         sup = self.supervisor
         assert sup is not None
-        if (
-            c is not None
-            and self.rcfg.gcs_rate_hz > 0
-            and now - self._last_gcs_s >= 1.0 / self.rcfg.gcs_rate_hz
-        ):
-            self._last_gcs_s = now
-            err = tuple(a - b for a, b in zip(c.pos_ned_m, c.ref.pos_ned_m, strict=True))
-            self.link.send_debug_vect("eso_sigma", c.sigma_m_s2)
-            self.link.send_debug_vect("trk_err", err)
-            self.link.send_named_float("trk_err_m", math.sqrt(sum(e * e for e in err)))
+        self.gcs.tick(now, self.loop.last)
+        while self._messages_said < len(sup.messages):
+            self.gcs.say(sup.messages[self._messages_said], MAV_SEVERITY_WARNING)
+            self._messages_said += 1
         if self.status.enabled and now - self._last_status_s >= 0.2:
             self._last_status_s = now
-            mode = self.adapter.mode_name(sup.mode) if sup.mode and self.adapter else "?"
-            err_m = math.dist(c.pos_ned_m, c.ref.pos_ned_m) if c else math.nan
+            ap = self.autopilot
+            mode = ap.mode_name(sup.mode.custom_mode) if sup.mode and ap else "?"
+            c = self.loop.last
+            err_m = math.dist(c.pos_ned_m, c.ref.pos_ned_m) if c and c.ref else math.nan
             self.status.show(
                 format_status(
                     sup.state.value,
                     mode,
                     sup.track_time_s(now),
                     err_m,
-                    self.control.sigma_m_s2,
+                    self.loop.sigma_m_s2,
                     self.setpoints,
                     self.gate.rejected,
+                    self.blocked,
+                    self.loop.clipped,
                 )
             )
 
     # -- actions ---------------------------------------------------------------------------
     def _execute(self, actions: list[Action]) -> None:
         for a in actions:
-            if a.kind is ActionKind.RESET_OBSERVER:
+            kind = a.kind
+            if kind is ActionKind.RESET_OBSERVER:
                 log.warning("observer reset: %s", a.reason)
-                self.control.reset()
+                self.loop.reset()
                 self.gate.reset()
-            elif a.kind is ActionKind.ENGAGE:
-                self.engage_requests += 1
+            elif kind is ActionKind.START_ESTIMATION:
+                self.loop.start_estimation()
+            elif kind is ActionKind.HOLD:
+                assert a.pos_ned_m is not None
+                q = self.loop.attitude_q
+                self._yaw = yaw_from_quat(q) if q is not None else 0.0
+                self.loop.hold(a.pos_ned_m, self._yaw)
+                self.loop.fence = self.supervisor.fence if self.supervisor else None
+            elif kind is ActionKind.TRACK:
+                assert a.pos_ned_m is not None
+                self._track(a.pos_ned_m)
+            elif kind is ActionKind.ENGAGE:
                 self._spawn(self._engage())
-            elif a.kind is ActionKind.HANDBACK:
-                self.handback_requests += 1
-                log.info("handing back (%s): %s", self.rcfg.handback, a.reason)
-                self._spawn(self._handback())
-            elif a.kind is ActionKind.TAKEOFF:
+            elif kind is ActionKind.HANDBACK:
+                log.info("handing back (%s): %s", a.handback, a.reason)
+                self._spawn(self._handback(a.handback), handback=True)
+            elif kind is ActionKind.TAKEOFF:
                 self._spawn(self._takeoff())
 
-    def _spawn(self, coro: Any) -> None:
+    def _track(self, start_ned_m: tuple[float, float, float]) -> None:
+        now = self.clock()
+        sup = self.supervisor
+        assert sup is not None
+        self.loop.track(self.trajectory, start_ned_m, now, self._yaw)
+        fence = sup.fence
+        self.loop.fence = fence
+        log.info("tracking %s from %s for %.1f s", self.cfg.trajectory.kind, start_ned_m, sup.duration_s)
+        if fence is not None and self.loop.trajectory is not None:
+            leaves = FencedTrajectory(self.loop.trajectory, fence).leaves(now, now + sup.duration_s)
+            if leaves is not None:
+                text = (
+                    f"the {self.cfg.trajectory.kind} leaves limits.fence after {leaves - now:.1f} s: clipped"
+                )
+                log.warning(text)
+                self.gcs.say(text, MAV_SEVERITY_WARNING)
+
+    def _spawn(self, coro: Any, handback: bool = False) -> None:
         task = asyncio.get_running_loop().create_task(coro)
+        task.handback = handback  # type: ignore[attr-defined]
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
 
-    async def _engage(self) -> None:
-        assert self.adapter is not None and self.supervisor is not None
-        accepted = await self.link.engage(self.adapter)
-        self._execute(self.supervisor.on_engage_result(accepted, self.clock()))
+    def _pending_handback(self) -> bool:
+        return any(getattr(t, "handback", False) and not t.done() for t in self._tasks)
 
-    async def _handback(self) -> None:
-        assert self.adapter is not None
-        if not await self.link.handback(self.adapter, self.rcfg.handback):
+    async def _engage(self) -> None:
+        assert self.autopilot is not None and self.supervisor is not None
+        result = await self.link.engage(self.autopilot)
+        self._execute(self.supervisor.on_engage_result(result, self.clock()))
+
+    async def _handback(self, kind: str) -> None:
+        assert self.autopilot is not None
+        result = await self.link.handback(self.autopilot, kind)
+        if not result.accepted:
+            self.handback_failed = True
             log.error(
-                "hand-back (%s) not acknowledged: the vehicle falls back to its own offboard-loss action",
-                self.rcfg.handback,
+                "hand-back (%s) not acknowledged (%s): the vehicle falls back to its offboard-loss action",
+                kind,
+                result.name,
             )
 
     async def _takeoff(self) -> None:
-        assert self.adapter is not None and self.supervisor is not None
-        failure = await self.link.takeoff(self.adapter, self.rcfg.takeoff_alt_m)
-        if failure is not None:
-            self._execute(self.supervisor.on_takeoff_failed(failure, self.clock()))
+        assert self.autopilot is not None and self.supervisor is not None
+        result, detail = await self.link.takeoff(self.autopilot, self.supervisor.cfg.takeoff_alt_m)
+        if result is not CommandResult.ACCEPTED:
+            self._execute(self.supervisor.on_takeoff_failed(detail, self.clock()))
 
     def _finish(self, code: int) -> None:
         if self._done is not None and not self._done.done():
@@ -445,7 +472,7 @@ class Runner:
             self._done.set_result(code)
 
     async def _drain(self) -> None:
-        """Let a pending hand-back finish (bounded: exit within 1 s, R9)."""
+        """Let a pending hand-back finish (bounded: exit within 1 s)."""
         pending = [t for t in self._tasks if not t.done()]
         if pending:
             await asyncio.wait(pending, timeout=0.7)

@@ -1,34 +1,47 @@
-"""The supervisor: a pure state machine deciding whether the loop may command at all.
+"""The supervisor: a pure state machine that makes every mode and reference decision.
 
-It is driven by events (heartbeat, accepted sample, parameter check, command result, operator
-request) and by :meth:`Supervisor.tick`, every call carrying ``now_s`` from a monotonic clock
-(QUALITY.md R13): it owns no clock, no socket, no task, so every failsafe rule is testable on an
-injected clock. It answers with :class:`Action` s for the runner to carry out and exposes
-``streaming`` (setpoints may be sent now) and ``tracking`` (follow the trajectory, else hover).
+It is driven by events (heartbeat, any message from the vehicle, accepted sample, parameter check,
+command result, operator request) and by :meth:`Supervisor.tick`, every call carrying ``now_s``
+from a monotonic clock: it owns no clock, no socket, no task, so every failsafe rule is testable on
+an injected clock. It answers with :class:`Action` s that the runner carries out (send a command,
+hold here, track from there, (re)start or reset the observer) and exposes ``streaming`` (setpoints
+may be sent now). The runner decides nothing itself.
 
-States and rules (QUALITY.md R5-R9)::
+States::
 
     WAIT_VEHICLE -> WAIT_ESTIMATE -> [TAKING_OFF] -> PRESTREAM --(>= prestream_s, preconditions)-->
         ENGAGING (mode requested) or WAIT_PILOT  --(mode shows OFFBOARD/GUIDED)--> ENGAGED -> DONE
 
-- streaming starts in PRESTREAM (hover at the point where it began) and lasts >= prestream_s
-  before any mode request; preconditions (armed, fresh estimate, parameters) are checked right
-  before it, unmet -> no request and a message saying what to change (R8);
-- ENGAGED and the mode leaves OFFBOARD/GUIDED -> streaming stops at once, never re-requested (R6);
-- position older than stale_s -> stop using it, stop streaming, hand-back requested once (R5);
-- vehicle reboot or heartbeat lost for heartbeat_lost_s -> observer reset, disengaged; engaging
-  again needs :meth:`request_engage` (R7);
-- :meth:`request_stop` (signal, exception, end of trajectory) -> hand-back once, streaming off (R9).
+Rules:
+
+- streaming starts in PRESTREAM, holding the point where it began (``HOLD``), for at least
+  ``prestream_s`` before any mode request; preconditions (armed, fresh estimate, parameters) are
+  checked right before it; unmet, no request is sent and a message says what to change;
+- entering ENGAGED restarts the observer (``START_ESTIMATION``: our setpoints fly from now on) and
+  starts the trajectory from the hover point (``TRACK``), once ``track_gate(now)`` allows;
+  after ``duration_s`` of tracking the run ends with a hand-back;
+- the mode leaves OFFBOARD/GUIDED while engaged: streaming stops at once, never re-requested;
+- a position older than ``stale_s`` (dated by the loop): stop streaming, hand back once;
+- a measured position outside the fence by more than its margin: hand back once;
+- a vehicle reboot, or no message from the vehicle for ``link_lost_s``: observer reset,
+  disengaged; engaging again needs :meth:`request_engage`. No HEARTBEAT for ``mode_lost_s``
+  (the mode is unknown): hand back;
+- another source sending offboard setpoints to the vehicle: refuse to engage, or hand back;
+- :meth:`request_stop` (signal, exception, end of trajectory): hand back once, streaming off.
 """
 
 from __future__ import annotations
 
 import logging
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
+from eso_offboard.autopilot import Autopilot, CommandResult, ParamCheck
+from eso_offboard.core.fence import Fence, FenceConfig
+from eso_offboard.core.params import bounded
 from eso_offboard.core.vec3 import Vec3
-from eso_offboard.runner.adapters import ArduPilotAdapter, ParamCheck, Px4Adapter
 from eso_offboard.samples import ModeSample, PositionSample
 
 log = logging.getLogger(__name__)
@@ -48,30 +61,43 @@ class State(Enum):
 
 
 class ActionKind(Enum):
-    TAKEOFF = "takeoff"  # run the adapter's arm + take-off commands
+    TAKEOFF = "takeoff"  # run the autopilot's arm + take-off commands
     ENGAGE = "engage"  # request OFFBOARD / GUIDED
-    HANDBACK = "handback"  # request hold / land
-    RESET_OBSERVER = "reset_observer"
+    HANDBACK = "handback"  # request hold / land (``Action.handback``)
+    RESET_OBSERVER = "reset_observer"  # forget the loop's observer, samples and gate history
+    START_ESTIMATION = "start_estimation"  # our setpoints fly now: (re)start the observer
+    HOLD = "hold"  # hover at ``Action.pos_ned_m``
+    TRACK = "track"  # fly the trajectory from ``Action.pos_ned_m``, its clock starting now
 
 
 @dataclass(frozen=True, slots=True)
 class Action:
     kind: ActionKind
     reason: str = ""
+    pos_ned_m: Vec3 | None = None
+    handback: str = ""
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class SupervisorConfig:
-    auto_engage: bool = False  # request the mode ourselves; else wait for the pilot to switch
-    auto_arm: bool = False  # arm and take off ourselves (SITL / mock only)
-    takeoff_alt_m: float = 2.0
-    prestream_s: float = 1.0
-    prestream_margin_s: float = 0.25  # the first setpoint leaves on the next tick; autopilot clocks
-    stale_s: float = 0.2
-    heartbeat_lost_s: float = 3.0
-    engage_timeout_s: float = 3.0
-    takeoff_timeout_s: float = 30.0
-    precondition_timeout_s: float = 10.0
+    """The ``supervisor`` config section."""
+
+    engage: str = bounded("pilot", choices=("pilot", "auto"), doc="who switches to OFFBOARD/GUIDED")
+    auto_arm: bool = False  # arm and take off (SITL / mock only)
+    takeoff_alt_m: float = bounded(2.0, gt=0.0, le=100.0)
+    handback: str = bounded("hold", choices=("hold", "land"))
+    duration_s: float = bounded(
+        30.0, ge=0.0, le=86_400.0, doc="tracking time, ramp included; 0: the trajectory's own (if finite)"
+    )
+    prestream_s: float = bounded(1.0, ge=0.5, le=60.0, doc="setpoints streamed before a mode request")
+    prestream_margin_s: float = bounded(
+        0.25, ge=0.0, le=5.0, doc="the first setpoint leaves on the next tick"
+    )
+    link_lost_s: float = bounded(3.0, gt=0.0, le=60.0, doc="no message from the vehicle: disengage")
+    mode_lost_s: float = bounded(10.0, gt=0.0, le=120.0, doc="no HEARTBEAT (mode unknown): hand back")
+    engage_timeout_s: float = bounded(3.0, gt=0.0, le=60.0)
+    takeoff_timeout_s: float = bounded(30.0, gt=0.0, le=600.0)
+    precondition_timeout_s: float = bounded(10.0, gt=0.0, le=600.0, doc="give up waiting to engage")
 
 
 _STREAMING = (State.PRESTREAM, State.WAIT_PILOT, State.ENGAGING, State.ENGAGED)
@@ -79,25 +105,47 @@ _COMMANDING = (State.ENGAGING, State.ENGAGED)
 
 
 class Supervisor:
-    def __init__(self, adapter: Px4Adapter | ArduPilotAdapter, config: SupervisorConfig) -> None:
-        self.adapter = adapter
-        self.cfg = config
+    """``stale_s``: the loop's freshness limit (``loop.stale_s``), applied to the dated sample
+    times :meth:`on_position` receives; ``fence``: ``limits.fence``; ``duration_s``: the tracking
+    time (already resolved against the trajectory's own duration)."""
+
+    def __init__(
+        self,
+        autopilot: Autopilot,
+        config: SupervisorConfig | None = None,
+        *,
+        stale_s: float = 0.2,
+        fence: FenceConfig | None = None,
+        duration_s: float | None = None,
+        track_gate: Callable[[float], bool] | None = None,
+    ) -> None:
+        self.autopilot = autopilot
+        self.cfg = config if config is not None else SupervisorConfig()
+        self.stale_s = stale_s
+        self.fence_config = fence if fence is not None else FenceConfig(enabled=False)
+        self.duration_s = self.cfg.duration_s if duration_s is None else duration_s
+        self.track_gate = track_gate
         self.state = State.WAIT_VEHICLE
         self.reason = ""  # why we are in the current state (for refusals and disengagements)
         self.params: ParamCheck | None = None
         self.mode: ModeSample | None = None
         self.last_heartbeat_s: float | None = None
+        self.last_rx_s: float | None = None
         self.last_sample: PositionSample | None = None
-        self.last_sample_s: float | None = None
+        self.last_sample_s: float | None = None  # when it was measured (dated), our clock
         self.hover_pos_ned_m: Vec3 | None = None
-        self.track_t0_s: float | None = None
+        self.engaged_s: float | None = None  # when the current engagement began
+        self.track_start_s: float | None = None  # when the trajectory clock started
+        self.fence: Fence | None = None
         self.ever_engaged = False
         self.handbacks = 0
         self.engage_requests = 0
+        self.other_senders: dict[str, float] = {}  # who else commands the vehicle -> last seen
         self._since_s = 0.0
         self._takeoff_ground_z: float | None = None
         self._waiting_reason = ""
-        self._hb_lost = False
+        self._lost = False
+        self._mode_lost = False
         self.messages: list[str] = []  # user-facing refusals and disengagements, in order
 
     @property
@@ -111,42 +159,48 @@ class Supervisor:
 
     @property
     def tracking(self) -> bool:
-        return self.state is State.ENGAGED
+        return self.state is State.ENGAGED and self.track_start_s is not None
 
     def track_time_s(self, now_s: float) -> float:
-        return 0.0 if self.track_t0_s is None else now_s - self.track_t0_s
+        return 0.0 if self.track_start_s is None else now_s - self.track_start_s
 
     def fresh(self, now_s: float) -> bool:
-        return self.last_sample_s is not None and now_s - self.last_sample_s <= self.cfg.stale_s
+        return self.last_sample_s is not None and now_s - self.last_sample_s <= self.stale_s
 
     # -- helpers ---------------------------------------------------------------------------
-    def _go(self, state: State, now_s: float, reason: str = "") -> None:
-        if state is not self.state:
-            log.info("supervisor: %s -> %s %s", self.state.value, state.value, reason)
+    def _go(self, state: State, now_s: float, reason: str = "") -> list[Action]:
+        """Enter ``state``; the actions entering it implies."""
+        previous = self.state
+        if state is not previous:
+            log.info("supervisor: %s -> %s %s", previous.value, state.value, reason)
         self.state, self.reason, self._since_s = state, reason, now_s
         if state in (State.REFUSED, State.IDLE) and reason:
             self.messages.append(reason)
-        if state is State.ENGAGED:
-            self.ever_engaged = True
-            self.track_t0_s = now_s
+        if state is not State.ENGAGED:
+            self.track_start_s = None
+            if previous is State.ENGAGED:
+                self.engaged_s = None
+            return []
+        if previous is State.ENGAGED:
+            return []
+        self.ever_engaged = True
+        self.engaged_s = now_s
+        return [Action(ActionKind.START_ESTIMATION)]
 
     def _handback(self, now_s: float, reason: str, state: State) -> list[Action]:
         """Hand back once per engagement and stop streaming."""
         self._go(state, now_s, reason)
         self.handbacks += 1
-        return [Action(ActionKind.HANDBACK, reason)]
+        return [Action(ActionKind.HANDBACK, reason, handback=self.cfg.handback)]
 
     def _disengage(self, now_s: float, reason: str, handback: bool) -> list[Action]:
         if self.state in _COMMANDING:
-            return self._handback(now_s, reason, State.IDLE) if handback else self._idle(now_s, reason)
+            return (
+                self._handback(now_s, reason, State.IDLE) if handback else self._go(State.IDLE, now_s, reason)
+            )
         if self.ever_engaged or self.state is State.IDLE:
-            return self._idle(now_s, reason)
-        self._go(State.WAIT_ESTIMATE, now_s, reason)
-        return []
-
-    def _idle(self, now_s: float, reason: str) -> list[Action]:
-        self._go(State.IDLE, now_s, reason)
-        return []
+            return self._go(State.IDLE, now_s, reason)
+        return self._go(State.WAIT_ESTIMATE, now_s, reason)
 
     def preconditions(self, now_s: float) -> list[str]:
         """What stops an engage request now (empty: may engage)."""
@@ -158,37 +212,57 @@ class Supervisor:
         if self.mode is None or not self.mode.armed:
             missing.append("vehicle disarmed: arm it (or pass --auto-arm on SITL / the mock)")
         if not self.fresh(now_s):
-            missing.append(f"no position estimate in the last {self.cfg.stale_s * 1000:.0f} ms")
+            missing.append(f"no position estimate in the last {self.stale_s * 1000:.0f} ms")
         if self.state in (State.PRESTREAM, State.WAIT_PILOT) and now_s - self._since_s < self._prestream_s:
             missing.append(f"setpoints streamed for less than {self.cfg.prestream_s:g} s")
+        if self.fence is not None and self.hover_pos_ned_m is not None:
+            excess = self.fence.excess_m(self.hover_pos_ned_m)
+            if excess > 0.0:
+                c = self.fence.config
+                missing.append(
+                    f"the hover point is {excess:.1f} m outside the fence (altitude {c.min_alt_m:g}.."
+                    f"{c.max_alt_m:g} m, limits.fence)"
+                )
+        missing.extend(self._others(now_s))
         return missing
 
+    def _others(self, now_s: float) -> list[str]:
+        recent = [who for who, t in self.other_senders.items() if now_s - t <= 2.0]
+        return [f"{who} is sending offboard setpoints to the vehicle" for who in recent]
+
     # -- events ----------------------------------------------------------------------------
+    def on_alive(self, now_s: float) -> None:
+        """Any message from the pinned vehicle (liveness)."""
+        self.last_rx_s = now_s
+        self._lost = False
+
     def on_heartbeat(self, mode: ModeSample, now_s: float) -> list[Action]:
-        self.mode, self.last_heartbeat_s, self._hb_lost = mode, now_s, False
+        self.mode, self.last_heartbeat_s, self._mode_lost = mode, now_s, False
+        self.on_alive(now_s)
         if self.state is State.WAIT_VEHICLE:
             self._go(State.WAIT_ESTIMATE, now_s)
-        engaged_mode = self.adapter.is_engaged(mode)
+        engaged_mode = self.autopilot.is_engaged(mode)
         if self.state is State.ENGAGED and not engaged_mode:
-            # R6: the pilot or the autopilot took over; stop at once and never ask again.
-            return self._idle(
+            # The pilot or the autopilot took over; stop at once and never ask again.
+            return self._go(
+                State.IDLE,
                 now_s,
-                f"mode changed to {self.adapter.mode_name(mode)} while engaged: "
+                f"mode changed to {self.autopilot.mode_name(mode.custom_mode)} while engaged: "
                 "stopped streaming, not re-engaging",
             )
         if self.state in (State.ENGAGING, State.WAIT_PILOT) and engaged_mode:
-            self._go(State.ENGAGED, now_s)
+            return self._go(State.ENGAGED, now_s)
         return []
 
     def on_params(self, check: ParamCheck, now_s: float) -> list[Action]:
         self.params = check
-        if check.problems and self.state not in (State.DONE,):
-            reason = "refusing to engage: " + "; ".join(check.problems)
-            self._go(State.REFUSED, now_s, reason)
+        if check.problems and self.state is not State.DONE:
+            self._go(State.REFUSED, now_s, "refusing to engage: " + "; ".join(check.problems))
         return []
 
-    def on_position(self, sample: PositionSample, now_s: float, reboot: bool = False) -> list[Action]:
-        """An accepted sample (``reboot``: its time went back, the autopilot restarted)."""
+    def on_position(self, sample: PositionSample, measured_s: float, reboot: bool = False) -> list[Action]:
+        """An accepted sample, measured at ``measured_s`` on our clock (``reboot``: its time went
+        back, the autopilot restarted)."""
         actions: list[Action] = []
         if reboot:
             actions.append(Action(ActionKind.RESET_OBSERVER, "vehicle reboot"))
@@ -196,19 +270,36 @@ class Supervisor:
                 "vehicle rebooted (time_boot_ms went back): observer reset, disengaged; "
                 "re-engage needs an explicit request"
             )
-            actions += self._disengage(now_s, reason, handback=False)
-        self.last_sample, self.last_sample_s = sample, now_s
+            actions += self._disengage(measured_s, reason, handback=False)
+        self.last_sample, self.last_sample_s = sample, measured_s
+        fence = self.fence
+        if fence is not None and self.state in _COMMANDING:
+            excess = fence.excess_m(sample.pos_ned_m)
+            if excess > fence.config.margin_m:
+                actions += self._handback(
+                    measured_s, f"outside the fence by {excess:.1f} m: handed back", State.IDLE
+                )
         return actions
 
-    def on_engage_result(self, accepted: bool | None, now_s: float) -> list[Action]:
+    def on_other_sender(self, who: str, now_s: float) -> list[Action]:
+        """Another source (``who``, e.g. ``"system 1 component 191 at 127.0.0.1:5000"``) sends
+        offboard setpoints to the vehicle: two controllers must never fight."""
+        first = who not in self.other_senders
+        self.other_senders[who] = now_s
+        if first:
+            log.warning("%s is sending offboard setpoints to the vehicle", who)
+        if self.state in _COMMANDING:
+            return self._handback(now_s, f"{who} is also sending offboard setpoints: handed back", State.IDLE)
+        return []
+
+    def on_engage_result(self, result: CommandResult, now_s: float) -> list[Action]:
         if self.state is not State.ENGAGING:
             return []
-        if accepted:
-            self._go(State.ENGAGED, now_s)
-            return []
-        if accepted is False:
-            name = self.adapter.engaged_mode_name
-            self._go(State.REFUSED, now_s, f"the vehicle rejected the {name} request")
+        if result.accepted:
+            return self._go(State.ENGAGED, now_s)
+        if result is not CommandResult.NO_ANSWER:
+            name = self.autopilot.engaged_mode_name
+            self._go(State.REFUSED, now_s, f"the vehicle rejected the {name} request ({result.name})")
         return []
 
     def on_takeoff_failed(self, reason: str, now_s: float) -> list[Action]:
@@ -238,85 +329,115 @@ class Supervisor:
         st = self.state
         if st in (State.DONE, State.REFUSED):
             return []
-        actions: list[Action] = []
-        if self.last_heartbeat_s is not None and now_s - self.last_heartbeat_s > cfg.heartbeat_lost_s:
-            if self._hb_lost or st is State.WAIT_VEHICLE:
-                return []
-            self._hb_lost = True
-            reason = (
-                f"vehicle heartbeat lost for {cfg.heartbeat_lost_s:g} s: observer reset, "
-                "disengaged; re-engage needs an explicit request"
+        if self.last_rx_s is not None and now_s - self.last_rx_s > cfg.link_lost_s:
+            return self._link_lost(now_s, st)
+        if (
+            self.last_heartbeat_s is not None
+            and now_s - self.last_heartbeat_s > cfg.mode_lost_s
+            and not self._mode_lost
+            and st in _COMMANDING
+        ):
+            self._mode_lost = True
+            return self._handback(
+                now_s, f"no HEARTBEAT for {cfg.mode_lost_s:g} s: the vehicle's mode is unknown", State.IDLE
             )
-            actions = [Action(ActionKind.RESET_OBSERVER, "heartbeat lost")]
-            if st in _COMMANDING:
-                actions += self._handback(now_s, reason, State.IDLE)
-            elif self.ever_engaged or st is State.IDLE:
-                self._idle(now_s, reason)
-            else:
-                self._go(State.WAIT_VEHICLE, now_s, reason)
-            return actions
         if st in _STREAMING and not self.fresh(now_s):
             age = "never" if self.last_sample_s is None else f"{(now_s - self.last_sample_s) * 1000:.0f} ms"
             return self._disengage(
                 now_s,
-                f"position estimate stale ({age} old, limit {cfg.stale_s * 1000:.0f} ms): stopped streaming",
+                f"position estimate stale ({age} old, limit {self.stale_s * 1000:.0f} ms): stopped streaming",
                 handback=True,
             )
-        if st is State.WAIT_ESTIMATE and self.fresh(now_s) and self.params is not None and self.mode:
-            assert self.last_sample is not None
-            if cfg.auto_arm and not self.mode.armed:
-                self._takeoff_ground_z = self.last_sample.pos_ned_m[2]
-                self._go(State.TAKING_OFF, now_s)
-                return [Action(ActionKind.TAKEOFF)]
-            self._start_prestream(now_s)
-        elif st is State.TAKING_OFF:
-            s = self.last_sample
-            if s is not None and self._takeoff_ground_z is not None and self.fresh(now_s):
-                climbed = self._takeoff_ground_z - s.pos_ned_m[2]
-                settled = climbed >= cfg.takeoff_alt_m - 0.5 and abs(s.vel_ned_m_s[2]) < 0.5
-                finished = (
-                    climbed >= 1.0 and self.mode is not None and self.adapter.takeoff_complete(self.mode)
-                )
-                if settled or finished:
-                    self._start_prestream(now_s)
-            if self.state is State.TAKING_OFF and now_s - self._since_s > cfg.takeoff_timeout_s:
-                self._go(
-                    State.REFUSED,
-                    now_s,
-                    f"take-off did not reach {cfg.takeoff_alt_m:g} m within {cfg.takeoff_timeout_s:g} s",
-                )
-        elif st is State.PRESTREAM and now_s - self._since_s >= self._prestream_s:
-            if self.mode is not None and self.adapter.is_engaged(self.mode):
-                self._go(State.ENGAGED, now_s)  # e.g. ArduPilot already in GUIDED after our take-off
-            elif not cfg.auto_engage:
-                self._go(
-                    State.WAIT_PILOT,
-                    now_s,
-                    f"streaming; waiting for the pilot to switch to {self.adapter.engaged_mode_name}",
-                )
-                self._since_s -= self._prestream_s  # the stream has already run that long
-            else:
-                missing = self.preconditions(now_s)
-                if not missing:
-                    self._go(State.ENGAGING, now_s)
-                    self.engage_requests += 1
-                    return [Action(ActionKind.ENGAGE)]
-                text = "not engaging: " + "; ".join(missing)
-                if text != self._waiting_reason:
-                    self._waiting_reason = text
-                    log.warning(text)
-                if now_s - self._since_s > cfg.precondition_timeout_s:
-                    self._go(State.REFUSED, now_s, text)
-        elif st is State.ENGAGING and now_s - self._since_s > cfg.engage_timeout_s:
+        if st is State.WAIT_ESTIMATE:
+            return self._tick_wait_estimate(now_s)
+        if st is State.TAKING_OFF:
+            return self._tick_taking_off(now_s)
+        if st is State.PRESTREAM and now_s - self._since_s >= self._prestream_s:
+            return self._tick_prestreamed(now_s)
+        if st is State.ENGAGING and now_s - self._since_s > cfg.engage_timeout_s:
+            name = self.autopilot.engaged_mode_name
             self._go(
-                State.REFUSED,
-                now_s,
-                f"{self.adapter.engaged_mode_name} not confirmed within "
-                f"{cfg.engage_timeout_s:g} s of the request",
+                State.REFUSED, now_s, f"{name} not confirmed within {cfg.engage_timeout_s:g} s of the request"
             )
-        return actions
+        elif st is State.ENGAGED:
+            return self._tick_engaged(now_s)
+        return []
 
-    def _start_prestream(self, now_s: float) -> None:
+    def _link_lost(self, now_s: float, st: State) -> list[Action]:
+        if self._lost or st is State.WAIT_VEHICLE:
+            return []
+        self._lost = True
+        cfg = self.cfg
+        reason = (
+            f"no message from the vehicle for {cfg.link_lost_s:g} s: observer reset, "
+            "disengaged; re-engage needs an explicit request"
+        )
+        actions = [Action(ActionKind.RESET_OBSERVER, "vehicle lost")]
+        if st in _COMMANDING:
+            return actions + self._handback(now_s, reason, State.IDLE)
+        if self.ever_engaged or st is State.IDLE:
+            return actions + self._go(State.IDLE, now_s, reason)
+        return actions + self._go(State.WAIT_VEHICLE, now_s, reason)
+
+    def _tick_wait_estimate(self, now_s: float) -> list[Action]:
+        if not (self.fresh(now_s) and self.params is not None and self.mode):
+            return []
+        assert self.last_sample is not None
+        if self.cfg.auto_arm and not self.mode.armed:
+            self._takeoff_ground_z = self.last_sample.pos_ned_m[2]
+            self._go(State.TAKING_OFF, now_s)
+            return [Action(ActionKind.TAKEOFF)]
+        return self._start_prestream(now_s)
+
+    def _tick_taking_off(self, now_s: float) -> list[Action]:
+        cfg = self.cfg
+        s = self.last_sample
+        if s is not None and self._takeoff_ground_z is not None and self.fresh(now_s):
+            climbed = self._takeoff_ground_z - s.pos_ned_m[2]
+            settled = climbed >= cfg.takeoff_alt_m - 0.5 and abs(s.vel_ned_m_s[2]) < 0.5
+            finished = climbed >= 1.0 and self.mode is not None and self.autopilot.takeoff_complete(self.mode)
+            if settled or finished:
+                return self._start_prestream(now_s)
+        if now_s - self._since_s > cfg.takeoff_timeout_s:
+            reason = f"take-off did not reach {cfg.takeoff_alt_m:g} m within {cfg.takeoff_timeout_s:g} s"
+            self._go(State.REFUSED, now_s, reason)
+        return []
+
+    def _tick_prestreamed(self, now_s: float) -> list[Action]:
+        name = self.autopilot.engaged_mode_name
+        if self.mode is not None and self.autopilot.is_engaged(self.mode) and not self._others(now_s):
+            return self._go(State.ENGAGED, now_s)  # e.g. ArduPilot already in GUIDED after our take-off
+        if self.cfg.engage != "auto":
+            self._go(State.WAIT_PILOT, now_s, f"streaming; waiting for the pilot to switch to {name}")
+            self._since_s -= self._prestream_s  # the stream has already run that long
+            return []
+        missing = self.preconditions(now_s)
+        if not missing:
+            self._go(State.ENGAGING, now_s)
+            self.engage_requests += 1
+            return [Action(ActionKind.ENGAGE)]
+        text = "not engaging: " + "; ".join(missing)
+        if text != self._waiting_reason:
+            self._waiting_reason = text
+            log.warning(text)
+        if now_s - self._since_s > self.cfg.precondition_timeout_s:
+            self._go(State.REFUSED, now_s, text)
+        return []
+
+    def _tick_engaged(self, now_s: float) -> list[Action]:
+        if self.track_start_s is None:
+            if self.track_gate is not None and not self.track_gate(now_s):
+                return []
+            assert self.hover_pos_ned_m is not None
+            self.track_start_s = now_s
+            return [Action(ActionKind.TRACK, pos_ned_m=self.hover_pos_ned_m)]
+        if math.isfinite(self.duration_s) and now_s - self.track_start_s >= self.duration_s:
+            return self.request_stop(now_s, "trajectory finished")
+        return []
+
+    def _start_prestream(self, now_s: float) -> list[Action]:
         assert self.last_sample is not None
         self.hover_pos_ned_m = self.last_sample.pos_ned_m
+        self.fence = Fence(self.fence_config, self.hover_pos_ned_m) if self.fence_config.enabled else None
         self._go(State.PRESTREAM, now_s)
+        return [Action(ActionKind.HOLD, pos_ned_m=self.hover_pos_ned_m)]
