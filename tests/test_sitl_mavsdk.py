@@ -43,8 +43,7 @@ async def _flight(mv: MockVehicle, port: int) -> None:
         await action.arm()
         assert mv.snapshot().armed
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.65))
-        await asyncio.sleep(1.3)  # PX4 wants the setpoint stream for 1 s before OFFBOARD
-        await offboard.start()
+        await offboard.start()  # one recent setpoint is enough for PX4 (offboardCheck.cpp)
         assert mv.snapshot().mode == "OFFBOARD"
 
         # Thrust above hover (0.5): climbs.
