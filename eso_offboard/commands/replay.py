@@ -16,27 +16,33 @@ EXIT_UNREADABLE = 4
 EXIT_ERROR = 5
 
 EPILOG = """\
-outputs (in --out DIR):
+outputs (in --out DIR; each written to a temporary file and renamed when complete):
   <stem>.csv     one row per accepted position sample: time, position, velocity, sigma^ (m/s^2)
                  and the disturbance force M sigma^ (N), observer residuals, the applied-force
                  input and where it came from, flight mode; with --reference also the
                  controller's open-loop command against the configured trajectory
   <stem>.png     position and disturbance force per axis, flight modes shaded
-  summary.json   per log: samples used and rejected by reason, gaps, resets, reboots, damaged
-                 bytes with offsets, thrust source or assumption, disturbance statistics per mode
+  summary.json   per log: status, samples used and rejected by reason, gaps, resets, reboots,
+                 damaged bytes with offsets, thrust source or assumption, the mass used,
+                 disturbance statistics per mode
+  --dataset DIR  one Parquet table over all logs, one row per accepted sample, partitioned by
+                 log (DIR/log_id=<stem>/part-0.parquet): pandas, polars and Dask read DIR as is
   A repeated stem gets -2, -3, ... in command-line order. Logs without usable position get a
-  summary entry but no CSV/PNG.
+  summary entry but no CSV/PNG/partition. Columns are <quantity>_<axis>_<unit> (docs/replay.md).
 
 damaged logs (bad CRC, garbage, truncated tail) are replayed from every complete message; the
 damage is printed with its byte offset and recorded in summary.json; it does not change the
-exit status.
+exit status. The format is told from the content, not the suffix.
 
 exit status:
   0  every log replayed
   2  usage error or bad configuration (the message names the file and key)
   3  at least one log has no usable position (nothing to replay); the others are written
   4  at least one file could not be read as a log (missing, empty, unknown format)
-  5  internal error while replaying at least one log (a bug: please report the message)
+  5  an output could not be written (that log gets status "unwritable" and no files; a
+     summary.json that cannot be written is absent, never partial), the --scheduler cluster
+     could not be reached, or an internal error while replaying a log (a bug: please report
+     the message)
   With several problems the highest status is returned.
 """
 
@@ -53,22 +59,60 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("files", nargs="+", metavar="FILE", help="log files (.tlog, .bin, .ulg)")
+    p.add_argument(
+        "files", nargs="+", metavar="DIR_OR_FILE",
+        help="log files (format told by content), or folders: their .tlog/.bin/.ulg files, recursively",
+    )  # fmt: skip
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--config", metavar="YAML", help="configuration file (default: built-in defaults)")
     add_set_option(p, "gate.gap_reset_s=2")
-    p.add_argument("--sysid", type=int, metavar="N", help="tlog: replay system N (default: auto-detect)")
+    p.add_argument("--sysid", metavar="N", help="tlog: replay system N, 1..255 (default: auto-detect)")
     p.add_argument(
         "--reference",
         action="store_true",
         help="also compute the controller's open-loop command against the configured trajectory",
     )
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="replay N logs in parallel (default 1)")
+    p.add_argument("--jobs", default="1", metavar="N", help="replay N logs in parallel, 1..256 (default 1)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
+    p.add_argument(
+        "--dataset", metavar="DIR",
+        help="also write one Parquet table over all logs, one partition per log (DIR/log_id=<stem>/)",
+    )  # fmt: skip
+    p.add_argument(
+        "--scheduler", metavar="tcp://HOST:PORT",
+        help="run one task per log on this Dask cluster (paths must be shared with the workers)",
+    )  # fmt: skip
     prog = p.add_mutually_exclusive_group()
     prog.add_argument("--progress", action="store_true", help="show progress bars (default: only on a TTY)")
     prog.add_argument("--no-progress", action="store_true", help="never show progress bars")
     p.set_defaults(func=_run)
+
+
+def _int_in(name: str, text: str, lo: int, hi: int) -> int:
+    """``text`` as a whole number in ``lo..hi``, else ``ValueError`` naming the option."""
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise ValueError(f"{name} must be a whole number in {lo}..{hi}, not {text!r}") from None
+    if not lo <= value <= hi:
+        raise ValueError(f"{name} must be in {lo}..{hi}, not {value}")
+    return value
+
+
+LOG_SUFFIXES = (".tlog", ".bin", ".ulg")
+
+
+def expand_inputs(items: list[str]) -> list[str]:
+    """Files as given; a folder becomes its ``.tlog``/``.bin``/``.ulg`` files (any case),
+    recursively, in sorted path order (a missing path stays, to be reported unreadable)."""
+    out: list[str] = []
+    for item in items:
+        p = Path(item)
+        if p.is_dir():
+            out += sorted(str(f) for f in p.rglob("*") if f.is_file() and f.suffix.lower() in LOG_SUFFIXES)
+        else:
+            out.append(item)
+    return out
 
 
 def _fmt_issues(s: dict[str, Any]) -> list[str]:
@@ -88,12 +132,12 @@ def _table(summaries: list[dict[str, Any]]) -> str:
     rows = [head]
     for s in summaries:
         name = Path(s["file"]).name
-        if s["status"] in ("unreadable", "error"):
+        if s["status"] in ("unreadable", "unwritable", "error") and "position_samples" not in s:
             rows.append((name, "-", s["status"], *("-",) * 8))
             continue
         ps, th = s["position_samples"], s["thrust"]
         dist = s["disturbance"]["armed"] or s["disturbance"]["all"]
-        mean_f = "-" if dist is None else f"{sum(v * v for v in dist['mean_force_n']) ** 0.5:.2f}"
+        mean_f = "-" if dist is None else f"{sum(v * v for v in dist['mean_force_N']) ** 0.5:.2f}"
         rows.append(
             (
                 name, s["format"], s["status"], str(ps["used"]), str(sum(ps["rejected"].values())),
@@ -108,10 +152,14 @@ def _table(summaries: list[dict[str, Any]]) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     from eso_offboard.config import ConfigError, load_config, parse_overrides
-    from eso_offboard.replay.batch import STATUS_ERROR, STATUS_NO_POSITION, STATUS_UNREADABLE, replay_files
+    from eso_offboard.replay.batch import replay_files
 
-    if args.jobs < 1:
-        print("eso-offboard replay: --jobs must be at least 1", file=sys.stderr)
+    try:
+        # MAVLink system ids are 1..255 (0 is the broadcast address, not a vehicle)
+        sysid = None if args.sysid is None else _int_in("--sysid", args.sysid, 1, 255)
+        jobs = _int_in("--jobs", args.jobs, 1, 256)
+    except ValueError as exc:
+        print(f"eso-offboard replay: {exc}", file=sys.stderr)
         return EXIT_USAGE
     try:
         overrides = parse_overrides(args.set)
@@ -128,18 +176,45 @@ def _run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         print(f"eso-offboard replay: --out {out}: exists and is not a directory", file=sys.stderr)
         return EXIT_USAGE
+    dataset = None if args.dataset is None else Path(args.dataset)
+    if dataset is not None:
+        if dataset.exists() and not dataset.is_dir():
+            print(f"eso-offboard replay: --dataset {dataset}: exists and is not a directory", file=sys.stderr)
+            return EXIT_USAGE
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            print("eso-offboard replay: --dataset needs pyarrow (pip install pyarrow)", file=sys.stderr)
+            return EXIT_USAGE
+    if args.scheduler is not None:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            print(
+                "eso-offboard replay: --scheduler needs dask.distributed (pip install distributed)",
+                file=sys.stderr,
+            )
+            return EXIT_USAGE
+    files = expand_inputs(args.files)
+    if not files:
+        print("eso-offboard replay: no log files in " + ", ".join(args.files), file=sys.stderr)
+        return EXIT_UNREADABLE
     show = args.progress or (not args.no_progress and sys.stderr.isatty())
-    summaries = replay_files(
-        args.files, out, cfg, sysid=args.sysid, jobs=args.jobs, plot=not args.no_plot, show_progress=show
-    )
+    try:
+        batch = replay_files(
+            files, out, cfg, sysid=sysid, jobs=jobs, plot=not args.no_plot, show_progress=show,
+            dataset=dataset, scheduler=args.scheduler,
+        )  # fmt: skip
+    except OSError as exc:  # the output folders themselves, or a cluster that cannot be reached
+        print(f"eso-offboard replay: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except ValueError as exc:  # a --scheduler address dask cannot parse
+        print(f"eso-offboard replay: --scheduler {args.scheduler}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    summaries = batch.logs
     status = EXIT_OK
     for s in summaries:
-        if s["status"] == STATUS_NO_POSITION:
-            status = max(status, EXIT_NO_POSITION)
-        elif s["status"] == STATUS_UNREADABLE:
-            status = max(status, EXIT_UNREADABLE)
-        elif s["status"] == STATUS_ERROR:
-            status = max(status, EXIT_ERROR)
+        status = max(status, s["exit_status"])
         if s.get("message"):
             print(f"eso-offboard replay: {s['message']}", file=sys.stderr)
         for line in _fmt_issues(s):
@@ -147,5 +222,9 @@ def _run(args: argparse.Namespace) -> int:
         for note in s.get("notes", []):
             print(f"eso-offboard replay: {s['file']}: note: {note}", file=sys.stderr)
     print(_table(summaries))
+    if batch.summary_error:
+        print(f"eso-offboard replay: {batch.summary_error}; summary.json not written (the table above "
+              "is the summary)", file=sys.stderr)  # fmt: skip
+        return max(status, EXIT_ERROR)
     print(f"outputs in {out}/ (summary.json)")
     return status
