@@ -1,4 +1,4 @@
-"""Command line of the mock: ``python -m sitl ...`` (same options as ``eso-offboard mock``).
+"""Command line of the mock: ``python -m eso_offboard_sitl ...`` (same options as ``eso-offboard mock``).
 
 Prints one line ``listening udp HOST:PORT autopilot=... profile=... targets=...`` on stdout once
 bound, then runs until SIGINT or SIGTERM.
@@ -15,8 +15,8 @@ from typing import Any
 
 import yaml
 
-from sitl.faults import FaultError, parse_fault
-from sitl.profile import ProfileError
+from .faults import FaultError, parse_fault
+from .profile import ProfileError
 
 
 def _addr(text: str) -> tuple[str, int]:
@@ -65,7 +65,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sitl.vehicle import MockVehicle
+    from .vehicle import MockVehicle
 
     faults: list[Any] = []
     try:
@@ -88,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
             disturbance=args.disturbance,
             tcp_bind=args.tcp,
         )
+        mv.start()  # binds and opens the record: its errors come before "listening"
     except (ProfileError, FaultError, KeyError, ValueError, OSError) as exc:
         sys.stderr.write(f"mock: {exc}\n")
         return 2
@@ -96,7 +97,6 @@ def run(args: argparse.Namespace) -> int:
     stop: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _frame: stop.append(signum))
-    mv.start()
     host, port = mv.address
     targets = ",".join(f"{h}:{p}" for h, p in (args.target or [("127.0.0.1", 14540), ("127.0.0.1", 14550)]))
     # The one line a parent process reads to find the mock (CLI output, not logging).
@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m sitl", description="MAVLink mock multirotor (PX4/ArduPilot)"
+        prog="python -m eso_offboard_sitl", description="MAVLink mock multirotor (PX4/ArduPilot)"
     )
     add_arguments(parser)
     return run(parser.parse_args(argv))

@@ -12,8 +12,8 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
-from sitl import MockVehicle  # noqa: E402
-from sitl.client import MiniClient  # noqa: E402
+from eso_offboard_sitl import MockVehicle  # noqa: E402
+from eso_offboard_sitl.client import MiniClient  # noqa: E402
 
 KEY = hashlib.sha256(b"mock signing").digest()
 SIGNING_EPOCH_UNIX_S = 1420070400

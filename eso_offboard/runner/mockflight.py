@@ -2,7 +2,7 @@
 
 This is the harness behind ``eso-offboard demo``, the benchmarks and the closed-loop tests: the
 runner talks to the mock over real UDP on 127.0.0.1 exactly as it would to PX4 SITL; only the
-scoring reads the mock's true state (:meth:`sitl.MockVehicle.snapshot`), sampled every 20 ms
+scoring reads the mock's true state (:meth:`eso_offboard_sitl.MockVehicle.snapshot`), sampled every 20 ms
 against the runner's reference for the same instant (both on this process's monotonic clock).
 
 Paper phase. The paper's disturbance ``tau_d(t)`` and helix ``eta_d(t)`` share one clock. The
@@ -69,7 +69,7 @@ async def fly_mock(
     ``link_factory(cfg, url)`` builds the link (default: :func:`~eso_offboard.runner.assemble.build_link`).
     ``runner_kw``: extra :class:`Runner` arguments (e.g. ``exit_on_disengage=False``).
     """
-    from sitl import MockVehicle
+    from eso_offboard_sitl import MockVehicle
 
     params = {**autopilot_for(autopilot).required_params, **(params or {})}
     tlog = record_dir / "flight.tlog" if record_dir else None
