@@ -39,7 +39,7 @@ class Mock:
     """A mock vehicle sending to a fresh port, and the URL the API listens on."""
 
     def __init__(self, disturbance: Any = "none", seed: int = 0) -> None:
-        from sitl import MockVehicle
+        from eso_offboard_sitl import MockVehicle
 
         self.port = free_port()
         self.url = f"udpin://127.0.0.1:{self.port}"

@@ -226,3 +226,17 @@ def test_pilot_mode_waits_for_the_pilot() -> None:
     sim.mode = OFFBOARD
     sim.run(1.1)
     assert sim.sup.state is State.ENGAGED
+
+
+def test_waiting_for_the_pilot_the_hold_follows_the_vehicle_and_tracking_starts_there() -> None:
+    sim = make(auto=False)
+    sim.run(3.0)
+    assert sim.sup.state is State.WAIT_PILOT
+    sim.where = (4.0, -1.0, -6.0)  # the pilot climbs and flies away in POSCTL
+    sim.run(0.5)
+    holds = [a.pos_ned_m for a in sim.actions if a.kind is ActionKind.HOLD]
+    assert holds[0] == (0.0, 0.0, -2.0) and holds[-1] == (4.0, -1.0, -6.0)
+    sim.mode = OFFBOARD  # the pilot switches
+    sim.run(1.1)
+    track = [a for a in sim.actions if a.kind is ActionKind.TRACK]
+    assert sim.sup.state is State.ENGAGED and track and track[0].pos_ned_m == (4.0, -1.0, -6.0)

@@ -75,7 +75,7 @@ async def fly_planner(
 ) -> PlannerFlight:
     """Fly ``script`` against a new mock; ``after(proxy, mock)`` runs once the script returned,
     before the proxy is stopped (more checks on the live system)."""
-    from sitl import MockVehicle
+    from eso_offboard_sitl import MockVehicle
 
     planner_port = free_udp_port()
     vehicle_port = free_udp_port()

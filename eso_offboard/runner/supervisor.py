@@ -15,7 +15,8 @@ States::
 Rules:
 
 - streaming starts in PRESTREAM, holding the point where it began (``HOLD``), for at least
-  ``prestream_s`` before any mode request; preconditions (armed, fresh estimate, parameters) are
+  ``prestream_s`` before any mode request (waiting for the pilot, the hold follows the vehicle,
+  which the pilot may be flying anywhere); preconditions (armed, fresh estimate, parameters) are
   checked right before it; unmet, no request is sent and a message says what to change;
 - entering ENGAGED restarts the observer (``START_ESTIMATION``: our setpoints fly from now on) and
   starts the trajectory from the hover point (``TRACK``), once ``track_gate(now)`` allows;
@@ -291,6 +292,10 @@ class Supervisor:
             )
             actions += self._disengage(measured_s, reason, handback=False)
         self.last_sample, self.last_sample_s = sample, measured_s
+        if self.cfg.engage == "pilot" and self.state in (State.PRESTREAM, State.WAIT_PILOT):
+            # The pilot may fly anywhere and switch at any moment (seen only at the next
+            # heartbeat): the stream must hold where the vehicle is, never where it was.
+            actions += self._hold_here(sample.pos_ned_m)
         fence = self.fence
         if fence is not None and self.state in _COMMANDING:
             excess = fence.excess_m(sample.pos_ned_m)
@@ -376,10 +381,7 @@ class Supervisor:
         actions: list[Action] = []
         s = self.last_sample
         if s is not None and self.fresh(now_s) and s.pos_ned_m != self.hover_pos_ned_m:
-            self.hover_pos_ned_m = s.pos_ned_m
-            if self.fence_config.enabled:
-                self.fence = Fence(self.fence_config, s.pos_ned_m)
-            actions.append(Action(ActionKind.HOLD, pos_ned_m=s.pos_ned_m))
+            actions += self._hold_here(s.pos_ned_m)
         missing = self.preconditions(now_s)
         if missing:
             self.messages.append("engage refused: " + "; ".join(missing))
@@ -533,7 +535,11 @@ class Supervisor:
 
     def _start_prestream(self, now_s: float) -> list[Action]:
         assert self.last_sample is not None
-        self.hover_pos_ned_m = self.last_sample.pos_ned_m
-        self.fence = Fence(self.fence_config, self.hover_pos_ned_m) if self.fence_config.enabled else None
         self._go(State.PRESTREAM, now_s)
-        return [Action(ActionKind.HOLD, pos_ned_m=self.hover_pos_ned_m)]
+        return self._hold_here(self.last_sample.pos_ned_m)
+
+    def _hold_here(self, pos_ned_m: Vec3) -> list[Action]:
+        """Hold ``pos_ned_m``, the fence centred there."""
+        self.hover_pos_ned_m = pos_ned_m
+        self.fence = Fence(self.fence_config, pos_ned_m) if self.fence_config.enabled else None
+        return [Action(ActionKind.HOLD, pos_ned_m=pos_ned_m)]
