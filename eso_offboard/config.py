@@ -33,13 +33,14 @@ from typing import Any
 from eso_offboard.core.controller import ControllerParams
 from eso_offboard.core.loop import LoopConfig, ObserverConfig
 from eso_offboard.core.params import ParamError, check_params
+from eso_offboard.core.reference import ReferenceConfig
 from eso_offboard.core.saturation import LimitsConfig
 from eso_offboard.core.setpoint import ThrustModel
 from eso_offboard.core.trajectories import TrajectoryConfig
 from eso_offboard.replay.config import ReplayConfig
 from eso_offboard.runner.config import RunnerConfig
 from eso_offboard.runner.supervisor import SupervisorConfig
-from eso_offboard.samples import GateLimits
+from eso_offboard.samples import AttitudeLimits, GateLimits
 
 BUNDLED = "eso_offboard.configs"  # the package the configs/ folder installs as
 
@@ -66,7 +67,9 @@ class Config:
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     loop: LoopConfig = field(default_factory=LoopConfig)
     gate: GateLimits = field(default_factory=GateLimits)
+    attitude_gate: AttitudeLimits = field(default_factory=AttitudeLimits)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     runner: RunnerConfig = field(default_factory=RunnerConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
 

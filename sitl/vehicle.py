@@ -22,47 +22,26 @@ import threading
 import time
 from collections import deque
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sitl import rotation as rot
-from sitl.ardupilot import ArduPilot
-from sitl.autopilot import Autopilot, Estimate
-from sitl.faults import Fault, FaultError, as_fault
-from sitl.link import UdpLink
-from sitl.mavserver import EARTH_RADIUS_M, MavServer
-from sitl.plant import Plant, hover_thrust
-from sitl.profile import Profile, load_profile
-from sitl.px4 import PX4
-from sitl.truth import Recorder
+from . import rotation as rot
+from .ardupilot import ArduPilot
+from .autopilot import Autopilot, Estimate
+from .faults import Fault, FaultError, as_fault
+from .geodesy import ned_to_global
+from .link import UdpLink
+from .mavserver import MavServer
+from .plant import Plant, hover_thrust
+from .profile import Profile, load_profile
+from .px4 import PX4
+from .truth import Recorder
+from .view import Home, Snapshot
 
 log = logging.getLogger(__name__)
 
 Vec3 = tuple[float, float, float]
 MAX_SLEEP_S = 0.02
-LANDED_ON_GROUND, LANDED_IN_AIR = 1, 2
-
-
-@dataclass(frozen=True)
-class Snapshot:
-    """A consistent copy of the true state (NED, SI)."""
-
-    t_s: float  # seconds since start() (the physics step the state belongs to)
-    monotonic_s: float  # the same instant on time.monotonic()
-    time_boot_ms: int
-    pos_ned_m: Vec3
-    vel_ned_m_s: Vec3
-    acc_ned_m_s2: Vec3
-    q_wxyz: rot.Quat
-    thrust_n: float
-    armed: bool
-    mode: str
-    custom_mode: int
-    landed: bool
-    sigma_m_s2: Vec3  # true sigma = (tau_d - C mu) / M, see sitl.truth
-    dist_force_n: Vec3  # true tau_d
-    dist_t_s: float  # disturbance time (since arming)
 
 
 class MockVehicle:
@@ -95,7 +74,9 @@ class MockVehicle:
             prof = prof.with_disturbance(disturbance)
         self.profile = prof
         self.seed = seed
-        self._targets = list(targets)
+        self._targets = [_checked_addr("target", a, 1) for a in targets]
+        bind = _checked_addr("bind", bind, 0)
+        tcp_bind = None if tcp_bind is None else _checked_addr("tcp", tcp_bind, 0)
         self._bind = bind
         self._tcp_bind = tcp_bind
         self.tcp_address: tuple[str, int] | None = None
@@ -114,6 +95,7 @@ class MockVehicle:
         ):
             self.apply_param(name, value)
         self.ap.home_alt_amsl_m = prof.home_alt_m
+        self.ap.home_lat_deg, self.ap.home_lon_deg = prof.home_lat_deg, prof.home_lon_deg
         self.faults: list[Fault] = [self._checked(as_fault(f)) for f in faults]
         self._rng = random.Random(seed)
         self._lock = threading.RLock()
@@ -153,15 +135,27 @@ class MockVehicle:
         """Bind, start the background thread, return once listening."""
         if self._started:
             return self
+        try:
+            link = UdpLink(self._bind, self._targets, self.seed, self._tcp_bind)
+        except OSError as exc:  # address in use, unknown host, no permission
+            where = f"{self._bind[0]}:{self._bind[1]}" + (
+                f" (tcp {self._tcp_bind[0]}:{self._tcp_bind[1]})" if self._tcp_bind else ""
+            )
+            raise OSError(f"cannot open the link on {where}: {exc.strerror or exc}") from exc
+        if self._record_dir is not None:
+            try:
+                self.recorder = Recorder(self._record_dir)
+            except OSError as exc:
+                link.close()
+                raise OSError(f"record {self._record_dir}: {exc.strerror or exc}") from exc
+            link.on_sent = self.recorder.frame
         self._started = True
-        self.link = UdpLink(self._bind, self._targets, self.seed, self._tcp_bind)
+        self.link = link
         self.address = self.link.address
         self.tcp_address = self.link.tcp_address
         self.link.faults = [f for f in self.faults if f.kind.startswith("packet_")]
-        if self._record_dir is not None:
-            self.recorder = Recorder(self._record_dir)
-            self.link.on_sent = self.recorder.frame
         self.server = MavServer(self, self.link_send)
+        self.link.on_peer_expired = self.server.forget_peer
         self._t0 = time.monotonic()
         self._thread = threading.Thread(
             target=self._run, name=f"mock-{self.ap.name}-{self.address[1]}", daemon=True
@@ -193,11 +187,17 @@ class MockVehicle:
         self.stop()
 
     def snapshot(self) -> Snapshot:
+        """The true state now (the physics is first stepped up to the wall clock)."""
         if self.error is not None:
             raise RuntimeError(f"mock vehicle loop died: {self.error!r}") from self.error
         with self._lock:
             if self._started and not self._stopped:
                 self._advance(self.sim_time())
+            return self.state()
+
+    def state(self) -> Snapshot:
+        """The true state at the current physics step (no stepping; the server's view)."""
+        with self._lock:
             s, ap = self.plant.state, self.ap
             return Snapshot(
                 t_s=self._steps * self._dt,
@@ -215,6 +215,7 @@ class MockVehicle:
                 sigma_m_s2=s.sigma_ned_m_s2,
                 dist_force_n=s.dist_force_ned_n,
                 dist_t_s=s.dist_t_s or 0.0,
+                rates_frd_rad_s=s.rates_frd_rad_s,
             )
 
     def inject(self, fault: Fault | dict[str, Any] | str) -> Fault:
@@ -260,16 +261,15 @@ class MockVehicle:
             key = "MPC_THR_HOVER" if name == "THR_MDL_FAC" else "MOT_THST_HOVER"
             self.ap.set_param(key, hover)  # the autopilot's hover-thrust estimate converges
 
-    def global_position(self, pos_ned_m: Vec3) -> tuple[float, float, float]:
+    @property
+    def home(self) -> Home:
         p = self.profile
-        lat = p.home_lat_deg + math.degrees(pos_ned_m[0] / EARTH_RADIUS_M)
-        lon = p.home_lon_deg + math.degrees(
-            pos_ned_m[1] / (EARTH_RADIUS_M * math.cos(math.radians(p.home_lat_deg)))
-        )
-        return lat, lon, p.home_alt_m - pos_ned_m[2]
+        return Home(p.home_lat_deg, p.home_lon_deg, p.home_alt_m)
 
-    def landed_state(self) -> int:
-        return LANDED_ON_GROUND if self.plant.state.on_ground else LANDED_IN_AIR
+    def global_position(self, pos_ned_m: Vec3) -> tuple[float, float, float]:
+        """(lat_deg, lon_deg, alt_amsl_m) of a local NED position."""
+        h = self.home
+        return ned_to_global(h.lat_deg, h.lon_deg, h.alt_amsl_m, pos_ned_m)
 
     def heartbeat_suppressed(self, now_s: float) -> bool:
         return any(f.kind == "heartbeat_stop" and f.active(now_s) for f in self.faults)
@@ -389,6 +389,7 @@ class MockVehicle:
             self._rebooting_until = -1.0
             self._boot_s = self._steps * self._dt  # time_boot_ms restarts
         link.due(now_s)
+        link.expire(now_s)
         while self._pending and self._pending[0][0] <= now_s:
             _, t, pos, vel = self._pending.popleft()
             dt = t - self._last_est_t if self._last_est_t is not None else 1.0 / self.profile.sensor.rate_hz
@@ -480,6 +481,13 @@ class MockVehicle:
         except BaseException as exc:  # noqa: BLE001 - surfaced via .error and the log
             self.error = exc
             log.exception("mock vehicle loop died")
+
+
+def _checked_addr(what: str, addr: tuple[str, int], min_port: int) -> tuple[str, int]:
+    host, port = addr
+    if not isinstance(port, int) or not min_port <= port <= 65535:
+        raise ValueError(f"{what} {host}:{port}: port must be {min_port}..65535")
+    return host, port
 
 
 __all__ = ["MockVehicle", "Snapshot"]

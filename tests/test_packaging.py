@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-OURS = {"eso_offboard", "sitl"}
+OURS = {"eso_offboard", "eso_offboard_sitl"}
 
 FLIGHT = """
 import asyncio, json, eso_offboard

@@ -28,8 +28,8 @@ from eso_offboard.core.trajectories import Hover
 from eso_offboard.factory import build_controller, build_limits, build_thrust_model
 from eso_offboard.replay.engine import replay
 from eso_offboard.replay.readers import read_log
-from sitl import MockVehicle
-from sitl.client import MiniClient
+from eso_offboard_sitl import MockVehicle
+from eso_offboard_sitl.client import MiniClient
 
 DISTURBANCE = {"paper": True, "constant_n": [3.0, -2.0, 1.0]}
 
@@ -82,7 +82,7 @@ def test_replayed_mock_flight_recovers_the_true_disturbance(tmp_path) -> None:
     ground = np.array([float(r["on_ground"]) for r in rows])
     c = result.columns
     t = np.array(c["time_boot_ms"], dtype=float)
-    est = np.array([c["sigma_m_s2_n"], c["sigma_m_s2_e"], c["sigma_m_s2_d"]]).T
+    est = np.array([c["sigma_n_m_s2"], c["sigma_e_m_s2"], c["sigma_d_m_s2"]]).T
     true = np.array([np.interp(t, t_true, sig_true[:, k]) for k in range(3)]).T
     airborne = np.interp(t, t_true, ground) < 0.5
     window = airborne & (t >= t[airborne][0] + 2000.0)

@@ -13,7 +13,7 @@ from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
 from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync  # noqa: E402
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync  # noqa: E402
 
-from sitl import MockVehicle  # noqa: E402
+from eso_offboard_sitl import MockVehicle  # noqa: E402
 
 
 def _free_udp_port() -> int:
@@ -43,8 +43,7 @@ async def _flight(mv: MockVehicle, port: int) -> None:
         await action.arm()
         assert mv.snapshot().armed
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.65))
-        await asyncio.sleep(1.3)  # PX4 wants the setpoint stream for 1 s before OFFBOARD
-        await offboard.start()
+        await offboard.start()  # one recent setpoint is enough for PX4 (offboardCheck.cpp)
         assert mv.snapshot().mode == "OFFBOARD"
 
         # Thrust above hover (0.5): climbs.

@@ -1,4 +1,4 @@
-"""QUALITY.md S4: tlog replay throughput against a bare ``pymavlink.mavutil`` pass, same run.
+"""docs/quality.md S4: tlog replay throughput against a bare ``pymavlink.mavutil`` pass, same run.
 
 Files: the two tlog cuts in ``tests/data`` (real logs: ArduCopter MAVLink 1 with bad CRCs and a
 truncated tail, ArduSub MAVLink 2), so the figure is reproducible from the repository alone.
@@ -7,7 +7,8 @@ truncated tail, ArduSub MAVLink 2), so the figure is reproducible from the repos
   the end (robust parsing: the files have bad-CRC frames), counting the complete messages;
 - replay: what ``eso-offboard replay --no-plot`` does per log: read (framing, CRC check of every
   frame, decoding the replay's message types), source selection, the gate and the Hölder ESO
-  over every position sample, the summary, and writing the CSV (to a temporary directory).
+  over every position sample, the summary, and writing the CSV (streamed to a temporary file
+  renamed when complete, in a temporary directory).
 
 messages/s = complete messages in the file / wall time (``time.perf_counter``). Runs alternate
 (baseline, replay, baseline, ...) and the medians are compared, so load on the shared machine
@@ -40,13 +41,14 @@ def _mavutil_pass(path: Path) -> int:
 
 def _replay_pass(path: Path, out: Path) -> int:
     from eso_offboard.config import load_config
-    from eso_offboard.replay.engine import replay
-    from eso_offboard.replay.outputs import write_csv
+    from eso_offboard.replay.engine import STATE_COLUMNS, replay
     from eso_offboard.replay.readers import read_log
+    from eso_offboard.replay.sinks import CsvSink
 
     data = read_log(path)
-    result = replay(data, load_config(None))
-    write_csv(result, out / f"{path.stem}.csv")
+    sink = CsvSink(out / f"{path.stem}.csv", stop_at=STATE_COLUMNS[0])
+    replay(data, load_config(None), sink)
+    sink.close()
     return data.info.messages
 
 
