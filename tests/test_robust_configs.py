@@ -8,7 +8,7 @@ import pytest
 
 from eso_offboard.config import load_config
 from eso_offboard.core.observer import ESOParams, ball_for_noise, gains_for_loop
-from sitl.profile import load_profile
+from eso_offboard_sitl.profile import load_profile
 
 ROOT = Path(__file__).resolve().parents[1]
 CLASSES = ("micro", "quad250", "quad2kg", "hexa8kg")

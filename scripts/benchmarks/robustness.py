@@ -91,7 +91,7 @@ def cells_for(
 
 
 def _profile(cell: Cell) -> Any:
-    from sitl.profile import DisturbanceProfile, load_profile
+    from eso_offboard_sitl.profile import DisturbanceProfile, load_profile
 
     prof = load_profile(cell.vehicle)
     sc = SCENARIOS[cell.scenario]
