@@ -41,7 +41,7 @@ def test_hover_thrust_holds_altitude() -> None:
 
 
 def test_thrust_zero_falls_at_g_until_the_ground() -> None:
-    plant = _airborne(drag_linear_n_s_m=(0.0, 0.0, 0.0), drag_quadratic_n_s2_m2=(0.0, 0.0, 0.0))
+    plant = _airborne(drag_linear_n_s_m=(0.0, 0.0, 0.0))
     _run(plant, 1.0, rot.IDENTITY, 0.0)
     s = plant.state
     assert s.vel_ned_m_s[2] == pytest.approx(G * 1.0, rel=1e-3)
@@ -57,11 +57,7 @@ def test_thrust_zero_falls_at_g_until_the_ground() -> None:
 def test_held_tilt_gives_g_tan_tilt(roll_deg: float, pitch_deg: float, yaw_deg: float) -> None:
     """Thrust along body -z, vertical component = weight: horizontal acceleration g tan(tilt), in
     the direction the nose-down pitch / right roll points (NED)."""
-    plant = _airborne(
-        drag_linear_n_s_m=(0.0, 0.0, 0.0),
-        drag_quadratic_n_s2_m2=(0.0, 0.0, 0.0),
-        attitude_time_constant_s=0.0,
-    )
+    plant = _airborne(drag_linear_n_s_m=(0.0, 0.0, 0.0), attitude_time_constant_s=0.0)
     q = rot.from_euler(math.radians(roll_deg), math.radians(pitch_deg), math.radians(yaw_deg))
     tilt = rot.tilt_of(q)
     motor = 0.5 / math.cos(tilt)

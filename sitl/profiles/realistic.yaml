@@ -1,4 +1,5 @@
-# The Q2 vehicle: the 2 kg quadrotor class (same numbers as quad2kg.yaml, where their sources are).
+# The Q2 vehicle: the 2 kg quadrotor class (quad2kg.yaml, where the sources are), without its body and
+# rotor drag: the paper's C = 0.01 N s/m only (the mock's physics tests check exact accelerations here).
 # Sources: mass and thrust-to-weight 2 (hover thrust 0.5) are the QUALITY.md Q2 vehicle; motor time
 # constant ~50 ms for 10-inch props (issue 9 "Real vehicles": 20 ms at 5 inch, 50-100 ms at 10-15 inch);
 # attitude loop ~0.1 s (PX4 MC_ROLL_P 6.5 -> 1/6.5 s = 0.15 s on the angle alone, faster with the rate loop
@@ -12,8 +13,8 @@ gravity_m_s2: 9.8
 thrust_to_weight: 2.0
 motor_quadratic_factor: 0.0
 thrust_time_constant_s: 0.05
-drag_linear_n_s_m: [0.4, 0.4, 0.2]
-drag_quadratic_n_s2_m2: [0.025, 0.025, 0.04]
+drag_linear_n_s_m: [0.01, 0.01, 0.01]
+drag_quadratic_n_s2_m2: [0.0, 0.0, 0.0]
 attitude_time_constant_s: 0.1
 attitude_rate_limit_deg_s: 220.0
 tilt_limit_deg: 35.0
