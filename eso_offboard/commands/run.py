@@ -153,6 +153,8 @@ def _run(args: argparse.Namespace) -> int:
     sup = runner.supervisor
     for msg in sup.messages if sup else ():
         print(f"eso-offboard run: {msg}", file=sys.stderr)
+    if runner.stalls:
+        print(f"eso-offboard run: this process stalled {runner.stalls} times (> 50 ms)", file=sys.stderr)
     if runner.blocked:
         print(f"eso-offboard run: {runner.blocked} setpoints blocked by the guard", file=sys.stderr)
     stats = getattr(link, "stats", None)

@@ -54,6 +54,7 @@ from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, Ver
 log = logging.getLogger(__name__)
 
 EXIT_OK, EXIT_ERROR, EXIT_NO_VEHICLE, EXIT_REFUSED, EXIT_DISENGAGED = 0, 1, 2, 3, 4
+STALL_S = 0.05  # a timer tick this late after the previous one: our own stall
 
 
 class FixedRateTimer:
@@ -160,6 +161,7 @@ class Runner:
         self.finished_s: float | None = None  # monotonic time run() returned
         self.timer_ticks: deque[float] = deque(maxlen=100_000)  # loop-side time of each timer tick
         self.sample_ticks = 0
+        self.stalls = 0  # timer ticks skipped after a stall of this process
         self.setpoints = 0  # sent
         self.blocked = 0  # refused by the link's guard
         self.handback_failed = False
@@ -354,9 +356,16 @@ class Runner:
 
     def _on_timer(self) -> None:
         now = self.clock()
+        last = self.timer_ticks[-1] if self.timer_ticks else now
         self.timer_ticks.append(now)
         sup = self.supervisor
         if sup is None or (self._done is not None and self._done.done()):
+            return
+        if now - last > STALL_S:
+            # This process did not run for a while (a VM pause, a long collection): the vehicle's
+            # samples of that time are waiting in the socket, and the event loop reads them only
+            # after this callback. Judging staleness now would blame the vehicle for our stall.
+            self.stalls += 1
             return
         try:
             if self.reference is not None:
