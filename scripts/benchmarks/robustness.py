@@ -155,7 +155,7 @@ def _sat_counter(runner: Any) -> dict[str, int]:
     return counts
 
 
-async def fly_cell(cell: Cell, duration_s: float | None = None) -> dict[str, Any]:
+async def fly_cell(cell: Cell, duration_s: float | None = None, max_retries: int = 1) -> dict[str, Any]:
     from eso_offboard.runner.mockflight import fly_mock
 
     dur = duration_s if duration_s is not None else DURATION_S[cell.trajectory]
@@ -174,15 +174,23 @@ async def fly_cell(cell: Cell, duration_s: float | None = None) -> dict[str, Any
             d.cfg, payload_step_frac=payload, payload_step_t_s=mock.snapshot().dist_t_s
         )
 
-    r = await fly_mock(
-        _config(cell, dur),
-        profile=_profile(cell),
-        disturbance=None,
-        seed=cell.seed,
-        setpoint="position" if cell.variant == "cascade" else "attitude",
-        align_paper_phase=False,
-        during=during,
-    )
+    retried = 0
+    while True:
+        r = await fly_mock(
+            _config(cell, dur),
+            profile=_profile(cell),
+            disturbance=None,
+            seed=cell.seed,
+            setpoint="position" if cell.variant == "cascade" else "attitude",
+            align_paper_phase=False,
+            during=during,
+        )
+        # A flight the runner stopped because the shared machine starved it of samples for longer
+        # than stale_s says nothing about the controller: fly it once more (counted in the row).
+        starved = r.exit_code != 0 and any("stale" in m for m in r.messages)
+        if not starved or retried >= max_retries:
+            break
+        retried += 1
     c = holder.get("c", {"ticks": 0, "saturated": 0})
     sat = None if cell.variant == "cascade" or not c["ticks"] else round(c["saturated"] / c["ticks"], 4)
     out = dataclasses.asdict(cell)
@@ -192,6 +200,8 @@ async def fly_cell(cell: Cell, duration_s: float | None = None) -> dict[str, Any
         max_pos_err_m=round(r.max_pos_err_m, 7) if ok else None,
         saturated_fraction=sat,
     )
+    if retried:
+        out["retried"] = retried
     if not ok:
         out["error"] = f"exit {r.exit_code}, {len(r.errors)} scored samples: {r.messages[-3:]}"
     return out
