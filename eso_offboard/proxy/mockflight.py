@@ -125,7 +125,9 @@ async def fly_planner(
             await asyncio.sleep(0.8)
         for t in tasks:
             t.cancel()
-        mock.stop()
+        # stopping joins the mock's thread and flushes its records: off the event loop, which
+        # other flights may share
+        await asyncio.to_thread(mock.stop)
     scores: list[TargetScore] = []
     for i, target in sorted(sent.items()):
         lo, hi = hold_s - window_s, hold_s

@@ -134,7 +134,9 @@ async def fly_mock(
     finally:
         for t in tasks:
             t.cancel()
-        mock.stop()
+        # stopping joins the mock's thread and flushes its records: off the event loop, which
+        # other flights may share
+        await asyncio.to_thread(mock.stop)
     dur = tracking_duration_s(cfg)
     half = [e for t, e, _ in errors if t >= 0.5 * dur]
     last = [v for t, _, v in errors if t >= dur - 5.0]

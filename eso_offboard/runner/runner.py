@@ -161,7 +161,8 @@ class Runner:
         self.finished_s: float | None = None  # monotonic time run() returned
         self.timer_ticks: deque[float] = deque(maxlen=100_000)  # loop-side time of each timer tick
         self.sample_ticks = 0
-        self.stalls = 0  # timer ticks skipped after a stall of this process
+        self.stalls = 0  # stalls of this process (timer ticks skipped until the sockets are read)
+        self._io_wait = False
         self.setpoints = 0  # sent
         self.blocked = 0  # refused by the link's guard
         self.handback_failed = False
@@ -362,10 +363,15 @@ class Runner:
         if sup is None or (self._done is not None and self._done.done()):
             return
         if now - last > STALL_S:
-            # This process did not run for a while (a VM pause, a long collection): the vehicle's
-            # samples of that time are waiting in the socket, and the event loop reads them only
-            # after this callback. Judging staleness now would blame the vehicle for our stall.
+            # This process did not run for a while (a VM pause, a long collection, a blocked
+            # loop): the vehicle's samples of that time wait in the socket, and the event loop
+            # reads them only after the ticks queued meanwhile. Judging staleness before then
+            # would blame the vehicle for our stall: wait until the loop has polled its sockets.
             self.stalls += 1
+            self._io_wait = True
+            aio = asyncio.get_running_loop()
+            aio.call_soon(aio.call_soon, self._io_polled)  # two hops: after the next poll's callbacks
+        if self._io_wait:
             return
         try:
             if self.reference is not None:
@@ -383,6 +389,9 @@ class Runner:
             self._finish(EXIT_REFUSED)
         elif sup.state is State.IDLE and self.exit_on_disengage and not self._pending_handback():
             self._finish(EXIT_DISENGAGED)
+
+    def _io_polled(self) -> None:
+        self._io_wait = False
 
     def _fail(self, exc: Exception) -> None:
         """Hand back on any doubt: a bug in a tick stops the flight, it does not fly on."""
