@@ -70,7 +70,7 @@ def _fly(record_dir: Path, offboard_s: float) -> None:
 def test_replayed_mock_flight_recovers_the_true_disturbance(tmp_path) -> None:
     _fly(tmp_path, offboard_s=9.0)
     data = read_log(tmp_path / "mock.tlog")
-    # the replay is told the mock's motor lag (realistic: 50 ms), which the logged thrust command does not show
+    # the replay is told the mock's motor lag (realistic: 50 ms): the logged command does not show it
     result = replay(data, load_config(None, {"observer.holder.input_lag_s": 0.05}))
     s = result.summary
     assert s["status"] == "ok" and s["source"] == "1:1" and s["vehicle"] == "px4"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import Counter
 
@@ -9,6 +10,7 @@ import pytest
 
 from eso_offboard_sitl import Fault, FaultError, MockVehicle, parse_fault
 from eso_offboard_sitl.client import MiniClient
+from eso_offboard_sitl.profile import load_profile
 
 
 def test_fault_specs_parse_and_bad_ones_are_named() -> None:
@@ -33,6 +35,15 @@ def test_fault_specs_parse_and_bad_ones_are_named() -> None:
         Fault("mode_switch")
 
 
+# The stream-fault windows below are in the mock's sampling time: with sensor latency, samples
+# taken just before a fault ends are published after it. These tests fly the realistic vehicle
+# with its latency removed, so a window edge is the fault's edge.
+PROMPT = dataclasses.replace(
+    load_profile("realistic"),
+    sensor=dataclasses.replace(load_profile("realistic").sensor, latency_s=0.0, latency_jitter_s=0.0),
+)
+
+
 def _stamps(cli: MiniClient, lo_ms: int, hi_ms: int, cond=None) -> list:
     """LOCAL_POSITION_NED received with time_boot_ms in [lo, hi) (the mock's clock, not ours)."""
     return [
@@ -43,7 +54,7 @@ def _stamps(cli: MiniClient, lo_ms: int, hi_ms: int, cond=None) -> list:
 
 
 def test_position_stream_faults_and_heartbeat_stop() -> None:
-    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], disturbance="none") as mv:
+    with MiniClient() as cli, MockVehicle("px4", PROMPT, targets=[cli.address], disturbance="none") as mv:
         cli.wait_for("HEARTBEAT")
         cli.pump(0.2)
         mv.inject(Fault("position_off", duration_s=0.4))
@@ -175,7 +186,7 @@ def test_garbage_and_hostile_values_do_not_stop_the_mock() -> None:
 
 
 def test_stuck_intermittent_and_reordered_streams() -> None:
-    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address]) as mv:  # noisy sensor
+    with MiniClient() as cli, MockVehicle("px4", PROMPT, targets=[cli.address]) as mv:  # noisy sensor
         cli.wait_for("HEARTBEAT")
         cli.pump(0.1)
         mv.inject(Fault("position_stuck", duration_s=0.3))
