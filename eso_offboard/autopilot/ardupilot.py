@@ -13,6 +13,7 @@ from eso_offboard.autopilot.base import (
     Command,
     ParamCheck,
     describe,
+    hover_prior,
 )
 from eso_offboard.samples import ModeSample
 
@@ -106,8 +107,5 @@ class ArduPilot:
         timeout = values.get("GUID_TIMEOUT")
         if timeout is not None:
             notes.append(f"GUID_TIMEOUT = {timeout:g} s")
-        hover = values.get("MOT_THST_HOVER")
-        if hover is not None and not 0.05 <= hover <= 0.95:
-            problems.append(f"MOT_THST_HOVER = {hover:g}: outside 0.05..0.95")
-            hover = None
+        hover = hover_prior(values, "MOT_THST_HOVER", problems)
         return ParamCheck(tuple(problems), hover, None, bool(boost), tuple(notes))

@@ -99,6 +99,18 @@ class Autopilot(Protocol):
         ...
 
 
+def hover_prior(
+    values: dict[str, float | None], name: str, problems: list[str], hint: str = ""
+) -> float | None:
+    """The hover thrust parameter ``name`` as a prior, or None (a value outside 0.05..0.95 is a
+    problem, appended to ``problems``)."""
+    hover = values.get(name)
+    if hover is not None and not 0.05 <= hover <= 0.95:
+        problems.append(f"{name} = {hover:g}: outside 0.05..0.95{hint}")
+        return None
+    return hover
+
+
 def describe(name: str, mode: ModeSample | None) -> str:
     """``name`` suffixed ``(disarmed)`` when ``mode`` says disarmed; ``unknown`` without a mode."""
     if mode is None:

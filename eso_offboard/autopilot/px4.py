@@ -15,6 +15,7 @@ from eso_offboard.autopilot.base import (
     Command,
     ParamCheck,
     describe,
+    hover_prior,
 )
 from eso_offboard.samples import ModeSample
 
@@ -117,8 +118,5 @@ class Px4:
         act = values.get("COM_OBL_RC_ACT")
         if act is not None:
             notes.append(f"COM_OBL_RC_ACT = {act:g} (offboard-loss action)")
-        hover = values.get("MPC_THR_HOVER")
-        if hover is not None and not 0.05 <= hover <= 0.95:
-            problems.append(f"MPC_THR_HOVER = {hover:g}: outside 0.05..0.95, set it to the real hover thrust")
-            hover = None
+        hover = hover_prior(values, "MPC_THR_HOVER", problems, ", set it to the real hover thrust")
         return ParamCheck(tuple(problems), hover, values.get("THR_MDL_FAC"), None, tuple(notes))

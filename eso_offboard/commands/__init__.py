@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 
 class CommandError(Exception):
@@ -11,6 +12,16 @@ class CommandError(Exception):
     def __init__(self, message: str, code: int = 1) -> None:
         super().__init__(message)
         self.code = code
+
+
+def open_record_dir(base: Path, label: str) -> Path:
+    """A new flight-record folder below ``base`` (``CommandError``, exit 2, if it cannot be made)."""
+    from eso_offboard.runner.record import record_dir
+
+    try:
+        return record_dir(base, label)
+    except OSError as err:
+        raise CommandError(f"--record-dir {base}: {err.strerror or err}", 2) from None
 
 
 def add_set_option(p: argparse.ArgumentParser, example: str) -> None:

@@ -7,7 +7,7 @@ import logging
 import sys
 from pathlib import Path
 
-from eso_offboard.commands import CommandError, add_config_options
+from eso_offboard.commands import CommandError, add_config_options, open_record_dir
 
 log = logging.getLogger(__name__)
 DEFAULT_SERVE = "udpout://127.0.0.1:14540"
@@ -55,7 +55,6 @@ def _run(args: argparse.Namespace) -> int:
     from eso_offboard.config import load_config, parse_overrides
     from eso_offboard.link.endpoint import parse_endpoint
     from eso_offboard.proxy.server import Proxy
-    from eso_offboard.runner.record import record_dir
 
     if not 0.0 < args.vehicle_timeout <= 3600.0:
         raise CommandError(f"--vehicle-timeout must be in (0, 3600] s, got {args.vehicle_timeout:g}", 2)
@@ -70,12 +69,7 @@ def _run(args: argparse.Namespace) -> int:
             raise CommandError(f"{flag} {url}: {err}", 2) from None
         if ep.scheme != "serial" and not ep.loopback:
             log.warning("%s %s is reachable from the network and MAVLink signing is off", flag, url)
-    rec = None
-    if not args.no_record:
-        try:
-            rec = record_dir(args.record_dir, "proxy")
-        except OSError as err:
-            raise CommandError(f"--record-dir {args.record_dir}: {err.strerror or err}", 2) from None
+    rec = None if args.no_record else open_record_dir(args.record_dir, "proxy")
     proxy = Proxy(
         cfg,
         args.connect,

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from eso_offboard.autopilot import names as autopilot_names
-from eso_offboard.commands import CommandError, add_config_options
+from eso_offboard.commands import CommandError, add_config_options, open_record_dir
 
 TRAJECTORIES = ("hover", "helix", "circle", "figure_eight", "waypoints")
 log = logging.getLogger(__name__)
@@ -117,7 +117,6 @@ def _run(args: argparse.Namespace) -> int:
 
     from eso_offboard.config import load_config
     from eso_offboard.runner.assemble import build_link, tracking_duration_s
-    from eso_offboard.runner.record import record_dir
     from eso_offboard.runner.runner import Runner
     from eso_offboard.runner.telemetry import StatusLine
 
@@ -127,12 +126,7 @@ def _run(args: argparse.Namespace) -> int:
     tracking_duration_s(cfg)  # refuses a trajectory that never ends without a duration
     try:
         link_kw = link_options(args)
-        rec = None
-        if not args.no_record:
-            try:
-                rec = record_dir(args.record_dir, "run")
-            except OSError as err:
-                raise CommandError(f"--record-dir {args.record_dir}: {err.strerror or err}", 2) from None
+        rec = None if args.no_record else open_record_dir(args.record_dir, "run")
         link = build_link(
             cfg, args.connect, backend=args.backend, tlog_path=rec / "flight.tlog" if rec else None, **link_kw
         )

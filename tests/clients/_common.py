@@ -18,6 +18,27 @@ def args() -> argparse.Namespace:
     return p.parse_args()
 
 
+async def connected(a: argparse.Namespace, ready: str = "is_local_position_ok") -> object:
+    """A MAVSDK (gRPC) ``System`` listening on ``--port`` once connected and its health flag
+    ``ready`` (``is_local_position_ok``, or ``global`` for global position and home) is set."""
+    from mavsdk import System  # the MAVSDK venv only: the DroneKit scripts never call this
+
+    drone = System(port=a.grpc)
+    await drone.connect(system_address=f"udpin://127.0.0.1:{a.port}")
+    async for state in drone.core.connection_state():
+        if state.is_connected:
+            break
+    async for health in drone.telemetry.health():
+        ok = (
+            health.is_global_position_ok and health.is_home_position_ok
+            if ready == "global"
+            else getattr(health, ready)
+        )
+        if ok:
+            break
+    return drone
+
+
 def mark(event: str, **data: object) -> None:
     print(json.dumps({"event": event, "t": time.monotonic(), **data}), flush=True)
 

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import asyncio
 
-from _common import args, fail, mark
-from mavsdk import System
+from _common import args, connected, fail, mark
 
 
 async def first(stream):
@@ -15,14 +14,7 @@ async def first(stream):
 
 async def main() -> None:
     a = args()
-    drone = System(port=a.grpc)
-    await drone.connect(system_address=f"udpin://127.0.0.1:{a.port}")
-    async for state in drone.core.connection_state():
-        if state.is_connected:
-            break
-    async for health in drone.telemetry.health():
-        if health.is_global_position_ok and health.is_home_position_ok:
-            break
+    drone = await connected(a, "global")
     gps = await asyncio.wait_for(first(drone.telemetry.gps_info()), 10)
     if gps.num_satellites < 6 or "FIX_3D" not in str(gps.fix_type):
         fail(f"gps_info: {gps}")

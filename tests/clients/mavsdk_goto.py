@@ -5,8 +5,7 @@ from __future__ import annotations
 import asyncio
 import math
 
-from _common import args, mark
-from mavsdk import System
+from _common import args, connected, mark
 
 R_EARTH_M = 6378137.0
 
@@ -14,14 +13,7 @@ R_EARTH_M = 6378137.0
 async def main() -> None:
     a = args()
     lat0, lon0, alt0 = a.home
-    drone = System(port=a.grpc)
-    await drone.connect(system_address=f"udpin://127.0.0.1:{a.port}")
-    async for state in drone.core.connection_state():
-        if state.is_connected:
-            break
-    async for health in drone.telemetry.health():
-        if health.is_global_position_ok and health.is_home_position_ok:
-            break
+    drone = await connected(a, "global")
     await drone.action.set_takeoff_altitude(4.0)
     await drone.action.arm()
     await drone.action.takeoff()

@@ -5,8 +5,7 @@ from __future__ import annotations
 import asyncio
 import math
 
-from _common import args, fail, mark
-from mavsdk import System
+from _common import args, connected, fail, mark
 from mavsdk.mission import MissionItem, MissionPlan
 
 R_EARTH_M = 6378137.0
@@ -23,14 +22,7 @@ def item(lat: float, lon: float) -> MissionItem:
 async def main() -> None:
     a = args()
     lat0, lon0, _ = a.home
-    drone = System(port=a.grpc)
-    await drone.connect(system_address=f"udpin://127.0.0.1:{a.port}")
-    async for state in drone.core.connection_state():
-        if state.is_connected:
-            break
-    async for health in drone.telemetry.health():
-        if health.is_global_position_ok and health.is_home_position_ok:
-            break
+    drone = await connected(a, "global")
     items = []
     for n, e in WAYPOINTS_NE:
         lat = lat0 + math.degrees(n / R_EARTH_M)

@@ -5,21 +5,13 @@ from __future__ import annotations
 
 import asyncio
 
-from _common import args, fail, mark
-from mavsdk import System
+from _common import args, connected, fail, mark
 from mavsdk.offboard import Attitude, OffboardError, PositionNedYaw, VelocityBodyYawspeed, VelocityNedYaw
 
 
 async def main() -> None:
     a = args()
-    drone = System(port=a.grpc)
-    await drone.connect(system_address=f"udpin://127.0.0.1:{a.port}")
-    async for state in drone.core.connection_state():
-        if state.is_connected:
-            break
-    async for health in drone.telemetry.health():
-        if health.is_local_position_ok:
-            break
+    drone = await connected(a)
     await drone.action.arm()
     await drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.62))
     try:

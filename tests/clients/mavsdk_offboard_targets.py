@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import asyncio
 
-from _common import args, fail, mark
-from mavsdk import System
+from _common import args, connected, fail, mark
 from mavsdk.offboard import OffboardError, PositionNedYaw
 
 TARGETS = ((0.0, 0.0, -3.0, 0.0), (3.0, 0.0, -3.0, 90.0), (3.0, 2.0, -4.0, 0.0))
@@ -16,14 +15,7 @@ HOLD_S = 7.0
 
 async def main() -> None:
     a = args()
-    drone = System(port=a.grpc)
-    await drone.connect(system_address=f"udpin://127.0.0.1:{a.port}")
-    async for state in drone.core.connection_state():
-        if state.is_connected:
-            break
-    async for health in drone.telemetry.health():
-        if health.is_local_position_ok:
-            break
+    drone = await connected(a)
     await drone.action.set_takeoff_altitude(3.0)
     await drone.action.arm()
     await drone.action.takeoff()
