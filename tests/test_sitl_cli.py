@@ -101,7 +101,7 @@ def test_bad_profile_and_fault_are_refused_with_the_reason() -> None:
 
 
 def test_sitl_never_imports_eso_offboard() -> None:
-    """The mock is an independent implementation (DESIGN.md section 4)."""
+    """The mock is an independent implementation: a frame or sign error must show as a failed flight."""
     import ast
     from pathlib import Path
 

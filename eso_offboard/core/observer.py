@@ -2,7 +2,8 @@
 
 Model (7): ``eta' = mu``, ``mu' = sigma + g + tau/M``, ``sigma' = delta``. With position ``eta``
 and velocity ``mu`` measured, ``eta~ = eta - eta^``, ``mu~ = mu - mu^`` and the residual
-``psi = eta~ + kappa mu~`` (DESIGN.md section 1), the observer (8) is::
+``psi = eta~ + kappa mu~`` (the paper does not print it; it is the linear combination with
+coefficients {1, kappa} that turns (10) into (12)), the observer (8) is::
 
     eta^'   = mu^ + k1 |psi|^(alpha-1) psi
     mu^'    = sigma^ + g + tau/M + mu~/kappa + (k2/kappa) |psi|^(alpha-1) psi

@@ -1,5 +1,5 @@
 # 2 kg quadrotor, 10-inch props (the issue-9 class; also bundled as `realistic`).
-# Sources: mass and thrust-to-weight 2 (hover thrust 0.5) are the QUALITY.md Q2 vehicle; motor time
+# Sources: mass and thrust-to-weight 2 (hover thrust 0.5) are the docs/quality.md Q2 vehicle; motor time
 # constant ~50 ms for 10-inch props (issue 9 "Real vehicles": 20 ms at 5 inch, 50-100 ms at 10-15 inch);
 # attitude loop ~0.1 s (PX4 MC_ROLL_P 6.5 -> 1/6.5 s = 0.15 s on the angle alone, faster with the rate loop
 # feed-forward; 0.1 s as in the original profile); LOCAL_POSITION_NED reaches a companion 5-40 ms after
