@@ -14,6 +14,7 @@ import math
 from collections import Counter, deque
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Any
 
 from eso_offboard.core.params import bounded
 from eso_offboard.core.vec3 import Quat, Vec3
@@ -189,8 +190,34 @@ class _NewTimeline:
         return self.count
 
 
+class _Gate:
+    """What both gates share: the verdict counts, the vehicle clock and the reset (the
+    dataclasses below hold the fields ``limits``, ``counts``, ``last``, ``clock``, ``_timeline``)."""
+
+    __slots__ = ()
+    limits: Any
+    counts: Counter[Verdict]
+    last: Any
+    clock: VehicleClock
+    _timeline: _NewTimeline
+
+    def __post_init__(self) -> None:
+        self.clock.max_ahead_s = self.limits.max_ahead_s
+        self.clock.settle_samples = self.limits.clock_settle_samples
+
+    def reset(self) -> None:
+        """Forget the last sample and the clock: the next accepted one is FIRST (counts kept)."""
+        self.last = None
+        self.clock.reset()
+        self._timeline.clear()
+
+    @property
+    def rejected(self) -> int:
+        return sum(n for v, n in self.counts.items() if not v.accepted)
+
+
 @dataclass(slots=True)
-class SampleGate:
+class SampleGate(_Gate):
     """Decides whether a :class:`PositionSample` may reach the observer.
 
     Accepted samples have finite, bounded values, strictly increasing ``time_boot_ms`` (within
@@ -215,19 +242,6 @@ class SampleGate:
     _held_pos: Vec3 = (0.0, 0.0, 0.0)  # the latest sample held on a new timeline
     _held_vel: Vec3 = (0.0, 0.0, 0.0)
 
-    def __post_init__(self) -> None:
-        self.clock.max_ahead_s = self.limits.max_ahead_s
-        self.clock.settle_samples = self.limits.clock_settle_samples
-
-    def reset(self) -> None:
-        """Forget the last sample and the clock: the next accepted one is FIRST (counts kept)."""
-        self.last = None
-        self.clock.reset()
-        self._timeline.clear()
-
-    @property
-    def rejected(self) -> int:
-        return sum(n for v, n in self.counts.items() if not v.accepted)
 
     def check(
         self, s: PositionSample, now_s: float | None = None, heartbeat_s: float | None = None
@@ -297,7 +311,7 @@ class SampleGate:
 
 
 @dataclass(slots=True)
-class AttitudeGate:
+class AttitudeGate(_Gate):
     """Decides whether an :class:`AttitudeSample` may reach the controller: finite, a unit
     quaternion, strictly increasing ``time_boot_ms``, not dated ahead of our clock (with
     ``now_s``), and a rotation from the previous accepted sample of at most
@@ -310,18 +324,6 @@ class AttitudeGate:
     clock: VehicleClock = field(default_factory=VehicleClock)
     _timeline: _NewTimeline = field(default_factory=_NewTimeline)
 
-    def __post_init__(self) -> None:
-        self.clock.max_ahead_s = self.limits.max_ahead_s
-        self.clock.settle_samples = self.limits.clock_settle_samples
-
-    def reset(self) -> None:
-        self.last = None
-        self.clock.reset()
-        self._timeline.clear()
-
-    @property
-    def rejected(self) -> int:
-        return sum(n for v, n in self.counts.items() if not v.accepted)
 
     def check(self, s: AttitudeSample, now_s: float | None = None) -> Verdict:
         verdict = self._classify(s, now_s)

@@ -8,9 +8,10 @@ in log order, JSON keys in a fixed order, nothing from the wall clock or the mac
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,9 +36,11 @@ class AtomicFile:
         except OSError as exc:
             raise OutputError(exc.errno, f"cannot write {path}: {exc.strerror}") from exc
 
-    def write(self, text: str) -> None:
+    @contextlib.contextmanager
+    def _or_discard(self) -> Iterator[None]:
+        """Any failure inside discards the part file; a write error becomes an OutputError."""
         try:
-            self._f.write(text)
+            yield
         except OSError as exc:
             self.discard()
             raise OutputError(exc.errno, f"cannot write {self.path}: {exc.strerror}") from exc
@@ -45,18 +48,16 @@ class AtomicFile:
             self.discard()
             raise
 
+    def write(self, text: str) -> None:
+        with self._or_discard():
+            self._f.write(text)
+
     def commit(self) -> None:
-        try:
+        with self._or_discard():
             self._f.flush()
             os.fsync(self._f.fileno())
             self._f.close()
             os.replace(self.part, self.path)
-        except OSError as exc:
-            self.discard()
-            raise OutputError(exc.errno, f"cannot write {self.path}: {exc.strerror}") from exc
-        except BaseException:
-            self.discard()
-            raise
 
     def discard(self) -> None:
         try:
