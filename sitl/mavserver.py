@@ -447,8 +447,12 @@ class MavServer:
             if msg.target_system in (0, 1):
                 self._setup_signing(bytes(msg.secret_key), int(msg.initial_timestamp))
         elif t == "TIMESYNC":
+            # A request (tc1 = 0) is answered at once with the receive time on the boot clock
+            # time_boot_ms counts, in ns: PX4 src/modules/mavlink/mavlink_timesync.cpp
+            # (tc1 = hrt_absolute_time() * 1000), ArduPilot libraries/GCS_MAVLink/GCS_Common.cpp
+            # (timesync_receive_timestamp_ns()). Replies (tc1 != 0) are not used.
             if msg.tc1 == 0:
-                self.send(self.mav.timesync_encode(int(self.v.sim_time() * 1e9), msg.ts1))
+                self.send(self.mav.timesync_encode(self.v.time_boot_ns(), msg.ts1))
 
     def _guided_item(self, msg: Any) -> bool:
         """ArduPilot's guided goto: a MISSION_ITEM(_INT) with current = 2 is a destination, not

@@ -250,6 +250,10 @@ class MockVehicle:
     def time_boot_ms(self) -> int:
         return max(0, int((self._steps * self._dt - self._boot_s) * 1000.0))
 
+    def time_boot_ns(self) -> int:
+        """The boot clock now (the physics has caught up to the latest arrival), at least 1."""
+        return max(1, int((self._steps * self._dt - self._boot_s) * 1e9))
+
     def link_send(self, frame: bytes) -> None:
         if self.link is not None and not self._rebooting():
             self.link.send(frame, self._steps * self._dt)
