@@ -25,8 +25,18 @@ Sample dating: a sample's measurement time on the caller's clock is its ``time_b
 smallest ``arrival - time_boot`` offset seen so far (the least-delayed sample). Later samples that
 queued on the way are dated back by their extra delay. The bound creeps up by 10 us per sample
 (0.5 ms/s at 50 Hz) so clock drift and a grown base latency are followed. A constant latency is
-invisible to that bound: ``sample_latency_s`` (known for the vehicle, or measured with TIMESYNC)
-dates every sample that much earlier, so the timer ticks predict over it.
+invisible to that bound: ``sample_latency_s`` (known for the vehicle) dates every sample that
+much earlier, so the timer ticks predict over it.
+
+Measured latency (``measure_latency``): once the caller knows the vehicle's clock on its own
+(``clock_offset_s``, from TIMESYNC: :mod:`eso_offboard.timesync`), each sample's age at arrival
+is ``now - (time_boot + clock_offset_s)``. Its running mean (:data:`AGE_SMOOTHING` per sample)
+replaces ``sample_latency_s``, and the ESO's input delay where it models one
+(``input_delay_s``, :meth:`HolderESO.set_input_delay`): the same quantity the class rule sets
+from the nominal latency (:func:`eso_offboard.core.observer.gains_for_loop`), now the vehicle's
+own. An age outside ``[0, stale_s / 2]`` says the clock is wrong, not the link: it is not
+taken (counted in ``ignored``). Without a usable age the latest mean stands, and before the
+first one ``sample_latency_s``.
 """
 
 from __future__ import annotations
@@ -52,6 +62,8 @@ from eso_offboard.samples import PositionSample
 ESO_INPUTS = ("applied", "command", "external")
 _LEVEL: Quat = (1.0, 0.0, 0.0, 0.0)
 _DATING_CREEP_S = 1e-5
+AGE_SMOOTHING = 0.02  # weight of a new sample in the mean age (~50 samples, 1 s at 50 Hz)
+_DELAY_STEP_S = 0.001  # the ESO's input delay follows the mean age in steps of this
 
 
 class Observer(Protocol):
@@ -107,8 +119,9 @@ class LoopConfig:
     attitude_max_age_s: float = bounded(0.1, gt=0.0, le=1.0, doc="older attitude: use the command")
     ramp_s: float = bounded(3.0, ge=0.0, le=60.0, doc="a tracked trajectory is eased in over this time")
     sample_latency_s: float = bounded(
-        0.0, ge=0.0, le=0.5, doc="known age of the least-delayed sample at arrival: dated that much earlier"
+        0.0, ge=0.0, le=0.5, doc="known age of a sample at arrival: dated that much earlier"
     )
+    measure_latency: bool = True  # with the vehicle's clock known (TIMESYNC), measure that age
 
 
 class Setpoint(NamedTuple):
@@ -218,6 +231,7 @@ class ControlLoop:
         self.observer_errors = 0
         self.fence: Fence | None = None  # clips every reference sample
         self.clipped = 0  # setpoints whose reference the fence clipped
+        self.clock_offset_s: float | None = None  # our clock minus the vehicle's (caller: TIMESYNC)
         self.reset()
 
     @property
@@ -241,6 +255,7 @@ class ControlLoop:
         self.sample: PositionSample | None = None
         self.sample_t_s = -math.inf  # when the sample was measured, on the caller's clock
         self._boot_offset_s: float | None = None
+        self.sample_age_s: float | None = None  # measured mean age at arrival (module docstring)
         self.attitude_q: Quat | None = None
         self.attitude_t_s = -math.inf
         self.last: Setpoint | None = None  # the last valid setpoint
@@ -319,8 +334,28 @@ class ControlLoop:
             bound = min(offset, bound + _DATING_CREEP_S)
         self._boot_offset_s = bound
         self.sample = sample
-        self.sample_t_s = sample.time_boot_ms * 1e-3 + bound - self.config.sample_latency_s
+        self.sample_t_s = sample.time_boot_ms * 1e-3 + bound - self._latency(sample, now_s)
         return self._command(now_s)
+
+    def _latency(self, sample: PositionSample, now_s: float) -> float:
+        """The age a sample is dated by: measured if the vehicle's clock is known (module
+        docstring), else ``sample_latency_s``."""
+        cfg, offset = self._config, self.clock_offset_s
+        if not cfg.measure_latency:
+            return cfg.sample_latency_s
+        if offset is None:  # not yet measured, or being measured again (a vehicle reboot)
+            return cfg.sample_latency_s if self.sample_age_s is None else self.sample_age_s
+        age = now_s - (sample.time_boot_ms * 1e-3 + offset)
+        if not 0.0 <= age <= 0.5 * cfg.stale_s:
+            self.ignored["age_implausible"] += 1
+            return cfg.sample_latency_s if self.sample_age_s is None else self.sample_age_s
+        prev = self.sample_age_s
+        mean = self.sample_age_s = age if prev is None else prev + AGE_SMOOTHING * (age - prev)
+        obs = self.observer
+        if isinstance(obs, HolderESO) and obs.params.input_delay_s > 0.0:
+            if abs(obs.params.input_delay_s - mean) >= _DELAY_STEP_S:
+                obs.set_input_delay(max(_DELAY_STEP_S, round(mean / _DELAY_STEP_S) * _DELAY_STEP_S))
+        return mean
 
     def update_observer(self) -> None:
         """Run the queued ESO update (see :meth:`on_sample`); no-op if none is queued. A

@@ -241,6 +241,12 @@ class HolderESO:
         self._model_on = p.input_lag_s > 0.0 or p.input_delay_s > 0.0
         self.reset()
 
+    def set_input_delay(self, delay_s: float) -> None:
+        """A new ``input_delay_s`` (a measured sample age) from the next update on; the input
+        history is kept, so the window only moves."""
+        self.params = dataclasses.replace(self.params, input_delay_s=delay_s)
+        self._model_on = self.params.input_lag_s > 0.0 or self.params.input_delay_s > 0.0
+
     def reset(self) -> None:
         """Back to uninitialised; the next ``initialize`` or ``update`` starts afresh."""
         self.initialized = False

@@ -47,6 +47,7 @@ from eso_offboard.link.guard import SetpointGuard  # noqa: E402
 from eso_offboard.link.requests import Requests  # noqa: E402
 from eso_offboard.link.transport import Source, Transport, describe, open_transport  # noqa: E402
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample  # noqa: E402
+from eso_offboard.timesync import ClockSync  # noqa: E402
 
 log = logging.getLogger(__name__)
 
@@ -184,6 +185,8 @@ class VehicleLink:
         self._identified = asyncio.Event()
         self._heard = asyncio.Event()
         self._hb_task: asyncio.Task[None] | None = None
+        self._sync_task: asyncio.Task[None] | None = None
+        self.clock_sync = ClockSync()  # the vehicle's clock from TIMESYNC (pinned vehicle only)
         self.on_heartbeat: Callable[[ModeSample, float], None] = lambda m, t: None
         self.on_position: Callable[[PositionSample, float], None] = lambda s, t: None
         self.on_attitude: Callable[[AttitudeSample, float], None] = lambda s, t: None
@@ -197,11 +200,14 @@ class VehicleLink:
         if self.transport is not None:
             return
         self.transport = await open_transport(self.endpoint, self._on_bytes)
-        self._hb_task = asyncio.get_running_loop().create_task(self._heartbeat_loop())
+        loop = asyncio.get_running_loop()
+        self._hb_task = loop.create_task(self._heartbeat_loop())
+        self._sync_task = loop.create_task(self._timesync_loop())
 
     def close(self) -> None:
-        if self._hb_task is not None:
-            self._hb_task.cancel()
+        for task in (self._hb_task, self._sync_task):
+            if task is not None:
+                task.cancel()
         if self.transport is not None:
             self.transport.close()
         if self._tlog is not None:
@@ -334,6 +340,8 @@ class VehicleLink:
             self.requests.on_param_value(msg)
         elif mtype == "STATUSTEXT":
             self.on_statustext(str(msg.text), t_s)
+        elif mtype == "TIMESYNC" and msg.tc1 != 0:  # a reply (tc1 = 0: the vehicle's own request)
+            self.clock_sync.on_reply(msg.tc1, msg.ts1, t_s)
 
     # -- identification --------------------------------------------------------------------
     @staticmethod
@@ -492,6 +500,21 @@ class VehicleLink:
                 )
             )
             await asyncio.sleep(1.0)
+
+    async def _timesync_loop(self) -> None:
+        """TIMESYNC requests to the pinned vehicle: five 0.2 s apart to measure its clock
+        quickly, then one a second to follow it (:mod:`eso_offboard.timesync`)."""
+        mav, sent = self.codec.mav, 0
+        while True:
+            if self.target_system is not None:
+                self._send(mav.timesync_encode(0, self.clock_sync.request(self.clock())))
+                sent += 1
+            await asyncio.sleep(0.2 if sent < 5 else 1.0)
+
+    @property
+    def clock_offset_s(self) -> float | None:
+        """Our clock minus the vehicle's boot clock (None until measured)."""
+        return self.clock_sync.offset_s
 
     def send_attitude_target(self, q_wxyz: Quat, thrust: float) -> bool:
         """SET_ATTITUDE_TARGET through the guard; False if the guard blocked it."""

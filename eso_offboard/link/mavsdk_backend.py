@@ -94,6 +94,7 @@ class MavsdkLink:
         self.autopilot: int | None = None
         self.last_heartbeat: ModeSample | None = None
         self.last_heartbeat_s: float | None = None
+        self.clock_offset_s: float | None = None  # the binding does not expose TIMESYNC
         self.setpoints_sent = 0
         self.setpoints_blocked = 0
         self._t0 = clock()

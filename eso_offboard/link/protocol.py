@@ -23,6 +23,7 @@ class Link(Protocol):
     autopilot: int | None  # HEARTBEAT.autopilot of the identified vehicle
     last_heartbeat: ModeSample | None
     last_heartbeat_s: float | None
+    clock_offset_s: float | None  # our clock minus the vehicle's boot clock (TIMESYNC), None if unknown
 
     on_heartbeat: Callable[[ModeSample, float], None]
     on_position: Callable[[PositionSample, float], None]

@@ -200,6 +200,9 @@ async def fly_cell(cell: Cell, duration_s: float | None = None, max_retries: int
         max_pos_err_m=round(r.max_pos_err_m, 7) if ok else None,
         saturated_fraction=sat,
     )
+    run = r.runner
+    if run is not None and run.loop.sample_age_s is not None:  # measured with TIMESYNC
+        out["sample_age_ms"] = round(run.loop.sample_age_s * 1e3, 2)
     if retried:
         out["retried"] = retried
     if not ok:
