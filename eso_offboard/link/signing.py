@@ -10,6 +10,10 @@ MAVProxy, QGroundControl and the autopilot it was set up on (``SETUP_SIGNING``).
 line, surrounding white space stripped) or ``HEX`` directly; anything else is a ``ValueError``
 that says what was expected.
 
+:func:`sign_frame` signs a frame someone else built (the proxy forwarding a planner's message):
+its ids, sequence and payload are kept; the frame gets the signed flag, a new CRC (the flag is
+part of the checksummed header), our link id and next timestamp, and the signature.
+
 Signing timestamps count 10 us since 2015-01-01 (the MAVLink 2 signing specification); the
 initial one comes from the wall clock, as pymavlink's ``mavutil.setup_signing`` does. It is a
 label on outgoing frames (a receiver rejects a new stream more than a minute behind its own
@@ -21,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import os
+import struct
 import time
 from pathlib import Path
 from typing import Any
@@ -33,6 +38,9 @@ SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01T00:00:00Z
 # Accepted unsigned whatever the key (they never steer anything): what MAVProxy and ArduPilot
 # (libraries/GCS_MAVLink/GCS_Signing.cpp accept_list) let through from a radio.
 UNSIGNED_ALLOWED = frozenset({mavlink2.MAVLINK_MSG_ID_RADIO_STATUS, mavlink2.MAVLINK_MSG_ID_RADIO})
+IFLAG_SIGNED = mavlink2.MAVLINK_IFLAG_SIGNED
+SIGNATURE_BYTES = 13  # link id, 48-bit timestamp, 6 bytes of SHA-256
+_V2_MAGIC = 0xFD
 
 
 def passphrase_to_key(passphrase: str) -> bytes:
@@ -82,6 +90,39 @@ def signing_timestamp(unix_s: float | None = None) -> int:
     """Now (or ``unix_s``) in signing units: 10 us since 2015-01-01."""
     now = time.time() if unix_s is None else unix_s
     return int(max(0.0, now - SIGNING_EPOCH_UNIX_S) * 100_000)
+
+
+def carries_signature(frame: bytes) -> bool:
+    """Whether ``frame`` is a MAVLink 2 frame with the signed flag (checked or not)."""
+    return len(frame) > 2 and frame[0] == _V2_MAGIC and bool(frame[2] & IFLAG_SIGNED)
+
+
+def sign_frame(frame: bytes, signing: Any) -> bytes:
+    """``frame`` (one whole MAVLink 2 frame, signed or not) signed with ``signing`` (a pymavlink
+    ``MAVLinkSigning``: its key, link id and timestamp, which then advances by one as pymavlink's
+    ``sign_packet`` does), per the MAVLink 2 signing specification: the SHA-256 of key, header,
+    payload, CRC, link id and timestamp, first 6 bytes. Any signature already there is replaced:
+    the key it was made with is not ours to vouch for. ``ValueError`` says why a frame cannot be
+    signed: MAVLink 1 (it has no signature), an unknown message id (no CRC seed), not one frame."""
+    if not frame or frame[0] != _V2_MAGIC:
+        raise ValueError("a MAVLink 1 frame cannot be signed")
+    if len(frame) < 12:
+        raise ValueError(f"a truncated MAVLink 2 frame ({len(frame)} bytes) cannot be signed")
+    plen, incompat = frame[1], frame[2]
+    if incompat & ~IFLAG_SIGNED:
+        raise ValueError(f"a MAVLink 2 frame with unknown incompat flags 0x{incompat:02x} cannot be signed")
+    if len(frame) != 12 + plen + (SIGNATURE_BYTES if incompat & IFLAG_SIGNED else 0):
+        raise ValueError("not one whole MAVLink 2 frame: cannot be signed")
+    msg_id = frame[7] | frame[8] << 8 | frame[9] << 16
+    cls = mavlink2.mavlink_map.get(msg_id)
+    if cls is None:
+        raise ValueError(f"message id {msg_id} is not in the dialect: cannot be signed")
+    head = bytes((_V2_MAGIC, plen, incompat | IFLAG_SIGNED)) + frame[3:10] + frame[10 : 10 + plen]
+    crc = mavlink2.x25crc(head[1:])
+    crc.accumulate(bytes((cls.crc_extra,)))
+    body = head + struct.pack("<HBQ", crc.crc, signing.link_id, signing.timestamp)[:-2]
+    signing.timestamp += 1
+    return body + hashlib.sha256(signing.secret_key + body).digest()[:6]
 
 
 def _allow_unsigned(mav: Any, msg_id: int) -> bool:
