@@ -20,7 +20,9 @@ counted, logged (rate-limited) and, when it is an offboard setpoint for the vehi
 a :class:`ForeignSetpoint`.
 
 With a signing key (:mod:`eso_offboard.link.signing`) every outgoing frame is signed and every
-incoming frame that is unsigned or badly signed is dropped and counted before it is decoded.
+incoming frame that is unsigned or badly signed is dropped and counted before it is decoded;
+the proxy's hooks follow: ``on_raw`` gets only the vehicle's frames whose signature held, and
+:meth:`VehicleLink.send_raw` signs what it forwards.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from eso_offboard.link.codec import Codec, TlogWriter, discard  # noqa: E402
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
 from eso_offboard.link.guard import SetpointGuard  # noqa: E402
 from eso_offboard.link.requests import Requests  # noqa: E402
+from eso_offboard.link.signing import carries_signature, sign_frame  # noqa: E402
 from eso_offboard.link.transport import Source, Transport, describe, open_transport  # noqa: E402
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample  # noqa: E402
 
@@ -169,6 +172,7 @@ class VehicleLink:
         self.last_rx_s: float | None = None
         self.last_time_boot_ms = 0
         self.foreign_setpoint: ForeignSetpoint | None = None  # the latest one seen
+        self.vehicle_signs = False  # its heartbeat was signed and we have no key (see _decide)
         self._foreign_setpoints: dict[tuple[Source, int, int], ForeignSetpoint] = {}
         self._candidates: dict[tuple[Source, int, int], _Candidate] = {}
         self._first_candidate_s: float | None = None
@@ -190,7 +194,7 @@ class VehicleLink:
         self.on_statustext: Callable[[str, float], None] = lambda s, t: None
         self.on_alive: Callable[[float], None] = lambda t: None
         self.on_other_sender: Callable[[str, float], None] = lambda who, t: None
-        self.on_raw: Callable[[bytes], None] | None = None  # every datagram received, as is (proxy)
+        self.on_raw: Callable[[bytes], None] | None = None  # the vehicle's datagrams (proxy; see above)
 
     # -- lifecycle -------------------------------------------------------------------------
     async def open(self) -> None:
@@ -263,7 +267,7 @@ class VehicleLink:
     def _on_bytes(self, data: bytes, source: Source = ("udp", "?", 0)) -> None:
         t_s = self.clock()
         pinned = source == self.vehicle_source
-        if pinned and self.on_raw is not None:
+        if pinned and self.on_raw is not None and self.signing_key is None:
             self.on_raw(data)  # the vehicle's own datagrams only, as they came (the proxy)
         if pinned:
             codec = self._vehicle_codec
@@ -296,6 +300,9 @@ class VehicleLink:
             ours, theirs = self.codec.mav.signing, codec.mav.signing
             if theirs.timestamp > ours.timestamp:
                 ours.timestamp = theirs.timestamp
+        if pinned and self.on_raw is not None and self.signing_key is not None and msgs:
+            # signing on: only the frames whose signature held, as they came (signature kept)
+            self.on_raw(b"".join(bytes(m.get_msgbuf()) for m in msgs))
         for msg in msgs:
             self.stats.rx_msgs += 1
             if pinned and self._tlog is not None:
@@ -387,6 +394,12 @@ class VehicleLink:
         self.autopilot = hb.autopilot
         self.last_rx_s = self.last_heartbeat_s = c.last_s
         self.last_heartbeat = ModeSample(0, hb.autopilot, hb.base_mode, hb.custom_mode, hb.system_status)
+        self.vehicle_signs = self.signing_key is None and carries_signature(bytes(hb.get_msgbuf()))
+        if self.vehicle_signs:
+            log.warning(
+                "the vehicle signs its frames (MAVLink 2 signing) and we have no key: unless it accepts "
+                "unsigned frames it ignores everything we send (give the signing key)"
+            )
         if self.transport is not None:
             self.transport.pin(c.source)
         others = [o.describe() for o in self._candidates.values() if o is not c]
@@ -457,9 +470,14 @@ class VehicleLink:
         if self._tlog is not None:
             self._tlog.write(data)
 
-    def send_raw(self, data: bytes) -> None:
-        """Bytes to the vehicle as they are (the proxy forwarding a planner's messages)."""
-        self._send_bytes(data)
+    def send_raw(self, frame: bytes) -> None:
+        """One frame to the vehicle (the proxy forwarding a planner's message): as it is, or with
+        signing on signed with our key, its ids and sequence kept
+        (:func:`~eso_offboard.link.signing.sign_frame`; ``ValueError`` if it cannot be, e.g.
+        MAVLink 1)."""
+        if self.signing_key is not None:
+            frame = sign_frame(frame, self.codec.mav.signing)
+        self._send_bytes(frame)
 
     def _send(self, msg: Any) -> None:
         self.stats.tx_msgs += 1
