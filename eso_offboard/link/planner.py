@@ -20,6 +20,15 @@ vehicle's system id and component 1, as if the autopilot answered.
 Each endpoint serves one planner: the first source (address and port) that sends a valid frame
 is pinned, and datagrams from any other source are dropped (counted in ``foreign``) until the
 pinned one has been silent for ``REPIN_S`` (a restarted planner on a new port gets in then).
+
+A frame ``to_vehicle`` refuses with ``ValueError`` (the signed vehicle link cannot sign a
+MAVLink 1 frame) is dropped, counted in ``dropped`` under the reason, and warned about once.
+
+With ``signing_key`` (the proxy's ``--serve-signing-key``) the planners must sign: a frame that
+is unsigned or badly signed (RADIO_STATUS / RADIO excepted, as on the vehicle link) is dropped
+before it is decoded (counted in ``signature_rejects``), so it can neither pin the endpoint nor
+reach the vehicle; everything sent to the planners (the vehicle's frames, our acks and texts) is
+signed with that key, the vehicle's frames re-signed with their ids and sequence kept.
 """
 
 from __future__ import annotations
@@ -31,8 +40,9 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from eso_offboard.link.codec import Codec, discard
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint
-from eso_offboard.link.mavlink import Codec
+from eso_offboard.link.signing import sign_frame
 from eso_offboard.link.transport import Source, Transport, open_transport
 
 log = logging.getLogger(__name__)
@@ -75,15 +85,16 @@ class PlannerStats:
     targets: int = 0
     mode_requests: int = 0
     foreign: int = 0  # datagrams from a source other than the pinned planner
-    dropped: dict[str, int] = field(default_factory=dict)
+    signature_rejects: int = 0  # unsigned or badly signed planner frames (signing_key set)
+    dropped: dict[str, int] = field(default_factory=dict)  # planner messages not forwarded, by reason
 
 
 class _Endpoint:
-    def __init__(self, owner: PlannerLink, endpoint: Endpoint) -> None:
+    def __init__(self, owner: PlannerLink, endpoint: Endpoint, signing_key: bytes | None) -> None:
         self.owner = owner
         self.endpoint = endpoint
         self.transport: Transport | None = None
-        self.codec = Codec(1, 1, self._send_bytes)
+        self.codec = Codec(1, 1, self._send_bytes, signing_key)
         self.last_rx_s: float | None = None
         self.source: Source | None = None  # the pinned planner
 
@@ -98,8 +109,12 @@ class _Endpoint:
 class PlannerLink:
     """The ``--serve`` endpoints (see the module docstring). Callbacks run on the event loop."""
 
-    def __init__(self, urls: list[str], *, clock: Callable[[], float]) -> None:
-        self.endpoints = [_Endpoint(self, parse_endpoint(u)) for u in urls]
+    def __init__(
+        self, urls: list[str], *, clock: Callable[[], float], signing_key: bytes | None = None
+    ) -> None:
+        self.endpoints = [_Endpoint(self, parse_endpoint(u), signing_key) for u in urls]
+        self.signing_key = signing_key
+        self._vehicle_frames = Codec(0, 0, discard)  # splits the vehicle's traffic to re-sign it
         self.clock = clock
         self.stats = PlannerStats()
         self.vehicle_system = 1  # the id acks are sent with (set once the vehicle is identified)
@@ -126,10 +141,24 @@ class PlannerLink:
 
     # -- vehicle -> planners -------------------------------------------------------------------
     def forward_to_planners(self, data: bytes) -> None:
-        for ep in self.endpoints:
-            if ep.transport is not None:
-                ep.transport.send(data)
-        self.stats.forwarded_to_planner += 1
+        """The vehicle's traffic to every planner: as it came, or re-signed (``signing_key``)."""
+        if self.signing_key is None:
+            for ep in self.endpoints:
+                if ep.transport is not None:
+                    ep.transport.send(data)
+            self.stats.forwarded_to_planner += 1
+            return
+        for msg in self._vehicle_frames.feed(data):
+            frame = bytes(msg.get_msgbuf())
+            try:
+                for ep in self.endpoints:
+                    if ep.transport is not None:
+                        ep.transport.send(sign_frame(frame, ep.codec.mav.signing))
+            except ValueError as err:
+                why = f"vehicle's frame: {err}"
+                self._drop(why, f"the vehicle's {msg.get_type()}: not forwarded to the planners ({err})")
+                continue
+            self.stats.forwarded_to_planner += 1
 
     def send_statustext(self, text: str, severity: int) -> None:
         self._send_all(lambda mav: mav.statustext_encode(severity, text.encode()[:50]))
@@ -156,24 +185,42 @@ class PlannerLink:
                     log.warning("planner endpoint %s: dropping datagrams from a second source", ep.endpoint)
                 self.stats.foreign += 1
                 return
-            msgs = ep.codec.feed(data)
-            if not msgs:
-                return
+            msgs = self._feed(ep, data)
+            if not msgs or (self.signing_key is not None and not any(m._signed for m in msgs)):
+                return  # with signing, only a signed frame pins (not an unsigned RADIO_STATUS)
             ep.source = source
             if ep.transport is not None:
                 ep.transport.pin(source)
             log.info("planner endpoint %s: serving %s", ep.endpoint, source)
         else:
-            msgs = ep.codec.feed(data)
+            msgs = self._feed(ep, data)
         ep.last_rx_s = now
         for msg in msgs:
             self.stats.rx_msgs += 1
             self.on_planner(now)
-            if not self._intercepted(ep, msg, now):
-                self.stats.forwarded_to_vehicle += 1
+            if self._intercepted(ep, msg, now):
+                continue
+            try:
                 self.to_vehicle(bytes(msg.get_msgbuf()))
-                if msg.get_type() in ("COMMAND_LONG", "COMMAND_INT"):
-                    self.on_forwarded_command(int(msg.command), now)
+            except ValueError as err:
+                self._drop(str(err), f"planner sent {msg.get_type()}: dropped ({err})")
+                continue
+            self.stats.forwarded_to_vehicle += 1
+            if msg.get_type() in ("COMMAND_LONG", "COMMAND_INT"):
+                self.on_forwarded_command(int(msg.command), now)
+
+    def _feed(self, ep: _Endpoint, data: bytes) -> list[Any]:
+        rejects = ep.codec.signature_rejects
+        msgs = ep.codec.feed(data)
+        self.stats.signature_rejects += ep.codec.signature_rejects - rejects
+        return msgs
+
+    def _drop(self, reason: str, warning: str) -> None:
+        """Count a message not forwarded under ``reason``; log ``warning`` the first time."""
+        d = self.stats.dropped
+        if reason not in d:
+            log.warning("%s", warning)
+        d[reason] = d.get(reason, 0) + 1
 
     def _intercepted(self, ep: _Endpoint, msg: Any, now: float) -> bool:
         mtype = msg.get_type()
@@ -194,10 +241,7 @@ class PlannerLink:
             )
             return True
         if mtype in _STEERING:
-            d = self.stats.dropped
-            if mtype not in d:
-                log.warning("planner sent %s: dropped (only the ESO controller steers the vehicle)", mtype)
-            d[mtype] = d.get(mtype, 0) + 1
+            self._drop(mtype, f"planner sent {mtype}: dropped (only the ESO controller steers the vehicle)")
             return True
         if mtype in ("COMMAND_LONG", "COMMAND_INT") and msg.command == CMD_DO_SET_MODE:
             self.stats.mode_requests += 1
