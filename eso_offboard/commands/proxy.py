@@ -43,17 +43,50 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_config_options(p, "default", "reference.timeout_s=2")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), help="refuse to fly anything else")
     p.add_argument("--sysid", type=int, help="fly only the autopilot with this MAVLink system id")
+    p.add_argument(
+        "--signing-key",
+        metavar="FILE|HEX",
+        help="MAVLink 2 signing of the vehicle link, as 'eso-offboard run --signing-key': 64 hex digits, or "
+        "a file with them or a passphrase; every frame to the vehicle is signed (the planners' too, "
+        "MAVLink 1 frames dropped), unsigned or badly signed frames from it are dropped",
+    )
+    p.add_argument(
+        "--serve-signing-key",
+        metavar="FILE|HEX",
+        help="planners must sign with this key (same syntax): their unsigned or badly signed frames "
+        "are dropped, everything sent to them is signed with it",
+    )
     p.add_argument("--record-dir", type=Path, default=Path("flights"))
     p.add_argument("--no-record", action="store_true")
     p.add_argument("--vehicle-timeout", type=float, default=10.0, help="s to wait for a heartbeat")
     p.set_defaults(func=_run)
 
 
+def exposure_warnings(connect: str, serve: list[str], signed: set[str]) -> list[str]:
+    """A warning for each endpoint reachable from the network whose side is not signed
+    (``signed``: the key flags given); ``CommandError`` naming the flag for a malformed URL."""
+    from eso_offboard.link.endpoint import parse_endpoint
+
+    out = []
+    for flag, url in [("--connect", connect), *(("--serve", u) for u in serve)]:
+        try:
+            ep = parse_endpoint(url)
+        except ValueError as err:
+            raise CommandError(f"{flag} {url}: {err}", 2) from None
+        key_flag = "--signing-key" if flag == "--connect" else "--serve-signing-key"
+        if ep.scheme != "serial" and not ep.loopback and key_flag not in signed:
+            out.append(
+                f"{flag} {url} is reachable from the network and MAVLink signing is off: use serial, "
+                f"a loopback address, or {key_flag}"
+            )
+    return out
+
+
 def _run(args: argparse.Namespace) -> int:
     import asyncio
 
     from eso_offboard.config import load_config, parse_overrides
-    from eso_offboard.link.endpoint import parse_endpoint
+    from eso_offboard.link.signing import parse_signing_key
     from eso_offboard.proxy.server import Proxy
 
     if not 0.0 < args.vehicle_timeout <= 3600.0:
@@ -62,13 +95,15 @@ def _run(args: argparse.Namespace) -> int:
     if args.sysid is not None and not 1 <= args.sysid <= 255:
         raise CommandError(f"--sysid must be 1..255, got {args.sysid}", 2)
     cfg = load_config(args.config, parse_overrides(args.set))
-    for flag, url in [("--connect", args.connect), *(("--serve", u) for u in serve)]:
+    keys: dict[str, bytes | None] = {}
+    for flag, text in (("--signing-key", args.signing_key), ("--serve-signing-key", args.serve_signing_key)):
         try:
-            ep = parse_endpoint(url)
+            keys[flag] = parse_signing_key(text) if text else None
         except ValueError as err:
-            raise CommandError(f"{flag} {url}: {err}", 2) from None
-        if ep.scheme != "serial" and not ep.loopback:
-            log.warning("%s %s is reachable from the network and MAVLink signing is off", flag, url)
+            raise CommandError(f"{flag}: {err}", 2) from None
+    signed = {flag for flag, key in keys.items() if key is not None}
+    for warning in exposure_warnings(args.connect, serve, signed):
+        log.warning("%s", warning)
     rec = None if args.no_record else open_record_dir(args.record_dir, "proxy")
     proxy = Proxy(
         cfg,
@@ -79,6 +114,8 @@ def _run(args: argparse.Namespace) -> int:
         install_signals=True,
         tlog_path=rec / "flight.tlog" if rec else None,
         sysid=args.sysid,
+        signing_key=keys["--signing-key"],
+        serve_signing_key=keys["--serve-signing-key"],
         runner_kw={
             "record_dir": rec,
             "on_open": lambda w: print(f"eso-offboard proxy: vehicle link on {w}", file=sys.stderr),
@@ -91,6 +128,12 @@ def _run(args: argparse.Namespace) -> int:
     sup = proxy.runner.supervisor
     for msg in sup.messages if sup else ():
         print(f"eso-offboard proxy: {msg}", file=sys.stderr)
+    if proxy.link.vehicle_signs:
+        print(
+            "eso-offboard proxy: the vehicle signs its frames and --signing-key is not given: a vehicle "
+            "that requires signing ignores the proxy and the planners",
+            file=sys.stderr,
+        )
     if proxy.runner.open_error:
         print(f"eso-offboard proxy: {proxy.runner.open_error}", file=sys.stderr)
     print(
@@ -99,4 +142,13 @@ def _run(args: argparse.Namespace) -> int:
         f"{proxy.planner.stats.forwarded_to_planner} to planners",
         file=sys.stderr,
     )
+    link, planner = proxy.link.stats, proxy.planner.stats
+    if link.signature_rejects or planner.signature_rejects:
+        print(
+            f"eso-offboard proxy: dropped {link.signature_rejects} unsigned or badly signed frames from the "
+            f"vehicle side, {planner.signature_rejects} from planners",
+            file=sys.stderr,
+        )
+    for reason, n in planner.dropped.items():
+        print(f"eso-offboard proxy: dropped {n} planner messages: {reason}", file=sys.stderr)
     return code

@@ -19,6 +19,13 @@ what is taken out of the planner's stream:
 
 A planner that stops sending (crashed, disconnected) leaves a stale reference: it is held, then
 handed back after ``reference.timeout_s``.
+
+MAVLink 2 signing, each side with its own key (docs/security.md): with ``signing_key`` the
+vehicle link is signed as ``eso-offboard run``'s is, and every planner frame forwarded to the
+vehicle is signed by us with that key (its ids and sequence kept; a signature the planner made is
+replaced, a MAVLink 1 frame is dropped); only the vehicle's frames whose signature held reach
+the planners. With ``serve_signing_key`` the planners must sign with it
+(:class:`~eso_offboard.link.planner.PlannerLink`).
 """
 
 from __future__ import annotations
@@ -81,11 +88,15 @@ class Proxy:
         install_signals: bool = False,
         tlog_path: Any = None,
         sysid: int | None = None,
+        signing_key: bytes | None = None,
+        serve_signing_key: bytes | None = None,
         runner_kw: dict[str, Any] | None = None,
     ) -> None:
         self.cfg = live_config(cfg)
         self.reference = build_reference(self.cfg)
         link_kw: dict[str, Any] = {} if sysid is None else {"sysid": sysid}
+        if signing_key is not None:
+            link_kw["signing_key"] = signing_key
         self.link = build_link(self.cfg, vehicle_url, tlog_path=tlog_path, **link_kw)
         self.runner = Runner(
             self.cfg,
@@ -98,7 +109,7 @@ class Proxy:
             **(runner_kw or {}),
         )
         self.clock = self.runner.clock
-        self.planner = PlannerLink(serve_urls, clock=self.clock)
+        self.planner = PlannerLink(serve_urls, clock=self.clock, signing_key=serve_signing_key)
         self.link.on_raw = self.planner.forward_to_planners
         self.planner.to_vehicle = self.link.send_raw
         self.planner.on_target = self._on_target
