@@ -12,19 +12,22 @@ from eso_offboard.core.fence import FenceConfig
 from eso_offboard.runner.supervisor import ActionKind, State, Supervisor, SupervisorConfig
 from eso_offboard.samples import ModeSample, PositionSample
 
-PX4 = autopilot_for("px4")
+PX4, ARDUPILOT = autopilot_for("px4"), autopilot_for("ardupilot")
 POSCTL, OFFBOARD, LOITER = custom_mode(3), custom_mode(6), custom_mode(4, 3)
+STABILIZE, GUIDED = 0, 4  # ArduCopter
 
 
 class Sim:
     """Heartbeats at 1 Hz, positions at 50 Hz, ticks at 250 Hz on a fake clock; the vehicle
     accepts every ENGAGE."""
 
-    def __init__(self, armed: bool = True, **sup_kw) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, armed: bool = True, autopilot=PX4, **sup_kw) -> None:  # type: ignore[no-untyped-def]
         cfg = SupervisorConfig(engage="request")
-        self.sup = Supervisor(PX4, cfg, fence=FenceConfig(), duration_s=math.inf, **sup_kw)
+        self.ap = autopilot
+        self.sup = Supervisor(autopilot, cfg, fence=FenceConfig(), duration_s=math.inf, **sup_kw)
         self.sup.on_params(ParamCheck(problems=()), 0.0)
-        self.t, self.mode, self.armed = 100.0, POSCTL, armed
+        self.t, self.armed = 100.0, armed
+        self.mode = POSCTL if autopilot is PX4 else STABILIZE
         self.where = (0.0, 0.0, -2.0)
         self.actions: list = []
 
@@ -35,7 +38,8 @@ class Sim:
             k = round(self.t / dt)
             new = []
             if k % 250 == 0:
-                new += self.sup.on_heartbeat(ModeSample(0, 12, 1 | (128 * self.armed), self.mode, 4), self.t)
+                hb = ModeSample(0, self.ap.mav_autopilot, 1 | (128 * self.armed), self.mode, 4)
+                new += self.sup.on_heartbeat(hb, self.t)
             if k % 5 == 0:
                 self.sup.on_alive(self.t)
                 new += self.sup.on_position(
@@ -47,7 +51,7 @@ class Sim:
     def apply(self, new: list) -> None:
         self.actions += new
         if any(a.kind is ActionKind.ENGAGE for a in new):  # the vehicle accepts
-            self.mode = OFFBOARD
+            self.mode = OFFBOARD if self.ap is PX4 else GUIDED
             self.apply(self.sup.on_engage_result(CommandResult.ACCEPTED, self.t))
 
     def kinds(self) -> list[ActionKind]:
@@ -67,6 +71,36 @@ def test_request_mode_streams_and_waits_then_engages_on_request_from_where_it_is
     track = [a for a in s.actions if a.kind is ActionKind.TRACK]
     assert track and track[0].pos_ned_m == (1.0, 0.0, -5.0)  # not the old hold point
     assert s.sup.fence is not None and s.sup.fence.center_ned_m == (1.0, 0.0, -5.0)
+
+
+def test_ardupilot_put_in_guided_by_a_planner_is_not_engaged_and_gets_no_setpoint_until_asked() -> None:
+    s = Sim(autopilot=ARDUPILOT)
+    s.run(3.0)
+    assert s.sup.state is State.WAIT_PILOT
+    assert not s.sup.streaming  # ArduPilot needs no prestream: a GUIDED switch would fly our stream
+    s.mode = GUIDED  # MAVSDK's take-off asks for GUIDED: the vehicle's own controller flies
+    s.run(2.0)
+    assert s.sup.state is State.WAIT_PILOT and not s.sup.streaming and not s.sup.ever_engaged
+    s.where = (0.0, 0.0, -3.0)  # its take-off climbed
+    s.run(0.1)
+    s.apply(s.sup.request_engage(s.t))  # offboard start, in the air: engage from GUIDED
+    assert ActionKind.ENGAGE in s.kinds() and s.sup.streaming
+    s.run(0.5)
+    assert s.sup.tracking
+    track = [a for a in s.actions if a.kind is ActionKind.TRACK]
+    assert track[0].pos_ned_m == (0.0, 0.0, -3.0)
+
+
+def test_px4_in_offboard_by_someone_else_is_not_engaged_and_the_stream_pauses() -> None:
+    s = Sim()
+    s.run(3.0)
+    assert s.sup.streaming
+    s.mode = OFFBOARD
+    s.run(1.5)
+    assert s.sup.state is State.WAIT_PILOT and not s.sup.streaming
+    s.mode = POSCTL
+    s.run(1.5)
+    assert s.sup.streaming
 
 
 def test_an_early_request_engages_once_prestreamed() -> None:

@@ -55,6 +55,7 @@ class ArduPilot:
     name = "ardupilot"
     mav_autopilot = MAV_AUTOPILOT_ARDUPILOTMEGA
     engaged_mode_name = "GUIDED"
+    needs_prestream = False
     param_names = ("GUID_OPTIONS", "GUID_TIMEOUT", "MOT_THST_HOVER", "ATC_ANGLE_BOOST")
     required_params = {"GUID_OPTIONS": float(GUID_OPTIONS_SET_ATTITUDE_TARGET_THROTTLE)}
 

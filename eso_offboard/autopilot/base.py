@@ -67,6 +67,9 @@ class Autopilot(Protocol):
     name: str  # "px4", "ardupilot"
     mav_autopilot: int  # HEARTBEAT.autopilot (MAV_AUTOPILOT)
     engaged_mode_name: str  # the mode our setpoints fly in, for messages
+    # the switch to the engaged mode needs our setpoints streaming first (PX4 OFFBOARD); False:
+    # they fly as soon as the vehicle is in that mode, whoever switched it (ArduPilot GUIDED)
+    needs_prestream: bool
     param_names: tuple[str, ...]  # read at start-up, handed to check_params
     required_params: dict[str, float]  # values check_params insists on (a simulator can preset them)
 

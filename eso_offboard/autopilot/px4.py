@@ -63,6 +63,7 @@ class Px4:
     name = "px4"
     mav_autopilot = MAV_AUTOPILOT_PX4
     engaged_mode_name = "OFFBOARD"
+    needs_prestream = True
     param_names = ("COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MPC_THR_HOVER", "THR_MDL_FAC")
     required_params: dict[str, float] = {}
 

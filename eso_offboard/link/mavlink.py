@@ -168,6 +168,8 @@ class VehicleLink:
         self.last_heartbeat_s: float | None = None
         self.last_rx_s: float | None = None
         self.last_time_boot_ms = 0
+        # EXTENDED_SYS_STATE.landed_state of the pinned vehicle (MAV_LANDED_STATE; None: never sent)
+        self.landed_state: int | None = None
         self.foreign_setpoint: ForeignSetpoint | None = None  # the latest one seen
         self._foreign_setpoints: dict[tuple[Source, int, int], ForeignSetpoint] = {}
         self._candidates: dict[tuple[Source, int, int], _Candidate] = {}
@@ -334,6 +336,8 @@ class VehicleLink:
             self.requests.on_param_value(msg)
         elif mtype == "STATUSTEXT":
             self.on_statustext(str(msg.text), t_s)
+        elif mtype == "EXTENDED_SYS_STATE":
+            self.landed_state = int(msg.landed_state)
 
     # -- identification --------------------------------------------------------------------
     @staticmethod

@@ -6,7 +6,9 @@ The planner script is a coroutine function ``script(url, on_target)`` (e.g.
 when it sends target ``i``. Directly, the mock sends to the planner's port and its own cascade
 flies the targets; through the proxy, the mock sends to the proxy, which serves the planner.
 Each target is scored over the last ``window_s`` of its hold: mean and max distance of the true
-position from the target, and the mean yaw error.
+position from the target, and the mean yaw error. ``controls`` says who flew the mock all along:
+its personality's control mode (``attitude``: our SET_ATTITUDE_TARGET; ``position``: its own
+cascade; ``ground``, ``idle``, ``climb``, ...).
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ class PlannerFlight:
     via_proxy: bool
     scores: list[TargetScore]
     trace: list[tuple[float, int, tuple[float, float, float], str]] = field(default_factory=list)
+    # (time.monotonic(), target index or -1 before the first, the mock's control mode, its mode)
+    controls: list[tuple[float, int, str, str]] = field(default_factory=list)
     proxy: Proxy | None = None
     mock: Any = None
     error: BaseException | None = None
@@ -90,6 +94,7 @@ async def fly_planner(
     sent: dict[int, Target] = {}
     trace: list[tuple[float, int, tuple[float, float, float], str]] = []
     yaws: list[tuple[int, float, float]] = []
+    controls: list[tuple[float, int, str, str]] = []
 
     def on_target(i: int, target: Target) -> None:
         sent[i] = target
@@ -98,8 +103,9 @@ async def fly_planner(
     async def sample() -> None:
         while True:
             await asyncio.sleep(0.02)
+            s = mock.snapshot()
+            controls.append((time.monotonic(), current.get("i", -1), str(mock.ap.ctrl), s.mode))
             if "i" in current:
-                s = mock.snapshot()
                 tau = s.monotonic_s - current["t0"]
                 trace.append((tau, current["i"], s.pos_ned_m, s.mode))
                 yaws.append((current["i"], tau, _yaw_deg(s.q_wxyz)))
@@ -141,4 +147,4 @@ async def fly_planner(
         scores.append(
             TargetScore(target, sum(errs) / len(errs), max(errs), sum(yaw_errs) / max(1, len(yaw_errs)))
         )
-    return PlannerFlight(via_proxy, scores, trace, proxy, mock, error)
+    return PlannerFlight(via_proxy, scores, trace, controls, proxy, mock, error)

@@ -13,6 +13,21 @@ what is taken out of the planner's stream:
   (``engage = "request"``): the planner gets COMMAND_ACK ACCEPTED once our setpoints fly, or
   TEMPORARILY_REJECTED with the reason as STATUSTEXT. Any other mode request is forwarded to the
   vehicle: the mode change stops our stream (the supervisor's rule), the vehicle acks it.
+- ArduPilot: GUIDED is also the take-off mode. ArduCopter takes off from a NAV_TAKEOFF only in a
+  mode with a user take-off, armed and landed (``ArduCopter/takeoff.cpp``
+  ``Mode::do_user_takeoff``, reached from ``GCS_Mavlink.cpp``'s NAV_TAKEOFF handler), so
+  MAVSDK's ``action.takeoff()`` asks for GUIDED first (``ActionImpl::takeoff_async_apm``; its
+  offboard start asks for GUIDED too, ``SystemImpl::flight_mode_to_ardupilot_copter_mode``:
+  Offboard -> Guided, Hold -> Loiter). A GUIDED request while the vehicle is on the ground
+  (disarmed, or EXTENDED_SYS_STATE ON_GROUND; without that message, less than
+  ``GROUND_HEIGHT_M`` above the local origin) is a take-off preparation: it is forwarded, the
+  vehicle decides and acks, and so is the NAV_TAKEOFF that follows: the take-off is the
+  vehicle's own. While the supervisor waits for an engage request it sends nothing to a vehicle
+  in GUIDED (:attr:`~eso_offboard.runner.supervisor.Supervisor.paused`), and the planner's
+  targets are never forwarded: before engagement the vehicle holds where its own take-off put
+  it, nothing flies the planner's targets but the ESO controller. A GUIDED request in the air
+  engages the ESO, also from a vehicle in GUIDED already. MAVSDK's offboard stop asks for LOITER
+  (Hold): forwarded, our stream stops at once without a hand-back, the vehicle holds.
 - HEARTBEAT, telemetry and acks of forwarded commands are the vehicle's own, so the planner sees
   the true mode. The supervisor's transitions, refusals and the disturbance headroom reach the
   planner as STATUSTEXT / NAMED_VALUE_FLOAT too.
@@ -44,6 +59,8 @@ log = logging.getLogger(__name__)
 MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 2
 # MAV_CMD_NAV_LOITER_UNLIM, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF, DO_REPOSITION
 _MODE_CHANGING = (17, 20, 21, 22, 192)
+MAV_LANDED_STATE_ON_GROUND = 1
+GROUND_HEIGHT_M = 1.0  # without EXTENDED_SYS_STATE: closer to the local origin's height is "on the ground"
 
 
 class _Tee:
@@ -109,6 +126,7 @@ class Proxy:
         self.targets_before_engage = 0
         self.target_errors: dict[str, int] = {}
         self.engage_replies: list[tuple[float, int]] = []  # (time, MAV_RESULT) sent to planners
+        self.guided_on_ground = 0  # ArduPilot GUIDED requests forwarded as take-off preparations
         self._tasks: set[asyncio.Task[Any]] = set()
         self._released = ""  # the reason of the latest release by the planner
 
@@ -175,6 +193,17 @@ class Proxy:
         _, params = ap.engage_command()
         return len(req.params) >= 2 and int(req.params[1]) == int(params[1]) and int(req.params[0]) & 1 == 1
 
+    def _on_ground(self) -> bool:
+        """The vehicle is not flying: disarmed, landed by its EXTENDED_SYS_STATE, or (without
+        one, or UNDEFINED) its latest position less than ``GROUND_HEIGHT_M`` above the local origin."""
+        mode, landed = self.link.last_heartbeat, self.link.landed_state
+        if mode is None or not mode.armed:
+            return True
+        if landed:  # 0: MAV_LANDED_STATE_UNDEFINED, as good as not sent
+            return landed == MAV_LANDED_STATE_ON_GROUND
+        s = self.runner.loop.sample
+        return s is None or -s.pos_ned_m[2] < GROUND_HEIGHT_M
+
     def _on_forwarded_command(self, command: int, now_s: float) -> None:
         """A mode-changing command from the planner went to the vehicle while we fly: let go at
         once (the heartbeat would tell us within a second; a hand-back must not override it)."""
@@ -195,6 +224,10 @@ class Proxy:
             return False
         if not self._asks_engage(req):  # forwarded: the vehicle decides and acks
             self._release("the planner requested another mode: stopped streaming, not handing back")
+            return False
+        if runner.autopilot.name == "ardupilot" and self._on_ground():
+            log.info("planner asked for GUIDED on the ground: forwarded (a take-off preparation)")
+            self.guided_on_ground += 1
             return False
         if sup.tracking:
             self._reply(reply, MAV_RESULT_ACCEPTED)

@@ -34,6 +34,15 @@ Rules:
   :meth:`request_engage` (the Python API, a planner's mode request through the proxy), which
   then engages under the same preconditions; unmet, the request is refused with the reason and
   streaming goes on. :meth:`request_takeoff` arms and takes off on request (SITL / mock only);
+- ``engage = "request"``: the vehicle in OFFBOARD/GUIDED without our request (an ArduPilot
+  planner's take-off asks for GUIDED on the ground, as MAVSDK's does) is not an engagement, and
+  while waiting nothing is streamed to it (:attr:`paused`); nor ever to an autopilot that needs
+  no prestream (ArduPilot: a planner may switch to GUIDED at any moment, seen only at the next
+  heartbeat). ArduPilot flies SET_ATTITUDE_TARGET in GUIDED at once
+  (``ArduCopter/mode_guided.cpp``, ``angle_control_run``: a positive thrust on the ground even
+  starts a take-off), so our hold setpoints would take the vehicle from its own controller.
+  :meth:`request_engage` engages from that mode as from any other (the mode request is sent
+  again, the stream starts from where the vehicle is);
 - a live reference (``reference_timeout_s`` set): once tracking, no new reference
   (:meth:`on_reference`) for ``reference_timeout_s``: hand back once.
 
@@ -174,7 +183,18 @@ class Supervisor:
     # -- outputs ---------------------------------------------------------------------------
     @property
     def streaming(self) -> bool:
-        return self.state in _STREAMING
+        return self.state in _STREAMING and not self.paused
+
+    @property
+    def paused(self) -> bool:
+        """Waiting for an engage request where our setpoints could fly without one (the vehicle
+        in the engaged mode by someone else's request, or an autopilot that needs no prestream):
+        none are sent (module docstring)."""
+        if self.cfg.engage != "request" or self.state not in (State.PRESTREAM, State.WAIT_PILOT):
+            return False
+        if not self.autopilot.needs_prestream:
+            return True
+        return self.mode is not None and self.autopilot.is_engaged(self.mode)
 
     @property
     def tracking(self) -> bool:
@@ -270,7 +290,9 @@ class Supervisor:
                 f"mode changed to {self.autopilot.mode_name(mode.custom_mode)} while engaged: "
                 "stopped streaming, not re-engaging",
             )
-        if self.state in (State.ENGAGING, State.WAIT_PILOT) and engaged_mode:
+        if engaged_mode and (
+            self.state is State.ENGAGING or (self.state is State.WAIT_PILOT and self.cfg.engage != "request")
+        ):
             return self._go(State.ENGAGED, now_s)
         return []
 
@@ -493,7 +515,12 @@ class Supervisor:
 
     def _tick_prestreamed(self, now_s: float) -> list[Action]:
         name = self.autopilot.engaged_mode_name
-        if self.mode is not None and self.autopilot.is_engaged(self.mode) and not self._others(now_s):
+        if (
+            self.cfg.engage != "request"
+            and self.mode is not None
+            and self.autopilot.is_engaged(self.mode)
+            and not self._others(now_s)
+        ):
             return self._go(State.ENGAGED, now_s)  # e.g. ArduPilot already in GUIDED after our take-off
         if self.cfg.engage != "auto":
             who = "an engage request" if self.cfg.engage == "request" else f"the pilot to switch to {name}"

@@ -1,12 +1,16 @@
-"""MAVSDK's offboard position pattern flown on the mock, directly (the mock's PX4-style cascade)
-and through ``eso-offboard proxy`` (the ESO controller), under a disturbance: the error at each
-target, side by side, and a plot.
+"""MAVSDK's offboard position pattern flown on the mock, directly (the mock's own controller: its
+PX4-style cascade, or the ArduPilot personality's GUIDED position controller) and through
+``eso-offboard proxy`` (the ESO controller), under a disturbance: the error at each target, side
+by side for each autopilot personality, and a plot (PX4).
 
-    .venv/bin/python scripts/benchmarks/proxy.py [--seeds 3] [--hold 8] [--plot docs/api_proxy.png]
+    .venv/bin/python scripts/benchmarks/proxy.py [--seeds 3] [--hold 8] [--autopilot px4 ardupilot]
+        [--plot docs/api_proxy.png]
 
 Each target is scored over the last 3 s of its hold (mean distance of the mock's true position
 from the target). Disturbances: 3 N constant (north) plus 1 N gusts (OU, 1 s), and none. The two
-paths of one seed fly at the same time in one event loop, same seed, so they share the load.
+paths of one seed fly at the same time in one event loop, same seed, so they share the load. The
+ArduPilot mock runs with ``GUID_OPTIONS = 8`` (SET_ATTITUDE_TARGET thrust is a throttle, which the
+supervisor insists on).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from eso_offboard.proxy.mockflight import PlannerFlight, fly_planner
 ROOT = Path(__file__).resolve().parents[2]
 WIND = {"constant_n": (3.0, 0.0, 0.0), "gust_std_n": 1.0, "gust_time_constant_s": 1.0}
 CASES = {"3 N + gusts": WIND, "none": "none"}
+PARAMS = {"px4": None, "ardupilot": {"GUID_OPTIONS": 8.0}}
 
 
 def _example() -> Any:
@@ -36,19 +41,24 @@ def _example() -> Any:
     return mod
 
 
-async def pair(ex: Any, disturbance: Any, seed: int, hold_s: float) -> tuple[PlannerFlight, PlannerFlight]:
+async def pair(
+    ex: Any, disturbance: Any, seed: int, hold_s: float, autopilot: str = "px4"
+) -> tuple[PlannerFlight, PlannerFlight]:
     cfg = load_config("default", {"runner.rate_hz": 100.0})
 
     async def script(url: str, on_target: Any) -> None:
         await ex.fly(url, hold_s=hold_s, on_target=on_target)
 
+    kw: dict[str, Any] = dict(
+        disturbance=disturbance, seed=seed, hold_s=hold_s, autopilot=autopilot, params=PARAMS[autopilot]
+    )
     direct, proxied = await asyncio.gather(
-        fly_planner(script, cfg, via_proxy=False, disturbance=disturbance, seed=seed, hold_s=hold_s),
-        fly_planner(script, cfg, via_proxy=True, disturbance=disturbance, seed=seed, hold_s=hold_s),
+        fly_planner(script, cfg, via_proxy=False, **kw),
+        fly_planner(script, cfg, via_proxy=True, **kw),
     )
     for f in (direct, proxied):
         if f.error is not None:
-            raise SystemExit(f"{'proxy' if f.via_proxy else 'direct'} flight failed: {f.error!r}")
+            raise SystemExit(f"{autopilot} {'proxy' if f.via_proxy else 'direct'} flight failed: {f.error!r}")
     return direct, proxied
 
 
@@ -56,15 +66,31 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--hold", type=float, default=8.0)
+    ap.add_argument("--autopilot", nargs="+", choices=tuple(PARAMS), default=list(PARAMS))
     ap.add_argument("--plot", type=Path, default=None)
     args = ap.parse_args()
     logging.basicConfig(level=logging.ERROR)
     ex = _example()
-    results: dict[str, list[tuple[PlannerFlight, PlannerFlight]]] = {}
-    for name, dist in CASES.items():
-        results[name] = [asyncio.run(pair(ex, dist, seed, args.hold)) for seed in range(args.seeds)]
-    print(f"error at each target, mean over the last 3 s of an {args.hold:g} s hold, {args.seeds} seeds (m)")
-    print(f"{'disturbance':<12} {'target (N, E, D, yaw)':<24} {'cascade':>8} {'ESO proxy':>10} {'ratio':>6}")
+    for autopilot in args.autopilot:
+        results = {
+            name: [asyncio.run(pair(ex, dist, seed, args.hold, autopilot)) for seed in range(args.seeds)]
+            for name, dist in CASES.items()
+        }
+        report(ex, autopilot, results, args)
+        if args.plot and autopilot == "px4":
+            plot(results["3 N + gusts"][0], ex.TARGETS, args.hold, args.plot)
+            print(f"plot: {args.plot}")
+
+
+def report(
+    ex: Any, autopilot: str, results: dict[str, list[tuple[PlannerFlight, PlannerFlight]]], args: Any
+) -> None:
+    own = "cascade" if autopilot == "px4" else "GUIDED"
+    print(
+        f"{autopilot}: error at each target, mean over the last 3 s of an {args.hold:g} s hold, "
+        f"{args.seeds} seeds (m); {own}: the mock's own controller"
+    )
+    print(f"{'disturbance':<12} {'target (N, E, D, yaw)':<24} {own:>8} {'ESO proxy':>10} {'ratio':>6}")
     for name, runs in results.items():
         for k, target in enumerate(ex.TARGETS):
             d = sum(r[0].scores[k].mean_err_m for r in runs) / len(runs)
@@ -77,9 +103,6 @@ def main() -> None:
         yd = sum(s.yaw_err_deg for r in runs for s in r[0].scores) / (len(runs) * len(ex.TARGETS))
         yp = sum(s.yaw_err_deg for r in runs for s in r[1].scores) / (len(runs) * len(ex.TARGETS))
         print(f"{name:<12} {'yaw error (deg)':<24} {yd:8.2f} {yp:10.2f}")
-    if args.plot:
-        plot(results["3 N + gusts"][0], ex.TARGETS, args.hold, args.plot)
-        print(f"plot: {args.plot}")
 
 
 def plot(flights: tuple[PlannerFlight, PlannerFlight], targets: Any, hold_s: float, out: Path) -> None:
