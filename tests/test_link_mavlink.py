@@ -185,3 +185,23 @@ def test_fast_position_path_decodes_what_pymavlink_decodes(t_ms, v, sysid):
     hb = tx.heartbeat_encode(2, 12, 0, 0, 0).pack(tx)
     assert codec.position_frame(hb) is None
     assert codec.position_frame(tx.local_position_ned_encode(t_ms, *v).pack(tx, force_mavlink1=True)) is None
+
+
+def test_landed_state_origin_and_home_come_from_the_pinned_vehicle_only() -> None:
+    link = VehicleLink("udpin://127.0.0.1:0", guard=SetpointGuard(), identify_window_s=0.0)
+    vehicle, other = ("udp", "127.0.0.1", 14580), ("udp", "127.0.0.1", 14999)
+    ours = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+    link._on_bytes(ours.heartbeat_encode(2, 3, 0, 0, 0).pack(ours), vehicle)
+    assert link.vehicle_source == vehicle
+    for source in (vehicle, other):  # then a second source with the vehicle's ids: ignored
+        lat = 473977420 if source == vehicle else 10
+        link._on_bytes(ours.gps_global_origin_encode(lat, 85455940, 488000).pack(ours), source)
+        link._on_bytes(ours.extended_sys_state_encode(0, 2 if source == vehicle else 1).pack(ours), source)
+        home = ours.home_position_encode(lat, 85455940, 490000, 1.0, 2.0, -2.0, [1, 0, 0, 0], 0, 0, 0)
+        link._on_bytes(home.pack(ours), source)
+    assert link.gps_origin == pytest.approx((47.397742, 8.545594, 488.0))
+    assert link.home_position == pytest.approx((47.397742, 8.545594, 490.0, 1.0, 2.0, -2.0))
+    assert link.landed_state == 2
+    link._on_bytes(ours.gps_global_origin_encode(0, 0, 0).pack(ours), vehicle)  # no fix: not an origin
+    link._on_bytes(ours.gps_global_origin_encode(95 * 10**7, 0, 0).pack(ours), vehicle)
+    assert link.gps_origin == pytest.approx((47.397742, 8.545594, 488.0))

@@ -113,6 +113,15 @@ class _Candidate:
         return f"system {self.system} component {self.component} ({ap}) at {describe(self.source)}"
 
 
+def _geo_point(lat_e7: int, lon_e7: int, alt_mm: int) -> tuple[float, float, float] | None:
+    """A MAVLink position (degE7, degE7, mm AMSL) in degrees and metres, or None if it is not a
+    place on Earth (0, 0 is what an autopilot without a fix may send)."""
+    lat, lon, alt = lat_e7 * 1e-7, lon_e7 * 1e-7, alt_mm * 1e-3
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0) or (lat_e7 == 0 and lon_e7 == 0):
+        return None
+    return lat, lon, alt
+
+
 class VehicleLink:
     """One autopilot over one transport, pymavlink backend.
 
@@ -170,6 +179,10 @@ class VehicleLink:
         self.last_time_boot_ms = 0
         # EXTENDED_SYS_STATE.landed_state of the pinned vehicle (MAV_LANDED_STATE; None: never sent)
         self.landed_state: int | None = None
+        # the pinned vehicle's GPS_GLOBAL_ORIGIN (lat deg, lon deg, alt m AMSL) and HOME_POSITION
+        # (lat deg, lon deg, alt m AMSL, then home's local x, y, z in m); None: not (validly) sent
+        self.gps_origin: tuple[float, float, float] | None = None
+        self.home_position: tuple[float, float, float, float, float, float] | None = None
         self.foreign_setpoint: ForeignSetpoint | None = None  # the latest one seen
         self._foreign_setpoints: dict[tuple[Source, int, int], ForeignSetpoint] = {}
         self._candidates: dict[tuple[Source, int, int], _Candidate] = {}
@@ -338,6 +351,15 @@ class VehicleLink:
             self.on_statustext(str(msg.text), t_s)
         elif mtype == "EXTENDED_SYS_STATE":
             self.landed_state = int(msg.landed_state)
+        elif mtype == "GPS_GLOBAL_ORIGIN":
+            point = _geo_point(msg.latitude, msg.longitude, msg.altitude)
+            if point is not None:
+                self.gps_origin = point
+        elif mtype == "HOME_POSITION":
+            point = _geo_point(msg.latitude, msg.longitude, msg.altitude)
+            local = (float(msg.x), float(msg.y), float(msg.z))
+            if point is not None and all(math.isfinite(v) and abs(v) < 1e6 for v in local):
+                self.home_position = (*point, *local)
 
     # -- identification --------------------------------------------------------------------
     @staticmethod

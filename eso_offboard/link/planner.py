@@ -6,13 +6,13 @@ came (:meth:`PlannerLink.forward_to_planners`, fed by the vehicle link's ``on_ra
 HEARTBEAT, telemetry and acks of forwarded commands are the vehicle's own. Of what a planner
 sends, this module takes out:
 
-- SET_POSITION_TARGET_LOCAL_NED: decoded into a :class:`PlannerTarget` (``on_target``), not
-  forwarded: the ESO controller flies it;
+- SET_POSITION_TARGET_LOCAL_NED and SET_POSITION_TARGET_GLOBAL_INT: decoded into a
+  :class:`PlannerTarget` (``on_target``), not forwarded: the ESO controller flies it;
 - mode requests: given to ``on_set_mode(request, reply)`` with a :class:`ModeRequest`; it
   returns True when it answers itself (``reply(MAV_RESULT)`` later sends the COMMAND_ACK; a
   SET_MODE message has no ack), False to forward the request unchanged;
-- SET_POSITION_TARGET_GLOBAL_INT, SET_ATTITUDE_TARGET, SET_ACTUATOR_CONTROL_TARGET: dropped
-  (counted in ``dropped``): nothing but the ESO controller steers the vehicle;
+- SET_ATTITUDE_TARGET, SET_ACTUATOR_CONTROL_TARGET: dropped (counted in ``dropped``): nothing
+  but the ESO controller steers the vehicle;
 
 and forwards every other message to the vehicle (``to_vehicle``). Acks are sent with the
 vehicle's system id and component 1, as if the autopilot answered.
@@ -39,12 +39,15 @@ log = logging.getLogger(__name__)
 
 CMD_DO_SET_MODE = 176
 REPIN_S = 5.0
-_STEERING = ("SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET", "SET_ACTUATOR_CONTROL_TARGET")
+_STEERING = ("SET_ATTITUDE_TARGET", "SET_ACTUATOR_CONTROL_TARGET")
+_TARGETS = ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT")
 
 
 @dataclass(frozen=True, slots=True)
 class PlannerTarget:
-    """One SET_POSITION_TARGET_LOCAL_NED as sent (frame and type mask not yet applied)."""
+    """One SET_POSITION_TARGET_LOCAL_NED or (``global_int``) SET_POSITION_TARGET_GLOBAL_INT as
+    sent (frame and type mask not yet applied); ``pos`` of a global one is (lat deg, lon deg,
+    alt m)."""
 
     source: tuple[int, int]  # planner system, component
     frame: int
@@ -54,6 +57,7 @@ class PlannerTarget:
     acc: tuple[float, float, float]
     yaw_rad: float
     yaw_rate_rad_s: float
+    global_int: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -177,18 +181,21 @@ class PlannerLink:
 
     def _intercepted(self, ep: _Endpoint, msg: Any, now: float) -> bool:
         mtype = msg.get_type()
-        if mtype == "SET_POSITION_TARGET_LOCAL_NED":
+        if mtype in _TARGETS:
             self.stats.targets += 1
+            glob = mtype == "SET_POSITION_TARGET_GLOBAL_INT"
+            pos = (msg.lat_int * 1e-7, msg.lon_int * 1e-7, msg.alt) if glob else (msg.x, msg.y, msg.z)
             self.on_target(
                 PlannerTarget(
                     (msg.get_srcSystem(), msg.get_srcComponent()),
                     msg.coordinate_frame,
                     msg.type_mask,
-                    (msg.x, msg.y, msg.z),
+                    pos,
                     (msg.vx, msg.vy, msg.vz),
                     (msg.afx, msg.afy, msg.afz),
                     msg.yaw,
                     msg.yaw_rate,
+                    glob,
                 ),
                 now,
             )

@@ -7,8 +7,10 @@ what is taken out of the planner's stream:
 - SET_POSITION_TARGET_LOCAL_NED becomes a target of the live reference
   (:class:`~eso_offboard.core.reference.ReferenceShaper`) once engaged, read in the frame the
   identified autopilot would use (:mod:`eso_offboard.proxy.frames`); the ESO controller flies it
-  with SET_ATTITUDE_TARGET. Before engagement targets are only counted: the supervisor streams
-  its own hold setpoints.
+  with SET_ATTITUDE_TARGET. SET_POSITION_TARGET_GLOBAL_INT too, its position converted to the
+  vehicle's local frame around the origin the pinned vehicle reported (GPS_GLOBAL_ORIGIN, else
+  HOME_POSITION) as that autopilot converts it (:mod:`eso_offboard.proxy.geo`). Before
+  engagement targets are only counted: the supervisor streams its own hold setpoints.
 - A request for OFFBOARD (PX4) / GUIDED (ArduPilot) goes to the supervisor
   (``engage = "request"``): the planner gets COMMAND_ACK ACCEPTED once our setpoints fly, or
   TEMPORARILY_REJECTED with the reason as STATUSTEXT. Any other mode request is forwarded to the
@@ -46,8 +48,10 @@ from typing import Any
 from eso_offboard.api import build_reference, live_config
 from eso_offboard.config import Config
 from eso_offboard.core.attitude import yaw_from_quat
+from eso_offboard.core.vec3 import Vec3
 from eso_offboard.link.planner import ModeRequest, PlannerLink, PlannerTarget
-from eso_offboard.proxy.frames import FrameError, target_from
+from eso_offboard.proxy.frames import FRAME_LOCAL_NED, IGNORE_POS, FrameError, target_from
+from eso_offboard.proxy.geo import GeoPoint, global_to_local, origin_from_home
 from eso_offboard.runner.assemble import build_link
 from eso_offboard.runner.runner import EXIT_DISENGAGED, EXIT_OK, Runner
 from eso_offboard.runner.supervisor import State
@@ -160,12 +164,15 @@ class Proxy:
         if s is None:
             return
         ref = self.reference
+        frame, mask, pos = t.frame, t.type_mask, t.pos
         try:
+            if t.global_int:
+                frame, mask, pos = self._global_as_local(runner.autopilot.name, t)
             target = target_from(
                 runner.autopilot.name,
-                t.frame,
-                t.type_mask,
-                t.pos,
+                frame,
+                mask,
+                pos,
                 t.vel,
                 t.acc,
                 t.yaw_rad,
@@ -183,6 +190,23 @@ class Proxy:
             return
         if ref.set_target(now_s, *target):
             self.targets_flown += 1
+
+    def _global_as_local(self, autopilot: str, t: PlannerTarget) -> tuple[int, int, Vec3]:
+        """A global target as the LOCAL_NED one the autopilot makes of it: the position (used
+        only with none of x/y/z ignored, by both autopilots) converted around the vehicle's
+        local origin; velocity, acceleration and yaw are NED already."""
+        if t.type_mask & IGNORE_POS:
+            return FRAME_LOCAL_NED, t.type_mask | IGNORE_POS, (0.0, 0.0, 0.0)
+        origin: GeoPoint | None = None
+        home = self.link.home_position
+        if self.link.gps_origin is not None:
+            origin = GeoPoint(*self.link.gps_origin)
+        elif home is not None:
+            origin = origin_from_home(GeoPoint(*home[:3]), home[3:])
+        pos = global_to_local(
+            autopilot, t.frame, *t.pos, origin=origin, home_alt_m=None if home is None else home[2]
+        )
+        return FRAME_LOCAL_NED, t.type_mask, pos
 
     # -- planner mode requests -------------------------------------------------------------------
     def _asks_engage(self, req: ModeRequest) -> bool:
