@@ -91,3 +91,27 @@ def test_bad_targets_are_refused_with_a_reason() -> None:
         t("px4", FRAME_LOCAL_NED, IGNORE_POS | IGNORE_VEL | IGNORE_ACC | IGNORE_YAW | IGNORE_YAW_RATE)
     with pytest.raises(FrameError, match="frame 12"):
         t("ardupilot", 12, 0)
+
+
+def test_a_yaw_rate_is_used_when_the_yaw_is_ignored_and_the_yaw_wins_otherwise() -> None:
+    mask = IGNORE_POS | IGNORE_ACC | IGNORE_YAW  # MAVSDK's set_velocity_body: velocity + yaw rate
+    for ap in ("px4", "ardupilot"):
+        tg = target_from(
+            ap,
+            FRAME_BODY_NED,
+            mask,
+            (0.0, 0.0, 0.0),
+            (1.0, 0.0, 0.0),
+            (0.0, 0.0, 0.0),
+            0.0,
+            vehicle_pos_ned_m=HERE,
+            vehicle_q_wxyz=Q,
+            vehicle_yaw_rad=YAW,
+            ref_pos_ned_m=REF,
+            yaw_rate_rad_s=0.5,
+        )
+        assert tg.yaw_rad is None and tg.yaw_rate_rad_s == 0.5
+        assert tg.vel_ned_m_s == pytest.approx((0.0, 1.0, 0.0))  # forward = east
+    only_rate = IGNORE_POS | IGNORE_VEL | IGNORE_ACC | IGNORE_YAW
+    assert t("px4", FRAME_LOCAL_NED, only_rate).yaw_rate_rad_s == 0.0  # flown (not "ignores everything")
+    assert t("px4", FRAME_LOCAL_NED, IGNORE_VEL | IGNORE_ACC).yaw_rate_rad_s is None  # yaw given: yaw wins

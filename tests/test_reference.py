@@ -140,3 +140,43 @@ def test_config_section_is_loaded_and_bounded() -> None:
         load_config(None, {"reference.accel_share": 1.5})
     with pytest.raises(ParamError):
         ReferenceShaper(ReferenceConfig(omega_rad_s=-1.0), ReferenceLimits(1.0, 1.0, 1.0))
+
+
+def test_a_yaw_rate_turns_the_yaw_while_targets_come_bounded_and_held_when_stale() -> None:
+    cfg = ReferenceConfig(max_yaw_rate_rad_s=1.0, hold_after_s=0.5)
+    sh = ReferenceShaper(cfg, LIM)
+    sh.start((0.0, 0.0, -2.0), 0.0, 0.0)
+    t = 0.0
+    for _ in range(50):  # 0.4 rad/s for 1 s, targets at 50 Hz (no position: hold here)
+        assert sh.set_target(t, yaw_rate_rad_s=0.4)
+        t += 0.02
+        sh.advance(t)
+    assert sh.yaw_rad == pytest.approx(0.4, abs=1e-6)
+    assert sh.sample(t + 0.1).yaw_rad == pytest.approx(0.44, abs=1e-6)  # predicted at the rate
+    for _ in range(50):  # 5 rad/s asked: bounded to max_yaw_rate_rad_s
+        sh.set_target(t, yaw_rate_rad_s=5.0)
+        t += 0.02
+        sh.advance(t)
+    assert sh.yaw_rad == pytest.approx(1.4, abs=1e-6)
+    sh.set_target(t, yaw_rate_rad_s=-1.0)  # the last target: it turns until stale, then holds
+    sh.advance(t + 3.0)
+    assert sh.yaw_rad == pytest.approx(1.4 - 0.5, abs=0.01) and sh.holding
+    assert math.dist(sh.pos_ned_m, (0.0, 0.0, -2.0)) < 1e-9  # the position held all along
+    sh.set_target(t + 3.0, yaw_rate_rad_s=1.0)  # new targets turn it again ...
+    sh.advance(t + 3.5)
+    assert sh.yaw_rad == pytest.approx(1.4, abs=0.01)
+    sh.set_target(t + 3.5, yaw_rad=0.0)  # ... a yaw ends the rate: back to the target yaw
+    sh.advance(t + 6.0)
+    assert sh.yaw_rad == pytest.approx(0.0, abs=1e-6)
+    assert not sh.set_target(t + 6.0, yaw_rate_rad_s=math.nan)
+
+
+def test_a_yaw_rate_wraps_around_and_a_target_without_yaw_stops_it() -> None:
+    sh = ReferenceShaper(ReferenceConfig(max_yaw_rate_rad_s=1.0), LIM)
+    sh.start((0.0, 0.0, -2.0), 0.0, 3.0)
+    sh.set_target(0.0, yaw_rate_rad_s=1.0)
+    sh.advance(0.3)
+    assert sh.yaw_rad == pytest.approx(3.3 - 2.0 * math.pi, abs=1e-6)
+    sh.set_target(0.3, pos_ned_m=(0.0, 0.0, -2.0))  # neither yaw nor rate: the yaw stays
+    sh.advance(1.0)
+    assert sh.yaw_rad == pytest.approx(3.3 - 2.0 * math.pi, abs=1e-6)

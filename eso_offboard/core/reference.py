@@ -26,7 +26,10 @@ keeps its own reference state ``(p, v, a, yaw)`` and moves it toward the latest 
   :meth:`ReferenceShaper.age_s` tells the supervisor how old the reference is, and it hands back
   after ``timeout_s``.
 
-Yaw is rate-limited toward the target yaw along the shorter way round.
+Yaw is rate-limited toward the target yaw along the shorter way round. A target with a yaw rate
+and no yaw turns the reference yaw at that rate (bounded by ``max_yaw_rate_rad_s``) for as long
+as targets keep coming: once the target is older than ``hold_after_s`` the yaw stops where it
+got to and is held; a later target without yaw or yaw rate holds it too.
 """
 
 from __future__ import annotations
@@ -118,6 +121,7 @@ class ReferenceShaper:
         self._tv: Vec3 = ZERO3
         self._ta: Vec3 = ZERO3
         self._tyaw: float | None = None
+        self._tyaw_rate: float | None = None  # yaw-rate mode: the yaw turns at this rate
         self._target_s = 0.0
         self._held = False
 
@@ -128,6 +132,7 @@ class ReferenceShaper:
         self.pos_ned_m, self.vel_ned_m_s, self.acc_ned_m_s2 = pos_ned_m, vel_ned_m_s, ZERO3
         self.yaw_rad = yaw_rad
         self._tp, self._tv, self._ta, self._tyaw = pos_ned_m, ZERO3, ZERO3, yaw_rad
+        self._tyaw_rate = None
         self._target_s = self.updated_s = t_s
         self._held = False
         self.started = True
@@ -139,9 +144,12 @@ class ReferenceShaper:
         vel_ned_m_s: Vec3 | None = None,
         acc_ned_m_s2: Vec3 | None = None,
         yaw_rad: float | None = None,
+        yaw_rate_rad_s: float | None = None,
     ) -> bool:
         """A new target at ``t_s`` (missing parts: position -> velocity mode, velocity and
-        acceleration -> zero, yaw -> unchanged). False (and nothing changes) for a non-finite one."""
+        acceleration -> zero, yaw -> unchanged, or turning at ``yaw_rate_rad_s`` when that is
+        given; a yaw, when given, wins over a rate). False (and nothing changes) for a
+        non-finite one."""
         try:
             p = None if pos_ned_m is None else as_vec3(pos_ned_m, "pos_ned_m")
             v = ZERO3 if vel_ned_m_s is None else as_vec3(vel_ned_m_s, "vel_ned_m_s")
@@ -154,6 +162,7 @@ class ReferenceShaper:
             or not _finite(v)
             or not _finite(a)
             or (yaw_rad is not None and not math.isfinite(yaw_rad))
+            or (yaw_rate_rad_s is not None and not math.isfinite(yaw_rate_rad_s))
         ):
             self.rejected += 1
             return False
@@ -170,7 +179,12 @@ class ReferenceShaper:
                     p = clipped.pos_ned_m
         self._tp, self._tv, self._ta = p, v, a
         if yaw_rad is not None:
-            self._tyaw = yaw_rad
+            self._tyaw, self._tyaw_rate = yaw_rad, None
+        elif yaw_rate_rad_s is not None:
+            r = self.config.max_yaw_rate_rad_s
+            self._tyaw, self._tyaw_rate = None, max(-r, min(r, yaw_rate_rad_s))
+        elif self._tyaw_rate is not None:  # neither: the yaw stops where it is
+            self._tyaw, self._tyaw_rate = self.yaw_rad, None
         self._target_s = self.updated_s = t_s
         self._held = False
         self.updates += 1
@@ -211,11 +225,12 @@ class ReferenceShaper:
         if not self.started or h <= 0.0:
             return TrajectorySample(p, v, a, self.yaw_rad)
         h2 = 0.5 * h * h
+        yaw = self.yaw_rad if self._tyaw_rate is None else _wrap(self.yaw_rad + self._tyaw_rate * h)
         return TrajectorySample(
             (p[0] + v[0] * h + a[0] * h2, p[1] + v[1] * h + a[1] * h2, p[2] + v[2] * h + a[2] * h2),
             (v[0] + a[0] * h, v[1] + a[1] * h, v[2] + a[2] * h),
             a,
-            self.yaw_rad,
+            yaw,
         )
 
     def _target(self, t_s: float) -> tuple[Vec3 | None, Vec3, Vec3]:
@@ -231,6 +246,8 @@ class ReferenceShaper:
                 if self.fence is not None:
                     self._tp = self.fence.clip(TrajectorySample(self._tp, ZERO3, ZERO3, 0.0))[0].pos_ned_m
             self._tv = self._ta = ZERO3
+            if self._tyaw_rate is not None:  # a stale rate stops: the yaw is held where it got to
+                self._tyaw, self._tyaw_rate = self.yaw_rad, None
             self._target_s = t_s
         tp, tv = self._tp, self._tv
         if tp is not None and any(tv):
@@ -282,7 +299,9 @@ class ReferenceShaper:
         # the acceleration actually integrated (a velocity clamp cuts it)
         self.acc_ned_m_s2 = ((nv[0] - v[0]) / h, (nv[1] - v[1]) / h, (nv[2] - v[2]) / h)
         self.vel_ned_m_s = nv
-        if self._tyaw is not None:
+        if self._tyaw_rate is not None:
+            self.yaw_rad = _wrap(self.yaw_rad + self._tyaw_rate * h)
+        elif self._tyaw is not None:
             dy = _wrap(self._tyaw - self.yaw_rad)
             r = cfg.max_yaw_rate_rad_s * h
             self.yaw_rad = _wrap(self.yaw_rad + max(-r, min(r, dy)))

@@ -4,8 +4,10 @@ identified autopilot would read it. Pure.
 Type mask (MAVLink ``POSITION_TARGET_TYPEMASK``): bits 0-2 ignore x/y/z, 3-5 vx/vy/vz, 6-8
 ax/ay/az, 9 "force", 10 yaw, 11 yaw rate. A group with every bit set is absent; a group with
 some bits set takes the ignored axes from the current reference (position) or as zero (velocity,
-acceleration). A force setpoint is refused (PX4 refuses it too). A yaw rate alone is not
-flown: the yaw is held.
+acceleration). A force setpoint is refused (PX4 refuses it too). A yaw rate is used when the
+yaw is ignored (the reference yaw turns at that rate while targets come,
+:class:`~eso_offboard.core.reference.ReferenceShaper`); with a yaw, the yaw wins. A yaw rate is
+the same in every frame here (about the vertical).
 
 Frames, as the autopilots' own receivers treat them:
 
@@ -39,6 +41,7 @@ class Target(NamedTuple):
     vel_ned_m_s: Vec3 | None
     acc_ned_m_s2: Vec3 | None
     yaw_rad: float | None
+    yaw_rate_rad_s: float | None = None
 
 
 class FrameError(ValueError):
@@ -83,6 +86,7 @@ def target_from(
     vehicle_q_wxyz: Quat,
     vehicle_yaw_rad: float,
     ref_pos_ned_m: Vec3,
+    yaw_rate_rad_s: float = 0.0,
 ) -> Target:
     """The target ``autopilot`` (``px4`` / ``ardupilot``) would fly (module docstring), or
     :class:`FrameError`. Non-finite values in a used field are refused."""
@@ -94,6 +98,7 @@ def target_from(
     v = _group(m, 3, vel, zero)
     a = _group(m, 6, acc, zero)
     yaw = None if m & IGNORE_YAW else float(yaw_rad)
+    rate = None if m & IGNORE_YAW_RATE or yaw is not None else float(yaw_rate_rad_s)
     if autopilot == "px4":
         if frame == FRAME_LOCAL_NED:
             pass
@@ -131,6 +136,8 @@ def target_from(
             raise FrameError(f"non-finite {name} {vec}")
     if yaw is not None and not math.isfinite(yaw):
         raise FrameError(f"non-finite yaw {yaw}")
-    if p is None and v is None and a is None and yaw is None:
+    if rate is not None and not math.isfinite(rate):
+        raise FrameError(f"non-finite yaw rate {rate}")
+    if p is None and v is None and a is None and yaw is None and rate is None:
         raise FrameError(f"type_mask {m:#06x} ignores everything")
-    return Target(p, v, a, yaw)  # type: ignore[arg-type]
+    return Target(p, v, a, yaw, rate)  # type: ignore[arg-type]

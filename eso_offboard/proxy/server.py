@@ -180,6 +180,7 @@ class Proxy:
                 vehicle_q_wxyz=q,
                 vehicle_yaw_rad=yaw_from_quat(q),
                 ref_pos_ned_m=ref.pos_ned_m,
+                yaw_rate_rad_s=t.yaw_rate_rad_s,
             )
         except FrameError as err:
             reason = str(err)
