@@ -524,7 +524,8 @@ class Supervisor:
             return self._go(State.ENGAGED, now_s)  # e.g. ArduPilot already in GUIDED after our take-off
         if self.cfg.engage != "auto":
             who = "an engage request" if self.cfg.engage == "request" else f"the pilot to switch to {name}"
-            self._go(State.WAIT_PILOT, now_s, f"streaming; waiting for {who}")
+            sending = "paused" if self.paused else "streaming"  # judged alike in PRESTREAM and WAIT_PILOT
+            self._go(State.WAIT_PILOT, now_s, f"{sending}; waiting for {who}")
             self._since_s -= self._prestream_s  # the stream has already run that long
             return self._engage_on_request(now_s) if self._engage_requested else []
         missing = self.preconditions(now_s)
