@@ -6,13 +6,15 @@ MAVSDK 4.1 (native binding) planners over real UDP on 127.0.0.1; two flights at 
   both MAVSDK's take-off and its offboard start ask for GUIDED: the first, on the ground, must
   reach the vehicle (its own take-off); the second, in the air, engages the ESO controller;
 - global targets (``offboard.set_position_global``: SET_POSITION_TARGET_GLOBAL_INT, altitude
-  above home and AMSL) converted around the origin the vehicle reported.
+  above home and AMSL) converted around the origin the vehicle reported, then a yaw rate alone
+  (``offboard.set_velocity_body`` with zero velocity).
 """
 
 from __future__ import annotations
 
 import asyncio
 import importlib.util
+import time
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +24,12 @@ pytest.importorskip("mavsdk")
 
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
-from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionGlobalYaw, PositionNedYaw  # noqa: E402
+from mavsdk.asyncio.plugins.offboard import (  # noqa: E402
+    OffboardAsync,
+    PositionGlobalYaw,
+    PositionNedYaw,
+    VelocityBodyYawspeed,
+)
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
 
 from eso_offboard.config import load_config  # noqa: E402
@@ -40,6 +47,10 @@ PARAMS = {"GUID_OPTIONS": 8.0}
 # (north, east, down) from home, sent as lat/lon with the altitude above home, then AMSL
 GLOBAL_TARGETS = ((2.0, 1.0, -4.0, PositionGlobalYaw.AltitudeType.REL_HOME),
                   (-1.0, 2.0, -3.0, PositionGlobalYaw.AltitudeType.AMSL))  # fmt: skip
+
+
+YAW_RATE_DEG_S = 30.0
+YAWS: list[tuple[float, float]] = []  # (time, yaw deg) while the global planner turns
 
 
 async def global_planner(url: str, on_target: Any) -> None:
@@ -67,6 +78,11 @@ async def global_planner(url: str, on_target: Any) -> None:
             await offboard.set_position_global(PositionGlobalYaw(lat, lon, alt, 0.0, kind))
             on_target(i, (n, e, d, 0.0))  # the mock's home is its local origin
             await asyncio.sleep(HOLD_S)
+        # then a yaw rate alone (MAVSDK's set_velocity_body: BODY_NED, yaw ignored, rate used)
+        await offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, YAW_RATE_DEG_S))
+        for _ in range(6):
+            await asyncio.sleep(0.5)
+            YAWS.append((time.monotonic(), (await telemetry.attitude_euler()).yaw_deg))
         await offboard.stop()
         await action.land()
 
@@ -152,3 +168,13 @@ def test_global_targets_are_flown_where_the_vehicle_would_fly_them(
     assert len(f.scores) == len(GLOBAL_TARGETS)
     for s in f.scores:
         assert s.mean_err_m < 0.15 and s.max_err_m < 0.3, s
+
+
+def test_a_yaw_rate_alone_turns_the_vehicle_at_that_rate(
+    flights: tuple[PlannerFlight, PlannerFlight],
+) -> None:
+    assert flights[1].error is None, flights[1].error
+    assert len(YAWS) >= 5
+    t0, t1 = YAWS[1][0], YAWS[-1][0]  # from the second sample: the turn has spun up
+    turned = sum((b - a + 180.0) % 360.0 - 180.0 for (_, a), (_, b) in zip(YAWS[1:], YAWS[2:], strict=False))
+    assert turned / (t1 - t0) == pytest.approx(YAW_RATE_DEG_S, rel=0.15), YAWS
