@@ -7,12 +7,31 @@ what is taken out of the planner's stream:
 - SET_POSITION_TARGET_LOCAL_NED becomes a target of the live reference
   (:class:`~eso_offboard.core.reference.ReferenceShaper`) once engaged, read in the frame the
   identified autopilot would use (:mod:`eso_offboard.proxy.frames`); the ESO controller flies it
-  with SET_ATTITUDE_TARGET. Before engagement targets are only counted: the supervisor streams
-  its own hold setpoints.
+  with SET_ATTITUDE_TARGET. SET_POSITION_TARGET_GLOBAL_INT too, its position converted to the
+  vehicle's local frame around the origin the pinned vehicle reported (GPS_GLOBAL_ORIGIN, else
+  HOME_POSITION) as that autopilot converts it (:mod:`eso_offboard.proxy.geo`). Before
+  engagement targets are only counted: the supervisor streams its own hold setpoints.
 - A request for OFFBOARD (PX4) / GUIDED (ArduPilot) goes to the supervisor
   (``engage = "request"``): the planner gets COMMAND_ACK ACCEPTED once our setpoints fly, or
   TEMPORARILY_REJECTED with the reason as STATUSTEXT. Any other mode request is forwarded to the
   vehicle: the mode change stops our stream (the supervisor's rule), the vehicle acks it.
+- ArduPilot: GUIDED is also the take-off mode. ArduCopter takes off from a NAV_TAKEOFF only in a
+  mode with a user take-off, armed and landed (``ArduCopter/takeoff.cpp``
+  ``Mode::do_user_takeoff``, reached from ``GCS_Mavlink.cpp``'s NAV_TAKEOFF handler), so
+  MAVSDK's ``action.takeoff()`` asks for GUIDED first (``ActionImpl::takeoff_async_apm``; its
+  offboard start asks for GUIDED too, ``SystemImpl::flight_mode_to_ardupilot_copter_mode``:
+  Offboard -> Guided, Hold -> Loiter). A GUIDED request while the vehicle is on the ground
+  (disarmed, or EXTENDED_SYS_STATE ON_GROUND; without that message, less than
+  ``GROUND_HEIGHT_M`` above the local origin) is a take-off preparation: it is forwarded, the
+  vehicle decides and acks, and so is the NAV_TAKEOFF that follows: the take-off is the
+  vehicle's own. While the supervisor waits for an engage request it sends nothing to a vehicle
+  in GUIDED (:attr:`~eso_offboard.runner.supervisor.Supervisor.paused`), and the planner's
+  targets are never forwarded: before engagement the vehicle holds where its own take-off put
+  it, nothing flies the planner's targets but the ESO controller. A GUIDED request in the air
+  engages the ESO, also from a vehicle in GUIDED already. MAVSDK's offboard stop asks for LOITER
+  (Hold): forwarded, our stream stops at once without a hand-back, the vehicle holds. The mock's
+  ArduPilot personality behaves alike (``sitl/ardupilot.py``: NAV_TAKEOFF only in GUIDED, armed
+  and landed; SET_ATTITUDE_TARGET flown in GUIDED whenever armed, GUID_TIMEOUT levels it).
 - HEARTBEAT, telemetry and acks of forwarded commands are the vehicle's own, so the planner sees
   the true mode. The supervisor's transitions, refusals and the disturbance headroom reach the
   planner as STATUSTEXT / NAMED_VALUE_FLOAT too.
@@ -38,8 +57,10 @@ from typing import Any
 from eso_offboard.api import build_reference, live_config
 from eso_offboard.config import Config
 from eso_offboard.core.attitude import yaw_from_quat
+from eso_offboard.core.vec3 import Vec3
 from eso_offboard.link.planner import ModeRequest, PlannerLink, PlannerTarget
-from eso_offboard.proxy.frames import FrameError, target_from
+from eso_offboard.proxy.frames import FRAME_LOCAL_NED, IGNORE_POS, FrameError, target_from
+from eso_offboard.proxy.geo import GeoPoint, global_to_local, origin_from_home
 from eso_offboard.runner.assemble import build_link
 from eso_offboard.runner.runner import EXIT_DISENGAGED, EXIT_OK, Runner
 from eso_offboard.runner.supervisor import State
@@ -51,6 +72,8 @@ log = logging.getLogger(__name__)
 MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 2
 # MAV_CMD_NAV_LOITER_UNLIM, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF, DO_REPOSITION
 _MODE_CHANGING = (17, 20, 21, 22, 192)
+MAV_LANDED_STATE_ON_GROUND = 1
+GROUND_HEIGHT_M = 1.0  # without EXTENDED_SYS_STATE: closer to the local origin's height is "on the ground"
 
 
 class _Tee:
@@ -120,6 +143,7 @@ class Proxy:
         self.targets_before_engage = 0
         self.target_errors: dict[str, int] = {}
         self.engage_replies: list[tuple[float, int]] = []  # (time, MAV_RESULT) sent to planners
+        self.guided_on_ground = 0  # ArduPilot GUIDED requests forwarded as take-off preparations
         self._tasks: set[asyncio.Task[Any]] = set()
         self._released = ""  # the reason of the latest release by the planner
 
@@ -153,12 +177,15 @@ class Proxy:
         if s is None:
             return
         ref = self.reference
+        frame, mask, pos = t.frame, t.type_mask, t.pos
         try:
+            if t.global_int:
+                frame, mask, pos = self._global_as_local(runner.autopilot.name, t)
             target = target_from(
                 runner.autopilot.name,
-                t.frame,
-                t.type_mask,
-                t.pos,
+                frame,
+                mask,
+                pos,
                 t.vel,
                 t.acc,
                 t.yaw_rad,
@@ -166,6 +193,7 @@ class Proxy:
                 vehicle_q_wxyz=q,
                 vehicle_yaw_rad=yaw_from_quat(q),
                 ref_pos_ned_m=ref.pos_ned_m,
+                yaw_rate_rad_s=t.yaw_rate_rad_s,
             )
         except FrameError as err:
             reason = str(err)
@@ -177,6 +205,23 @@ class Proxy:
         if ref.set_target(now_s, *target):
             self.targets_flown += 1
 
+    def _global_as_local(self, autopilot: str, t: PlannerTarget) -> tuple[int, int, Vec3]:
+        """A global target as the LOCAL_NED one the autopilot makes of it: the position (used
+        only with none of x/y/z ignored, by both autopilots) converted around the vehicle's
+        local origin; velocity, acceleration and yaw are NED already."""
+        if t.type_mask & IGNORE_POS:
+            return FRAME_LOCAL_NED, t.type_mask | IGNORE_POS, (0.0, 0.0, 0.0)
+        origin: GeoPoint | None = None
+        home = self.link.home_position
+        if self.link.gps_origin is not None:
+            origin = GeoPoint(*self.link.gps_origin)
+        elif home is not None:
+            origin = origin_from_home(GeoPoint(*home[:3]), home[3:])
+        pos = global_to_local(
+            autopilot, t.frame, *t.pos, origin=origin, home_alt_m=None if home is None else home[2]
+        )
+        return FRAME_LOCAL_NED, t.type_mask, pos
+
     # -- planner mode requests -------------------------------------------------------------------
     def _asks_engage(self, req: ModeRequest) -> bool:
         ap = self.runner.autopilot
@@ -185,6 +230,17 @@ class Proxy:
             return ap.is_engaged(ModeSample(0, ap.mav_autopilot, 1, req.custom_mode, 4))
         _, params = ap.engage_command()
         return len(req.params) >= 2 and int(req.params[1]) == int(params[1]) and int(req.params[0]) & 1 == 1
+
+    def _on_ground(self) -> bool:
+        """The vehicle is not flying: disarmed, landed by its EXTENDED_SYS_STATE, or (without
+        one, or UNDEFINED) its latest position less than ``GROUND_HEIGHT_M`` above the local origin."""
+        mode, landed = self.link.last_heartbeat, self.link.landed_state
+        if mode is None or not mode.armed:
+            return True
+        if landed:  # 0: MAV_LANDED_STATE_UNDEFINED, as good as not sent
+            return landed == MAV_LANDED_STATE_ON_GROUND
+        s = self.runner.loop.sample
+        return s is None or -s.pos_ned_m[2] < GROUND_HEIGHT_M
 
     def _on_forwarded_command(self, command: int, now_s: float) -> None:
         """A mode-changing command from the planner went to the vehicle while we fly: let go at
@@ -206,6 +262,10 @@ class Proxy:
             return False
         if not self._asks_engage(req):  # forwarded: the vehicle decides and acks
             self._release("the planner requested another mode: stopped streaming, not handing back")
+            return False
+        if runner.autopilot.name == "ardupilot" and self._on_ground():
+            log.info("planner asked for GUIDED on the ground: forwarded (a take-off preparation)")
+            self.guided_on_ground += 1
             return False
         if sup.tracking:
             self._reply(reply, MAV_RESULT_ACCEPTED)
