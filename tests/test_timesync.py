@@ -78,6 +78,7 @@ def test_the_loop_dates_samples_by_the_measured_age_and_the_eso_models_it():
     assert loop.sample_t_s == pytest.approx(1080e-3 + OFFSET_S + 0.040 - 0.025)
     loop.clock_offset_s = OFFSET_S
     feed(loop, lambda k: 0.040 + 0.01 * (k % 2), t0_ms=2000)  # 40 or 50 ms: mean 45 ms
+    assert loop.sample_t_s == pytest.approx((2000 + 20 * 199) * 1e-3 + OFFSET_S)  # exact, jitter and all
     assert loop.sample_age_s == pytest.approx(0.045, abs=0.002)
     assert loop.observer.params.input_delay_s == pytest.approx(0.045, abs=0.0015)
     assert loop.fresh(loop.sample_t_s + 0.2 - 1e-6)

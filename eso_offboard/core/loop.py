@@ -29,14 +29,14 @@ invisible to that bound: ``sample_latency_s`` (known for the vehicle) dates ever
 much earlier, so the timer ticks predict over it.
 
 Measured latency (``measure_latency``): once the caller knows the vehicle's clock on its own
-(``clock_offset_s``, from TIMESYNC: :mod:`eso_offboard.timesync`), each sample's age at arrival
-is ``now - (time_boot + clock_offset_s)``. Its running mean (:data:`AGE_SMOOTHING` per sample)
-replaces ``sample_latency_s``, and the ESO's input delay where it models one
-(``input_delay_s``, :meth:`HolderESO.set_input_delay`): the same quantity the class rule sets
-from the nominal latency (:func:`eso_offboard.core.observer.gains_for_loop`), now the vehicle's
-own. An age outside ``[0, stale_s / 2]`` says the clock is wrong, not the link: it is not
-taken (counted in ``ignored``). Without a usable age the latest mean stands, and before the
-first one ``sample_latency_s``.
+(``clock_offset_s``, from TIMESYNC: :mod:`eso_offboard.timesync`), a sample was measured at
+``time_boot + clock_offset_s`` on our clock: each sample is dated so, its own jitter included,
+and the timer ticks predict over its true age. The running mean of the ages at arrival
+(:data:`AGE_SMOOTHING` per sample, ``sample_age_s``) is the ESO's input delay where it models one
+(``input_delay_s``, :meth:`HolderESO.set_input_delay`): the quantity the class rule sets from the
+nominal latency (:func:`eso_offboard.core.observer.gains_for_loop`), now the vehicle's own. An
+age outside ``[0, stale_s / 2]`` says the clock is wrong, not the link: that sample is dated as
+without a clock (counted in ``ignored``).
 """
 
 from __future__ import annotations
@@ -334,28 +334,28 @@ class ControlLoop:
             bound = min(offset, bound + _DATING_CREEP_S)
         self._boot_offset_s = bound
         self.sample = sample
-        self.sample_t_s = sample.time_boot_ms * 1e-3 + bound - self._latency(sample, now_s)
+        self.sample_t_s = self._measured_at(sample, now_s, bound)
         return self._command(now_s)
 
-    def _latency(self, sample: PositionSample, now_s: float) -> float:
-        """The age a sample is dated by: measured if the vehicle's clock is known (module
-        docstring), else ``sample_latency_s``."""
+    def _measured_at(self, sample: PositionSample, now_s: float, bound_s: float) -> float:
+        """When the sample was measured, on our clock (module docstring): by the vehicle's
+        clock if it is known and the age plausible, else by the least-delayed arrival less
+        ``sample_latency_s``."""
         cfg, offset = self._config, self.clock_offset_s
-        if not cfg.measure_latency:
-            return cfg.sample_latency_s
-        if offset is None:  # not yet measured, or being measured again (a vehicle reboot)
-            return cfg.sample_latency_s if self.sample_age_s is None else self.sample_age_s
-        age = now_s - (sample.time_boot_ms * 1e-3 + offset)
+        tb = sample.time_boot_ms * 1e-3
+        if not cfg.measure_latency or offset is None:
+            return tb + bound_s - cfg.sample_latency_s
+        age = now_s - (tb + offset)
         if not 0.0 <= age <= 0.5 * cfg.stale_s:
             self.ignored["age_implausible"] += 1
-            return cfg.sample_latency_s if self.sample_age_s is None else self.sample_age_s
+            return tb + bound_s - cfg.sample_latency_s
         prev = self.sample_age_s
         mean = self.sample_age_s = age if prev is None else prev + AGE_SMOOTHING * (age - prev)
         obs = self.observer
         if isinstance(obs, HolderESO) and obs.params.input_delay_s > 0.0:
             if abs(obs.params.input_delay_s - mean) >= _DELAY_STEP_S:
                 obs.set_input_delay(max(_DELAY_STEP_S, round(mean / _DELAY_STEP_S) * _DELAY_STEP_S))
-        return mean
+        return tb + offset
 
     def update_observer(self) -> None:
         """Run the queued ESO update (see :meth:`on_sample`); no-op if none is queued. A
