@@ -373,6 +373,34 @@ def table_md(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def summary_md(rows: list[dict[str, Any]]) -> str:
+    """The matrix as a whole: per baseline the summed RMS, the geometric-mean ratio and how many
+    cells the Hölder ESO wins (cells where both settled below 2 mm are not counted); saturation;
+    how many cells pass every check."""
+    m = mean_rms(rows)
+    lines = []
+    for base in VARIANTS[1:]:
+        both = [(h, m.get((v, s, t, base), math.nan)) for (v, s, t, var), h in m.items() if var == "holder"]
+        pairs = [(h, b) for h, b in both if math.isfinite(h) and math.isfinite(b)]
+        if not pairs:
+            continue
+        judged = [(h, b) for h, b in pairs if not _settled(h, b)]
+        logs = [math.log(h / b) for h, b in judged if h > 0.0 and b > 0.0]
+        gm = math.exp(sum(logs) / len(logs)) if logs else math.nan
+        lines.append(
+            f"- vs {base}: {len(pairs)} cells; sum of RMS {sum(h for h, _ in pairs):.2f} m (holder) vs "
+            f"{sum(b for _, b in pairs):.2f} m; geometric-mean ratio {gm:.2f}; holder lower in "
+            f"{sum(h < b for h, b in judged)} of {len(judged)}"
+        )
+    holder = [r["saturated_fraction"] for r in rows if r["variant"] == "holder"]
+    sat = sorted(x for x in holder if x is not None)
+    if sat:
+        lines.append(f"- holder saturated fraction: median {sat[len(sat) // 2]:.3f}, max {sat[-1]:.3f}")
+    v = verdicts(rows)
+    lines.append(f"- cells with every check passed: {sum(not c['failed'] for c in v)} of {len(v)}")
+    return "\n".join(lines)
+
+
 def run(quick: bool) -> dict[str, Any]:
     if getattr(sys.modules.get("benchmarks.robustness"), "run", None) is not run:
         # loaded from its file (bench.py): the worker processes need an importable module
@@ -391,6 +419,7 @@ def run(quick: bool) -> dict[str, Any]:
     out_dir = Path(os.environ.get("ESO_BENCH_OUT", "bench-out"))
     png = heatmap(rows, out_dir / "robustness.png")
     print(table_md(rows), file=sys.stderr)
+    print(summary_md(rows), file=sys.stderr)
     print(
         f"robustness: {len(rows)} flights in {time.monotonic() - t0:.0f} s; heat map {png}", file=sys.stderr
     )
@@ -418,6 +447,7 @@ def main(argv: list[str] | None = None) -> int:
     (a.out / "robustness.json").write_text(json.dumps({"cells": rows}))
     png = heatmap(rows, a.out / "robustness.png")
     print(table_md(rows), file=sys.stderr)
+    print(summary_md(rows), file=sys.stderr)
     print(f"{len(rows)} flights in {time.monotonic() - t0:.0f} s; heat map {png}", file=sys.stderr)
     if a.json:
         print(json.dumps({"cells": rows}))
