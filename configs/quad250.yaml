@@ -44,7 +44,7 @@ loop:
   eso_input: applied     # commanded thrust along the measured attitude
   ref_lead_s: 0.06      # feed-forward acceleration taken ahead by the attitude lag
   ramp_s: 3.0
-  sample_latency_s: 0.01  # LOCAL_POSITION_NED's nominal age at arrival: samples dated that much earlier
+  sample_latency_s: 0.01  # nominal age of LOCAL_POSITION_NED at arrival, until TIMESYNC measures it (measure_latency)
 supervisor:
   duration_s: 30.0
 runner:
