@@ -18,7 +18,7 @@ exchange, a reply that took too long to say anything about the clock) is rejecte
 
 from __future__ import annotations
 
-from collections import OrderedDict, deque
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 MAX_OUTSTANDING = 16
@@ -34,13 +34,9 @@ class ClockSync:
     min_replies: int = 3
     replies: int = 0
     rejected: int = 0
-    _exchanges: deque[tuple[float, float]] = field(default_factory=deque)  # (rtt, offset)
+    best: tuple[float, float] | None = None  # (rtt, offset) of the shortest kept, from min_replies on
+    _exchanges: list[tuple[float, float]] = field(default_factory=list)  # (rtt, offset), oldest first
     _sent: OrderedDict[int, None] = field(default_factory=OrderedDict)
-
-    def reset(self) -> None:
-        """Forget every exchange (a vehicle reboot restarts its clock)."""
-        self._exchanges.clear()
-        self._sent.clear()
 
     def request(self, now_s: float) -> int:
         """The ``ts1`` (ns) to send at ``now_s``; it is remembered until answered."""
@@ -68,15 +64,11 @@ class ClockSync:
         # Each exchange bounds the offset to within half its round trip; an older one whose
         # bound excludes the new exchange's saw another clock (the vehicle rebooted).
         kept = [(r, o) for r, o in self._exchanges if abs(o - offset) <= 0.5 * (r + rtt) + JUMP_SLACK_S]
-        ex = self._exchanges = deque(kept[-(self.window - 1) :] if self.window > 1 else [])
-        ex.append((rtt, offset))
+        kept = kept[len(kept) - self.window + 1 :] if len(kept) >= self.window else kept
+        kept.append((rtt, offset))
+        self._exchanges = kept
+        self.best = min(kept) if len(kept) >= min(self.min_replies, self.window) else None
         return True
-
-    @property
-    def best(self) -> tuple[float, float] | None:
-        """(round trip, offset) of the shortest round trip kept, or None before ``min_replies``."""
-        ex = self._exchanges
-        return min(ex) if len(ex) >= min(self.min_replies, self.window) else None
 
     @property
     def offset_s(self) -> float | None:
