@@ -45,6 +45,7 @@ loop:
   ref_lead_s: 0.2      # feed-forward acceleration taken ahead by the attitude lag
   ramp_s: 3.0
   sample_latency_s: 0.025  # nominal age of LOCAL_POSITION_NED at arrival, until TIMESYNC measures it (measure_latency)
+  velocity_blend_rad_s: 5.0  # the ESO's velocity is the position's derivative below vel noise / pos noise
 supervisor:
   duration_s: 30.0
 runner:

@@ -8,6 +8,7 @@ import pytest
 
 from eso_offboard.config import load_config
 from eso_offboard.core.observer import ESOParams, ball_for_noise, gains_for_loop
+from eso_offboard.core.velocity_blend import crossover_for_noise
 from eso_offboard_sitl.profile import load_profile
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,6 +35,8 @@ def test_class_config_follows_the_gain_rule_from_its_profile(name: str) -> None:
     for key in ("k1", "k2", "k3", "ball_m", "input_lag_s", "input_delay_s"):
         assert getattr(h, key) == pytest.approx(getattr(rule, key), rel=1e-3), key
     assert cfg.loop.sample_latency_s == pytest.approx(latency)
+    blend = crossover_for_noise(prof.sensor.pos_noise_m, prof.sensor.vel_noise_m_s)
+    assert cfg.loop.velocity_blend_rad_s == pytest.approx(blend)
     assert cfg.vehicle.mass_kg == pytest.approx(prof.mass_kg)
     assert cfg.vehicle.hover_thrust == pytest.approx(1.0 / prof.thrust_to_weight, rel=1e-3)
     assert cfg.limits.max_tilt_deg <= prof.tilt_limit_deg

@@ -15,6 +15,10 @@ replay, the paper simulation and the benchmarks all run the same code:
 Every tick returns a :class:`Setpoint` whose ``valid`` says whether it may be flown (a setpoint
 from a sample older than ``stale_s``, before any sample or without a reference is not).
 
+Velocity blend (``velocity_blend_rad_s``): the observer is given the measured velocity blended
+with the derivative of the measured position below that crossover
+(:mod:`eso_offboard.core.velocity_blend`); the controller keeps the measured velocity.
+
 ESO input (``LoopConfig.eso_input``): ``"command"`` feeds ``tau/M`` with the saturated commanded
 force; ``"applied"`` with the commanded thrust along the *measured* attitude
 (:meth:`ControlLoop.on_attitude`), which is what the vehicle applies while its attitude loop lags
@@ -57,6 +61,7 @@ from eso_offboard.core.saturation import ForceLimits, saturate_force
 from eso_offboard.core.setpoint import ThrustModel, attitude_thrust_from_force, force_from_attitude_thrust
 from eso_offboard.core.trajectories import Hover, Trajectory, TrajectorySample, anchored
 from eso_offboard.core.vec3 import ZERO3, Quat, Vec3
+from eso_offboard.core.velocity_blend import VelocityBlend
 from eso_offboard.samples import PositionSample
 
 ESO_INPUTS = ("applied", "command", "external")
@@ -122,6 +127,9 @@ class LoopConfig:
         0.0, ge=0.0, le=0.5, doc="known age of a sample at arrival: dated that much earlier"
     )
     measure_latency: bool = True  # with the vehicle's clock known (TIMESYNC), measure that age
+    velocity_blend_rad_s: float = bounded(
+        0.0, ge=0.0, le=100.0, doc="the observer's velocity is the position's derivative below this (rad/s)"
+    )
 
 
 class Setpoint(NamedTuple):
@@ -245,6 +253,7 @@ class ControlLoop:
         self._stale_s, self._predict, self._lead_s = config.stale_s, config.predict, config.ref_lead_s
         self._external = config.eso_input == "external"
         self._applied = config.eso_input == "applied"
+        self.blend = VelocityBlend(config.velocity_blend_rad_s)
 
     def reset(self) -> None:
         """Forget the observer state, the samples and the input history (gap, reboot, link loss)."""
@@ -260,6 +269,7 @@ class ControlLoop:
         self.attitude_t_s = -math.inf
         self.last: Setpoint | None = None  # the last valid setpoint
         self.input.reset()
+        self.blend.reset()
 
     # -- reference -------------------------------------------------------------------------
     def hold(self, pos_ned_m: Vec3, yaw_rad: float) -> None:
@@ -322,10 +332,17 @@ class ControlLoop:
         u = self.input.take_mean(now_s)
         if self._pending is not None:
             self.update_observer()
+        if restart or prev is None:
+            self.blend.reset()
+        dt = 0.0 if prev is None else (sample.time_boot_ms - prev.time_boot_ms) * 1e-3
+        vb = self.blend.blend(dt, sample.pos_ned_m, sample.vel_ned_m_s)
+        obs_sample = sample
+        if vb is not sample.vel_ned_m_s:
+            obs_sample = PositionSample(sample.time_boot_ms, sample.pos_ned_m, vb)
         if defer_observer:
-            self._pending = (prev, sample, u, restart)
+            self._pending = (prev, obs_sample, u, restart)
         else:
-            self._update(prev, sample, u, restart)
+            self._update(prev, obs_sample, u, restart)
         offset = now_s - sample.time_boot_ms * 1e-3
         bound = self._boot_offset_s
         if restart or bound is None or offset < bound:
