@@ -31,6 +31,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "replay_scale": ("replay_scale.py", "Replay logs/s over a 200-log archive: --jobs 1, process pool, Dask"),
     "robustness": ("robustness.py", "Issue 9: vehicle x scenario x trajectory x variant against the mock"),
     "pointmass": ("pointmass.py", "Issue 9: offline point mass with motor lag and sample delay (no mock)"),
+    "noise_floor": ("noise_floor.py", "Issue 9: hover noise floor per observer and noise source (no mock)"),
 }
 
 

@@ -59,3 +59,19 @@ def test_the_unbounded_paper_form_limit_cycles_in_the_same_harness():
     assert rms > 0.01, rms
     ruled = _rule(0.04, 0.02)
     assert fly(config("holder", ruled), plant).rms(6.0, 12.0) < SETTLED_M
+
+
+def test_velocity_blend_lowers_the_noisy_hover_floor() -> None:
+    """With the mock's sensor noise (1 cm, 5 cm/s white) the 2 kg class hovers closer with its
+    velocity blend than with the measured velocity in the ESO, and no worse than the linear ESO
+    (``scripts/benchmarks/noise_floor.py`` has the full table)."""
+    plant = PointMass(tau_m_s=0.05, tau_att_s=0.1, delay_samples=1.25, pos_noise_m=0.01, vel_noise_m_s=0.05)
+    path = ROOT / "configs" / "quad2kg.yaml"
+
+    def rms(kind: str, over: dict[str, object]) -> float:
+        return fly(config(kind, over, path=path), plant, duration_s=16.0).rms(8.0, 16.0)
+
+    blended = rms("holder", {})
+    measured = rms("holder", {"loop.velocity_blend_rad_s": 0.0})
+    assert blended < 0.95 * measured
+    assert blended < 1.1 * rms("linear", {})
