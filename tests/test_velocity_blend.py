@@ -62,3 +62,18 @@ def test_white_velocity_noise_is_removed_below_the_crossover() -> None:
     assert _drift_rms(fused, dt) < 0.3 * _drift_rms(raw, dt)
     # and the total stays of the order of the measurement's (no amplification)
     assert math.sqrt(sum(x * x for x in fused) / len(fused)) < 1.5 * 0.05
+
+
+def test_a_position_step_restarts_the_blend_instead_of_a_velocity_spike() -> None:
+    """An estimator reset moves the position 0.3 m between two samples at rest: the velocity
+    stays the measured one (0), not a spike of ~1.4 m/s, and the blend carries on from there."""
+    blend, dt = VelocityBlend(5.0), 0.02
+    blend.blend(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    for _ in range(10):
+        blend.blend(dt, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert blend.blend(dt, (0.3, 0.0, 0.0), (0.0, 0.0, 0.0)) == (0.0, 0.0, 0.0)
+    assert blend.blend(dt, (0.3, 0.0, 0.0), (0.0, 0.0, 0.0)) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    # a fast but consistent motion is not a step: 5 m/s moves 10 cm a sample
+    moving = VelocityBlend(5.0)
+    moving.blend(0.0, (0.0, 0.0, 0.0), (5.0, 0.0, 0.0))
+    assert moving.blend(dt, (0.1, 0.0, 0.0), (5.0, 0.0, 0.0)) == pytest.approx((5.0, 0.0, 0.0))

@@ -22,6 +22,12 @@ Discrete form over a sample interval ``dt`` (``a = exp(-omega_c dt)``)::
 acceleration (the chord gives the mid-interval velocity; the half velocity increment moves it
 to the end). A constant-acceleration motion is therefore passed unchanged, as in continuous
 time.
+
+A position step the velocities do not explain (``|d eta - dt (mu_k + mu_{k-1}) / 2|`` above
+:data:`JUMP_M` on an axis: an estimator reset, a glitch the gate let through) would otherwise
+reach the velocity as a spike of ``(1 - a) step / dt`` decaying over ``1 / omega_c``; the blend
+restarts at that sample instead (the measured velocity, as without the blend). With 1 cm of
+position noise the unexplained step of one interval has a standard deviation of ~1.4 cm.
 """
 
 from __future__ import annotations
@@ -30,6 +36,8 @@ import math
 
 from eso_offboard.core.params import ParamError
 from eso_offboard.core.vec3 import Vec3
+
+JUMP_M = 0.1  # an unexplained position step above this restarts the blend (m)
 
 
 def crossover_for_noise(pos_noise_m: float, vel_noise_m_s: float) -> float:
@@ -57,13 +65,18 @@ class VelocityBlend:
 
     def blend(self, dt_s: float, pos_ned_m: Vec3, vel_ned_m_s: Vec3) -> Vec3:
         """The blended velocity for a sample ``dt_s`` after the previous one (the measured one
-        for the first sample, with no crossover, or for ``dt_s <= 0``, which restarts it)."""
+        for the first sample, with no crossover, for ``dt_s <= 0`` or after a position step,
+        each of which restarts it)."""
         prev = self._prev
         w = self.crossover_rad_s
         if prev is None or w == 0.0 or not dt_s > 0.0:
             self._prev = (pos_ned_m, vel_ned_m_s, vel_ned_m_s)
             return vel_ned_m_s
         p0, v0, b0 = prev
+        h = 0.5 * dt_s
+        if any(abs(pos_ned_m[i] - p0[i] - h * (vel_ned_m_s[i] + v0[i])) > JUMP_M for i in range(3)):
+            self._prev = (pos_ned_m, vel_ned_m_s, vel_ned_m_s)
+            return vel_ned_m_s
         a = math.exp(-w * dt_s)
         out = tuple(
             a * (b0[i] + vel_ned_m_s[i] - v0[i])
