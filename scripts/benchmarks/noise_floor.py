@@ -10,6 +10,7 @@ over [8, 16] s, mean of two seeds.
 
     .venv/bin/python scripts/benchmarks/noise_floor.py                 # the table (~15 s)
     .venv/bin/python scripts/benchmarks/noise_floor.py --sweep 2,5,12  # Hölder RMS per crossover
+    .venv/bin/python scripts/benchmarks/noise_floor.py --reset 0.3     # a 0.3 m position reset
 """
 
 import statistics
@@ -24,6 +25,7 @@ for p in (ROOT, ROOT / "scripts" / "benchmarks"):
 
 from pointmass import PointMass, config, fly  # noqa: E402
 
+from eso_offboard.samples import PositionSample  # noqa: E402
 from eso_offboard_sitl.profile import load_profile  # noqa: E402
 
 CLASSES = ("micro", "quad250", "quad2kg", "hexa8kg")
@@ -82,7 +84,30 @@ def sweep(crossovers_rad_s: list[float]) -> None:
             print(f"| {name} | {case} | " + " | ".join(cells) + " |")
 
 
+def position_reset(step_m: float) -> None:
+    """Saturated ticks after the measured position steps by ``step_m`` (an estimator reset) at
+    8 s in a noise-free 2 kg hover, per observer."""
+    import pointmass
+
+    def stepped(time_boot_ms: int, pos: Any, vel: Any) -> PositionSample:
+        if time_boot_ms >= 8000:
+            pos = (pos[0] + step_m, pos[1], pos[2])
+        return PositionSample(time_boot_ms, pos, vel)
+
+    pointmass.PositionSample = stepped  # type: ignore[assignment,misc]
+    try:
+        for variant, (kind, over) in VARIANTS.items():
+            cfg = config(kind, over, path=ROOT / "configs" / "quad2kg.yaml")
+            f = fly(cfg, PointMass(tau_m_s=0.05, tau_att_s=0.1, delay_samples=1.25), duration_s=14.0)
+            print(f"{variant}: {f.saturated} saturated ticks of {f.ticks}")
+    finally:
+        pointmass.PositionSample = PositionSample  # type: ignore[misc]
+
+
 if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "--reset":
+        position_reset(float(sys.argv[2]))
+        sys.exit(0)
     if len(sys.argv) == 3 and sys.argv[1] == "--sweep":
         sweep([float(x) for x in sys.argv[2].split(",")])
         sys.exit(0)
