@@ -52,13 +52,15 @@ def test_white_velocity_noise_is_removed_below_the_crossover() -> None:
     noise, because below the 5 rad/s crossover the blend is the position's derivative."""
     rng, dt = random.Random(3), 0.02
     blend = VelocityBlend(crossover_for_noise(0.01, 0.05))
-    raw, fused = [], []
+    raw, fused, restarts = [], [], 0
     for k in range(15_000):
         p = (rng.gauss(0.0, 0.01), 0.0, 0.0)
         v = (rng.gauss(0.0, 0.05), 0.0, 0.0)
         out = blend.blend(0.0 if k == 0 else dt, p, v)
+        restarts += k > 0 and out is v
         raw.append(v[0])
         fused.append(out[0])
+    assert restarts == 0  # the noise never looks like a position step
     assert _drift_rms(fused, dt) < 0.3 * _drift_rms(raw, dt)
     # and the total stays of the order of the measurement's (no amplification)
     assert math.sqrt(sum(x * x for x in fused) / len(fused)) < 1.5 * 0.05
