@@ -142,6 +142,15 @@ def test_damage_is_reported_with_offsets_and_every_complete_message_kept() -> No
     assert (inside.kind, inside.offset, inside.length) == ("garbage", 100_012, 3000)
     assert tail.kind == "garbage" and tail.offset == len(buf) - 700 and tail.length == 700
 
+    # random bytes that start like an FMT record redefining XKF1 (type 44) are damage, not a format
+    at = 100_012  # a record boundary
+    fake = b"\xa3\x95\x80\x2c\x10" + bytes((200 + i) % 256 for i in range(84))
+    issues.clear()
+    damaged = DataFlashFraming()
+    list(damaged.records(io.BytesIO(CUT[:at] + fake + CUT[at:]), frozenset(), issues.append))
+    assert damaged.counts == clean.counts and damaged.formats[44].name == "XKF1"
+    assert [(i.kind, i.offset, i.length) for i in issues] == [("garbage", at, len(fake))]
+
     cut = VARIANTS["truncated_mid_record"]
     issues.clear()
     list(DataFlashFraming().records(io.BytesIO(cut), frozenset(), issues.append))

@@ -11,8 +11,10 @@ records in the same log:
 
 - at each offset, a record starts when the two header bytes match and the type's length is
   known (from an FMT seen earlier in the file); otherwise the byte is skipped;
-- an FMT record sets its type's length as soon as it is met (an FMT declaring fewer than 3 bytes
-  is skipped as damage);
+- an FMT record sets its type's length as soon as it is met. It must be plausible: a length of
+  at least 3, a name of 1-4 letters, digits or ``_``, a format and columns of printable ASCII;
+  anything else that starts like an FMT record is damage, skipped a byte at a time (DFReader's
+  indexer takes any FMT with a length of at least 3, so random bytes could redefine a type);
 - a record is taken whole: its payload is not checked (DataFlash has none to check with).
 
 Damage (docs/quality.md R11: every complete record is kept, damage is reported with its byte
@@ -26,6 +28,7 @@ grow with the file, and only the wanted types are decoded.
 
 from __future__ import annotations
 
+import re
 import struct
 from collections import Counter
 from collections.abc import Callable, Iterator
@@ -38,6 +41,8 @@ HEAD = b"\xa3\x95"
 FMT_TYPE = 0x80
 FMT_LEN = 89  # 3 header bytes + Type B, Length B, Name char[4], Format char[16], Columns char[64]
 _FMT_BODY = struct.Struct("<BB4s16s64s")
+_NAME = re.compile(rb"[A-Za-z0-9_]{1,4}")  # an FMT's Name, Format and Columns, up to their NUL
+_PRINTABLE = re.compile(rb"[!-~]*")
 _TAIL_BLOCK = 528  # a shorter stretch at the end of the file is a cut-off/padded block, not garbage
 _MARGIN = 512  # more than one record (255 bytes) past every decision point, or the end of the file
 CHUNK_BYTES = 1 << 20
@@ -150,7 +155,7 @@ class DataFlashFraming:
     def __init__(self) -> None:
         self.formats: dict[int, Format] = {}
         self.counts = [0] * 256
-        self.format_errors: Counter[str] = Counter()  # FMT records that cannot be decoded
+        self.format_errors: Counter[str] = Counter()  # wanted types whose FMT cannot be decoded
 
     def counts_by_name(self) -> Counter[str]:
         """Records by message name (the FMT table at the end of the pass)."""
@@ -189,14 +194,12 @@ class DataFlashFraming:
                 p = q if q >= 0 else (n if eof else n - 1)  # a 0xA3 last may start a header
                 continue
             t = buf[p + 2]
-            if t == FMT_TYPE and p + 5 <= n:
-                if buf[p + 4] < 3:
+            if t == FMT_TYPE and p + FMT_LEN <= n:  # (a shorter rest of the file is cut off)
+                if not self._define(buf, p, wanted, want):
                     gap = base + p if gap < 0 else gap
                     p += 1
                     continue
                 lengths[buf[p + 3]] = buf[p + 4]
-                if p + FMT_LEN <= n:
-                    self._define(buf, p, wanted, want)
             ln = lengths[t]
             if ln == 0:  # a type no FMT has defined (yet): not a record
                 gap = base + p if gap < 0 else gap
@@ -219,19 +222,27 @@ class DataFlashFraming:
         if gap >= 0:
             _report_gap(on_issue, gap, base + n, base + n)
 
-    def _define(self, buf: bytes, p: int, wanted: list[bool], want: frozenset[str]) -> None:
-        """Add (or replace) the format an FMT record at ``buf[p]`` defines."""
+    def _define(self, buf: bytes, p: int, wanted: list[bool], want: frozenset[str]) -> bool:
+        """Add (or replace) the format the FMT record at ``buf[p]`` defines; False when it is
+        not a plausible FMT record (damage that starts like one)."""
         ftype, flen, name, fmt, cols = _FMT_BODY.unpack_from(buf, p + 3)
-        cur = self.formats.get(ftype)
-        name_s, fmt_s, cols_s = _text(name), _text(fmt), _text(cols)
-        if cur is not None and (cur.length, cur.name, cur.format) == (flen, name_s, fmt_s):
-            return  # the same definition again (logs repeat their FMT records)
+        name, fmt, cols = (v.split(b"\0", 1)[0] for v in (name, fmt, cols))
+        if flen < 3 or not (
+            _NAME.fullmatch(name) and _PRINTABLE.fullmatch(fmt) and _PRINTABLE.fullmatch(cols)
+        ):
+            return False
+        name_s, fmt_s, cols_s = name.decode(), fmt.decode(), cols.decode()
         columns = cols_s.split(",") if cols_s else []
+        cur = self.formats.get(ftype)
+        key = (flen, name_s, fmt_s, columns)
+        if cur is not None and (cur.length, cur.name, cur.format, cur.columns) == key:
+            return True  # the same definition again (logs repeat their FMT records)
         new = Format(ftype, name_s, flen, fmt_s, columns)
-        if new.error:
+        if new.error and name_s in want:
             self.format_errors[new.error] += 1
         self.formats[ftype] = new
         wanted[ftype] = name_s in want
+        return True
 
 
 def _read(f: BinaryIO, size: int) -> tuple[bytes, bool]:
