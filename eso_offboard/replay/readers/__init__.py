@@ -3,9 +3,9 @@
 Each returns :class:`~eso_offboard.replay.readers.base.LogData`: the samples the live link would
 have yielded, in log order (streamed where the format's library allows), and a
 :class:`~eso_offboard.replay.readers.base.LogInfo` with what was found and what was damaged. The
-format is told from the content (:mod:`.registry`). The tlog and DataFlash readers are the
-offline side of the link layer and the only modules outside ``eso_offboard/link`` that import
-pymavlink.
+format is told from the content (:mod:`.registry`). The tlog reader (its framing) is the offline side of
+the link layer and the only module outside ``eso_offboard/link`` that imports pymavlink (for its
+dialect); the DataFlash framing is the project's own (``struct``).
 """
 
 from __future__ import annotations
