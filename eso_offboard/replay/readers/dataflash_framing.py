@@ -41,7 +41,8 @@ HEAD = b"\xa3\x95"
 FMT_TYPE = 0x80
 FMT_LEN = 89  # 3 header bytes + Type B, Length B, Name char[4], Format char[16], Columns char[64]
 _FMT_BODY = struct.Struct("<BB4s16s64s")
-_NAME = re.compile(rb"[A-Za-z0-9_]{1,4}")  # an FMT's Name, Format and Columns, up to their NUL
+# a plausible FMT record (each field up to its first NUL): its Name, its Format and Columns
+_NAME = re.compile(rb"[A-Za-z0-9_]{1,4}")
 _PRINTABLE = re.compile(rb"[!-~]*")
 _TAIL_BLOCK = 528  # a shorter stretch at the end of the file is a cut-off/padded block, not garbage
 _MARGIN = 512  # more than one record (255 bytes) past every decision point, or the end of the file
