@@ -7,6 +7,10 @@ what fails. The planner is plain pymavlink without the key. Through the proxy it
 takes off (signed with a key of its own, which the vehicle does not know) and engages; the ESO
 flies its target while an unsigned injector talks to both the vehicle and the proxy's vehicle
 port. Every frame the mock dropped is the injector's: none of the proxy's or the planner's.
+
+With ``--serve-signing-key`` too, a pymavlink (mavutil) planner signing with the planner-side
+key flies the same way end to end, while an unsigned planner's commands to the same proxy port,
+from its own port and spoofing the signing planner's, are refused and counted.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import time
 from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
 from eso_offboard.cli import main  # noqa: E402
@@ -32,7 +37,7 @@ from eso_offboard.link.signing import (  # noqa: E402
     sign_frame,
     signing_timestamp,
 )
-from eso_offboard.proxy.mockflight import free_udp_port  # noqa: E402
+from eso_offboard.proxy.mockflight import fly_planner, free_udp_port  # noqa: E402
 from eso_offboard.proxy.server import Proxy  # noqa: E402
 from eso_offboard.runner.assemble import build_link  # noqa: E402
 from eso_offboard_sitl import MockVehicle  # noqa: E402
@@ -43,13 +48,19 @@ SERVE_KEY = passphrase_to_key("planner side key")
 TARGET = (1.0, 0.0, -2.5)
 OFFBOARD = 6 << 16
 V1_DROP = "a MAVLink 1 frame cannot be signed"
+REQUIRE_SIGNING = {"MAV_SIGN_CFG": 2.0}  # the mock PX4 accepts no unsigned frame
 
 
 def signed_mock(port: int) -> MockVehicle:
-    """The mock PX4 sending to ``port``, requiring signing with KEY (provisioned unsigned, as the
-    first SETUP_SIGNING is)."""
-    mock = MockVehicle("px4", targets=[("127.0.0.1", port)], disturbance="none", params={"MAV_SIGN_CFG": 2.0})
+    """The mock PX4 sending to ``port``, requiring signing with KEY."""
+    mock = MockVehicle("px4", targets=[("127.0.0.1", port)], disturbance="none", params=REQUIRE_SIGNING)
     mock.start()
+    provision_signing(mock)
+    return mock
+
+
+def provision_signing(mock: MockVehicle) -> None:
+    """Give the started mock KEY with SETUP_SIGNING, sent unsigned as the first one is."""
     gcs = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
     msg = gcs.setup_signing_encode(1, 1, list(KEY), signing_timestamp())
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -58,7 +69,6 @@ def signed_mock(port: int) -> MockVehicle:
     while (mock.server is None or mock.server.signing_key != KEY) and time.monotonic() < deadline:
         time.sleep(0.01)
     assert mock.server is not None and mock.server.signing_key == KEY
-    return mock
 
 
 class Planner:
@@ -391,3 +401,163 @@ def test_a_serve_signing_key_lets_only_signing_planners_in_and_signs_what_they_g
     assert ack.get_type() == "COMMAND_ACK" and ack._signed and ack.target_system == 245
     (hb,) = r["fwd"]
     assert hb.get_type() == "HEARTBEAT" and hb._signed and hb.get_seq() == 42 and hb.get_srcSystem() == 1
+
+
+SIGNED_TARGET = (1.5, -1.0, -3.0, 0.0)  # (n, e, d, yaw deg) the signing planner flies
+SIGNED_HOLD_S = 5.0
+
+
+class SigningPlanner:
+    """A ground-station script on pymavlink's mavutil signing with SERVE_KEY (sysid 245): it
+    accepts only frames signed with that key (an unsigned or badly signed one is BAD_DATA)."""
+
+    def __init__(self, url: str) -> None:
+        port = int(url.rsplit(":", 1)[1])
+        self.conn = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{port}", source_system=245, source_component=190
+        )
+        self.conn.setup_signing(SERVE_KEY, sign_outgoing=True)
+        self.bad: list[str] = []  # why a received frame was refused
+        self.received: dict[str, int] = {}
+
+    def pump(self, what: str = "", **fields: Any) -> Any:
+        """Read what has arrived; the first ``what`` with those fields, if any."""
+        while (m := self.conn.recv_msg()) is not None:
+            kind = m.get_type()
+            if kind == "BAD_DATA":
+                self.bad.append(str(m.reason))
+                continue
+            self.received[kind] = self.received.get(kind, 0) + 1
+            if kind == what and all(getattr(m, k) == v for k, v in fields.items()):
+                return m
+        return None
+
+    async def wait(self, what: str, timeout_s: float, **fields: Any) -> Any:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if (m := self.pump(what, **fields)) is not None:
+                return m
+            await asyncio.sleep(0.01)
+        raise TimeoutError(f"no {what} {fields} within {timeout_s} s")
+
+    def command(self, cmd: int, *params: float) -> None:
+        self.conn.mav.command_long_send(1, 1, cmd, 0, *params, *(0.0,) * (7 - len(params)))
+
+    def target(self, n: float, e: float, d: float) -> None:
+        self.conn.mav.set_position_target_local_ned_send(0, 1, 1, 1, 0b1111_1111_1000, n, e, d, *(0,) * 8)
+
+
+def unsigned_frames() -> list[bytes]:
+    """What an intruder without the key sends: a forced disarm, a POSCTL mode request and a
+    target 5 m off, each once."""
+    mav = mav2.MAVLink(None, srcSystem=245, srcComponent=190)
+    return [
+        bytes(m.pack(mav))
+        for m in (
+            mav.command_long_encode(1, 1, 400, 0, 0, 21196, 0, 0, 0, 0, 0),
+            mav.command_long_encode(1, 1, 176, 0, 1, 3, 0, 0, 0, 0, 0),
+            mav.set_position_target_local_ned_encode(0, 1, 1, 1, 0b1111_1111_1000, 5, 5, -3, *(0,) * 8),
+        )
+    ]
+
+
+async def signing_planner_flight() -> tuple[Any, dict[str, Any]]:
+    """The signing planner through a proxy with ``--serve-signing-key`` (and ``--signing-key``
+    in front of the mock PX4 requiring signing): arm, take off, engage, fly SIGNED_TARGET. An
+    unsigned planner on its own port sends to the proxy's planner port before the signing
+    planner is pinned and all along after; the same unsigned frames come from the pinned
+    planner's own address and port as well (a spoofer of its source)."""
+    out: dict[str, Any] = {"before_pin": 0, "same_source": 0, "other_source": 0, "acks": {}}
+
+    async def script(url: str, on_target: Any) -> None:
+        p = SigningPlanner(url)
+        out["planner"] = p
+        intruder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        intruder.bind(("127.0.0.1", 0))
+        frames = unsigned_frames()
+
+        async def intrude() -> None:
+            while True:
+                for f in frames:
+                    intruder.sendto(f, proxy_at)
+                    p.conn.port.sendto(f, proxy_at)
+                    out["other_source"] += 1
+                    out["same_source"] += 1
+                await asyncio.sleep(0.05)
+
+        try:
+            await p.wait("HEARTBEAT", 10.0)  # the vehicle's, re-signed by the proxy
+            (proxy_at,) = p.conn.clients  # the proxy's planner port, where the heartbeat came from
+            for _ in range(5):  # before the signing planner has sent anything: nothing pins
+                for f in frames:
+                    intruder.sendto(f, proxy_at)
+                    out["before_pin"] += 1
+                await asyncio.sleep(0.02)
+            p.conn.mav.heartbeat_send(6, 8, 0, 0, 4)
+            task = asyncio.get_running_loop().create_task(intrude())
+            try:
+                p.command(400, 1.0)  # arm
+                out["acks"]["arm"] = (await p.wait("COMMAND_ACK", 3.0, command=400)).result
+                p.command(22)  # take off (MIS_TAKEOFF_ALT)
+                out["acks"]["takeoff"] = (await p.wait("COMMAND_ACK", 3.0, command=22)).result
+                while (await p.wait("LOCAL_POSITION_NED", 2.0)).z > -2.2:
+                    pass
+                n, e, d, _ = SIGNED_TARGET
+                for _ in range(10):  # PX4 wants a setpoint stream before OFFBOARD
+                    p.target(n, e, d)
+                    await asyncio.sleep(0.05)
+                p.command(176, 1.0, 6.0)  # OFFBOARD: the proxy engages the ESO controller
+                out["acks"]["engage"] = (await p.wait("COMMAND_ACK", 8.0, command=176)).result
+                on_target(0, SIGNED_TARGET)
+                t_end = time.monotonic() + SIGNED_HOLD_S
+                while time.monotonic() < t_end:
+                    p.target(n, e, d)
+                    p.pump()
+                    await asyncio.sleep(0.05)
+                out["hold_end"] = time.monotonic()
+            finally:
+                task.cancel()
+        finally:
+            intruder.close()
+            p.conn.close()
+
+    cfg = load_config("default", {"runner.rate_hz": 100.0})
+    flight = await fly_planner(
+        script,
+        cfg,
+        via_proxy=True,
+        params=REQUIRE_SIGNING,
+        prepare_mock=provision_signing,
+        proxy_kw={"signing_key": KEY, "serve_signing_key": SERVE_KEY},
+        hold_s=SIGNED_HOLD_S,
+        window_s=1.5,
+        timeout_s=40.0,
+    )
+    return flight, out
+
+
+def test_a_signing_planner_flies_through_a_serve_signing_proxy_and_unsigned_ones_are_refused() -> None:
+    f, r = asyncio.run(signing_planner_flight())
+    assert f.error is None, f.error
+    proxy, mock = f.proxy, f.mock
+    assert r["acks"] == {"arm": 0, "takeoff": 0, "engage": 0}
+    (score,) = f.scores
+    assert score.mean_err_m < 0.15 and score.max_err_m < 0.3, score  # the mock's true position
+    on_target = [(c, m) for t, i, c, m in f.controls if i == 0 and t < r["hold_end"]]
+    assert on_target and all(m == "OFFBOARD" for _, m in on_target)  # no disarm, no POSCTL
+    assert [c for c, _ in on_target].count("attitude") / len(on_target) > 0.95  # the ESO's setpoints
+    assert proxy.link.stats.setpoints_sent > 500 and proxy.targets_flown > 50
+    stats = proxy.planner.stats
+    # the intruder's frames: refused by their signature until a signed frame pinned the
+    # endpoint, then as a second source; the spoofed ones from the pinned source by signature
+    assert stats.signature_rejects == r["before_pin"] + r["same_source"] > 20
+    assert stats.foreign == r["other_source"] > 20
+    assert stats.mode_requests == 1  # only the signing planner's OFFBOARD
+    assert stats.targets > 50 and not stats.dropped
+    # the planner got only frames signed with the planner-side key, the vehicle's among them
+    p = r["planner"]
+    assert not p.bad and p.received["HEARTBEAT"] > 3 and p.conn.mav.signing.goodsig_count > 100
+    # everything that reached the vehicle, the planner's re-signed commands included, held
+    # the vehicle's key
+    assert mock.server.stats["rx_rejected_signature"] == 0 and mock.server.signing_key == KEY
+    assert mock.error is None

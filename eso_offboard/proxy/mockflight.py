@@ -76,9 +76,14 @@ async def fly_planner(
     window_s: float = 3.0,
     timeout_s: float = 120.0,
     after: Callable[[Proxy | None, Any], Awaitable[None]] | None = None,
+    prepare_mock: Callable[[Any], None] | None = None,
+    proxy_kw: dict[str, Any] | None = None,
 ) -> PlannerFlight:
     """Fly ``script`` against a new mock; ``after(proxy, mock)`` runs once the script returned,
-    before the proxy is stopped (more checks on the live system)."""
+    before the proxy is stopped (more checks on the live system). ``prepare_mock(mock)`` runs
+    (in a thread) once the mock has started, before the proxy or the script (e.g. provisioning
+    a signing key); ``proxy_kw`` goes to :class:`Proxy` (e.g. ``signing_key``,
+    ``serve_signing_key``)."""
     from eso_offboard_sitl import MockVehicle
 
     planner_port = free_udp_port()
@@ -116,8 +121,15 @@ async def fly_planner(
     tasks = [loop.create_task(sample())]
     error: BaseException | None = None
     try:
+        if prepare_mock is not None:
+            await asyncio.to_thread(prepare_mock, mock)
         if via_proxy:
-            proxy = Proxy(cfg, f"udpin://127.0.0.1:{vehicle_port}", [f"udpout://127.0.0.1:{planner_port}"])
+            proxy = Proxy(
+                cfg,
+                f"udpin://127.0.0.1:{vehicle_port}",
+                [f"udpout://127.0.0.1:{planner_port}"],
+                **(proxy_kw or {}),
+            )
             tasks.append(loop.create_task(proxy.run()))
         try:
             await asyncio.wait_for(script(f"udpin://127.0.0.1:{planner_port}", on_target), timeout_s)
