@@ -1,12 +1,21 @@
 """SET_POSITION_TARGET_GLOBAL_INT positions in the vehicle's local frame, as each autopilot
-converts them (pure), checked against the mock's own geodesy and closed-form distances."""
+converts them (pure), checked against the mock's own geodesy and closed-form distances; then
+flown through ``eso-offboard proxy`` by an unmodified MAVSDK 4.1 (native binding) planner over
+real UDP on 127.0.0.1, on the mock's PX4 and ArduPilot personalities at once (~20 s): global
+targets (``offboard.set_position_global``, altitude above home and AMSL) converted around the
+origin the vehicle reported, then a yaw rate alone (``offboard.set_velocity_body`` with zero
+velocity)."""
 
 from __future__ import annotations
 
+import asyncio
 import math
+import time
+from typing import Any
 
 import pytest
 
+from eso_offboard.config import load_config
 from eso_offboard.proxy.frames import FrameError
 from eso_offboard.proxy.geo import (
     FRAME_GLOBAL_INT,
@@ -17,6 +26,7 @@ from eso_offboard.proxy.geo import (
     global_to_local,
     origin_from_home,
 )
+from eso_offboard.proxy.mockflight import PlannerFlight, fly_planner
 from eso_offboard_sitl.geodesy import EARTH_RADIUS_M, global_to_ned, ned_to_global
 
 ORIGIN = GeoPoint(47.397742, 8.545594, 488.0)  # PX4 SITL's default home
@@ -91,3 +101,121 @@ def test_refusals_say_why(
     for autopilot in ("px4", "ardupilot"):
         with pytest.raises(FrameError, match=why):
             global_to_local(autopilot, frame, *point, origin=origin, home_alt_m=home_alt)
+
+
+# -- flown through the proxy -------------------------------------------------------------------
+AUTOPILOTS = ("px4", "ardupilot")
+# (north, east, down) from home, sent as lat/lon (the mock's geodesy) with the altitude above
+# home, then AMSL
+GLOBAL_TARGETS = ((2.0, 1.0, -4.0, True), (-1.0, 2.0, -3.0, False))
+HOLD_S = 5.0
+# ArduPilot: GUID_OPTIONS bit 3, SET_ATTITUDE_TARGET thrust is a throttle (the supervisor refuses
+# without it)
+PARAMS = {"px4": None, "ardupilot": {"GUID_OPTIONS": 8.0}}
+YAW_RATE_DEG_S = 30.0
+YAWS: dict[str, list[tuple[float, float]]] = {a: [] for a in AUTOPILOTS}  # (time, yaw deg) turning
+
+
+def global_planner(autopilot: str) -> Any:
+    """MAVSDK's take-off, offboard start, GLOBAL_TARGETS, a yaw rate alone, stop and land. Each
+    target is scored at the local point the autopilot's own projection makes of the lat/lon sent
+    (around the mock's home, its local origin)."""
+
+    async def script(url: str, on_target: Any) -> None:
+        from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+        from mavsdk.asyncio.plugins.action import ActionAsync
+        from mavsdk.asyncio.plugins.offboard import (
+            OffboardAsync,
+            PositionGlobalYaw,
+            PositionNedYaw,
+            VelocityBodyYawspeed,
+        )
+        from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        async with Mavsdk(config) as drone:
+            await drone.add_any_connection(url)
+            system = await drone.first_autopilot(timeout_s=15.0)
+            assert system is not None
+            action, offboard, telemetry = ActionAsync(system), OffboardAsync(system), TelemetryAsync(system)
+            await action.set_takeoff_altitude(3.0)
+            await action.arm()
+            await action.takeoff()
+            for _ in range(300):
+                if (await telemetry.position_velocity_ned()).position.down_m < -2.5:
+                    break
+                await asyncio.sleep(0.05)
+            home = await telemetry.home()
+            origin = GeoPoint(home.latitude_deg, home.longitude_deg, home.absolute_altitude_m)
+            await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -3.0, 0.0))
+            await offboard.start()
+            for i, (n, e, d, above_home) in enumerate(GLOBAL_TARGETS):
+                lat, lon, amsl = ned_to_global(*origin, (n, e, d))
+                kind, frame, alt = (
+                    (PositionGlobalYaw.AltitudeType.REL_HOME, FRAME_GLOBAL_RELATIVE_ALT_INT, -d)
+                    if above_home
+                    else (PositionGlobalYaw.AltitudeType.AMSL, FRAME_GLOBAL_INT, amsl)
+                )
+                await offboard.set_position_global(PositionGlobalYaw(lat, lon, alt, 0.0, kind))
+                local = global_to_local(
+                    autopilot, frame, lat, lon, alt, origin=origin, home_alt_m=origin.alt_m
+                )
+                on_target(i, (*local, 0.0))
+                await asyncio.sleep(HOLD_S)
+            # then a yaw rate alone (MAVSDK's set_velocity_body: BODY_NED, yaw ignored, rate used)
+            await offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, YAW_RATE_DEG_S))
+            for _ in range(6):
+                await asyncio.sleep(0.5)
+                YAWS[autopilot].append((time.monotonic(), (await telemetry.attitude_euler()).yaw_deg))
+            await offboard.stop()
+            await action.land()
+
+    return script
+
+
+@pytest.fixture(scope="module")
+def global_flights() -> dict[str, PlannerFlight]:
+    pytest.importorskip("mavsdk")
+    cfg = load_config("default", {"runner.rate_hz": 100.0})
+
+    async def both() -> list[PlannerFlight]:
+        return await asyncio.gather(
+            *(
+                fly_planner(
+                    global_planner(a), cfg, via_proxy=True, seed=7, autopilot=a, params=PARAMS[a],
+                    hold_s=HOLD_S, window_s=2.0,
+                )
+                for a in AUTOPILOTS
+            )
+        )  # fmt: skip
+
+    return dict(zip(AUTOPILOTS, asyncio.run(both()), strict=True))
+
+
+@pytest.mark.parametrize("autopilot", AUTOPILOTS)
+def test_global_targets_are_flown_where_the_vehicle_would_fly_them(
+    global_flights: dict[str, PlannerFlight], autopilot: str
+) -> None:
+    f = global_flights[autopilot]
+    assert f.error is None, f.error
+    proxy = f.proxy
+    assert proxy is not None and proxy.runner.autopilot is not None
+    assert proxy.runner.autopilot.name == autopilot
+    assert proxy.link.home_position is not None  # the origin came from the vehicle's HOME_POSITION
+    assert not proxy.target_errors, proxy.target_errors
+    assert proxy.targets_flown > 50 and "SET_POSITION_TARGET_GLOBAL_INT" not in proxy.planner.stats.dropped
+    assert len(f.scores) == len(GLOBAL_TARGETS)
+    for s in f.scores:
+        assert s.mean_err_m < 0.15 and s.max_err_m < 0.3, s
+
+
+@pytest.mark.parametrize("autopilot", AUTOPILOTS)
+def test_a_yaw_rate_alone_turns_the_vehicle_at_that_rate(
+    global_flights: dict[str, PlannerFlight], autopilot: str
+) -> None:
+    assert global_flights[autopilot].error is None, global_flights[autopilot].error
+    yaws = YAWS[autopilot]
+    assert len(yaws) >= 5
+    t0, t1 = yaws[1][0], yaws[-1][0]  # from the second sample: the turn has spun up
+    turned = sum((b - a + 180.0) % 360.0 - 180.0 for (_, a), (_, b) in zip(yaws[1:], yaws[2:], strict=False))
+    assert turned / (t1 - t0) == pytest.approx(YAW_RATE_DEG_S, rel=0.15), yaws
