@@ -11,35 +11,22 @@ over real UDP on 127.0.0.1. Three flights run concurrently in one event loop (~4
 from __future__ import annotations
 
 import asyncio
-import importlib.util
 import math
-from pathlib import Path
 from typing import Any
 
 import pytest
 
 pytest.importorskip("mavsdk")
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
-from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, PositionNedYaw  # noqa: E402
-from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
+from mavsdk.asyncio.plugins.offboard import OffboardError, PositionNedYaw  # noqa: E402
+from proxy_helpers import example_script, mavsdk_planner, take_off  # noqa: E402
 
 from eso_offboard.config import load_config  # noqa: E402
 from eso_offboard.proxy.mockflight import fly_planner  # noqa: E402
 from eso_offboard.runner.supervisor import State  # noqa: E402
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "mavsdk_offboard_position.py"
 WIND = {"constant_n": (3.0, 0.0, 0.0), "gust_std_n": 1.0, "gust_time_constant_s": 1.0}
 TARGETS = ((0.0, 0.0, -3.0, 0.0), (3.0, 0.0, -3.0, 90.0), (3.0, 2.0, -4.0, 0.0))
 HOLD_S = 7.0
-
-
-def _example() -> Any:
-    spec = importlib.util.spec_from_file_location("mavsdk_offboard_position", EXAMPLE)
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def config(**over: Any):
@@ -50,12 +37,7 @@ STATUSTEXTS: list[str] = []  # what the vanishing planner's MAVSDK showed
 
 
 async def vanishing_planner(url: str, on_target: Any) -> None:
-    config_ = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    async with Mavsdk(config_) as drone:
-        await drone.add_any_connection(url)
-        system = await drone.first_autopilot(timeout_s=15.0)
-        assert system is not None
-        action, offboard, telemetry = ActionAsync(system), OffboardAsync(system), TelemetryAsync(system)
+    async with mavsdk_planner(url) as (action, offboard, telemetry):
 
         async def texts() -> None:
             async for st in telemetry.subscribe_status_text():
@@ -66,13 +48,7 @@ async def vanishing_planner(url: str, on_target: Any) -> None:
         await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -3.0, 0.0))
         with pytest.raises(OffboardError):  # disarmed: the supervisor refuses, the planner is told
             await offboard.start()
-        await action.set_takeoff_altitude(3.0)
-        await action.arm()
-        await action.takeoff()
-        for _ in range(300):
-            if (await telemetry.position_velocity_ned()).position.down_m < -2.5:
-                break
-            await asyncio.sleep(0.05)
+        await take_off(action, telemetry, 3.0)
         await asyncio.sleep(1.0)
         await offboard.start()
         on_target(0, (1.0, 0.0, -3.0, 0.0))
@@ -84,11 +60,7 @@ async def vanishing_planner(url: str, on_target: Any) -> None:
 
 @pytest.fixture(scope="module")
 def flights() -> dict:
-    ex = _example()
-
-    async def script(url: str, on_target: Any) -> None:
-        await ex.fly(url, TARGETS, hold_s=HOLD_S, on_target=on_target)
-
+    script = example_script(TARGETS, HOLD_S)
     vanished: dict[str, Any] = {}
 
     async def after_vanish(proxy: Any, mock: Any) -> None:

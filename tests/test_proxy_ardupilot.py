@@ -10,18 +10,17 @@ ArduPilot are flown in ``tests/test_proxy_geo.py``.
 from __future__ import annotations
 
 import asyncio
-import importlib.util
-from pathlib import Path
 from typing import Any
 
 import pytest
 
 pytest.importorskip("mavsdk")
 
+from proxy_helpers import example_script  # noqa: E402
+
 from eso_offboard.config import load_config  # noqa: E402
 from eso_offboard.proxy.mockflight import PlannerFlight, fly_planner  # noqa: E402
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "mavsdk_offboard_position.py"
 WIND = {"constant_n": (3.0, 0.0, 0.0), "gust_std_n": 1.0, "gust_time_constant_s": 1.0}
 TARGETS = ((0.0, 0.0, -3.0, 0.0), (3.0, 0.0, -3.0, 90.0), (3.0, 2.0, -4.0, 0.0))
 HOLD_S = 5.0
@@ -31,14 +30,7 @@ PARAMS = {"GUID_OPTIONS": 8.0}
 
 @pytest.fixture(scope="module")
 def flight() -> PlannerFlight:
-    spec = importlib.util.spec_from_file_location("mavsdk_offboard_position", EXAMPLE)
-    assert spec and spec.loader
-    ex = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ex)
-
-    async def script(url: str, on_target: Any) -> None:
-        await ex.fly(url, TARGETS, hold_s=HOLD_S, on_target=on_target)
-
+    script = example_script(TARGETS, HOLD_S)
     kw: dict[str, Any] = dict(autopilot="ardupilot", params=PARAMS, hold_s=HOLD_S, window_s=2.0)
     cfg = load_config("default", {"runner.rate_hz": 100.0})
 

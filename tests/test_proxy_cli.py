@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import socket
 
+from proxy_helpers import proxy_argv
+
 from eso_offboard.cli import main
 
 
@@ -22,17 +24,5 @@ def test_no_vehicle_within_the_timeout_exits_2(capsys) -> None:  # type: ignore[
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    code = main(
-        [
-            "proxy",
-            "--connect",
-            f"udpin://127.0.0.1:{port}",
-            "--serve",
-            "udpout://127.0.0.1:9",
-            "--vehicle-timeout",
-            "0.5",
-            "--no-record",
-        ]
-    )
-    assert code == 2
+    assert main(proxy_argv(port, 0.5)) == 2
     assert "0 planner targets flown" in capsys.readouterr().err

@@ -14,6 +14,7 @@ import time
 from typing import Any
 
 import pytest
+from proxy_helpers import mavsdk_planner, take_off
 
 from eso_offboard.config import load_config
 from eso_offboard.proxy.frames import FrameError
@@ -122,29 +123,10 @@ def global_planner(autopilot: str) -> Any:
     (around the mock's home, its local origin)."""
 
     async def script(url: str, on_target: Any) -> None:
-        from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
-        from mavsdk.asyncio.plugins.action import ActionAsync
-        from mavsdk.asyncio.plugins.offboard import (
-            OffboardAsync,
-            PositionGlobalYaw,
-            PositionNedYaw,
-            VelocityBodyYawspeed,
-        )
-        from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+        from mavsdk.asyncio.plugins.offboard import PositionGlobalYaw, PositionNedYaw, VelocityBodyYawspeed
 
-        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-        async with Mavsdk(config) as drone:
-            await drone.add_any_connection(url)
-            system = await drone.first_autopilot(timeout_s=15.0)
-            assert system is not None
-            action, offboard, telemetry = ActionAsync(system), OffboardAsync(system), TelemetryAsync(system)
-            await action.set_takeoff_altitude(3.0)
-            await action.arm()
-            await action.takeoff()
-            for _ in range(300):
-                if (await telemetry.position_velocity_ned()).position.down_m < -2.5:
-                    break
-                await asyncio.sleep(0.05)
+        async with mavsdk_planner(url) as (action, offboard, telemetry):
+            await take_off(action, telemetry, 3.0)
             home = await telemetry.home()
             origin = GeoPoint(home.latitude_deg, home.longitude_deg, home.absolute_altitude_m)
             await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -3.0, 0.0))

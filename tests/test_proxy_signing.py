@@ -23,6 +23,7 @@ import time
 from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")
+from proxy_helpers import proxy_argv  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
@@ -225,20 +226,7 @@ def test_with_a_wrong_vehicle_key_the_proxy_gets_no_vehicle(capsys) -> None:  # 
     port = free_udp_port()
     mock = signed_mock(port)
     try:
-        code = main(
-            [
-                "proxy",
-                "--connect",
-                f"udpin://127.0.0.1:{port}",
-                "--serve",
-                "udpout://127.0.0.1:9",
-                "--signing-key",
-                PLANNER_KEY.hex(),
-                "--vehicle-timeout",
-                "1.5",
-                "--no-record",
-            ]
-        )
+        code = main(proxy_argv(port, 1.5, "--signing-key", PLANNER_KEY.hex()))
     finally:
         mock.stop()
     assert code == 2
