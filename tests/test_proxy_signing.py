@@ -549,3 +549,49 @@ def test_a_signing_planner_flies_through_a_serve_signing_proxy_and_unsigned_ones
     # the vehicle's key
     assert mock.server.stats["rx_rejected_signature"] == 0 and mock.server.signing_key == KEY
     assert mock.error is None
+
+
+async def udpin_served_to_whom() -> dict[str, list[bytes]]:
+    """A ``--serve udpin://`` endpoint with the planner-side key: an unsigned intruder sends
+    first, then the vehicle's heartbeat is relayed; then a signing planner sends, and another."""
+    link = PlannerLink(["udpin://127.0.0.1:0"], clock=time.monotonic, signing_key=SERVE_KEY)
+    await link.open()
+    where = link.endpoints[0].transport.local_address  # type: ignore[union-attr]
+    vehicle = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+    got: dict[str, list[bytes]] = {"intruder": [], "planner": []}
+    socks = {}
+    try:
+        for who in got:
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            s.bind(("127.0.0.1", 0))
+            s.setblocking(False)
+            socks[who] = s
+        intruder = mav2.MAVLink(None, srcSystem=250, srcComponent=190)
+        planner = mav2.MAVLink(None, srcSystem=245, srcComponent=190)
+        planner.signing.secret_key, planner.signing.sign_outgoing = SERVE_KEY, True
+        planner.signing.timestamp = signing_timestamp()
+        for who, mav in (("intruder", intruder), ("planner", planner)):
+            socks[who].sendto(mav.heartbeat_encode(6, 8, 0, 0, 4).pack(mav), where)
+            await asyncio.sleep(0.05)
+            link.forward_to_planners(bytes(vehicle.heartbeat_encode(2, 12, 0, 0, 4).pack(vehicle)))
+            await asyncio.sleep(0.05)
+        for who, s in socks.items():
+            while True:
+                try:
+                    got[who].append(s.recv(300))
+                except BlockingIOError:
+                    break
+    finally:
+        link.close()
+        for s in socks.values():
+            s.close()
+    return got
+
+
+def test_an_unsigned_sender_does_not_learn_a_signing_udpin_endpoints_replies() -> None:
+    """Until a planner pins a udpin endpoint, replies go to the latest sender (as PX4 does);
+    with the planner-side key only a sender whose signature held counts, else anyone could
+    have the vehicle's telemetry before the planner connects."""
+    got = asyncio.run(udpin_served_to_whom())
+    assert got["intruder"] == []
+    assert len(got["planner"]) == 1  # the second heartbeat, after the planner's signed one

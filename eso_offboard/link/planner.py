@@ -28,7 +28,9 @@ With ``signing_key`` (the proxy's ``--serve-signing-key``) the planners must sig
 is unsigned or badly signed (RADIO_STATUS / RADIO excepted, as on the vehicle link) is dropped
 before it is decoded (counted in ``signature_rejects``), so it can neither pin the endpoint nor
 reach the vehicle; everything sent to the planners (the vehicle's frames, our acks and texts) is
-signed with that key, the vehicle's frames re-signed with their ids and sequence kept.
+signed with that key, the vehicle's frames re-signed with their ids and sequence kept. A
+``udpin`` endpoint then sends nothing until a signing planner has pinned it (without the key,
+as the vehicle link, it answers the latest sender until then).
 """
 
 from __future__ import annotations
@@ -131,6 +133,8 @@ class PlannerLink:
     async def open(self) -> None:
         for ep in self.endpoints:
             ep.transport = await open_transport(ep.endpoint, ep.on_bytes)
+            # with the key only a signed frame pins, and only the pinned planner gets our frames
+            ep.transport.reply_to_latest = self.signing_key is None
 
     def close(self) -> None:
         for ep in self.endpoints:

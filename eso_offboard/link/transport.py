@@ -12,7 +12,9 @@ vehicle's source, and from then on everything we send goes there only:
 
 - ``udpin``: until pinned, replies go to the sender of the latest datagram (as PX4 and MAVSDK
   do), so our heartbeat reaches a vehicle that waits for one; once pinned, to the vehicle's
-  address and port only, whoever else sends.
+  address and port only, whoever else sends. With ``reply_to_latest`` off (a user that
+  authenticates its peers: the proxy's signing planner endpoints) nothing is sent until pinned,
+  so a datagram that fails the user's checks does not decide where our frames go.
 - ``udpout``: always to the configured address.
 - ``tcpin``: every client is accepted (up to :data:`MAX_TCP_CLIENTS`) and read separately; sends
   go to the pinned connection, before that to the first client still connected. A later client
@@ -52,6 +54,7 @@ class Transport:
         self.dropped_out = 0
         self.local_address: tuple[str, int] | None = None
         self.pinned: Source | None = None
+        self.reply_to_latest = True  # udpin before pin: send to the latest sender (module docstring)
 
     def pin(self, source: Source) -> None:
         """From now on send to ``source`` only (the identified vehicle)."""
@@ -77,7 +80,7 @@ class _UdpProtocol(asyncio.DatagramProtocol):
 
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
         owner = self.owner
-        if owner.learn_peer and owner.pinned is None:
+        if owner.learn_peer and owner.reply_to_latest and owner.pinned is None:
             owner.peer = addr[:2]
         owner._deliver(data, ("udp", addr[0], addr[1]))
 
