@@ -397,7 +397,8 @@ SIGNED_HOLD_S = 5.0
 
 class SigningPlanner:
     """A ground-station script on pymavlink's mavutil signing with SERVE_KEY (sysid 245): it
-    accepts only frames signed with that key (an unsigned or badly signed one is BAD_DATA)."""
+    accepts only frames signed with that key (an unsigned or badly signed one is BAD_DATA) and,
+    once it has started, sends its heartbeat at 1 Hz while it waits (as a ground station)."""
 
     def __init__(self, url: str) -> None:
         port = int(url.rsplit(":", 1)[1])
@@ -407,6 +408,11 @@ class SigningPlanner:
         self.conn.setup_signing(SERVE_KEY, sign_outgoing=True)
         self.bad: list[str] = []  # why a received frame was refused
         self.received: dict[str, int] = {}
+        self.last_heartbeat_s: float | None = None
+
+    def heartbeat(self) -> None:
+        self.conn.mav.heartbeat_send(6, 8, 0, 0, 4)
+        self.last_heartbeat_s = time.monotonic()
 
     def pump(self, what: str = "", **fields: Any) -> Any:
         """Read what has arrived; the first ``what`` with those fields, if any."""
@@ -425,6 +431,8 @@ class SigningPlanner:
         while time.monotonic() < deadline:
             if (m := self.pump(what, **fields)) is not None:
                 return m
+            if self.last_heartbeat_s is not None and time.monotonic() - self.last_heartbeat_s > 1.0:
+                self.heartbeat()
             await asyncio.sleep(0.01)
         raise TimeoutError(f"no {what} {fields} within {timeout_s} s")
 
@@ -481,7 +489,7 @@ async def signing_planner_flight() -> tuple[Any, dict[str, Any]]:
                     intruder.sendto(f, proxy_at)
                     out["before_pin"] += 1
                 await asyncio.sleep(0.02)
-            p.conn.mav.heartbeat_send(6, 8, 0, 0, 4)
+            p.heartbeat()  # the first signed frame: the signing planner is pinned
             task = asyncio.get_running_loop().create_task(intrude())
             try:
                 p.command(400, 1.0)  # arm
@@ -491,7 +499,7 @@ async def signing_planner_flight() -> tuple[Any, dict[str, Any]]:
                 while (await p.wait("LOCAL_POSITION_NED", 2.0)).z > -2.2:
                     pass
                 n, e, d, _ = SIGNED_TARGET
-                for _ in range(10):  # PX4 wants a setpoint stream before OFFBOARD
+                for _ in range(10):  # the target before OFFBOARD, as MAVSDK does (counted, not flown)
                     p.target(n, e, d)
                     await asyncio.sleep(0.05)
                 p.command(176, 1.0, 6.0)  # OFFBOARD: the proxy engages the ESO controller
@@ -499,7 +507,7 @@ async def signing_planner_flight() -> tuple[Any, dict[str, Any]]:
                 on_target(0, SIGNED_TARGET)
                 t_end = time.monotonic() + SIGNED_HOLD_S
                 while time.monotonic() < t_end:
-                    p.target(n, e, d)
+                    p.target(n, e, d)  # 20 Hz: the planner is never silent for REPIN_S
                     p.pump()
                     await asyncio.sleep(0.05)
                 out["hold_end"] = time.monotonic()
