@@ -260,7 +260,7 @@ class ControlLoop:
         if self.observer is not None:
             self.observer.reset()
         self.estimating = self._estimating_default
-        self._pending: tuple[PositionSample | None, PositionSample, Vec3, bool] | None = None
+        self._pending: tuple[float, PositionSample, Vec3, bool] | None = None  # (dt_s, ...) of _update
         self.sample: PositionSample | None = None
         self.sample_t_s = -math.inf  # when the sample was measured, on the caller's clock
         self._boot_offset_s: float | None = None
@@ -298,7 +298,7 @@ class ControlLoop:
         if self.observer is not None:
             self.observer.reset()
         if self.sample is not None:
-            self._pending = (None, self.sample, ZERO3, True)
+            self._pending = (0.0, self.sample, ZERO3, True)
 
     def reference(self, t_s: float) -> TrajectorySample | None:
         return None if self.trajectory is None else self.trajectory.sample(t_s)
@@ -332,17 +332,19 @@ class ControlLoop:
         u = self.input.take_mean(now_s)
         if self._pending is not None:
             self.update_observer()
-        if restart or prev is None:
-            self.blend.reset()
+        fresh = restart or prev is None
         dt = 0.0 if prev is None else (sample.time_boot_ms - prev.time_boot_ms) * 1e-3
-        vb = self.blend.blend(dt, sample.pos_ned_m, sample.vel_ned_m_s)
         obs_sample = sample
-        if vb is not sample.vel_ned_m_s:
-            obs_sample = PositionSample(sample.time_boot_ms, sample.pos_ned_m, vb)
+        if self.observer is not None:  # the blend is the observer's input only
+            if fresh:
+                self.blend.reset()
+            vb = self.blend.blend(dt, sample.pos_ned_m, sample.vel_ned_m_s)
+            if vb is not sample.vel_ned_m_s:
+                obs_sample = PositionSample(sample.time_boot_ms, sample.pos_ned_m, vb)
         if defer_observer:
-            self._pending = (prev, obs_sample, u, restart)
+            self._pending = (dt, obs_sample, u, fresh)
         else:
-            self._update(prev, obs_sample, u, restart)
+            self._update(dt, obs_sample, u, fresh)
         offset = now_s - sample.time_boot_ms * 1e-3
         bound = self._boot_offset_s
         if restart or bound is None or offset < bound:
@@ -381,17 +383,15 @@ class ControlLoop:
         if pending is not None:
             self._update(*pending)
 
-    def _update(self, prev: PositionSample | None, sample: PositionSample, u: Vec3, restart: bool) -> None:
+    def _update(self, dt_s: float, sample: PositionSample, u: Vec3, restart: bool) -> None:
         obs = self.observer
         if obs is None or not self.estimating:
             return
-        if restart or prev is None or not obs.initialized:
+        if restart or not obs.initialized:
             obs.initialize(sample.pos_ned_m, sample.vel_ned_m_s)
             return
         try:
-            obs.update(
-                (sample.time_boot_ms - prev.time_boot_ms) * 1e-3, sample.pos_ned_m, sample.vel_ned_m_s, u
-            )
+            obs.update(dt_s, sample.pos_ned_m, sample.vel_ned_m_s, u)
         except ValueError:
             self.observer_errors += 1
             obs.reset()
