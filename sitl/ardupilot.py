@@ -60,6 +60,10 @@ class ArduPilot(Autopilot):
     name = "ardupilot"
     linearisation_param = "MOT_THST_EXPO"
     change_speed_default_ok = False
+    # GCS_MAVLink/GCS_Common.cpp send_local_position(): every slot sends the AHRS estimate of the
+    # moment (time_boot_ms = AP_HAL::millis()); the mock's estimate is the latest sensor sample,
+    # sent with its own sampling time.
+    position_stream_on_update = False
     guided_att_active = False  # attitude/rate targets are being followed (GUID_TIMEOUT applies)
     last_target_s = -1.0
 

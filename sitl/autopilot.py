@@ -84,6 +84,9 @@ class Autopilot:
     name = ""
     change_speed_default_ok = True  # DO_CHANGE_SPEED <= 0 restores the default speed
     linearisation_param = ""  # the parameter that inverts the motor curve (THR_MDL_FAC / MOT_THST_EXPO)
+    # An explicit-rate LOCAL_POSITION_NED stream sends only an estimate it has not sent yet, as
+    # soon as the slot is due (PX4); otherwise it sends the latest estimate in every slot.
+    position_stream_on_update = False
 
     @property
     def angle_boost(self) -> bool:

@@ -67,6 +67,10 @@ class PX4(Autopilot):
     autopilot_id = MAV_AUTOPILOT_PX4
     name = "px4"
     linearisation_param = "THR_MDL_FAC"
+    # mavlink/streams/LOCAL_POSITION_NED.hpp send() returns false unless vehicle_local_position
+    # updated; mavlink_stream.cpp MavlinkStream::update() then leaves _last_sent alone, so the
+    # next update goes out on the next main-loop pass (modelled: at once).
+    position_stream_on_update = True
     takeoff_alt_m = 2.5  # of the latest NAV_TAKEOFF (MIS_TAKEOFF_ALT unless param7 gives one)
 
     def default_params(self, hover: float, tilt_deg: float, motor_factor: float) -> dict[str, Param]:

@@ -38,6 +38,10 @@ from .px4 import PX4
 from .truth import Recorder
 from .view import Home, Snapshot
 
+# How early a PX4 stream slot counts as due: 0.3 of the mavlink main-loop delay, at its floor
+# (mavlink_main.cpp caps the main loop at 1 kHz on a fast link).
+PX4_STREAM_EARLY_S = 0.3 * 1e-3
+
 log = logging.getLogger(__name__)
 
 Vec3 = tuple[float, float, float]
@@ -126,6 +130,8 @@ class MockVehicle:
         self._last_pos_emit: tuple[Vec3, Vec3] | None = None  # its values (position_stuck)
         self._latest_sample: tuple[float, Vec3, Vec3] | None = None  # newest estimate (t, pos, vel)
         self._next_pos_due = 0.0  # explicit-rate stream (SET_MESSAGE_INTERVAL) schedule
+        self._pos_last_sent_s = -math.inf  # its MavlinkStream::_last_sent (PX4)
+        self._sample_unsent = False  # the newest estimate has not gone out on the stream yet
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
         self.loop_stats = {"wakes": 0, "steps": 0, "max_catchup_steps": 0}
@@ -401,12 +407,15 @@ class MockVehicle:
             ap.on_ground = self.plant.state.on_ground
             ap.on_estimate(Estimate(t, pos, vel), dt, now_s)
             self._latest_sample = (t, pos, vel)
+            self._sample_unsent = True
             if server.position_interval_s is None:  # default: every sample goes out
                 self._emit_position(now_s, t, pos, vel)
         ap.tick(now_s, self.plant.state.on_ground, self.plant.state.q_wxyz)
         nxt = server.streams_due(now_s)
         pi = server.position_interval_s
-        if pi is not None and math.isfinite(pi):
+        if pi is not None and math.isfinite(pi) and ap.position_stream_on_update:
+            nxt = min(nxt, self._position_on_update(now_s, pi))
+        elif pi is not None and math.isfinite(pi):
             if now_s >= self._next_pos_due and self._latest_sample is not None:
                 self._emit_position(now_s, *self._latest_sample)
                 self._next_pos_due = max(self._next_pos_due + pi, now_s)
@@ -424,6 +433,22 @@ class MockVehicle:
         ):
             nxt = min(nxt, cand)
         return nxt
+
+    def _position_on_update(self, now_s: float, interval_s: float) -> float:
+        """PX4's explicit-rate stream (``mavlink_stream.cpp`` ``MavlinkStream::update``): due once
+        more than ``interval - 0.3 main-loop delay`` has passed since ``_last_sent``, it sends only
+        an estimate it has not sent; ``_last_sent`` then steps by one interval (by the elapsed time
+        after a gap of 1.5 intervals), so an estimate that arrives after its slot goes out at once.
+        Returns when the stream is next due, or ``inf`` while it waits for an estimate."""
+        since = now_s - self._pos_last_sent_s
+        if self._sample_unsent and since > interval_s - PX4_STREAM_EARLY_S:
+            assert self._latest_sample is not None
+            self._emit_position(now_s, *self._latest_sample)
+            self._sample_unsent = False
+            self._pos_last_sent_s = self._pos_last_sent_s + interval_s if since < 1.5 * interval_s else now_s
+        if not self._sample_unsent:
+            return math.inf  # the next estimate's arrival wakes the loop
+        return self._pos_last_sent_s + interval_s - PX4_STREAM_EARLY_S
 
     def _emit_position(self, now_s: float, t: float, pos: Vec3, vel: Vec3) -> None:
         """Apply the position-stream faults to one sample and queue it for LOCAL_POSITION_NED."""

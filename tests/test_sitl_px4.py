@@ -132,6 +132,27 @@ def test_autopilot_version_and_message_interval(px4) -> None:
     assert cli.command(12345, 0.0).result == 3  # UNSUPPORTED, still acknowledged
 
 
+@pytest.mark.parametrize("interval_us", [20_000.0, 10_000.0])
+def test_position_stream_sends_each_estimate_once_as_it_arrives(px4, interval_us) -> None:
+    """PX4 LOCAL_POSITION_NED.hpp sends only an updated vehicle_local_position, and
+    mavlink_stream.cpp leaves a due slot open until it does: at the estimator's rate or faster,
+    every estimate goes out once, with no wait for a slot on top of its latency."""
+    mv, cli = px4
+    sensor = mv.profile.sensor
+    assert cli.command(511, 32.0, interval_us).result == 0
+    cli.pump(0.3)
+    cli.received["LOCAL_POSITION_NED"].clear()
+    cli.pump(2.0)
+    now_mono, now_tb_ms = time.monotonic(), mv.time_boot_ms()
+    rows = cli.received["LOCAL_POSITION_NED"]
+    stamps = [m.time_boot_ms for _, m in rows]
+    ages_ms = [now_tb_ms - (now_mono - t) * 1e3 - m.time_boot_ms for t, m in rows]
+    assert len(stamps) == len(set(stamps))  # no estimate twice
+    assert abs(len(stamps) - 2.0 * sensor.rate_hz) <= 4  # none skipped
+    budget_ms = (sensor.latency_s + sensor.latency_jitter_s) * 1e3 + 6.0  # + clock ms and scheduling
+    assert max(ages_ms) <= budget_ms, (max(ages_ms), budget_ms)
+
+
 def test_position_setpoint_cascade_reaches_and_holds_a_point(px4) -> None:
     mv, cli = px4
     target = (1.0, -1.0, -2.0)

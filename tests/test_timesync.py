@@ -102,7 +102,7 @@ def test_measure_latency_off_keeps_the_configured_latency():
 
 def test_the_link_measures_the_mock_clock_and_the_runner_dates_by_it():
     """Over real UDP: the mock publishes LOCAL_POSITION_NED 40 ms after measuring it; TIMESYNC
-    answers at once. The loop's measured age must see those 40 ms (plus the stream's own)."""
+    answers at once. The loop's measured age must see those 40 ms and no more."""
     import dataclasses
 
     from eso_offboard.runner.mockflight import fly_mock
@@ -126,5 +126,5 @@ def test_the_link_measures_the_mock_clock_and_the_runner_dates_by_it():
     run = r.runner
     rtt, _ = run.link.clock_sync.best
     assert rtt < 0.02
-    assert 0.040 <= run.loop.sample_age_s <= 0.040 + 0.020 + 0.005  # latency + at most one stream period
+    assert 0.038 <= run.loop.sample_age_s <= 0.040 + 0.005  # sent as it arrives (ms stamps)
     assert run.loop.observer.params.input_delay_s == pytest.approx(run.loop.sample_age_s, abs=0.0015)
