@@ -46,6 +46,7 @@ loop:
   ramp_s: 3.0
   sample_latency_s: 0.01  # nominal age of LOCAL_POSITION_NED at arrival, until TIMESYNC measures it (measure_latency)
   velocity_blend_rad_s: 5.0  # the ESO's velocity is the position's derivative below vel noise / pos noise
+  hover_thrust_tau_s: 2.0  # learn realised / modelled thrust from the ESO's z estimate (as PX4 learns MPC_THR_HOVER)
 supervisor:
   duration_s: 30.0
 runner:

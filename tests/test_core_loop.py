@@ -190,8 +190,25 @@ def test_closed_loop_through_attitude_and_thrust_rejects_a_constant_disturbance(
             pos[i] += vel[i] * dt + 0.5 * acc[i] * dt * dt
             vel[i] += acc[i] * dt
     assert math.dist(pos, HOVER) < 0.01
-    # the ESO is fed the command along the attitude; the vehicle applies 0.5/0.6 of it: sigma^
-    # absorbs the scale error too (x: 3 m/s^2 * 1.2; z: 0.2 g downward)
+    # the vehicle applies 0.5/0.6 of the modelled thrust: the loop learns that scale
+    # (loop.hover_thrust_tau_s), so sigma^ is the side force alone
+    assert loop.thrust_scale == pytest.approx(0.5 / 0.6, rel=1e-2)
     sigma = loop.sigma_m_s2
-    assert sigma[0] == pytest.approx(6.0 / m * 1.2, rel=2e-2)
-    assert sigma[2] == pytest.approx(0.2 * g, rel=2e-2)
+    assert sigma[0] == pytest.approx(6.0 / m, rel=2e-2)
+    assert abs(sigma[2]) < 0.02 * g
+
+
+def test_a_logged_input_never_teaches_a_thrust_scale():
+    """With ``eso_input: external`` (the replay) the input is the log's: the loop learns no
+    scale from it and the ESO keeps the whole residual."""
+    cfg = load_config("default", {"loop.eso_input": "external"})
+    assert cfg.loop.hover_thrust_tau_s > 0.0
+    loop = build_loop(cfg)
+    loop.hold(HOVER, 0.0)
+    g = cfg.vehicle.gravity_m_s2
+    for k in range(500):  # 10 s at 50 Hz, standing still on a logged 0.8 g of thrust
+        t = 0.02 * k
+        loop.set_input(t, (0.0, 0.0, -0.8 * g))
+        loop.on_sample(PositionSample(20 * k, HOVER, (0.0, 0.0, 0.0)), t, restart=k == 0)
+    assert loop.sigma_m_s2[2] == pytest.approx(-0.2 * g, rel=0.05)
+    assert loop.thrust_scale == 1.0

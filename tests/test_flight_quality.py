@@ -68,13 +68,14 @@ def test_q3_hover_constant_side_force_and_hover_thrust_error(tmp_path: Path) -> 
     for r in results:
         assert r.exit_code == 0 and r.errors, r.messages
         assert r.steady_offset_m <= 0.02, (r.autopilot, r.steady_offset_m)
-        # the ESO's estimate, averaged over the last 1000 setpoints (4 s): the lumped disturbance
-        # in the controller's model, where the real thrust is 1.2x the modelled one: the 3 m/s^2
-        # side force shows as 3 / 1.2 = 2.5 (and -g (1 - 1/1.2) = -1.6 vertically)
+        # the real thrust is 1.2x the modelled one: the loop learns that scale
+        # (loop.hover_thrust_tau_s), so the ESO's estimate, averaged over the last 1000 setpoints
+        # (4 s), is the side force itself, 6 N / 2 kg (unlearned it showed as 3 / 1.2 = 2.5)
+        assert r.runner is not None and r.runner.loop.thrust_scale == pytest.approx(1.2, rel=0.03)
         rows = (tmp_path / r.autopilot / "states.csv").read_text().splitlines()
         head = rows[0].split(",")
         sx = [float(line.split(",")[head.index("sigma_n_m_s2")]) for line in rows[-1000:]]
-        assert abs(sum(sx) / len(sx) - 2.5) < 0.3, sum(sx) / len(sx)
+        assert abs(sum(sx) / len(sx) - 3.0) < 0.2, sum(sx) / len(sx)
     # visibility: the flight record holds our traffic (with the GCS values) and the internal states
     from pymavlink import mavutil
 

@@ -75,3 +75,25 @@ def test_velocity_blend_lowers_the_noisy_hover_floor() -> None:
     measured = rms("holder", {"loop.velocity_blend_rad_s": 0.0})
     assert blended < 0.95 * measured
     assert blended < 1.1 * rms("linear", {})
+
+
+@pytest.mark.parametrize("thrust_error", [0.8, 1.2])
+def test_learned_thrust_scale_restores_the_modelled_gain(thrust_error) -> None:
+    """A +-20 % hover-thrust error makes the 2 kg class's loop 0.8x / 1.2x as stiff on every
+    axis; learning the scale (``loop.hover_thrust_tau_s``) finds it and brings the response to a
+    2 m/s^2 side-force step back to the one on the modelled vehicle."""
+    path = ROOT / "configs" / "quad2kg.yaml"
+
+    def flight(tw: float, tau_s: float):  # type: ignore[no-untyped-def]
+        plant = PointMass(tau_m_s=0.05, tau_att_s=0.1, delay_samples=1.25, tw=tw)
+        step = lambda t, v: (2.0, 0.0, 0.0) if t > 8.0 else (0.0, 0.0, 0.0)  # noqa: E731
+        cfg = config("holder", {"loop.hover_thrust_tau_s": tau_s}, path=path)
+        return fly(cfg, plant, duration_s=12.0, sigma=step)
+
+    nominal = flight(2.0, 2.0).rms(8.0, 12.0)
+    learned = flight(2.0 * thrust_error, 2.0)
+    fixed = flight(2.0 * thrust_error, 0.0)
+    assert learned.thrust_scale == pytest.approx(thrust_error, rel=0.01)
+    assert fixed.thrust_scale == 1.0
+    assert learned.rms(8.0, 12.0) == pytest.approx(nominal, rel=0.02)
+    assert abs(fixed.rms(8.0, 12.0) / nominal - 1.0) > 0.05  # what the learning removes

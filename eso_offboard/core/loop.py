@@ -19,6 +19,16 @@ Velocity blend (``velocity_blend_rad_s``): the observer is given the measured ve
 with the derivative of the measured position below that crossover
 (:mod:`eso_offboard.core.velocity_blend`); the controller keeps the measured velocity.
 
+Thrust scale (``hover_thrust_tau_s``): a hover-thrust error (the configured ``hover_thrust`` off,
+a payload, a sagging battery) scales every force the vehicle applies. The ESO absorbs it in
+``sigma_z``, but the tilt follows the direction of the compensated force, so the loop's gain is
+off by the same factor on every axis (the realised thrust 1.2x the modelled: a 1.2x stiffer loop,
+more of the sensor noise flown). As PX4 learns ``MPC_THR_HOVER`` (``mc_hover_thrust_estimator``),
+the loop learns ``thrust_scale``, realised over modelled thrust, from the ESO's vertical residual
+``sigma_z / u_z`` with the time constant ``hover_thrust_tau_s``: the setpoint asks for
+``F / thrust_scale`` and the ESO's input is ``thrust_scale`` times the modelled force, so the ESO
+keeps only what the scale does not explain, and the gain is the modelled one again.
+
 ESO input (``LoopConfig.eso_input``): ``"command"`` feeds ``tau/M`` with the saturated commanded
 force; ``"applied"`` with the commanded thrust along the *measured* attitude
 (:meth:`ControlLoop.on_attitude`), which is what the vehicle applies while its attitude loop lags
@@ -69,6 +79,8 @@ _LEVEL: Quat = (1.0, 0.0, 0.0, 0.0)
 _DATING_CREEP_S = 1e-5
 AGE_SMOOTHING = 0.02  # weight of a new sample in the mean age (~50 samples, 1 s at 50 Hz)
 _DELAY_STEP_S = 0.001  # the ESO's input delay follows the mean age in steps of this
+THRUST_SCALE_RANGE = (0.5, 2.0)  # the learned realised / modelled thrust stays within this
+_SCALE_STEP_MAX = 0.02  # largest relative change of the scale in one sample interval
 
 
 class Observer(Protocol):
@@ -129,6 +141,9 @@ class LoopConfig:
     measure_latency: bool = True  # with the vehicle's clock known (TIMESYNC), measure that age
     velocity_blend_rad_s: float = bounded(
         0.0, ge=0.0, le=100.0, doc="the observer's velocity is the position's derivative below this (rad/s)"
+    )
+    hover_thrust_tau_s: float = bounded(
+        0.0, ge=0.0, le=60.0, doc="learn the realised / modelled thrust over this time constant (0: off)"
     )
 
 
@@ -254,6 +269,7 @@ class ControlLoop:
         self._external = config.eso_input == "external"
         self._applied = config.eso_input == "applied"
         self.blend = VelocityBlend(config.velocity_blend_rad_s)
+        self._scale_tau_s = 0.0 if self._external else config.hover_thrust_tau_s
 
     def reset(self) -> None:
         """Forget the observer state, the samples and the input history (gap, reboot, link loss)."""
@@ -270,6 +286,7 @@ class ControlLoop:
         self.last: Setpoint | None = None  # the last valid setpoint
         self.input.reset()
         self.blend.reset()
+        self.thrust_scale = 1.0  # learned realised / modelled thrust (module docstring)
 
     # -- reference -------------------------------------------------------------------------
     def hold(self, pos_ned_m: Vec3, yaw_rad: float) -> None:
@@ -396,14 +413,21 @@ class ControlLoop:
             self.observer_errors += 1
             obs.reset()
             obs.initialize(sample.pos_ned_m, sample.vel_ned_m_s)
+            return
+        if self._scale_tau_s > 0.0 and u[2] < -0.5 * self._g:  # thrust well up: the scale shows in z
+            step = dt_s / self._scale_tau_s * obs.sigma_m_s2[2] / u[2]
+            step = max(-_SCALE_STEP_MAX, min(_SCALE_STEP_MAX, step))
+            lo, hi = THRUST_SCALE_RANGE
+            self.thrust_scale = max(lo, min(hi, self.thrust_scale * (1.0 + step)))
 
     def _applied_accel(self, thrust: float, force_sat: Vec3, now_s: float) -> Vec3:
         im = self._inv_mass
         q = self.attitude_q
         if self._applied and q is not None and now_s - self.attitude_t_s <= self._config.attitude_max_age_s:
             f = force_from_attitude_thrust(q, thrust, self.thrust_model)
+            im *= self.thrust_scale  # the modelled force of the sent thrust, as realised
         else:
-            f = force_sat
+            f = force_sat  # what the setpoint was computed to realise
         return (f[0] * im, f[1] * im, f[2] * im)
 
     # -- output ----------------------------------------------------------------------------
@@ -448,7 +472,9 @@ class ControlLoop:
             self.clipped += clipped
         force = self.controller.force_ned_n(p, v, ref, sigma)
         fs = saturate_force(force, self.limits)
-        q, thrust = attitude_thrust_from_force(fs, self.yaw_rad + ref.yaw_rad, self.thrust_model)
+        k = self.thrust_scale
+        f_ask = fs if k == 1.0 else (fs[0] / k, fs[1] / k, fs[2] / k)
+        q, thrust = attitude_thrust_from_force(f_ask, self.yaw_rad + ref.yaw_rad, self.thrust_model)
         if not self._external:
             self.input.set(now_s, self._applied_accel(thrust, fs, now_s))
         sp = _new_setpoint((True, "", now_s, q, thrust, force, fs, sigma, ref, p, v))

@@ -310,7 +310,7 @@ class Runner:
         if check.hover_thrust is not None and abs(check.hover_thrust - hover) > 0.05:
             log.warning(
                 "vehicle hover thrust %.2f differs from vehicle.hover_thrust %.2f in the config "
-                "(the ESO absorbs the difference; calibrate the config)",
+                "(loop.hover_thrust_tau_s learns the difference; calibrate the config)",
                 check.hover_thrust,
                 hover,
             )
@@ -475,9 +475,20 @@ class Runner:
                 self._spawn(self._engage())
             elif kind is ActionKind.HANDBACK:
                 log.info("handing back (%s): %s", a.handback, a.reason)
+                self._log_thrust_scale()
                 self._spawn(self._handback(a.handback), handback=True)
             elif kind is ActionKind.TAKEOFF:
                 self._spawn(self._takeoff(a.altitude_m))
+
+    def _log_thrust_scale(self) -> None:
+        k, m = self.loop.thrust_scale, self.loop.thrust_model
+        if k != 1.0:
+            log.info(
+                "learned thrust scale %.3f: the vehicle hovers near thrust %.3f (vehicle.hover_thrust %.3f)",
+                k,
+                m.curve_inverse(m.curve(m.hover_thrust) / k),
+                m.hover_thrust,
+            )
 
     def _track(self, start_ned_m: tuple[float, float, float]) -> None:
         now = self.clock()

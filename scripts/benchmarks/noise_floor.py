@@ -38,7 +38,9 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
 CASES = ("pos", "vel", "both", "both_hover_lo")
 
 
-def plant(name: str, case: str, seed: int) -> PointMass:
+def plant(name: str, case: str, seed: int, thrust_error: float = 1.0) -> PointMass:
+    """The class's point mass with the noise of ``case``; the realised thrust ``thrust_error``
+    times the modelled (0.8 for ``both_hover_lo``)."""
     prof = load_profile(name)
     s = prof.sensor
     age = s.latency_s + 0.5 * s.latency_jitter_s
@@ -46,7 +48,7 @@ def plant(name: str, case: str, seed: int) -> PointMass:
         tau_m_s=prof.thrust_time_constant_s,
         tau_att_s=prof.attitude_time_constant_s,
         delay_samples=age * s.rate_hz,
-        tw=prof.thrust_to_weight * (0.8 if case == "both_hover_lo" else 1.0),
+        tw=prof.thrust_to_weight * (0.8 if case == "both_hover_lo" else thrust_error),
         sample_hz=s.rate_hz,
         pos_noise_m=0.0 if case == "vel" else s.pos_noise_m,
         vel_noise_m_s=0.0 if case == "pos" else s.vel_noise_m_s,

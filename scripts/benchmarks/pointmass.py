@@ -61,6 +61,7 @@ class Flight:
     err_ned_m: list[tuple[float, float, float]]
     saturated: int
     ticks: int
+    thrust_scale: float = 1.0  # what the loop learned by the end (``loop.hover_thrust_tau_s``)
 
     def rms(self, t0: float, t1: float, axis: int | None = None) -> float:
         sel = [e for t, e in zip(self.t_s, self.err_ned_m, strict=True) if t0 <= t <= t1]
@@ -177,7 +178,7 @@ def fly(
         for i in range(3):
             vel[i] += acc[i] * dt
             pos[i] += vel[i] * dt
-    out.saturated, out.ticks = saturated, ticks
+    out.saturated, out.ticks, out.thrust_scale = saturated, ticks, loop.thrust_scale
     return out
 
 
