@@ -45,3 +45,26 @@ def test_quiet_hover_settles_below_2_mm_on_every_class() -> None:
     rows = _fly(rb.cells_for(rb.VEHICLES, (("quiet", "hover"),), ("holder",), (1,)))
     for r in rows:
         assert r["rms_pos_err_m"] is not None and r["rms_pos_err_m"] < rb.SETTLED_M, r
+
+
+def test_saved_runs_are_judged_together_and_a_flight_counts_once(tmp_path: Path) -> None:
+    """``--judge``: the seeds of two saved runs are averaged per cell; the same flight in two
+    files is refused, and a file that is not a run is named."""
+    import json
+
+    def row(seed: int, variant: str, rms: float) -> dict:
+        return {"vehicle": "micro", "scenario": "wind", "trajectory": "hover", "variant": variant,
+                "seed": seed, "rms_pos_err_m": rms}  # fmt: skip
+
+    a, b, bad = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "bad.json"
+    a.write_text(json.dumps({"cells": [row(1, "holder", 0.02), row(1, "no_eso", 0.03)]}))
+    b.write_text(json.dumps({"cells": [row(2, "holder", 0.00), row(2, "no_eso", 0.05)]}))
+    (v,) = rb.verdicts(rb.saved_rows([a, b]))
+    assert v["holder_rms_m"] == pytest.approx(0.01) and v["vs_no_eso"] == pytest.approx(0.25)
+    assert v["failed"] == []  # 0.01 <= 0.5 * 0.04, where seed 1 alone fails
+    assert rb.verdicts(rb.saved_rows([a]))[0]["failed"] == ["half of no_eso"]
+    with pytest.raises(ValueError, match="also in"):
+        rb.saved_rows([a, a])
+    bad.write_text("{}")
+    with pytest.raises(ValueError, match="bad.json: not a robustness.json"):
+        rb.saved_rows([bad])

@@ -22,7 +22,8 @@ state over the second half of the trajectory. No paper-phase alignment.
 ``run(quick)`` returns ``{"cells": [...]}`` (bench.py prints it as one JSON line) and writes a
 heat map of the Hölder ESO's RMS over each baseline's (``bench-out/robustness.png``, or the
 folder in ``ESO_BENCH_OUT``). ``--quick``: every vehicle, the ``quiet`` hover and the ``gusts``
-helix, one seed. Run directly for a chosen sub-matrix (``--help``).
+helix, one seed. Run directly for a chosen sub-matrix (``--help``), or with ``--judge`` to judge the
+saved rows of several runs together (other seeds of the same commit) without flying.
 """
 
 import argparse
@@ -429,6 +430,26 @@ def run(quick: bool) -> dict[str, Any]:
     return {"cells": rows}
 
 
+def saved_rows(paths: list[Path]) -> list[dict[str, Any]]:
+    """The rows of several ``robustness.json`` files; a flight in two of them is an error (it
+    would count twice in the mean)."""
+    rows: list[dict[str, Any]] = []
+    seen: dict[tuple[Any, ...], Path] = {}
+    keys = ("vehicle", "scenario", "trajectory", "variant", "seed")
+    for path in paths:
+        try:
+            cells = json.loads(path.read_text())["cells"]
+            flights = [(tuple(c[k] for k in keys), c) for c in cells]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"{path}: not a robustness.json ({{'cells': [...]}}): {exc}") from exc
+        for key, c in flights:
+            if key in seen:
+                raise ValueError(f"{path}: flight {key} is also in {seen[key]}")
+            seen[key] = path
+            rows.append(c)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--vehicles", default=",".join(VEHICLES))
@@ -440,18 +461,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--concurrency", type=int, default=4)
     ap.add_argument("--out", type=Path, default=Path("bench-out"))
     ap.add_argument("--json", action="store_true")
+    ap.add_argument(
+        "--judge",
+        type=Path,
+        nargs="+",
+        metavar="JSON",
+        help="fly nothing: judge the rows of earlier runs' robustness.json together (other seeds)",
+    )
     a = ap.parse_args(argv)
     split = lambda s: tuple(x for x in s.split(",") if x)  # noqa: E731
-    pairs = tuple((s, t) for s in split(a.scenarios) for t in split(a.trajectories))
-    cells = cells_for(split(a.vehicles), pairs, split(a.variants), tuple(int(x) for x in split(a.seeds)))
     t0 = time.monotonic()
-    rows = fly_matrix(cells, a.jobs, a.concurrency)
+    if a.judge:
+        try:
+            rows = saved_rows(a.judge)
+        except ValueError as exc:
+            print(f"robustness: {exc}", file=sys.stderr)
+            return 2
+    else:
+        pairs = tuple((s, t) for s in split(a.scenarios) for t in split(a.trajectories))
+        seeds = tuple(int(x) for x in split(a.seeds))
+        cells = cells_for(split(a.vehicles), pairs, split(a.variants), seeds)
+        rows = fly_matrix(cells, a.jobs, a.concurrency)
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "robustness.json").write_text(json.dumps({"cells": rows}))
     png = heatmap(rows, a.out / "robustness.png")
     print(table_md(rows), file=sys.stderr)
     print(summary_md(rows), file=sys.stderr)
-    print(f"{len(rows)} flights in {time.monotonic() - t0:.0f} s; heat map {png}", file=sys.stderr)
+    how = f"judged from {len(a.judge)} files" if a.judge else f"in {time.monotonic() - t0:.0f} s"
+    print(f"{len(rows)} flights {how}; heat map {png}", file=sys.stderr)
     if a.json:
         print(json.dumps({"cells": rows}))
     return 0
