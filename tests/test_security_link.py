@@ -567,6 +567,36 @@ def test_r17_signed_link_rejects_unsigned_and_badly_signed_frames_and_signs_its_
     asyncio.run(go())
 
 
+@pytest.mark.parametrize("key", [None, KEY])
+def test_r17_before_identification_only_an_unsigned_link_answers_the_latest_sender(key) -> None:
+    """udpin before the vehicle is known: without a key our heartbeat goes to the latest sender
+    (as PX4 and MAVSDK do); with a key to nobody, until a signed heartbeat pins the vehicle."""
+
+    async def go() -> None:
+        link = link_at("udpin://127.0.0.1:0", identify_window_s=0.2, signing_key=key)
+        await link.open()
+        assert link.transport is not None and link.transport.local_address is not None
+        port = link.transport.local_address[1]
+        stranger, vehicle = Peer(system=7), Peer(key=key)
+        for _ in range(3):  # over two of our heartbeats, before the vehicle speaks
+            stranger.send(port, stranger.heartbeat(autopilot=8))  # MAV_AUTOPILOT_INVALID: no vehicle
+            await settle(timeout_s=0.5)
+        answered = len(stranger.types("HEARTBEAT"))
+        vehicle.send(port, vehicle.heartbeat())
+        assert await link.wait_vehicle(2.0), link.identify_error
+        await settle(lambda: bool(vehicle.types("HEARTBEAT")), timeout_s=1.5)
+        if key is None:
+            assert answered >= 1
+        else:
+            assert answered == 0 and stranger.datagrams == 0
+        assert any(m.get_type() == "HEARTBEAT" for m in vehicle.got)  # pinned: ours reach the vehicle
+        link.close()
+        stranger.close()
+        vehicle.close()
+
+    asyncio.run(go())
+
+
 def test_r17_a_companion_computer_with_its_clock_unset_signs_on_from_the_vehicles_timestamp() -> None:
     async def go() -> None:
         r = await rig(key=KEY)

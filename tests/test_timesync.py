@@ -92,6 +92,23 @@ def test_an_implausible_age_is_not_taken():
     assert loop.sample_t_s == pytest.approx(1040e-3 + OFFSET_S + 0.010 - 0.025)
 
 
+def test_a_slightly_negative_age_within_the_clocks_error_is_dated_at_arrival():
+    """Next to no latency, an offset known to +-2 ms makes some ages read below 0: those samples
+    arrived as they were measured, not with the configured 25 ms (which misdated them by 25 ms).
+    Beyond the error (and the stamp's millisecond) the clock is wrong."""
+    loop = loop_for(sample_latency_s=0.025)
+    loop.clock_offset_s, loop.clock_offset_error_s = OFFSET_S + 0.002, 0.002
+    feed(loop, lambda k: 0.0005 * (k % 3), n=30)  # true ages 0-1 ms: measured -2 to -1 ms
+    last_arrival = (1000 + 20 * 29) * 1e-3 + OFFSET_S + 0.0005 * (29 % 3)
+    assert loop.ignored["age_implausible"] == 0
+    assert loop.sample_t_s == pytest.approx(last_arrival)
+    assert loop.sample_age_s == pytest.approx(0.0)
+    loop.clock_offset_s = OFFSET_S + 0.005  # 5 ms off against a 2 ms error: below the slack
+    feed(loop, 0.0, n=3, t0_ms=3000)
+    assert loop.ignored["age_implausible"] == 3
+    assert loop.sample_t_s == pytest.approx((3000 + 40) * 1e-3 + OFFSET_S - 0.025, abs=1e-6)
+
+
 def test_measure_latency_off_keeps_the_configured_latency():
     loop = loop_for(sample_latency_s=0.025, measure_latency=False)
     loop.clock_offset_s = OFFSET_S

@@ -48,9 +48,12 @@ Measured latency (``measure_latency``): once the caller knows the vehicle's cloc
 and the timer ticks predict over its true age. The running mean of the ages at arrival
 (:data:`AGE_SMOOTHING` per sample, ``sample_age_s``) is the ESO's input delay where it models one
 (``input_delay_s``, :meth:`HolderESO.set_input_delay`): the quantity the class rule sets from the
-nominal latency (:func:`eso_offboard.core.observer.gains_for_loop`), now the vehicle's own. An
-age outside ``[0, stale_s / 2]`` says the clock is wrong, not the link: that sample is dated as
-without a clock (counted in ``ignored``).
+nominal latency (:func:`eso_offboard.core.observer.gains_for_loop`), now the vehicle's own. The
+clock is known to within ``clock_offset_error_s`` (half the round trip it was measured over) and
+``time_boot_ms`` to its millisecond, so a sample of next to no latency can measure a slightly
+negative age: within that it is dated at its arrival (age 0). An age below that or above
+``stale_s / 2`` says the clock is wrong, not the link: that sample is dated as without a clock
+(counted in ``ignored``).
 """
 
 from __future__ import annotations
@@ -79,6 +82,7 @@ _LEVEL: Quat = (1.0, 0.0, 0.0, 0.0)
 _DATING_CREEP_S = 1e-5
 AGE_SMOOTHING = 0.02  # weight of a new sample in the mean age (~50 samples, 1 s at 50 Hz)
 _DELAY_STEP_S = 0.001  # the ESO's input delay follows the mean age in steps of this
+_BOOT_MS_S = 0.001  # time_boot_ms resolution: how far a sample's stamp may be off its moment
 THRUST_SCALE_RANGE = (0.5, 2.0)  # the learned realised / modelled thrust stays within this
 _SCALE_STEP_MAX = 0.02  # largest relative change of the scale in one sample interval
 
@@ -255,6 +259,7 @@ class ControlLoop:
         self.fence: Fence | None = None  # clips every reference sample
         self.clipped = 0  # setpoints whose reference the fence clipped
         self.clock_offset_s: float | None = None  # our clock minus the vehicle's (caller: TIMESYNC)
+        self.clock_offset_error_s = 0.0  # how far off that offset may be (caller: half its round trip)
         self.reset()
 
     @property
@@ -382,6 +387,8 @@ class ControlLoop:
         if not cfg.measure_latency or offset is None:
             return tb + bound_s - cfg.sample_latency_s
         age = now_s - (tb + offset)
+        if -(self.clock_offset_error_s + _BOOT_MS_S) <= age < 0.0:
+            age = 0.0  # within what the clock can tell: it arrived as it was measured
         if not 0.0 <= age <= 0.5 * cfg.stale_s:
             self.ignored["age_implausible"] += 1
             return tb + bound_s - cfg.sample_latency_s
@@ -391,7 +398,7 @@ class ControlLoop:
         if isinstance(obs, HolderESO) and obs.params.input_delay_s > 0.0:
             if abs(obs.params.input_delay_s - mean) >= _DELAY_STEP_S:
                 obs.set_input_delay(max(_DELAY_STEP_S, round(mean / _DELAY_STEP_S) * _DELAY_STEP_S))
-        return tb + offset
+        return now_s - age
 
     def update_observer(self) -> None:
         """Run the queued ESO update (see :meth:`on_sample`); no-op if none is queued. A

@@ -219,6 +219,9 @@ class VehicleLink:
         if self.transport is not None:
             return
         self.transport = await open_transport(self.endpoint, self._on_bytes)
+        # with the key only a signed heartbeat identifies the vehicle; until then an udpin link
+        # sends nothing, rather than to whoever sent the latest datagram
+        self.transport.reply_to_latest = self.signing_key is None
         loop = asyncio.get_running_loop()
         self._hb_task = loop.create_task(self._heartbeat_loop())
         self._sync_task = loop.create_task(self._timesync_loop())
@@ -559,6 +562,12 @@ class VehicleLink:
     def clock_offset_s(self) -> float | None:
         """Our clock minus the vehicle's boot clock (None until measured)."""
         return self.clock_sync.offset_s
+
+    @property
+    def clock_offset_error_s(self) -> float | None:
+        """How far :attr:`clock_offset_s` may be off: half the round trip it was measured over."""
+        best = self.clock_sync.best
+        return None if best is None else 0.5 * best[0]
 
     def send_attitude_target(self, q_wxyz: Quat, thrust: float) -> bool:
         """SET_ATTITUDE_TARGET through the guard; False if the guard blocked it."""

@@ -95,6 +95,7 @@ class MavsdkLink:
         self.last_heartbeat: ModeSample | None = None
         self.last_heartbeat_s: float | None = None
         self.clock_offset_s: float | None = None  # the binding does not expose TIMESYNC
+        self.clock_offset_error_s: float | None = None
         self.setpoints_sent = 0
         self.setpoints_blocked = 0
         self._t0 = clock()

@@ -24,6 +24,7 @@ class Link(Protocol):
     last_heartbeat: ModeSample | None
     last_heartbeat_s: float | None
     clock_offset_s: float | None  # our clock minus the vehicle's boot clock (TIMESYNC), None if unknown
+    clock_offset_error_s: float | None  # how far off clock_offset_s may be (half its round trip)
 
     on_heartbeat: Callable[[ModeSample, float], None]
     on_position: Callable[[PositionSample, float], None]

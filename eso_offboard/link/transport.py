@@ -13,8 +13,9 @@ vehicle's source, and from then on everything we send goes there only:
 - ``udpin``: until pinned, replies go to the sender of the latest datagram (as PX4 and MAVSDK
   do), so our heartbeat reaches a vehicle that waits for one; once pinned, to the vehicle's
   address and port only, whoever else sends. With ``reply_to_latest`` off (a user that
-  authenticates its peers: the proxy's signing planner endpoints) nothing is sent until pinned,
-  so a datagram that fails the user's checks does not decide where our frames go.
+  authenticates its peers: a vehicle link with a signing key, the proxy's signing planner
+  endpoints) nothing is sent until pinned, so a datagram that fails the user's checks does not
+  decide where our frames go.
 - ``udpout``: always to the configured address.
 - ``tcpin``: every client is accepted (up to :data:`MAX_TCP_CLIENTS`) and read separately; sends
   go to the pinned connection, before that to the first client still connected. A later client

@@ -347,6 +347,7 @@ class Runner:
             if self.reference is not None:
                 self.reference.advance(t_s)
             self.loop.clock_offset_s = self.link.clock_offset_s
+            self.loop.clock_offset_error_s = self.link.clock_offset_error_s or 0.0
             sp = self.loop.on_sample(s, t_s, restart=verdict.restarts, defer_observer=True)
             self._execute(sup.on_position(s, self.loop.sample_t_s, reboot=verdict is Verdict.REBOOT))
             if self.rcfg.send_on_sample:

@@ -207,6 +207,8 @@ async def fly_cell(cell: Cell, duration_s: float | None = None, max_retries: int
     if run is not None:
         out["thrust_scale"] = round(run.loop.thrust_scale, 3)  # learned (loop.hover_thrust_tau_s)
         out["stalls"] = run.stalls  # the runner's own scheduling stalls (a loaded machine)
+        if run.loop.ignored:
+            out["ignored"] = dict(run.loop.ignored)  # what the loop itself set aside, by reason
     if retried:
         out["retried"] = retried
     if not ok:
