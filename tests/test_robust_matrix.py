@@ -48,8 +48,8 @@ def test_quiet_hover_settles_below_2_mm_on_every_class() -> None:
 
 
 def test_saved_runs_are_judged_together_and_a_flight_counts_once(tmp_path: Path) -> None:
-    """``--judge``: the seeds of two saved runs are averaged per cell; the same flight in two
-    files is refused, and a file that is not a run is named."""
+    """``--judge``: the seeds of two saved runs are averaged per cell; the same flight in a later
+    file replaces the earlier one, and a file that is not a run is named."""
     import json
 
     def row(seed: int, variant: str, rms: float) -> dict:
@@ -63,8 +63,10 @@ def test_saved_runs_are_judged_together_and_a_flight_counts_once(tmp_path: Path)
     assert v["holder_rms_m"] == pytest.approx(0.01) and v["vs_no_eso"] == pytest.approx(0.25)
     assert v["failed"] == []  # 0.01 <= 0.5 * 0.04, where seed 1 alone fails
     assert rb.verdicts(rb.saved_rows([a]))[0]["failed"] == ["half of no_eso"]
-    with pytest.raises(ValueError, match="also in"):
-        rb.saved_rows([a, a])
+    again = tmp_path / "again.json"  # seed 1's holder flight flown again
+    again.write_text(json.dumps({"cells": [row(1, "holder", 0.04)]}))
+    (v,) = rb.verdicts(rb.saved_rows([a, b, again]))
+    assert v["holder_rms_m"] == pytest.approx(0.02) and len(rb.saved_rows([a, b, again])) == 4
     bad.write_text("{}")
     with pytest.raises(ValueError, match="bad.json: not a robustness.json"):
         rb.saved_rows([bad])

@@ -23,7 +23,8 @@ state over the second half of the trajectory. No paper-phase alignment.
 heat map of the Hölder ESO's RMS over each baseline's (``bench-out/robustness.png``, or the
 folder in ``ESO_BENCH_OUT``). ``--quick``: every vehicle, the ``quiet`` hover and the ``gusts``
 helix, one seed. Run directly for a chosen sub-matrix (``--help``), or with ``--judge`` to judge the
-saved rows of several runs together (other seeds of the same commit) without flying.
+saved rows of several runs together without flying (other seeds of the same commit, or a
+sub-matrix flown again after a change, whose rows replace the earlier ones).
 """
 
 import argparse
@@ -433,11 +434,12 @@ def run(quick: bool) -> dict[str, Any]:
 
 
 def saved_rows(paths: list[Path]) -> list[dict[str, Any]]:
-    """The rows of several ``robustness.json`` files; a flight in two of them is an error (it
-    would count twice in the mean)."""
-    rows: list[dict[str, Any]] = []
-    seen: dict[tuple[Any, ...], Path] = {}
+    """The rows of several ``robustness.json`` files. A flight (vehicle, scenario, trajectory,
+    variant, seed) in more than one is taken from the last: a sub-matrix flown again after a
+    change replaces those rows, and no flight counts twice in a cell's mean."""
     keys = ("vehicle", "scenario", "trajectory", "variant", "seed")
+    rows: dict[tuple[Any, ...], dict[str, Any]] = {}
+    replaced = 0
     for path in paths:
         try:
             cells = json.loads(path.read_text())["cells"]
@@ -445,11 +447,11 @@ def saved_rows(paths: list[Path]) -> list[dict[str, Any]]:
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ValueError(f"{path}: not a robustness.json ({{'cells': [...]}}): {exc}") from exc
         for key, c in flights:
-            if key in seen:
-                raise ValueError(f"{path}: flight {key} is also in {seen[key]}")
-            seen[key] = path
-            rows.append(c)
-    return rows
+            replaced += key in rows
+            rows[key] = c
+    if replaced:
+        print(f"robustness: {replaced} flights taken from a later file", file=sys.stderr)
+    return list(rows.values())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -468,7 +470,8 @@ def main(argv: list[str] | None = None) -> int:
         type=Path,
         nargs="+",
         metavar="JSON",
-        help="fly nothing: judge the rows of earlier runs' robustness.json together (other seeds)",
+        help="fly nothing: judge earlier runs' robustness.json together (other seeds; a later file's "
+        "flight replaces the same flight of an earlier one)",
     )
     a = ap.parse_args(argv)
     split = lambda s: tuple(x for x in s.split(",") if x)  # noqa: E731
