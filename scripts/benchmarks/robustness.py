@@ -206,7 +206,8 @@ async def fly_cell(cell: Cell, duration_s: float | None = None, max_retries: int
     if run is not None and run.loop.sample_age_s is not None:  # measured with TIMESYNC
         out["sample_age_ms"] = round(run.loop.sample_age_s * 1e3, 2)
     if run is not None:
-        out["thrust_scale"] = round(run.loop.thrust_scale, 3)  # learned (loop.hover_thrust_tau_s)
+        if cell.variant != "cascade":  # the cascade flies on the autopilot: our loop's scale means nothing
+            out["thrust_scale"] = round(run.loop.thrust_scale, 3)  # learned (loop.hover_thrust_tau_s)
         out["stalls"] = run.stalls  # the runner's own scheduling stalls (a loaded machine)
         if run.loop.ignored:
             out["ignored"] = dict(run.loop.ignored)  # what the loop itself set aside, by reason
