@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 MAX_OUTSTANDING = 16
 JUMP_SLACK_S = 0.002  # clock reading granularity on both sides
+TS1_ROUNDING_S = 1e-9  # ts1 is our clock rounded to the nanosecond: a round trip may read that short
 
 
 @dataclass(slots=True)
@@ -56,9 +57,10 @@ class ClockSync:
         del self._sent[ts1_ns]
         sent_s = ts1_ns * 1e-9
         rtt = now_s - sent_s
-        if not (0.0 <= rtt <= self.max_rtt_s) or tc1_ns <= 0:
+        if not (-TS1_ROUNDING_S <= rtt <= self.max_rtt_s) or tc1_ns <= 0:
             self.rejected += 1
             return False
+        rtt = max(rtt, 0.0)  # an answer within the same nanosecond (simulated time, lockstep)
         self.replies += 1
         offset = 0.5 * (sent_s + now_s) - tc1_ns * 1e-9
         # Each exchange bounds the offset to within half its round trip; an older one whose
