@@ -2,12 +2,14 @@
 
 ``mock.tlog``: every MAVLink frame the mock sent (when it actually left, after outgoing packet
 faults) and every datagram it processed (after incoming faults), each prefixed with an 8-byte
-big-endian wall-clock timestamp in microseconds (the format ``pymavlink.mavutil`` reads).
+big-endian timestamp in microseconds (the format ``pymavlink.mavutil`` reads): the wall clock at
+start plus the vehicle's time, so a flight in simulated time reads at its own pace.
 
 ``truth.csv``: one row per ``1 / truth_rate_hz`` of simulated time. Columns:
 
 - ``t_s``: seconds since the mock started; ``time_boot_ms``: the vehicle clock the MAVLink
-  messages carry (restarts on an injected reboot); ``unix_time_s``: wall clock of the row.
+  messages carry (restarts on an injected reboot). Both are the vehicle's clock, so a flight in
+  simulated time gives the same rows, byte for byte, on every run.
 - ``dist_t_s``: the disturbance time ``t`` (seconds since the latest arming; 0 while disarmed,
   when there is no external force) at which the row's ``tau_d`` was evaluated: the row holds the
   state at ``t_s`` after a physics step that applied that force.
@@ -27,14 +29,12 @@ from __future__ import annotations
 
 import csv
 import struct
-import time
 from pathlib import Path
 from typing import IO, Any
 
 COLUMNS = (
     "t_s",
     "time_boot_ms",
-    "unix_time_s",
     "dist_t_s",
     "x_m",
     "y_m",
@@ -77,8 +77,9 @@ class Recorder:
         self._csv.writerow(COLUMNS)
         self._pack = struct.Struct(">Q").pack
 
-    def frame(self, data: bytes) -> None:
-        self._tlog.write(self._pack(int(time.time() * 1e6)) + data)
+    def frame(self, data: bytes, unix_s: float) -> None:
+        """One frame stamped with ``unix_s`` (the wall clock at start plus the vehicle's time)."""
+        self._tlog.write(self._pack(int(unix_s * 1e6)) + data)
 
     def row(self, values: tuple[Any, ...]) -> None:
         self._csv.writerow(values)

@@ -1,9 +1,17 @@
-"""``MockVehicle``: plant + autopilot personality + MAVLink server in one background thread.
+"""``MockVehicle``: plant + autopilot personality + MAVLink server, driven by one clock.
 
-Real time: the physics advances by whole fixed steps (``physics_rate_hz``, 1 kHz by default) to
-the monotonic time elapsed since :meth:`MockVehicle.start`, lazily, whenever the loop wakes: for
-an incoming datagram (handled at once, after the physics caught up to its arrival), a sensor
-sample, a telemetry stream or a held packet. Between events the thread sleeps in ``select``.
+Two ways to run it, one body (:meth:`MockVehicle._pump`):
+
+- ``start()``: a background thread of its own on the monotonic clock, as an autopilot beside the
+  process is. Between events the thread sleeps in ``select``.
+- ``start(loop)``: callbacks on an asyncio event loop (a reader on each socket, a timer at the
+  next deadline), on that loop's clock. On a simulated-time loop (``eso_offboard``'s lockstep
+  loop, or any loop whose ``time()`` is simulated) the vehicle then steps in lockstep with
+  everything else on the loop: its physics and streams advance only as the loop's time does.
+
+Either way the physics advances by whole fixed steps (``physics_rate_hz``, 1 kHz by default) to
+the clock, lazily, whenever the vehicle wakes: for an incoming datagram (handled at once, after
+the physics caught up to its arrival), a sensor sample, a telemetry stream or a held packet.
 
 Sensor: every ``1 / sensor.rate_hz`` the true position/velocity plus Gaussian noise is sampled;
 it is published ``latency_s`` later to the autopilot (its estimate) and as LOCAL_POSITION_NED
@@ -12,6 +20,7 @@ it is published ``latency_s`` later to the autopilot (its estimate) and as LOCAL
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import logging
 import math
@@ -46,6 +55,13 @@ log = logging.getLogger(__name__)
 
 Vec3 = tuple[float, float, float]
 MAX_SLEEP_S = 0.02
+# A time within this fraction of a step of a step boundary is at it: a setpoint that arrives at
+# 3.821 s applies from the step that starts then, whatever the floating point of 3.821 / 0.001.
+STEP_TOLERANCE = 1e-6
+# On a loop, wake this long after a deadline: the loop's clock minus the start time, in floating
+# point, then never lands a rounding error before it (a sample due at 20 ms still pending). A
+# microsecond: a simulated-time loop's next tick, nothing on the wall clock.
+WAKE_AFTER_S = 1e-6
 
 
 class MockVehicle:
@@ -112,8 +128,13 @@ class MockVehicle:
         self.recorder: Recorder | None = None
         self.address: tuple[str, int] = ("", 0)
         self.error: BaseException | None = None
-        # clocks
+        # clocks: sim time t_s = clock() - _t0; the tlog's wall stamps are _unix_t0 + t_s
+        self._clock = time.monotonic
         self._t0 = 0.0
+        self._unix_t0 = 0.0
+        self._loop: asyncio.AbstractEventLoop | None = None  # start(loop): the loop driving us
+        self._timer: asyncio.TimerHandle | None = None
+        self._watched: dict[socket.socket, int] = {}  # the sockets the loop reads for us, their fds
         self._dt = 1.0 / prof.physics_rate_hz
         self._steps = 0
         self._boot_s = 0.0
@@ -137,8 +158,10 @@ class MockVehicle:
         self.loop_stats = {"wakes": 0, "steps": 0, "max_catchup_steps": 0}
 
     # ---- public API --------------------------------------------------------------------
-    def start(self) -> MockVehicle:
-        """Bind, start the background thread, return once listening."""
+    def start(self, loop: asyncio.AbstractEventLoop | None = None) -> MockVehicle:
+        """Bind and start; return once listening. Without ``loop``: a background thread of its
+        own on the monotonic clock. With ``loop``: run as callbacks on that event loop (call from
+        its thread, and :meth:`stop` there too), on the loop's clock (module docstring)."""
         if self._started:
             return self
         try:
@@ -154,7 +177,7 @@ class MockVehicle:
             except OSError as exc:
                 link.close()
                 raise OSError(f"record {self._record_dir}: {exc.strerror or exc}") from exc
-            link.on_sent = self.recorder.frame
+            link.on_sent = self._record_frame
         self._started = True
         self.link = link
         self.address = self.link.address
@@ -162,6 +185,12 @@ class MockVehicle:
         self.link.faults = [f for f in self.faults if f.kind.startswith("packet_")]
         self.server = MavServer(self, self.link_send)
         self.link.on_peer_expired = self.server.forget_peer
+        self._unix_t0 = time.time()
+        if loop is not None:
+            self._loop, self._clock = loop, loop.time
+            self._t0 = loop.time()
+            self._on_loop()
+            return self
         self._t0 = time.monotonic()
         self._thread = threading.Thread(
             target=self._run, name=f"mock-{self.ap.name}-{self.address[1]}", daemon=True
@@ -179,6 +208,12 @@ class MockVehicle:
             self._wake_w.send(b"x")
         if self._thread is not None:
             self._thread.join(timeout=5.0)
+        if self._loop is not None:
+            if self._timer is not None:
+                self._timer.cancel()
+            for fd in self._watched.values():
+                self._loop.remove_reader(fd)
+            self._watched.clear()
         if self.link is not None:
             self.link.close()
         if self.recorder is not None:
@@ -207,7 +242,7 @@ class MockVehicle:
             s, ap = self.plant.state, self.ap
             return Snapshot(
                 t_s=self._steps * self._dt,
-                monotonic_s=self._t0 + self._steps * self._dt,
+                clock_s=self._t0 + self._steps * self._dt,
                 time_boot_ms=self.time_boot_ms(),
                 pos_ned_m=s.pos_ned_m,
                 vel_ned_m_s=s.vel_ned_m_s,
@@ -246,19 +281,21 @@ class MockVehicle:
 
     # ---- helpers used by MavServer -----------------------------------------------------
     @property
-    def start_monotonic_s(self) -> float:
-        """``time.monotonic()`` at :meth:`start`: sim time ``t_s`` is ``monotonic - this``."""
+    def start_clock_s(self) -> float:
+        """The clock at :meth:`start` (``time.monotonic()``, or the loop's): ``t_s`` counts from it."""
         return self._t0
 
     def sim_time(self) -> float:
-        return time.monotonic() - self._t0
+        return self._clock() - self._t0
 
     def time_boot_ms(self) -> int:
-        return max(0, int((self._steps * self._dt - self._boot_s) * 1000.0))
+        """The boot clock at the current physics step, in whole milliseconds."""
+        return self._tb_at(self._steps * self._dt)
 
     def time_boot_ns(self) -> int:
-        """The boot clock now (the physics has caught up to the latest arrival), at least 1."""
-        return max(1, int((self._steps * self._dt - self._boot_s) * 1e9))
+        """The boot clock now, as read on receiving a message (PX4's ``hrt_absolute_time()``), at
+        least 1."""
+        return max(1, int((self.sim_time() - self._boot_s) * 1e9))
 
     def link_send(self, frame: bytes) -> None:
         if self.link is not None and not self._rebooting():
@@ -309,12 +346,20 @@ class MockVehicle:
         return self._steps * self._dt < self._rebooting_until
 
     def _wake(self) -> None:
+        if self._loop is not None:
+            if not self._stopped:
+                self._loop.call_soon_threadsafe(self._on_loop)
+            return
         with contextlib.suppress(OSError):
             self._wake_w.send(b"x")
 
+    def _record_frame(self, data: bytes) -> None:
+        assert self.recorder is not None
+        self.recorder.frame(data, self._unix_t0 + self._steps * self._dt)
+
     def _advance(self, now_s: float) -> None:
         """Step the physics in whole steps up to ``now_s`` (sim seconds since start)."""
-        target = int(now_s / self._dt)
+        target = int(now_s / self._dt + STEP_TOLERANCE)
         n = target - self._steps
         if n <= 0:
             return
@@ -363,7 +408,6 @@ class MockVehicle:
             (
                 f"{t:.4f}",
                 self.time_boot_ms(),
-                f"{time.time():.6f}",
                 f"{s.dist_t_s or 0.0:.4f}",
                 *(f"{v:.6f}" for v in s.pos_ned_m),
                 *(f"{v:.6f}" for v in s.vel_ned_m_s),
@@ -482,25 +526,34 @@ class MockVehicle:
         self._pos_out.append((now_s + delay, self._tb_at(t), pos, vel))
 
     def _tb_at(self, t: float) -> int:
-        return max(0, int((t - self._boot_s) * 1000.0))
+        """``time_boot_ms`` of sim time ``t``: whole milliseconds, counted from the microsecond
+        (a step time such as 3.821 s reads 3821, not 3820 from 3820.9999999999995)."""
+        return max(0, int(round((t - self._boot_s) * 1e6)) // 1000)
+
+    def _pump(self) -> float:
+        """One wake: the physics up to now, every datagram that arrived, everything due.
+        Returns the next deadline (sim seconds)."""
+        link, server, rec = self.link, self.server, self.recorder
+        assert link is not None and server is not None
+        with self._lock:
+            self.loop_stats["wakes"] += 1
+            now = self.sim_time()
+            self._advance(now)
+            for data, addr in link.receive(now):
+                if self._rebooting():
+                    continue
+                if rec is not None:
+                    rec.frame(data, self._unix_t0 + now)
+                server.handle_datagram(data, addr, now)
+            return self._service(now)
 
     def _run(self) -> None:
-        assert self.link is not None and self.server is not None
-        link, server = self.link, self.server
-        rec = self.recorder
+        """The thread: pump, then sleep until the next deadline or a datagram."""
+        assert self.link is not None
+        link = self.link
         try:
             while not self._stop_evt.is_set():
-                with self._lock:
-                    self.loop_stats["wakes"] += 1
-                    now = self.sim_time()
-                    self._advance(now)
-                    for data, addr in link.receive(now):
-                        if self._rebooting():
-                            continue
-                        if rec is not None:
-                            rec.frame(data)
-                        server.handle_datagram(data, addr, now)
-                    deadline = self._service(now)
+                deadline = self._pump()
                 wait = min(MAX_SLEEP_S, deadline - self.sim_time())
                 if wait > 0:
                     r, _, _ = select.select([*link.sockets(), self._wake_r], [], [], wait)
@@ -510,6 +563,30 @@ class MockVehicle:
         except BaseException as exc:  # noqa: BLE001 - surfaced via .error and the log
             self.error = exc
             log.exception("mock vehicle loop died")
+
+    def _on_loop(self) -> None:
+        """On a loop: pump, watch the sockets (TCP clients come and go), wake at the deadline."""
+        loop, link = self._loop, self.link
+        if self._stopped or loop is None or link is None:
+            return
+        try:
+            deadline = self._pump()
+        except BaseException as exc:  # noqa: BLE001 - surfaced via .error and the log
+            self.error = exc
+            log.exception("mock vehicle loop died")
+            return
+        socks = link.sockets()
+        for sock in [k for k in self._watched if k not in socks]:  # closed first: its fd may be reused
+            loop.remove_reader(self._watched.pop(sock))
+        for sock in socks:
+            if sock not in self._watched:
+                self._watched[sock] = sock.fileno()
+                loop.add_reader(sock, self._on_loop)
+        now = self.sim_time()
+        if self._timer is not None:
+            self._timer.cancel()
+        wake = max(now, min(deadline, now + MAX_SLEEP_S))
+        self._timer = loop.call_at(self._t0 + wake + WAKE_AFTER_S, self._on_loop)
 
 
 def _checked_addr(what: str, addr: tuple[str, int], min_port: int) -> tuple[str, int]:

@@ -20,7 +20,7 @@ class Snapshot:
     """A consistent copy of the true state (NED, SI)."""
 
     t_s: float  # seconds since start() (the physics step the state belongs to)
-    monotonic_s: float  # the same instant on time.monotonic()
+    clock_s: float  # the same instant on the clock the vehicle runs on (see MockVehicle.start)
     time_boot_ms: int
     pos_ned_m: Vec3
     vel_ned_m_s: Vec3

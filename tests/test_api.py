@@ -66,8 +66,8 @@ async def watch(vehicle: Vehicle, mock: Mock, out: list) -> None:
         sup = vehicle.runner.supervisor
         if sup is not None and sup.tracking:
             snap = mock.mock.snapshot()
-            ref = vehicle.runner.reference_at(snap.monotonic_s)
-            out.append((snap.monotonic_s, ref, snap.pos_ned_m, sup.state))
+            ref = vehicle.runner.reference_at(snap.clock_s)
+            out.append((snap.clock_s, ref, snap.pos_ned_m, sup.state))
 
 
 async def flight_example() -> dict:

@@ -5,8 +5,9 @@ Restated on the ``realistic`` profile of issue 9 (the 2 kg class: motor lag 50 m
 (``configs/default.yaml`` = ``configs/quad2kg.yaml``). Q2 flies the paper's helix with the
 paper's disturbance phase aligned to it (``fly_mock`` default, see mockflight).
 
-Each test flies its flights concurrently (one mock per flight, separate ports) in real time and
-scores them with the mock's true state (eso_offboard.runner.mockflight). Runtime ~35 s per test.
+Each test flies its flights concurrently (one mock per flight, separate ports) in simulated time
+(eso_offboard.clock: the mocks and the runners in lockstep on one event loop) and scores them
+with the mock's true state (eso_offboard.runner.mockflight).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from eso_offboard.clock import run_simulated
 from eso_offboard.config import load_config
 from eso_offboard.runner.mockflight import FlightResult, fly_mock
 
@@ -35,7 +37,7 @@ async def _gather(*flights) -> list[FlightResult]:
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_q2_paper_helix_with_eso_beats_baseline_and_autopilot_cascade(autopilot: str) -> None:
     d = {"supervisor.duration_s": 16.0}
-    eso, no_eso, cascade = asyncio.run(
+    eso, no_eso, cascade = run_simulated(
         _gather(
             fly_mock(cfg(**d), autopilot=autopilot, seed=1),
             fly_mock(cfg(**d, **{"controller.use_disturbance_estimate": False}), autopilot=autopilot, seed=2),
@@ -47,9 +49,9 @@ def test_q2_paper_helix_with_eso_beats_baseline_and_autopilot_cascade(autopilot:
     for r in (eso, no_eso, cascade):
         assert r.exit_code == 0 and len(r.errors) > 150, r.messages
     # Q2 asks for 5 cm. On the new realistic vehicle (50 ms motor lag, 20-30 ms latency) this cell
-    # measured 4.9 cm (PX4) and 4.9-6.6 cm (ArduPilot) with three or four flights sharing the
-    # process: the 5 cm bar is not met reliably (docs/robustness.md), so the test guards the
-    # figure with a margin against regressions and the 3x ratio below carries the claim.
+    # measured 4.9 cm (PX4) and 4.9-6.6 cm (ArduPilot) in real time with three or four flights
+    # sharing the process; the test guards the figure with a margin against regressions and the
+    # 3x ratio below carries the claim.
     assert eso.rms_pos_err_m <= 0.08, eso.summary()
     assert no_eso.rms_pos_err_m >= 3.0 * eso.rms_pos_err_m, (eso.summary(), no_eso.summary())
     assert eso.rms_pos_err_m < cascade.rms_pos_err_m, (eso.summary(), cascade.summary())
@@ -64,7 +66,7 @@ def test_q3_hover_constant_side_force_and_hover_thrust_error(tmp_path: Path) -> 
     flights = (
         fly_mock(c, autopilot=ap, disturbance=side, record_dir=tmp_path / ap) for ap in ("px4", "ardupilot")
     )
-    results = asyncio.run(_gather(*flights))
+    results = run_simulated(_gather(*flights))
     for r in results:
         assert r.exit_code == 0 and r.errors, r.messages
         assert r.steady_offset_m <= 0.02, (r.autopilot, r.steady_offset_m)

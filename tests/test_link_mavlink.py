@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
+from eso_offboard.clock import run_simulated  # noqa: E402
 from eso_offboard.link.codec import MAX_RX_BUFFER_BYTES, Codec  # noqa: E402
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
 from eso_offboard.link.guard import SetpointGuard, tilt_rad  # noqa: E402
@@ -48,7 +49,13 @@ def _frame(seq: int) -> bytes:
 
 def test_r1_random_bytes_and_mutated_frames_never_raise_and_stay_bounded() -> None:
     """The whole receive path (fast position path, pymavlink's parser, dispatch) on seeded random
-    bytes and mutated frames: 60 s under CI (docs/quality.md R1), 20 000 datagrams otherwise."""
+    bytes and mutated frames: 60 s under CI (docs/quality.md R1), 20 000 datagrams otherwise. The
+    link stamps arrivals with the running loop's clock: fed on a simulated-time loop; the stall
+    bound is this process's own processing time (``time.monotonic``)."""
+    run_simulated(_r1())
+
+
+async def _r1() -> None:
     import time
 
     rng = random.Random(1)
@@ -188,6 +195,10 @@ def test_fast_position_path_decodes_what_pymavlink_decodes(t_ms, v, sysid):
 
 
 def test_landed_state_origin_and_home_come_from_the_pinned_vehicle_only() -> None:
+    run_simulated(_landed_state_origin_and_home())
+
+
+async def _landed_state_origin_and_home() -> None:
     link = VehicleLink("udpin://127.0.0.1:0", guard=SetpointGuard(), identify_window_s=0.0)
     vehicle, other = ("udp", "127.0.0.1", 14580), ("udp", "127.0.0.1", 14999)
     ours = mav2.MAVLink(None, srcSystem=1, srcComponent=1)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import socket
-import time
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -31,7 +30,7 @@ class Sender:
 
 
 async def scenario() -> dict:
-    link = PlannerLink(["udpin://127.0.0.1:0"], clock=time.monotonic)
+    link = PlannerLink(["udpin://127.0.0.1:0"])
     targets: list[PlannerTarget] = []
     modes: list[ModeRequest] = []
     to_vehicle: list[bytes] = []

@@ -56,19 +56,29 @@ def signed_mock(port: int) -> MockVehicle:
     """The mock PX4 sending to ``port``, requiring signing with KEY."""
     mock = MockVehicle("px4", targets=[("127.0.0.1", port)], disturbance="none", params=REQUIRE_SIGNING)
     mock.start()
-    provision_signing(mock)
+    _send_key(mock)
+    deadline = time.monotonic() + 2.0
+    while (mock.server is None or mock.server.signing_key != KEY) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert mock.server is not None and mock.server.signing_key == KEY
     return mock
 
 
-def provision_signing(mock: MockVehicle) -> None:
-    """Give the started mock KEY with SETUP_SIGNING, sent unsigned as the first one is."""
+def _send_key(mock: MockVehicle) -> None:
+    """SETUP_SIGNING with KEY to the started mock, sent unsigned as the first one is."""
     gcs = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
     msg = gcs.setup_signing_encode(1, 1, list(KEY), signing_timestamp())
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.sendto(msg.pack(gcs), mock.address)
-    deadline = time.monotonic() + 2.0
-    while (mock.server is None or mock.server.signing_key != KEY) and time.monotonic() < deadline:
-        time.sleep(0.01)
+
+
+async def provision_signing(mock: MockVehicle) -> None:
+    """Give the mock started on this loop KEY with SETUP_SIGNING."""
+    _send_key(mock)
+    for _ in range(200):
+        if mock.server is not None and mock.server.signing_key == KEY:
+            break
+        await asyncio.sleep(0.01)
     assert mock.server is not None and mock.server.signing_key == KEY
 
 
@@ -338,7 +348,7 @@ def test_sign_frame_makes_pymavlinks_bytes_and_replaces_a_signature() -> None:
 
 
 async def serve_signed() -> dict[str, Any]:
-    link = PlannerLink(["udpin://127.0.0.1:0"], clock=time.monotonic, signing_key=SERVE_KEY)
+    link = PlannerLink(["udpin://127.0.0.1:0"], signing_key=SERVE_KEY)
     to_vehicle: list[bytes] = []
     link.to_vehicle = to_vehicle.append
     link.on_set_mode = lambda req, reply: (reply(0), True)[1]
@@ -562,7 +572,7 @@ def test_a_signing_planner_flies_through_a_serve_signing_proxy_and_unsigned_ones
 async def udpin_served_to_whom() -> dict[str, list[bytes]]:
     """A ``--serve udpin://`` endpoint with the planner-side key: an unsigned intruder sends
     first, then the vehicle's heartbeat is relayed; then a signing planner sends, and another."""
-    link = PlannerLink(["udpin://127.0.0.1:0"], clock=time.monotonic, signing_key=SERVE_KEY)
+    link = PlannerLink(["udpin://127.0.0.1:0"], signing_key=SERVE_KEY)
     await link.open()
     where = link.endpoints[0].transport.local_address  # type: ignore[union-attr]
     vehicle = mav2.MAVLink(None, srcSystem=1, srcComponent=1)

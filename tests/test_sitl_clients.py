@@ -51,11 +51,11 @@ class Flight:
 
     def between(self, start: str, end: str) -> list[Snapshot]:
         t0, t1 = self.marks[start]["t"], self.marks[end]["t"]
-        return [s for s in self.samples if t0 <= s.monotonic_s <= t1]
+        return [s for s in self.samples if t0 <= s.clock_s <= t1]
 
     def at(self, event: str) -> Snapshot:
         t = self.marks[event]["t"]
-        return min(self.samples, key=lambda s: abs(s.monotonic_s - t))
+        return min(self.samples, key=lambda s: abs(s.clock_s - t))
 
     def check(self) -> None:
         assert self.proc.returncode == 0 and "done" in self.marks, (

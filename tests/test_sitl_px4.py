@@ -1,10 +1,12 @@
-"""PX4 personality over MAVLink (pymavlink client, real time on 127.0.0.1)."""
+"""PX4 personality over MAVLink (pymavlink client on 127.0.0.1, in simulated time: the mock and the
+client step together on one event loop)."""
 
 from __future__ import annotations
 
+import asyncio
 import math
+import socket
 import struct
-import time
 
 import pytest
 
@@ -18,9 +20,9 @@ AUTO_LOITER = (4 << 16) | (3 << 24)
 
 
 @pytest.fixture
-def px4():
-    cli = MiniClient()
-    mv = MockVehicle("px4", targets=[cli.address], disturbance="none", seed=2).start()
+def px4(sim_loop):
+    cli = MiniClient(loop=sim_loop)
+    mv = MockVehicle("px4", targets=[cli.address], disturbance="none", seed=2).start(sim_loop)
     cli.wait_for("HEARTBEAT")
     yield mv, cli
     mv.stop()
@@ -51,7 +53,7 @@ def test_heartbeat_ack_addressing_and_offboard_needs_one_recent_setpoint(px4) ->
     cli.attitude_target((1.0, 0.0, 0.0, 0.0), 0.3)  # one recent setpoint is enough
     assert cli.command(176, 1.0, 6.0).result == 0
     assert mv.snapshot().mode == "OFFBOARD"
-    t_accepted = time.monotonic()
+    t_accepted = cli.now()
     cli.stream_attitude(1.2, 0.3)  # keep it (COM_OF_LOSS_T) while a heartbeat (1 Hz) shows it
     t_hb, hb = cli.received["HEARTBEAT"][-1]
     assert t_hb > t_accepted and hb.custom_mode == OFFBOARD
@@ -68,9 +70,9 @@ def test_offboard_loss_after_com_of_loss_t_goes_to_com_obl_rc_act(px4) -> None:
     assert cli.command(176, 1.0, 6.0).result == 0
     last_sent = cli.stream_attitude(1.0, 0.55)  # climbing, in offboard
     assert mv.snapshot().mode == "OFFBOARD" and not mv.snapshot().landed
-    while mv.snapshot().mode == "OFFBOARD" and time.monotonic() - last_sent < 3.0:
-        time.sleep(0.005)
-    elapsed = time.monotonic() - last_sent
+    while mv.snapshot().mode == "OFFBOARD" and cli.now() - last_sent < 3.0:
+        cli.pump(0.005)
+    elapsed = cli.now() - last_sent
     snap = mv.snapshot()
     assert snap.mode == "AUTO.LAND" and snap.custom_mode == AUTO_LAND
     assert elapsed >= 0.5, elapsed  # never early
@@ -143,13 +145,13 @@ def test_position_stream_sends_each_estimate_once_as_it_arrives(px4, interval_us
     cli.pump(0.3)
     cli.received["LOCAL_POSITION_NED"].clear()
     cli.pump(2.0)
-    now_mono, now_tb_ms = time.monotonic(), mv.time_boot_ms()
+    now, now_tb_ms = cli.now(), mv.time_boot_ms()
     rows = cli.received["LOCAL_POSITION_NED"]
     stamps = [m.time_boot_ms for _, m in rows]
-    ages_ms = [now_tb_ms - (now_mono - t) * 1e3 - m.time_boot_ms for t, m in rows]
+    ages_ms = [now_tb_ms - (now - t) * 1e3 - m.time_boot_ms for t, m in rows]
     assert len(stamps) == len(set(stamps))  # no estimate twice
     assert abs(len(stamps) - 2.0 * sensor.rate_hz) <= 4  # none skipped
-    budget_ms = (sensor.latency_s + sensor.latency_jitter_s) * 1e3 + 6.0  # + clock ms and scheduling
+    budget_ms = (sensor.latency_s + sensor.latency_jitter_s) * 1e3 + 2.0  # + the clocks' milliseconds
     assert max(ages_ms) <= budget_ms, (max(ages_ms), budget_ms)
 
 
@@ -157,23 +159,23 @@ def test_position_setpoint_cascade_reaches_and_holds_a_point(px4) -> None:
     mv, cli = px4
     target = (1.0, -1.0, -2.0)
     cli.command(400, 1.0)
-    end = time.monotonic() + 1.1
-    while time.monotonic() < end:
+    end = cli.now() + 1.1
+    while cli.now() < end:
         cli.position_target(target, type_mask=0b110111111000)  # position only (+ yaw ignored bits)
         cli.pump(0.05)
     assert cli.command(176, 1.0, 6.0).result == 0
     reached_at = None
     hold: list[float] = []
-    t_end = time.monotonic() + 8.0
-    while time.monotonic() < t_end:
+    t_end = cli.now() + 8.0
+    while cli.now() < t_end:
         cli.position_target(target, type_mask=0b110111111000)
         cli.pump(0.05)
         err = math.dist(mv.snapshot().pos_ned_m, target)
         if reached_at is None and err < 0.1:
-            reached_at = time.monotonic()
+            reached_at = cli.now()
         elif reached_at is not None:
             hold.append(err)
-            if time.monotonic() - reached_at > 1.0:
+            if cli.now() - reached_at > 1.0:
                 break
     assert reached_at is not None, "never reached the point"
     assert max(hold) < 0.15, hold  # and holds it for a second
@@ -183,23 +185,30 @@ def test_position_setpoint_cascade_reaches_and_holds_a_point(px4) -> None:
     assert math.dist((lp.x, lp.y, lp.z), mv.snapshot().pos_ned_m) < 0.1
 
 
-def test_tcp_client_commands_and_receives_telemetry() -> None:
-    import socket
-
+def test_tcp_client_commands_and_receives_telemetry(sim_loop) -> None:
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-    with MockVehicle("px4", targets=[], tcp_bind=("127.0.0.1", 0), disturbance="none") as mv:
+    mv = MockVehicle("px4", targets=[], tcp_bind=("127.0.0.1", 0), disturbance="none").start(sim_loop)
+    try:
         assert mv.tcp_address is not None
         with socket.create_connection(mv.tcp_address, timeout=1.0) as conn:
+            conn.setblocking(False)
             mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
             mav.robust_parsing = True
             conn.sendall(mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav))
             seen: dict[str, object] = {}
-            end = time.monotonic() + 1.5
-            while time.monotonic() < end and not {"COMMAND_ACK", "HEARTBEAT", "LOCAL_POSITION_NED"} <= set(
+            end = sim_loop.time() + 1.5
+            while sim_loop.time() < end and not {"COMMAND_ACK", "HEARTBEAT", "LOCAL_POSITION_NED"} <= set(
                 seen
             ):
-                for msg in mav.parse_buffer(conn.recv(65536)) or []:
+                sim_loop.run_until_complete(asyncio.sleep(0.01))  # the mock accepts, answers, streams
+                try:
+                    data = conn.recv(65536)
+                except BlockingIOError:
+                    continue
+                for msg in mav.parse_buffer(data) or []:
                     seen[msg.get_type()] = msg
         assert seen["COMMAND_ACK"].result == 0 and seen["COMMAND_ACK"].target_system == 255
         assert mv.snapshot().armed
+    finally:
+        mv.stop()

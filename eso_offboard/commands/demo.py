@@ -6,6 +6,10 @@ exactly as against PX4 SITL, then (unless ``--no-cascade``) the same helix as po
 for the mock's own PX4-style cascade. Prints a comparison table (RMS over the second half of the
 trajectory, true position from the mock), writes ``errors.png``, ``metrics.json`` and a flight
 record per flight into ``--out``.
+
+The flights run in simulated time (the mock and the runner in lockstep on one event loop,
+:mod:`eso_offboard.clock`): a few seconds each, the same figures on any machine, however busy.
+``--real-time`` flies them on the wall clock instead, as against a real autopilot.
 """
 
 from __future__ import annotations
@@ -28,12 +32,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="mock sensor-noise seed")
     p.add_argument("--no-cascade", action="store_true", help="skip the autopilot-cascade baseline flight")
     p.add_argument("--json", action="store_true", help="print only one JSON object with the figures")
+    p.add_argument(
+        "--real-time", action="store_true", help="fly on the wall clock (default: simulated time, lockstep)"
+    )
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
-    import asyncio
-
+    from eso_offboard.clock import run
     from eso_offboard.config import load_config, parse_overrides
     from eso_offboard.runner.mockflight import fly_mock
 
@@ -55,9 +61,12 @@ def _run(args: argparse.Namespace) -> int:
         cfg = load_config(args.config, {**base, **over})
         rec = args.out / name
         rec.mkdir(parents=True, exist_ok=True)
-        say(f"flying {name.replace('_', ' ')} ({args.duration:g} s helix, mock {args.autopilot}) ...")
-        res = asyncio.run(
-            fly_mock(cfg, autopilot=args.autopilot, seed=args.seed, setpoint=setpoint, record_dir=rec)
+        clock = "wall clock" if args.real_time else "simulated time"
+        what = f"{args.duration:g} s helix, mock {args.autopilot}, {clock}"
+        say(f"flying {name.replace('_', ' ')} ({what}) ...")
+        res = run(
+            fly_mock(cfg, autopilot=args.autopilot, seed=args.seed, setpoint=setpoint, record_dir=rec),
+            simulated=not args.real_time,
         )
         if res.exit_code != 0 or not res.errors:
             raise CommandError(f"flight {name} failed (exit {res.exit_code}): {res.messages}", 1)

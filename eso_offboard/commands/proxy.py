@@ -83,8 +83,7 @@ def exposure_warnings(connect: str, serve: list[str], signed: set[str]) -> list[
 
 
 def _run(args: argparse.Namespace) -> int:
-    import asyncio
-
+    from eso_offboard.clock import run_realtime
     from eso_offboard.config import load_config, parse_overrides
     from eso_offboard.link.signing import parse_signing_key
     from eso_offboard.proxy.server import Proxy
@@ -122,7 +121,7 @@ def _run(args: argparse.Namespace) -> int:
         },
     )
     try:
-        code = asyncio.run(proxy.run())
+        code = run_realtime(proxy.run())
     except OSError as err:
         raise CommandError(f"cannot open a --serve endpoint: {err.strerror or err}", 2) from None
     sup = proxy.runner.supervisor

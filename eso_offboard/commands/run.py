@@ -113,8 +113,7 @@ def link_options(args: argparse.Namespace) -> dict[str, object]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    import asyncio
-
+    from eso_offboard.clock import run_realtime
     from eso_offboard.config import load_config
     from eso_offboard.runner.assemble import build_link, tracking_duration_s
     from eso_offboard.runner.runner import Runner
@@ -143,7 +142,7 @@ def _run(args: argparse.Namespace) -> int:
         vehicle_timeout_s=args.vehicle_timeout,
         on_open=lambda where: print(f"eso-offboard run: listening on {where}", file=sys.stderr),
     )
-    code = asyncio.run(runner.run())
+    code = run_realtime(runner.run())
     sup = runner.supervisor
     for msg in sup.messages if sup else ():
         print(f"eso-offboard run: {msg}", file=sys.stderr)

@@ -8,8 +8,8 @@ from __future__ import annotations
 import logging
 import os
 import struct
-import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -142,11 +142,15 @@ def discard(data: bytes) -> None:
 
 
 class TlogWriter(RecordFile):
-    """A ``.tlog``: per frame an 8-byte big-endian timestamp (us since the epoch), then the frame;
-    best-effort (:class:`~eso_offboard.records.RecordFile`)."""
+    """A ``.tlog``: per frame an 8-byte big-endian timestamp (us since the epoch, from
+    ``unix_s()``), then the frame; best-effort (:class:`~eso_offboard.records.RecordFile`)."""
+
+    def __init__(self, path: Path, unix_s: Callable[[], float]) -> None:
+        super().__init__(path)
+        self.unix_s = unix_s
 
     def write(self, data: bytes) -> None:
         # Wall time only labels the record (tlog convention); no timeout ever reads it.
-        super().write(struct.pack(">Q", int(time.time() * 1e6)) + data)
+        super().write(struct.pack(">Q", int(self.unix_s() * 1e6)) + data)
 
 

@@ -3,8 +3,8 @@ message rates, parameter reads, commands, samples.
 
 This module (with :mod:`eso_offboard.link.mavsdk_backend`) is the only place that imports
 pymavlink. Parsing is robust (bad bytes are skipped and counted, never raised) and the receive
-buffer is bounded. Every received message is stamped with the injected monotonic clock at
-arrival; samples carry the vehicle's own ``time_boot_ms``.
+buffer is bounded. Every received message is stamped at arrival with the running event loop's
+clock (:mod:`eso_offboard.clock`); samples carry the vehicle's own ``time_boot_ms``.
 
 We present ourselves as an onboard controller (``MAV_TYPE_ONBOARD_CONTROLLER``, component 191)
 sending HEARTBEAT at 1 Hz.
@@ -42,6 +42,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
 from eso_offboard.autopilot import Autopilot, CommandResult  # noqa: E402
+from eso_offboard.clock import now_s  # noqa: E402
 from eso_offboard.core.vec3 import Quat, Vec3  # noqa: E402
 from eso_offboard.link.codec import Codec, TlogWriter, discard  # noqa: E402
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
@@ -130,7 +131,7 @@ class VehicleLink:
     """One autopilot over one transport, pymavlink backend.
 
     Callbacks (set by the runner, all called from the event loop with the arrival time
-    ``t_s`` of the monotonic clock), for the pinned vehicle only: ``on_heartbeat(ModeSample,
+    ``t_s`` on the loop's clock), for the pinned vehicle only: ``on_heartbeat(ModeSample,
     t_s)``, ``on_position(PositionSample, t_s)``, ``on_attitude(AttitudeSample, t_s)``,
     ``on_statustext(text, t_s)``, ``on_alive(t_s)`` for every message of any type; and
     ``on_other_sender(who, t_s)`` when another system or component sends offboard setpoints to
@@ -153,7 +154,6 @@ class VehicleLink:
         *,
         source_system: int = 1,
         source_component: int = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER,
-        clock: Callable[[], float] = time.monotonic,
         guard: SetpointGuard,
         tlog_path: Path | None = None,
         sysid: int | None = None,
@@ -161,7 +161,7 @@ class VehicleLink:
         signing_key: bytes | None = None,
     ) -> None:
         self.endpoint = parse_endpoint(endpoint) if isinstance(endpoint, str) else endpoint
-        self.clock = clock
+        self.clock: Callable[[], float] = now_s
         self.guard = guard
         self.stats = LinkStats()
         self.transport: Transport | None = None
@@ -169,7 +169,7 @@ class VehicleLink:
         self.codec = Codec(source_system, source_component, self._send_bytes, signing_key)
         self._parsers: OrderedDict[Source, Codec] = OrderedDict()
         self._vehicle_codec: Codec = self.codec  # the pinned source's parser, once pinned
-        self._tlog = TlogWriter(tlog_path) if tlog_path else None
+        self._tlog = TlogWriter(tlog_path, self._unix_s) if tlog_path else None
         self.sysid = sysid
         self.identify_window_s = identify_window_s
         self.identify_error: str | None = None
@@ -194,7 +194,8 @@ class VehicleLink:
         self._first_candidate_s: float | None = None
         self._foreign_log_s: dict[Source, float] = {}
         self._sent_times_ms: OrderedDict[int, None] = OrderedDict()  # our recent setpoint stamps
-        self._t0 = clock()
+        self._t0 = 0.0  # the clock at open(): our time_boot_ms counts from it
+        self._unix_t0 = 0.0  # the wall clock then: the tlog's stamps are _unix_t0 + (clock - _t0)
         self.requests = Requests(
             self.codec.mav,
             self._send,
@@ -218,6 +219,7 @@ class VehicleLink:
     async def open(self) -> None:
         if self.transport is not None:
             return
+        self._t0, self._unix_t0 = self.clock(), time.time()
         self.transport = await open_transport(self.endpoint, self._on_bytes)
         # with the key only a signed heartbeat identifies the vehicle; until then an udpin link
         # sends nothing, rather than to whoever sent the latest datagram
@@ -521,8 +523,12 @@ class VehicleLink:
         self.codec.send(msg)
 
     def time_boot_ms(self) -> int:
-        """Our own boot time for outgoing messages (monotonic, from link creation)."""
+        """Our own boot time for outgoing messages (the clock since :meth:`open`)."""
         return int((self.clock() - self._t0) * 1000) & 0xFFFFFFFF
+
+    def _unix_s(self) -> float:
+        """Wall time for the tlog's stamps, on the loop's clock since :meth:`open`."""
+        return self._unix_t0 + (self.clock() - self._t0)
 
     def _stamp_setpoint(self) -> int:
         """``time_boot_ms`` for an outgoing setpoint, remembered (bounded) so that our own

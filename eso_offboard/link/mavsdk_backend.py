@@ -26,7 +26,6 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-import time
 from collections.abc import Callable
 from typing import Any
 
@@ -47,6 +46,7 @@ from eso_offboard.autopilot.px4 import (
     MAV_AUTOPILOT_PX4,
     custom_mode,
 )
+from eso_offboard.clock import now_s
 from eso_offboard.core.attitude import euler_from_quat
 from eso_offboard.core.vec3 import Quat, Vec3
 from eso_offboard.link.guard import SetpointGuard
@@ -84,12 +84,13 @@ class MavsdkLink:
         self,
         url: str,
         *,
-        clock: Callable[[], float] = time.monotonic,
         guard: SetpointGuard,
         tlog_path: Any = None,
     ) -> None:
         self.endpoint = url
-        self.clock = clock
+        # the running loop's clock (eso_offboard.clock); MAVSDK's own core keeps the wall
+        # clock, so this backend flies in real time only
+        self.clock: Callable[[], float] = now_s
         self.guard = guard
         self.autopilot: int | None = None
         self.last_heartbeat: ModeSample | None = None
@@ -98,7 +99,7 @@ class MavsdkLink:
         self.clock_offset_error_s: float | None = None
         self.setpoints_sent = 0
         self.setpoints_blocked = 0
-        self._t0 = clock()
+        self._t0 = 0.0  # the clock at open()
         self._drone: Any = None
         self._system: Any = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -118,6 +119,7 @@ class MavsdkLink:
     async def open(self) -> None:
         if self._drone is not None:
             return
+        self._t0 = self.clock()
         from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 
         self._drone = Mavsdk(Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER))

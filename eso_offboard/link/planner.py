@@ -42,6 +42,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from eso_offboard.clock import now_s
 from eso_offboard.link.codec import Codec, discard
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint
 from eso_offboard.link.signing import sign_frame
@@ -115,13 +116,11 @@ class _Endpoint:
 class PlannerLink:
     """The ``--serve`` endpoints (see the module docstring). Callbacks run on the event loop."""
 
-    def __init__(
-        self, urls: list[str], *, clock: Callable[[], float], signing_key: bytes | None = None
-    ) -> None:
+    def __init__(self, urls: list[str], *, signing_key: bytes | None = None) -> None:
         self.endpoints = [_Endpoint(self, parse_endpoint(u), signing_key) for u in urls]
         self.signing_key = signing_key
         self._vehicle_frames = Codec(0, 0, discard)  # splits the vehicle's traffic to re-sign it
-        self.clock = clock
+        self.clock: Callable[[], float] = now_s
         self.stats = PlannerStats()
         self.vehicle_system = 1  # the id acks are sent with (set once the vehicle is identified)
         self.to_vehicle: Callable[[bytes], None] = lambda data: None

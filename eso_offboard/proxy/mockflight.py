@@ -16,7 +16,6 @@ from __future__ import annotations
 import asyncio
 import math
 import socket
-import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,7 +40,7 @@ class PlannerFlight:
     via_proxy: bool
     scores: list[TargetScore]
     trace: list[tuple[float, int, tuple[float, float, float], str]] = field(default_factory=list)
-    # (time.monotonic(), target index or -1 before the first, the mock's control mode, its mode)
+    # (the loop's clock, target index or -1 before the first, the mock's control mode, its mode)
     controls: list[tuple[float, int, str, str]] = field(default_factory=list)
     proxy: Proxy | None = None
     mock: Any = None
@@ -76,12 +75,12 @@ async def fly_planner(
     window_s: float = 3.0,
     timeout_s: float = 120.0,
     after: Callable[[Proxy | None, Any], Awaitable[None]] | None = None,
-    prepare_mock: Callable[[Any], None] | None = None,
+    prepare_mock: Callable[[Any], Awaitable[None]] | None = None,
     proxy_kw: dict[str, Any] | None = None,
 ) -> PlannerFlight:
     """Fly ``script`` against a new mock; ``after(proxy, mock)`` runs once the script returned,
-    before the proxy is stopped (more checks on the live system). ``prepare_mock(mock)`` runs
-    (in a thread) once the mock has started, before the proxy or the script (e.g. provisioning
+    before the proxy is stopped (more checks on the live system). ``await prepare_mock(mock)``
+    runs once the mock has started, before the proxy or the script (e.g. provisioning
     a signing key); ``proxy_kw`` goes to :class:`Proxy` (e.g. ``signing_key``,
     ``serve_signing_key``)."""
     from eso_offboard_sitl import MockVehicle
@@ -101,28 +100,29 @@ async def fly_planner(
     yaws: list[tuple[int, float, float]] = []
     controls: list[tuple[float, int, str, str]] = []
 
+    loop = asyncio.get_running_loop()
+
     def on_target(i: int, target: Target) -> None:
         sent[i] = target
-        current.update(i=i, t0=time.monotonic())
+        current.update(i=i, t0=loop.time())
 
     async def sample() -> None:
         while True:
             await asyncio.sleep(0.02)
             s = mock.snapshot()
-            controls.append((time.monotonic(), current.get("i", -1), str(mock.ap.ctrl), s.mode))
+            controls.append((loop.time(), current.get("i", -1), str(mock.ap.ctrl), s.mode))
             if "i" in current:
-                tau = s.monotonic_s - current["t0"]
+                tau = s.clock_s - current["t0"]
                 trace.append((tau, current["i"], s.pos_ned_m, s.mode))
                 yaws.append((current["i"], tau, _yaw_deg(s.q_wxyz)))
 
     proxy = None
-    loop = asyncio.get_running_loop()
-    mock.start()
+    mock.start(loop)
     tasks = [loop.create_task(sample())]
     error: BaseException | None = None
     try:
         if prepare_mock is not None:
-            await asyncio.to_thread(prepare_mock, mock)
+            await prepare_mock(mock)
         if via_proxy:
             proxy = Proxy(
                 cfg,
@@ -143,9 +143,7 @@ async def fly_planner(
             await asyncio.sleep(0.8)
         for t in tasks:
             t.cancel()
-        # stopping joins the mock's thread and flushes its records: off the event loop, which
-        # other flights may share
-        await asyncio.to_thread(mock.stop)
+        mock.stop()
     scores: list[TargetScore] = []
     for i, target in sorted(sent.items()):
         lo, hi = hold_s - window_s, hold_s

@@ -132,7 +132,7 @@ class Proxy:
             **(runner_kw or {}),
         )
         self.clock = self.runner.clock
-        self.planner = PlannerLink(serve_urls, clock=self.clock, signing_key=serve_signing_key)
+        self.planner = PlannerLink(serve_urls, signing_key=serve_signing_key)
         self.link.on_raw = self.planner.forward_to_planners
         self.planner.to_vehicle = self.link.send_raw
         self.planner.on_target = self._on_target

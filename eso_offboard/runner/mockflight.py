@@ -3,7 +3,12 @@
 This is the harness behind ``eso-offboard demo``, the benchmarks and the closed-loop tests: the
 runner talks to the mock over real UDP on 127.0.0.1 exactly as it would to PX4 SITL; only the
 scoring reads the mock's true state (:meth:`eso_offboard_sitl.MockVehicle.snapshot`), sampled every 20 ms
-against the runner's reference for the same instant (both on this process's monotonic clock).
+against the runner's reference for the same instant.
+
+The mock runs on the same event loop as the runner, on its clock (``MockVehicle.start(loop)``):
+under :func:`eso_offboard.clock.run_simulated` the flight is in simulated time, lockstep,
+repeatable and as fast as the processor allows; under :func:`~eso_offboard.clock.run_realtime`
+(or ``asyncio.run``) it is the same flight on the wall clock.
 
 Paper phase. The paper's disturbance ``tau_d(t)`` and helix ``eta_d(t)`` share one clock. The
 mock's disturbance clock starts at arming, the runner's trajectory when it starts tracking, so
@@ -63,7 +68,8 @@ async def fly_mock(
     link_factory: Callable[[str], Any] | None = None,
     runner_kw: dict[str, Any] | None = None,
 ) -> FlightResult:
-    """Start a mock, fly ``cfg`` (engage auto, auto-arm) over UDP, stop the mock, score it.
+    """Start a mock on the running loop, fly ``cfg`` (engage auto, auto-arm) over UDP, stop the
+    mock, score it.
 
     ``during(runner, mock)``: an optional coroutine function run alongside (fault injection).
     ``link_factory(cfg, url)`` builds the link (default: :func:`~eso_offboard.runner.assemble.build_link`).
@@ -88,6 +94,7 @@ async def fly_mock(
         params=params,
         disturbance=disturbance,
         faults=list(faults),
+        record_dir=record_dir,  # truth.csv and mock.tlog beside the runner's records
     )
     ramp = cfg.loop.ramp_s
 
@@ -114,9 +121,8 @@ async def fly_mock(
             if t0 is None or not sup.tracking:
                 continue
             snap = mock.snapshot()
-            # the instant the true state belongs to, on our monotonic clock (the physics runs in
-            # whole steps and the snapshot may wait for the mock's lock: do not use "now")
-            now = snap.monotonic_s
+            # the instant the true state belongs to (the physics runs in whole steps: not "now")
+            now = snap.clock_s
             ref = runner.reference_at(now)
             true = snap.pos_ned_m
             if ref is not None:
@@ -124,8 +130,8 @@ async def fly_mock(
                 errors.append((now - t0, math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2), e))
                 sigma_errors.append(math.dist(snap.sigma_m_s2, runner.loop.sigma_m_s2))
 
-    mock.start()
     loop = asyncio.get_running_loop()
+    mock.start(loop)
     tasks = [loop.create_task(score())]
     if during is not None:
         tasks.append(loop.create_task(during(runner, mock)))
@@ -134,9 +140,7 @@ async def fly_mock(
     finally:
         for t in tasks:
             t.cancel()
-        # stopping joins the mock's thread and flushes its records: off the event loop, which
-        # other flights may share
-        await asyncio.to_thread(mock.stop)
+        mock.stop()
     dur = tracking_duration_s(cfg)
     half = [e for t, e, _ in errors if t >= 0.5 * dur]
     last = [v for t, _, v in errors if t >= dur - 5.0]

@@ -3,16 +3,15 @@
 The runner decides nothing: it pumps events from the link into the gate, the loop and the
 supervisor, and carries out the supervisor's actions.
 
-Timing: a small thread keeps the fixed-rate clock (absolute deadlines ``t0 + k T`` slept with
-``time.sleep``, which is finer than the event loop's millisecond timeouts) and posts each tick to
-the loop with ``call_soon_threadsafe``; every piece of state is touched on the loop thread only.
-A timer tick runs the supervisor's timeouts and sends a setpoint from the state predicted to now.
-A fresh ``LOCAL_POSITION_NED`` is handled inside the datagram callback: gate, setpoint, send, then
-the ESO update, before the callback returns, so its latency does not wait for the timer.
-Nothing in either path blocks.
+Timing: the fixed-rate timer is scheduled on the event loop at absolute deadlines ``t0 + k T``;
+every piece of state is touched on the loop thread only. A timer tick runs the supervisor's
+timeouts and sends a setpoint from the state predicted to now. A fresh ``LOCAL_POSITION_NED`` is
+handled inside the datagram callback: gate, setpoint, send, then the ESO update, before the
+callback returns, so its latency does not wait for the timer. Nothing in either path blocks.
 
-Every timeout reads the injected monotonic clock (``time.monotonic`` by default); wall time only
-names the record folder and stamps tlog frames.
+Every time comes from the running event loop's clock (:mod:`eso_offboard.clock`): the
+monotonic clock in flight, simulated time in lockstep with the mock; wall time only names the
+record folder.
 """
 
 from __future__ import annotations
@@ -24,14 +23,13 @@ import logging
 import math
 import os
 import signal
-import threading
-import time
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from eso_offboard.autopilot import Autopilot, CommandResult, UnsupportedAutopilot, autopilot_for
+from eso_offboard.clock import now_s
 from eso_offboard.config import Config
 from eso_offboard.core.attitude import yaw_from_quat
 from eso_offboard.core.fence import FencedTrajectory
@@ -58,41 +56,37 @@ STALL_S = 0.05  # a timer tick this late after the previous one: our own stall
 
 
 class FixedRateTimer:
-    """Calls ``post(k)`` on the event loop at ``t0 + k * period_s`` (skipping missed deadlines)."""
+    """Calls ``post()`` on ``loop`` at ``t0 + k * period_s`` of the loop's clock, skipping
+    deadlines already missed by more than a period (counted in :attr:`missed`)."""
 
-    def __init__(
-        self, loop: asyncio.AbstractEventLoop, period_s: float, post: Callable[[], None], priority: int = 0
-    ) -> None:
-        self.loop, self.period_s, self.post, self.priority = loop, period_s, post, priority
+    def __init__(self, loop: asyncio.AbstractEventLoop, period_s: float, post: Callable[[], None]) -> None:
+        self.loop, self.period_s, self.post = loop, period_s, post
         self.missed = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="eso-timer", daemon=True)
+        self._t0 = 0.0
+        self._k = 0
+        self._handle: asyncio.TimerHandle | None = None
 
     def start(self) -> None:
-        self._thread.start()
+        self._t0 = self.loop.time()
+        self._schedule()
 
     def stop(self) -> None:
-        self._stop.set()
+        if self._handle is not None:
+            self._handle.cancel()
+            self._handle = None
 
-    def _run(self) -> None:
-        set_realtime(self.priority)
-        period = self.period_s
-        t0 = time.monotonic()
-        k = 0
-        while not self._stop.is_set():
-            k += 1
-            deadline = t0 + k * period
-            delay = deadline - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            elif -delay > period:
-                skipped = int(-delay / period)
-                self.missed += skipped
-                k += skipped
-            try:
-                self.loop.call_soon_threadsafe(self.post)
-            except RuntimeError:  # loop closed
-                return
+    def _schedule(self) -> None:
+        self._k += 1
+        late = self.loop.time() - (self._t0 + self._k * self.period_s)
+        if late > self.period_s:
+            skipped = int(late / self.period_s)
+            self.missed += skipped
+            self._k += skipped
+        self._handle = self.loop.call_at(self._t0 + self._k * self.period_s, self._fire)
+
+    def _fire(self) -> None:
+        self._schedule()
+        self.post()
 
 
 def set_realtime(priority: int) -> None:
@@ -122,7 +116,6 @@ class Runner:
         cfg: Config,
         link: Link,
         *,
-        clock: Callable[[], float] = time.monotonic,
         record_dir: Path | None = None,
         status: StatusLine | None = None,
         setpoint: str = "attitude",
@@ -136,7 +129,8 @@ class Runner:
     ) -> None:
         if setpoint not in ("attitude", "position"):
             raise ValueError(f"setpoint must be 'attitude' or 'position', got {setpoint!r}")
-        self.cfg, self.rcfg, self.link, self.clock = cfg, cfg.runner, link, clock
+        self.cfg, self.rcfg, self.link = cfg, cfg.runner, link
+        self.clock: Callable[[], float] = now_s  # the running loop's (eso_offboard.clock)
         self.setpoint = setpoint
         self.autopilot_name = autopilot
         self.install_signals = install_signals
@@ -158,7 +152,7 @@ class Runner:
         self.supervisor: Supervisor | None = None
         self.record = StateRecord(record_dir / "states.csv") if record_dir else None
         self.exit_code: int | None = None
-        self.finished_s: float | None = None  # monotonic time run() returned
+        self.finished_s: float | None = None  # the clock when run() returned
         self.timer_ticks: deque[float] = deque(maxlen=100_000)  # loop-side time of each timer tick
         self.sample_ticks = 0
         self.stalls = 0  # stalls of this process (timer ticks skipped until the sockets are read)
@@ -249,13 +243,8 @@ class Runner:
             # move it out of the collector's reach so a full collection cannot stall a tick.
             gc.collect()
             gc.freeze()
-            set_realtime(self.rcfg.realtime_priority)  # the event-loop thread
-            self._timer = FixedRateTimer(
-                loop,
-                1.0 / self.rcfg.rate_hz,
-                self._on_timer,
-                self.rcfg.realtime_priority + 1 if self.rcfg.realtime_priority > 0 else 0,
-            )
+            set_realtime(self.rcfg.realtime_priority)  # the event-loop thread, which runs the timer
+            self._timer = FixedRateTimer(loop, 1.0 / self.rcfg.rate_hz, self._on_timer)
             self._timer.start()
             self._spawn(self._startup())
             code = await self._done

@@ -1,6 +1,6 @@
 """Shared by the client scripts (run in the client venvs, not the project's): arguments, phase
 marks and a deadline. A phase mark is one JSON line on stdout with ``time.monotonic()``, the clock
-the mock's snapshots carry (``monotonic_s``), so the test can judge each phase on the truth."""
+the mock's snapshots carry (``clock_s``), so the test can judge each phase on the truth."""
 
 from __future__ import annotations
 
