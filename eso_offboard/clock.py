@@ -2,8 +2,10 @@
 
 The runner, its link, the supervisor, the live reference and the records take every time from
 the running event loop (``loop.time()``, and ``asyncio.sleep`` / ``wait_for`` / ``call_at``,
-which read it); nothing in flight code reads another clock or asks which loop it is on. Which
-loop runs decides what time is:
+which read it); nothing in flight code reads another clock or asks which loop it is on. (Two
+things are not flight time and keep the wall clock: the records flush about once a wall second,
+since what a ``kill -9`` loses is wall time, and MAVLink signing timestamps count real time, as
+the protocol defines them.) Which loop runs decides what time is:
 
 - :func:`run_realtime` (``eso-offboard run``, ``proxy``, the wall-clock benchmarks): the
   monotonic clock, with a selector that sleeps to the microsecond. epoll's and poll's timeouts

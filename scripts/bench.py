@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmarks of docs/quality.md S1-S4.
+"""Benchmarks of docs/quality.md S1-S4 and S6, and the issue matrices.
 
 Each benchmark is a module in ``scripts/benchmarks/`` exposing ``run(quick: bool) -> dict[str,
 float]``; add yours to ``BENCHMARKS``. Prints the figures readably, or with ``--json`` exactly one
@@ -27,6 +27,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "s2": ("s2_latency.py", "S2: LOCAL_POSITION_NED in -> SET_ATTITUDE_TARGET out, against the mock"),
     "s3": ("s3_loop.py", "S3: the 250 Hz loop against the mock: jitter, gaps, CPU"),
     "s4": ("s4_replay.py", "S4: tlog replay vs a bare pymavlink.mavutil pass"),
+    "s6": ("simtime.py", "S6: one 20 s flight in simulated time on one core; repeatable; vs the wall clock"),
     "replay_mem": ("replay_memory.py", "Replay peak RSS for a 44 MB tlog and .bin (subprocess, ru_maxrss)"),
     "replay_scale": ("replay_scale.py", "Replay logs/s over a 200-log archive: --jobs 1, process pool, Dask"),
     "robustness": ("robustness.py", "Issue 9: vehicle x scenario x trajectory x variant against the mock"),

@@ -1,14 +1,14 @@
 """A reduced robustness matrix against the mock, each cell asserted as issue 9 point 2 states it.
 
-Flies ``scripts/benchmarks/robustness.py`` cells (real time, PX4 personality, the class config
-per vehicle, no paper-phase alignment): the Hölder ESO at most half the error of the same
+Flies ``scripts/benchmarks/robustness.py`` cells (PX4 personality, the class config per vehicle,
+no paper-phase alignment), each in simulated time on an event loop of its own (``rb.fly_one``),
+so a row is the same as the benchmark's for that cell: the Hölder ESO at most half the error of the same
 controller without it where a disturbance is present, below the mock's PX4-style cascade, within
 10 % of the class's linear ESO, and below 2 mm RMS in the quiet hover.
 """
 
 from __future__ import annotations
 
-import asyncio
 import sys
 from pathlib import Path
 
@@ -21,10 +21,8 @@ from benchmarks import robustness as rb  # noqa: E402
 
 
 def _fly(cells: list[rb.Cell]) -> list[dict]:
-    async def go() -> list[dict]:
-        return list(await asyncio.gather(*(rb.fly_cell(c) for c in cells)))
-
-    return asyncio.run(go())
+    """One after the other, each on its own simulated-time loop (its row depends on its cell only)."""
+    return [rb.fly_one(c) for c in cells]
 
 
 @pytest.mark.timeout(150)

@@ -1,8 +1,11 @@
 """Robustness matrix: vehicle x scenario x trajectory x variant x seed, flown against the mock.
 
-Each cell is one real-time flight of the live runner against the in-process mock
+Each cell is one flight of the live runner against the in-process mock
 (``eso_offboard.runner.mockflight.fly_mock``, PX4 personality), scored with the mock's true
-state over the second half of the trajectory. No paper-phase alignment.
+state over the second half of the trajectory. No paper-phase alignment. Every flight runs in
+simulated time on an event loop of its own (``eso_offboard.clock``): a row depends on its cell
+alone, not on the machine's load or on what else was flown (``--real-time``: on the wall clock,
+one flight at a time per process).
 
 - vehicles: the bundled profiles ``micro``, ``quad250``, ``quad2kg``, ``hexa8kg``, each flown with
   its class config ``configs/<class>.yaml``;
@@ -19,7 +22,8 @@ state over the second half of the trajectory. No paper-phase alignment.
   estimate), ``linear`` (the class's linear-ESO bandwidth), ``cascade`` (the mock's PX4-style
   position cascade fed position, velocity and acceleration of the reference).
 
-``run(quick)`` returns ``{"cells": [...]}`` (bench.py prints it as one JSON line) and writes a
+``run(quick)`` returns ``{"cells": [...]}`` (bench.py prints it as one JSON line; each row says its
+``clock``) and writes a
 heat map of the Hölder ESO's RMS over each baseline's (``bench-out/robustness.png``, or the
 folder in ``ESO_BENCH_OUT``). ``--quick``: every vehicle, the ``quiet`` hover and the ``gusts``
 helix, one seed. Run directly for a chosen sub-matrix (``--help``), or with ``--judge`` to judge the
@@ -157,7 +161,8 @@ def _sat_counter(runner: Any) -> dict[str, int]:
     return counts
 
 
-async def fly_cell(cell: Cell, duration_s: float | None = None, max_retries: int = 1) -> dict[str, Any]:
+async def fly_cell(cell: Cell, duration_s: float | None = None) -> dict[str, Any]:
+    """One cell's flight on the running loop, as a row."""
     from eso_offboard.runner.mockflight import fly_mock
 
     dur = duration_s if duration_s is not None else DURATION_S[cell.trajectory]
@@ -176,23 +181,15 @@ async def fly_cell(cell: Cell, duration_s: float | None = None, max_retries: int
             d.cfg, payload_step_frac=payload, payload_step_t_s=mock.snapshot().dist_t_s
         )
 
-    retried = 0
-    while True:
-        r = await fly_mock(
-            _config(cell, dur),
-            profile=_profile(cell),
-            disturbance=None,
-            seed=cell.seed,
-            setpoint="position" if cell.variant == "cascade" else "attitude",
-            align_paper_phase=False,
-            during=during,
-        )
-        # A flight the runner stopped because the shared machine starved it of samples for longer
-        # than stale_s says nothing about the controller: fly it once more (counted in the row).
-        starved = r.exit_code != 0 and any("stale" in m for m in r.messages)
-        if not starved or retried >= max_retries:
-            break
-        retried += 1
+    r = await fly_mock(
+        _config(cell, dur),
+        profile=_profile(cell),
+        disturbance=None,
+        seed=cell.seed,
+        setpoint="position" if cell.variant == "cascade" else "attitude",
+        align_paper_phase=False,
+        during=during,
+    )
     c = holder.get("c", {"ticks": 0, "saturated": 0})
     sat = None if cell.variant == "cascade" or not c["ticks"] else round(c["saturated"] / c["ticks"], 4)
     out = dataclasses.asdict(cell)
@@ -208,38 +205,35 @@ async def fly_cell(cell: Cell, duration_s: float | None = None, max_retries: int
     if run is not None:
         if cell.variant != "cascade":  # the cascade flies on the autopilot: our loop's scale means nothing
             out["thrust_scale"] = round(run.loop.thrust_scale, 3)  # learned (loop.hover_thrust_tau_s)
-        out["stalls"] = run.stalls  # the runner's own scheduling stalls (a loaded machine)
+        out["stalls"] = run.stalls  # the runner's own scheduling stalls (a loaded machine, wall clock)
         if run.loop.ignored:
             out["ignored"] = dict(run.loop.ignored)  # what the loop itself set aside, by reason
-    if retried:
-        out["retried"] = retried
     if not ok:
         out["error"] = f"exit {r.exit_code}, {len(r.errors)} scored samples: {r.messages[-3:]}"
     return out
 
 
-async def _fly_many(cells: list[Cell], concurrency: int) -> list[dict[str, Any]]:
-    sem = asyncio.Semaphore(concurrency)
+def fly_one(cell: Cell, simulated: bool = True) -> dict[str, Any]:
+    """Fly one cell on an event loop of its own: simulated time (lockstep) or the wall clock."""
+    from eso_offboard.clock import run
 
-    async def one(cell: Cell) -> dict[str, Any]:
-        async with sem:
-            return await fly_cell(cell)
-
-    return list(await asyncio.gather(*(one(c) for c in cells)))
+    row = run(fly_cell(cell), simulated=simulated)
+    row["clock"] = "simulated" if simulated else "wall"
+    return row
 
 
-def _worker(cells: list[Cell], concurrency: int) -> list[dict[str, Any]]:
+def _worker(cells: list[Cell], simulated: bool) -> list[dict[str, Any]]:
     logging.basicConfig(level=logging.WARNING)
-    return asyncio.run(_fly_many(cells, concurrency))
+    return [fly_one(c, simulated) for c in cells]
 
 
-def fly_matrix(cells: list[Cell], jobs: int = 2, concurrency: int = 4) -> list[dict[str, Any]]:
-    """Fly ``cells`` in ``jobs`` processes, ``concurrency`` flights at a time in each."""
+def fly_matrix(cells: list[Cell], jobs: int = 2, simulated: bool = True) -> list[dict[str, Any]]:
+    """Fly ``cells`` one after the other in each of ``jobs`` processes."""
     if jobs <= 1:
-        return _worker(cells, concurrency)
+        return _worker(cells, simulated)
     chunks = [cells[i::jobs] for i in range(jobs)]
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        parts = list(pool.map(_worker, chunks, [concurrency] * jobs))
+        parts = list(pool.map(_worker, chunks, [simulated] * jobs))
     by_key = {json.dumps(dataclasses.asdict(c), sort_keys=True): None for c in cells}
     flat = [row for part in parts for row in part]
     order = list(by_key)
@@ -419,11 +413,7 @@ def run(quick: bool) -> dict[str, Any]:
         return importlib.import_module("benchmarks.robustness").run(quick)
     cells = cells_for(pairs=QUICK, seeds=(1,)) if quick else cells_for()
     t0 = time.monotonic()
-    rows = fly_matrix(
-        cells,
-        jobs=int(os.environ.get("ESO_BENCH_JOBS", "2")),
-        concurrency=int(os.environ.get("ESO_BENCH_CONCURRENCY", "3")),
-    )
+    rows = fly_matrix(cells, jobs=int(os.environ.get("ESO_BENCH_JOBS", "2")))
     out_dir = Path(os.environ.get("ESO_BENCH_OUT", "bench-out"))
     png = heatmap(rows, out_dir / "robustness.png")
     print(table_md(rows), file=sys.stderr)
@@ -462,8 +452,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trajectories", default=",".join(TRAJECTORIES))
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--seeds", default="1,2")
-    ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--concurrency", type=int, default=4)
+    ap.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
+    ap.add_argument(
+        "--real-time", action="store_true", help="fly on the wall clock (default: simulated time, lockstep)"
+    )
     ap.add_argument("--out", type=Path, default=Path("bench-out"))
     ap.add_argument("--json", action="store_true")
     ap.add_argument(
@@ -487,7 +479,7 @@ def main(argv: list[str] | None = None) -> int:
         pairs = tuple((s, t) for s in split(a.scenarios) for t in split(a.trajectories))
         seeds = tuple(int(x) for x in split(a.seeds))
         cells = cells_for(split(a.vehicles), pairs, split(a.variants), seeds)
-        rows = fly_matrix(cells, a.jobs, a.concurrency)
+        rows = fly_matrix(cells, a.jobs, simulated=not a.real_time)
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "robustness.json").write_text(json.dumps({"cells": rows}))
     png = heatmap(rows, a.out / "robustness.png")
