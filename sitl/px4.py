@@ -42,6 +42,11 @@ _BY_CODE = {v: k for k, v in MODES.items()}
 # commander/commander_params.c, commander/failsafe/failsafe.cpp (offboard_control_signal_lost).
 LOSS_ACTIONS = {0: "POSCTL", 1: "ALTCTL", 2: "STABILIZED", 3: "AUTO.RTL", 4: "AUTO.LAND", 5: "AUTO.LOITER"}
 STREAM_GAP_S = 0.5  # a longer gap restarts the optional offboard_min_stream_s clock (not a PX4 rule)
+# Multicopter modes that need a local position estimate (commander/ModeUtil/mode_requirements.cpp;
+# POSCTL a relaxed one): without one they fail the arming check ("No valid local position
+# estimate", HealthAndArmingChecks/checks/modeCheck.cpp) and cannot be entered; Commander.cpp
+# answers a denied arm TEMPORARILY_REJECTED. OFFBOARD needs only the attitude and the setpoints.
+NEEDS_LOCAL_POSITION = ("POSCTL", "AUTO.TAKEOFF", "AUTO.LOITER", "AUTO.MISSION", "AUTO.RTL")
 
 MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_RTL = 21, 22, 20
 MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM = 176, 400
@@ -270,6 +275,8 @@ class PX4(Autopilot):
                     return MAV_RESULT_DENIED, f"Arming denied: not in {self.mode}"
                 if not self.on_ground and not force:
                     return MAV_RESULT_DENIED, "Arming denied: vehicle not landed"
+                if self.est is None and self.mode in NEEDS_LOCAL_POSITION and not force:
+                    return MAV_RESULT_TEMPORARILY_REJECTED, "Arming denied: No valid local position estimate"
                 return self.arm(now_s, force)
             return self.disarm(now_s, force)
         if cmd == MAV_CMD_DO_SET_MODE:
@@ -285,6 +292,8 @@ class PX4(Autopilot):
             self.takeoff_alt_m = alt
             if not self.on_ground:
                 return MAV_RESULT_DENIED, "Takeoff denied: already flying"
+            if self.est is None:
+                return MAV_RESULT_TEMPORARILY_REJECTED, "Switching to Takeoff is currently not possible"
             self.set_mode("AUTO.TAKEOFF", now_s, "(takeoff)")
             return MAV_RESULT_ACCEPTED, ""
         if cmd == MAV_CMD_NAV_LAND:

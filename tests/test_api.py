@@ -1,8 +1,10 @@
 """The live-reference API (eso_offboard.connect) against the mock over real UDP on 127.0.0.1.
 
-Four flights run concurrently in one event loop (~35 s): the documented example (a step and a
-square of waypoints under 3 N of constant wind plus gusts), a reference step, a reference that
-stops coming, and a reference outside the fence. The mock's true state scores them.
+Five flights run concurrently on one event loop in simulated time (eso_offboard.clock: each mock
+runs on that loop, in lockstep with the API): the documented example (a step and a square of
+waypoints under 3 N of constant wind plus gusts), a reference step, a reference that stops
+coming, a reference outside the fence, and a pilot's mode switch then an exception in the block.
+The mock's true state scores them.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import Any
 import pytest
 
 from eso_offboard.api import Vehicle, VehicleError, connect
+from eso_offboard.clock import run_simulated
 from eso_offboard.config import load_config
 from eso_offboard.core.fence import Fence
 from eso_offboard.runner.supervisor import State
@@ -36,7 +39,8 @@ def config(**over: Any):
 
 
 class Mock:
-    """A mock vehicle sending to a fresh port, and the URL the API listens on."""
+    """A mock vehicle sending to a fresh port, and the URL the API listens on; entered on the
+    running event loop, it runs on that loop (``MockVehicle.start(loop)``)."""
 
     def __init__(self, disturbance: Any = "none", seed: int = 0) -> None:
         from eso_offboard_sitl import MockVehicle
@@ -49,7 +53,7 @@ class Mock:
         self.truth: list[tuple[float, tuple[float, float, float]]] = []
 
     def __enter__(self) -> Mock:
-        self.mock.start()
+        self.mock.start(asyncio.get_running_loop())
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -184,7 +188,7 @@ def flights() -> dict:
             flight_example(), flight_step(), flight_stall(), flight_fence(), flight_pilot_and_exception()
         )
 
-    ex, step, stall, fence, pilot = asyncio.run(all_())
+    ex, step, stall, fence, pilot = run_simulated(all_())
     return {"example": ex, "step": step, "stall": stall, "fence": fence, "pilot": pilot}
 
 
@@ -211,7 +215,9 @@ def test_a_reference_step_is_eased_in_and_reached(flights: dict) -> None:
 
 def test_a_stalled_reference_is_held_then_handed_back(flights: dict) -> None:
     st = flights["stall"]
-    assert 1.8 < st["after_s"] < 2.8  # reference.timeout_s = 2 s
+    # reference.timeout_s = 2 s after the last reference (20 ms before t_last), seen by a 50 ms
+    # poll: 2.0 s in simulated time (the wall clock's scheduling needed up to 2.8 s)
+    assert 1.95 < st["after_s"] < 2.1, st["after_s"]
     assert st["state"] is State.IDLE
     assert any("no new reference" in m for m in st["messages"])
     x0 = st["start"][0]

@@ -1,5 +1,7 @@
 """``--backend mavsdk``: the same runner and supervisor fly the paper helix through MAVSDK's
-Offboard/Telemetry/Action plugins against the mock's PX4 personality (~30 s)."""
+Offboard/Telemetry/Action plugins against the mock's PX4 personality (~20 s). On the wall clock
+(``wallclock``): MAVSDK's C++ core (mavsdk_server) runs in threads of its own that a simulated-time
+loop cannot step."""
 
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ def test_euler_conversion_matches_known_attitudes() -> None:
     assert abs(r - 15.0) < 1e-4
 
 
+@pytest.mark.wallclock
 @pytest.mark.timeout(90)
 def test_mavsdk_backend_flies_the_helix_through_the_same_supervisor() -> None:
     over = {"supervisor.engage": "auto", "supervisor.auto_arm": True, "supervisor.duration_s": 14.0}

@@ -1,5 +1,6 @@
 """The wheel: only names of ours, the bundled configs inside, and a short mock flight flown from a
-fresh venv outside the checkout with the packaged defaults."""
+fresh venv outside the checkout with the packaged defaults (in simulated time, as the tests fly:
+the packaged ``eso_offboard.clock`` steps the mock and the runner together)."""
 
 from __future__ import annotations
 
@@ -16,12 +17,13 @@ ROOT = Path(__file__).resolve().parents[1]
 OURS = {"eso_offboard", "eso_offboard_sitl"}
 
 FLIGHT = """
-import asyncio, json, eso_offboard
+import json, eso_offboard
+from eso_offboard.clock import run_simulated
 from eso_offboard.config import load_config
 from eso_offboard.runner.mockflight import fly_mock
 cfg = load_config("default", {"supervisor.engage": "auto", "supervisor.auto_arm": True,
                               "trajectory.kind": "hover", "supervisor.duration_s": 4.0})
-r = asyncio.run(fly_mock(cfg, disturbance="none"))
+r = run_simulated(fly_mock(cfg, disturbance="none"))
 print(json.dumps({"file": eso_offboard.__file__, "exit": r.exit_code, "rms": r.rms_pos_err_m,
                   "flight_gains": cfg.controller != load_config(None).controller}))
 """

@@ -1,5 +1,7 @@
 """``eso-offboard proxy`` with an unmodified MAVSDK (native binding) planner against the mock,
-over real UDP on 127.0.0.1. Three flights run concurrently in one event loop (~40 s):
+over real UDP on 127.0.0.1, on the wall clock (``wallclock``: MAVSDK's C++ core works on threads
+of its own, with its own timers, which simulated time cannot step). Three flights run
+concurrently in one event loop (``run_realtime``, as the command line's proxy; ~40 s):
 
 - MAVSDK's offboard position pattern (one setpoint, start, position/yaw targets, stop, land)
   through the proxy and, for comparison, directly on the mock's own cascade, both under 3 N of
@@ -17,9 +19,11 @@ from typing import Any
 import pytest
 
 pytest.importorskip("mavsdk")
+pytestmark = pytest.mark.wallclock
 from mavsdk.asyncio.plugins.offboard import OffboardError, PositionNedYaw  # noqa: E402
 from proxy_helpers import example_script, mavsdk_planner, take_off  # noqa: E402
 
+from eso_offboard.clock import run_realtime  # noqa: E402
 from eso_offboard.config import load_config  # noqa: E402
 from eso_offboard.proxy.mockflight import fly_planner  # noqa: E402
 from eso_offboard.runner.supervisor import State  # noqa: E402
@@ -101,7 +105,7 @@ def flights() -> dict:
             ),
         )
 
-    proxied, direct, vanish = asyncio.run(all_())
+    proxied, direct, vanish = run_realtime(all_())
     return {"proxy": proxied, "direct": direct, "vanish": vanish, "vanished": vanished}
 
 

@@ -1,23 +1,25 @@
 """``eso-offboard proxy`` in front of the mock's ArduPilot Copter personality, with an unmodified
-MAVSDK 4.1 (native binding) planner over real UDP on 127.0.0.1 (~25 s): MAVSDK's offboard
-position pattern (arm, take-off via action, one setpoint, offboard start, position/yaw targets,
-offboard stop, land) under 3 N of constant wind plus gusts. On ArduPilot both MAVSDK's take-off
-and its offboard start ask for GUIDED: the first, on the ground, must reach the vehicle (its own
-take-off); the second, in the air, engages the ESO controller. Global targets and a yaw rate on
-ArduPilot are flown in ``tests/test_proxy_geo.py``.
+MAVSDK 4.1 (native binding) planner over real UDP on 127.0.0.1, on the wall clock (``wallclock``:
+MAVSDK's C++ core works on threads of its own, which simulated time cannot step; ~25 s):
+MAVSDK's offboard position pattern (arm, take-off via action, one setpoint, offboard start,
+position/yaw targets, offboard stop, land) under 3 N of constant wind plus gusts. On ArduPilot
+both MAVSDK's take-off and its offboard start ask for GUIDED: the first, on the ground, must
+reach the vehicle (its own take-off); the second, in the air, engages the ESO controller. Global
+targets and a yaw rate on ArduPilot are flown in ``tests/test_proxy_geo.py``.
 """
 
 from __future__ import annotations
 
-import asyncio
 from typing import Any
 
 import pytest
 
 pytest.importorskip("mavsdk")
+pytestmark = pytest.mark.wallclock
 
 from proxy_helpers import example_script  # noqa: E402
 
+from eso_offboard.clock import run_realtime  # noqa: E402
 from eso_offboard.config import load_config  # noqa: E402
 from eso_offboard.proxy.mockflight import PlannerFlight, fly_planner  # noqa: E402
 
@@ -34,7 +36,7 @@ def flight() -> PlannerFlight:
     kw: dict[str, Any] = dict(autopilot="ardupilot", params=PARAMS, hold_s=HOLD_S, window_s=2.0)
     cfg = load_config("default", {"runner.rate_hz": 100.0})
 
-    return asyncio.run(fly_planner(script, cfg, via_proxy=True, disturbance=WIND, seed=5, **kw))
+    return run_realtime(fly_planner(script, cfg, via_proxy=True, disturbance=WIND, seed=5, **kw))
 
 
 def test_the_eso_flies_mavsdks_targets_on_ardupilot_under_wind(flight: PlannerFlight) -> None:

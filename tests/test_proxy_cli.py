@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import socket
 
+import pytest
 from proxy_helpers import proxy_argv
 
 from eso_offboard.cli import main
@@ -20,6 +21,7 @@ def test_a_bad_config_key_is_refused(capsys) -> None:  # type: ignore[no-untyped
     assert "reference.timeout_s" in capsys.readouterr().err
 
 
+@pytest.mark.wallclock  # the command line's own loop (run_realtime), as a user runs it
 def test_no_vehicle_within_the_timeout_exits_2(capsys) -> None:  # type: ignore[no-untyped-def]
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))

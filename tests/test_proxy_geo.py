@@ -1,21 +1,22 @@
 """SET_POSITION_TARGET_GLOBAL_INT positions in the vehicle's local frame, as each autopilot
 converts them (pure), checked against the mock's own geodesy and closed-form distances; then
 flown through ``eso-offboard proxy`` by an unmodified MAVSDK 4.1 (native binding) planner over
-real UDP on 127.0.0.1, on the mock's PX4 and ArduPilot personalities at once (~20 s): global
-targets (``offboard.set_position_global``, altitude above home and AMSL) converted around the
-origin the vehicle reported, then a yaw rate alone (``offboard.set_velocity_body`` with zero
-velocity)."""
+real UDP on 127.0.0.1, on the mock's PX4 and ArduPilot personalities at once, on the wall clock
+(``wallclock``: MAVSDK's C++ core works on threads of its own, which simulated time cannot step;
+~20 s): global targets (``offboard.set_position_global``, altitude above home and AMSL)
+converted around the origin the vehicle reported, then a yaw rate alone
+(``offboard.set_velocity_body`` with zero velocity)."""
 
 from __future__ import annotations
 
 import asyncio
 import math
-import time
 from typing import Any
 
 import pytest
 from proxy_helpers import mavsdk_planner, take_off
 
+from eso_offboard.clock import now_s, run_realtime
 from eso_offboard.config import load_config
 from eso_offboard.proxy.frames import FrameError
 from eso_offboard.proxy.geo import (
@@ -148,7 +149,7 @@ def global_planner(autopilot: str) -> Any:
             await offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, YAW_RATE_DEG_S))
             for _ in range(6):
                 await asyncio.sleep(0.5)
-                YAWS[autopilot].append((time.monotonic(), (await telemetry.attitude_euler()).yaw_deg))
+                YAWS[autopilot].append((now_s(), (await telemetry.attitude_euler()).yaw_deg))
             await offboard.stop()
             await action.land()
 
@@ -171,9 +172,10 @@ def global_flights() -> dict[str, PlannerFlight]:
             )
         )  # fmt: skip
 
-    return dict(zip(AUTOPILOTS, asyncio.run(both()), strict=True))
+    return dict(zip(AUTOPILOTS, run_realtime(both()), strict=True))
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("autopilot", AUTOPILOTS)
 def test_global_targets_are_flown_where_the_vehicle_would_fly_them(
     global_flights: dict[str, PlannerFlight], autopilot: str
@@ -191,6 +193,7 @@ def test_global_targets_are_flown_where_the_vehicle_would_fly_them(
         assert s.mean_err_m < 0.15 and s.max_err_m < 0.3, s
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("autopilot", AUTOPILOTS)
 def test_a_yaw_rate_alone_turns_the_vehicle_at_that_rate(
     global_flights: dict[str, PlannerFlight], autopilot: str

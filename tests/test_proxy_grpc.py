@@ -1,7 +1,8 @@
 """The MAVSDK-Python gRPC client (its bundled mavsdk_server, in ``.venv-mavsdk-grpc`` made by
 scripts/setup) flies MAVSDK's offboard position pattern through ``eso-offboard proxy`` and,
 for comparison, directly on the mock's cascade, both under 3 N of wind plus gusts; judged on the
-mock's true position over the last seconds of each target."""
+mock's true position over the last seconds of each target. On the wall clock (``wallclock``:
+the client and its mavsdk_server are processes of their own, which simulated time cannot step)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from typing import Any
 
 import pytest
 
+from eso_offboard.clock import run_realtime
 from eso_offboard.config import load_config
 from eso_offboard.proxy.mockflight import fly_planner
 
@@ -22,7 +24,10 @@ SCRIPT = ROOT / "tests" / "clients" / "mavsdk_offboard_targets.py"
 WIND = {"constant_n": (3.0, 0.0, 0.0), "gust_std_n": 1.0, "gust_time_constant_s": 1.0}
 HOLD_S = 7.0  # as in the script
 
-pytestmark = pytest.mark.skipif(not PYTHON.exists(), reason="scripts/setup makes .venv-mavsdk-grpc")
+pytestmark = [
+    pytest.mark.skipif(not PYTHON.exists(), reason="scripts/setup makes .venv-mavsdk-grpc"),
+    pytest.mark.wallclock,
+]
 
 
 def _free_tcp_port() -> int:
@@ -63,7 +68,7 @@ def test_grpc_mavsdk_through_the_proxy_beats_the_cascade_on_every_target() -> No
                         timeout_s=150.0),
         )  # fmt: skip
 
-    proxied, direct = asyncio.run(both())
+    proxied, direct = run_realtime(both())
     assert proxied.error is None and direct.error is None, (proxied.error, direct.error)
     assert len(proxied.scores) == len(direct.scores) == 3
     assert proxied.proxy is not None and proxied.proxy.targets_flown > 100

@@ -1,5 +1,6 @@
 """The proxy's planner endpoint over real UDP on 127.0.0.1: what it intercepts, what it forwards,
-and that a second source on the same endpoint steers nothing."""
+and that a second source on the same endpoint steers nothing. In simulated time
+(:func:`eso_offboard.clock.run_simulated`): the senders' sockets are read on the loop."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import socket
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from eso_offboard.clock import run_simulated
 from eso_offboard.link.planner import ModeRequest, PlannerLink, PlannerTarget
 
 
@@ -17,11 +19,15 @@ class Sender:
     def __init__(self, sysid: int) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(1.0)
+        self.sock.setblocking(False)  # read on the loop (recv)
         self.mav = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=190)
 
     def send(self, to: tuple[str, int], msg: object) -> None:
         self.sock.sendto(msg.pack(self.mav), to)  # type: ignore[attr-defined]
+
+    async def recv(self, timeout_s: float = 1.0) -> bytes:
+        """The next datagram, read on the running loop; TimeoutError after ``timeout_s``."""
+        return await asyncio.wait_for(asyncio.get_running_loop().sock_recv(self.sock, 300), timeout_s)
 
     def target(self, x: float) -> object:
         return self.mav.set_position_target_local_ned_encode(
@@ -51,15 +57,16 @@ async def scenario() -> dict:
         await asyncio.sleep(0.1)
         link.vehicle_system = 1
         ack = None
-        loop = asyncio.get_running_loop()
-        data = await loop.run_in_executor(None, planner.sock.recv, 300)
+        data = await planner.recv()
         for m in mavlink2.MAVLink(None).parse_buffer(data) or ():
             if m.get_type() == "COMMAND_ACK":
                 ack = m
         link.forward_to_planners(b"vehicle bytes")
-        echoed = await loop.run_in_executor(None, planner.sock.recv, 300)
+        echoed = await planner.recv()
     finally:
         link.close()
+        planner.sock.close()
+        intruder.sock.close()
     return {
         "targets": targets,
         "modes": modes,
@@ -71,7 +78,7 @@ async def scenario() -> dict:
 
 
 def test_the_planner_endpoint_intercepts_forwards_and_pins() -> None:
-    r = asyncio.run(scenario())
+    r = run_simulated(scenario())
     assert [t.pos[0] for t in r["targets"]] == [1.0]  # the intruder's 99 m target never arrives
     assert r["targets"][0].frame == 1 and r["targets"][0].yaw_rad == 0.5
     assert len(r["modes"]) == 1 and r["modes"][0].params[:2] == (1.0, 6.0)

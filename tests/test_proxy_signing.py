@@ -1,4 +1,7 @@
-"""``eso-offboard proxy`` with MAVLink 2 signing, over real UDP on 127.0.0.1.
+"""``eso-offboard proxy`` with MAVLink 2 signing, over real UDP on 127.0.0.1, in simulated time: the
+mock, the proxy and the planners step together on one event loop
+(:func:`eso_offboard.clock.run_simulated`); the signing timestamps are the wall clock's, as the
+protocol has them.
 
 The vehicle is the mock PX4 with signing required (``MAV_SIGN_CFG`` 2), provisioned with
 SETUP_SIGNING as MAVProxy's ``signing setup`` does; it checks every frame with pymavlink's
@@ -22,12 +25,15 @@ import socket
 import time
 from typing import Any
 
+import pytest
+
 os.environ.setdefault("MAVLINK20", "1")
 from proxy_helpers import proxy_argv  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
 from eso_offboard.cli import main  # noqa: E402
+from eso_offboard.clock import now_s, run_simulated  # noqa: E402
 from eso_offboard.commands.proxy import exposure_warnings  # noqa: E402
 from eso_offboard.config import load_config  # noqa: E402
 from eso_offboard.link.planner import PlannerLink  # noqa: E402
@@ -52,15 +58,15 @@ V1_DROP = "a MAVLink 1 frame cannot be signed"
 REQUIRE_SIGNING = {"MAV_SIGN_CFG": 2.0}  # the mock PX4 accepts no unsigned frame
 
 
-def signed_mock(port: int) -> MockVehicle:
-    """The mock PX4 sending to ``port``, requiring signing with KEY."""
+async def signed_mock(port: int) -> MockVehicle:
+    """The mock PX4 on the running loop, sending to ``port``, requiring signing with KEY."""
     mock = MockVehicle("px4", targets=[("127.0.0.1", port)], disturbance="none", params=REQUIRE_SIGNING)
-    mock.start()
-    _send_key(mock)
-    deadline = time.monotonic() + 2.0
-    while (mock.server is None or mock.server.signing_key != KEY) and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert mock.server is not None and mock.server.signing_key == KEY
+    mock.start(asyncio.get_running_loop())
+    try:
+        await provision_signing(mock)
+    except BaseException:
+        mock.stop()
+        raise
     return mock
 
 
@@ -73,7 +79,7 @@ def _send_key(mock: MockVehicle) -> None:
 
 
 async def provision_signing(mock: MockVehicle) -> None:
-    """Give the mock started on this loop KEY with SETUP_SIGNING."""
+    """Give the mock started on this loop KEY (at most 2 s for it to take effect)."""
     _send_key(mock)
     for _ in range(200):
         if mock.server is not None and mock.server.signing_key == KEY:
@@ -114,8 +120,8 @@ class Planner:
             self.rx.extend(m for m in self.parser.parse_buffer(data) or () if m.get_type() != "BAD_DATA")
 
     async def wait(self, what: str, timeout_s: float, **fields: Any) -> Any:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
+        deadline = now_s() + timeout_s
+        while now_s() < deadline:
             self.pump()
             for i, m in enumerate(self.rx):
                 if m.get_type() == what and all(getattr(m, k) == v for k, v in fields.items()):
@@ -157,7 +163,7 @@ async def inject(mock: MockVehicle, proxy_port: int, sent: list[int]) -> None:
 async def signed_flight() -> dict[str, Any]:
     vehicle_port, planner_port = free_udp_port(), free_udp_port()
     planner = Planner(planner_port)
-    mock = signed_mock(vehicle_port)
+    mock = await signed_mock(vehicle_port)
     cfg = load_config("default", {"runner.rate_hz": 100.0, "reference.timeout_s": 2.0})
     proxy = Proxy(
         cfg, f"udpin://127.0.0.1:{vehicle_port}", [f"udpout://127.0.0.1:{planner_port}"], signing_key=KEY
@@ -192,12 +198,12 @@ async def signed_flight() -> dict[str, Any]:
         planner.command(176, 1.0, 6.0)  # OFFBOARD: the proxy engages the ESO controller
         out["engage"] = (await planner.wait("COMMAND_ACK", 8.0, command=176)).result
         errs: list[float] = []
-        t_end = time.monotonic() + 5.0
-        while time.monotonic() < t_end:
+        t_end = now_s() + 5.0
+        while now_s() < t_end:
             planner.send(sp)
             planner.pump()
             s = mock.snapshot()
-            if t_end - time.monotonic() < 1.5:
+            if t_end - now_s() < 1.5:
                 errs.append(math.dist(s.pos_ned_m, TARGET))
             await asyncio.sleep(0.05)
         snap = mock.snapshot()
@@ -208,12 +214,12 @@ async def signed_flight() -> dict[str, Any]:
         proxy.request_stop("test over")
         out["code"] = await asyncio.wait_for(run, 5.0)
         planner.sock.close()
-        await asyncio.to_thread(mock.stop)
+        mock.stop()
     return out
 
 
 def test_a_planner_flies_through_a_signing_proxy_and_an_unsigned_injector_changes_nothing() -> None:
-    r = asyncio.run(signed_flight())
+    r = run_simulated(signed_flight())
     proxy, mock = r["proxy"], r["mock"]
     assert r["heartbeat_signed"] == [True]  # the vehicle's frames reach the planner with its signature
     assert r["arm"] == 0  # an unsigned planner command, signed by the proxy: accepted
@@ -232,10 +238,17 @@ def test_a_planner_flies_through_a_signing_proxy_and_an_unsigned_injector_change
     assert mock.error is None
 
 
+@pytest.mark.wallclock  # the command line's own loop (run_realtime), the mock in its own thread
 def test_with_a_wrong_vehicle_key_the_proxy_gets_no_vehicle(capsys) -> None:  # type: ignore[no-untyped-def]
     port = free_udp_port()
-    mock = signed_mock(port)
+    mock = MockVehicle("px4", targets=[("127.0.0.1", port)], disturbance="none", params=REQUIRE_SIGNING)
+    mock.start()
     try:
+        _send_key(mock)
+        for _ in range(200):
+            if mock.server is not None and mock.server.signing_key == KEY:
+                break
+            time.sleep(0.01)
         code = main(proxy_argv(port, 1.5, "--signing-key", PLANNER_KEY.hex()))
     finally:
         mock.stop()
@@ -244,24 +257,24 @@ def test_with_a_wrong_vehicle_key_the_proxy_gets_no_vehicle(capsys) -> None:  # 
     assert "unsigned or badly signed frames from the vehicle side" in err, err
 
 
-async def keyless_link_to(port: int) -> tuple[bool, bool]:
-    link = build_link(load_config("default"), f"udpin://127.0.0.1:{port}")
-    await link.open()
+async def keyless_link_to_a_signed_mock() -> tuple[bool, bool]:
+    port = free_udp_port()
+    mock = await signed_mock(port)
     try:
-        return await link.wait_vehicle(5.0), link.vehicle_signs
+        link = build_link(load_config("default"), f"udpin://127.0.0.1:{port}")
+        await link.open()
+        try:
+            return await link.wait_vehicle(5.0), link.vehicle_signs
+        finally:
+            link.close()
     finally:
-        link.close()
+        mock.stop()
 
 
 def test_without_any_key_the_link_says_the_vehicle_signs() -> None:
     """Keyless, the vehicle's signed frames still parse (nobody checks them), but it ignores
     us: the link says why (the proxy and run print it)."""
-    port = free_udp_port()
-    mock = signed_mock(port)
-    try:
-        assert asyncio.run(keyless_link_to(port)) == (True, True)
-    finally:
-        mock.stop()
+    assert run_simulated(keyless_link_to_a_signed_mock()) == (True, True)
 
 
 async def relayed_by_a_signed_link() -> tuple[list[bytes], bytes]:
@@ -297,7 +310,7 @@ async def relayed_by_a_signed_link() -> tuple[list[bytes], bytes]:
 
 
 def test_a_signed_link_relays_only_the_vehicles_frames_whose_signature_held() -> None:
-    relayed, good = asyncio.run(relayed_by_a_signed_link())
+    relayed, good = run_simulated(relayed_by_a_signed_link())
     assert relayed == [good]
 
 
@@ -359,7 +372,7 @@ async def serve_signed() -> dict[str, Any]:
         for sysid, key in ((250, None), (251, PLANNER_KEY), (245, SERVE_KEY)):  # intruders first
             s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             s.bind(("127.0.0.1", 0))
-            s.settimeout(1.0)
+            s.setblocking(False)  # read on the loop (sock_recv)
             mav = mav2.MAVLink(None, srcSystem=sysid, srcComponent=190)
             if key is not None:
                 mav.signing.secret_key, mav.signing.sign_outgoing = key, True
@@ -369,11 +382,11 @@ async def serve_signed() -> dict[str, Any]:
             socks.append(s)
             await asyncio.sleep(0.05)
         loop = asyncio.get_running_loop()
-        ack = await loop.run_in_executor(None, socks[2].recv, 300)
+        ack = await asyncio.wait_for(loop.sock_recv(socks[2], 300), 1.0)
         vehicle = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
         vehicle.seq = 42
         link.forward_to_planners(bytes(vehicle.heartbeat_encode(2, 12, 0, 0, 4).pack(vehicle)))
-        fwd = await loop.run_in_executor(None, socks[2].recv, 300)
+        fwd = await asyncio.wait_for(loop.sock_recv(socks[2], 300), 1.0)
     finally:
         link.close()
         for s in socks:
@@ -390,7 +403,7 @@ async def serve_signed() -> dict[str, Any]:
 
 
 def test_a_serve_signing_key_lets_only_signing_planners_in_and_signs_what_they_get() -> None:
-    r = asyncio.run(serve_signed())
+    r = run_simulated(serve_signed())
     assert r["stats"].signature_rejects == 4  # the unsigned and the wrongly signed intruder
     assert r["stats"].mode_requests == 1  # only the signing planner's
     assert [mav2.MAVLink(None).parse_buffer(f)[0].get_srcSystem() for f in r["to_vehicle"]] == [245]
@@ -422,7 +435,7 @@ class SigningPlanner:
 
     def heartbeat(self) -> None:
         self.conn.mav.heartbeat_send(6, 8, 0, 0, 4)
-        self.last_heartbeat_s = time.monotonic()
+        self.last_heartbeat_s = now_s()
 
     def pump(self, what: str = "", **fields: Any) -> Any:
         """Read what has arrived; the first ``what`` with those fields, if any."""
@@ -437,11 +450,11 @@ class SigningPlanner:
         return None
 
     async def wait(self, what: str, timeout_s: float, **fields: Any) -> Any:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
+        deadline = now_s() + timeout_s
+        while now_s() < deadline:
             if (m := self.pump(what, **fields)) is not None:
                 return m
-            if self.last_heartbeat_s is not None and time.monotonic() - self.last_heartbeat_s > 1.0:
+            if self.last_heartbeat_s is not None and now_s() - self.last_heartbeat_s > 1.0:
                 self.heartbeat()
             await asyncio.sleep(0.01)
         raise TimeoutError(f"no {what} {fields} within {timeout_s} s")
@@ -515,12 +528,12 @@ async def signing_planner_flight() -> tuple[Any, dict[str, Any]]:
                 p.command(176, 1.0, 6.0)  # OFFBOARD: the proxy engages the ESO controller
                 out["acks"]["engage"] = (await p.wait("COMMAND_ACK", 8.0, command=176)).result
                 on_target(0, SIGNED_TARGET)
-                t_end = time.monotonic() + SIGNED_HOLD_S
-                while time.monotonic() < t_end:
+                t_end = now_s() + SIGNED_HOLD_S
+                while now_s() < t_end:
                     p.target(n, e, d)  # 20 Hz: the planner is never silent for REPIN_S
                     p.pump()
                     await asyncio.sleep(0.05)
-                out["hold_end"] = time.monotonic()
+                out["hold_end"] = now_s()
             finally:
                 task.cancel()
         finally:
@@ -543,7 +556,7 @@ async def signing_planner_flight() -> tuple[Any, dict[str, Any]]:
 
 
 def test_a_signing_planner_flies_through_a_serve_signing_proxy_and_unsigned_ones_are_refused() -> None:
-    f, r = asyncio.run(signing_planner_flight())
+    f, r = run_simulated(signing_planner_flight())
     assert f.error is None, f.error
     proxy, mock = f.proxy, f.mock
     assert r["acks"] == {"arm": 0, "takeoff": 0, "engage": 0}
@@ -610,6 +623,6 @@ def test_an_unsigned_sender_does_not_learn_a_signing_udpin_endpoints_replies() -
     """Until a planner pins a udpin endpoint, replies go to the latest sender (as PX4 does);
     with the planner-side key only a sender whose signature held counts, else anyone could
     have the vehicle's telemetry before the planner connects."""
-    got = asyncio.run(udpin_served_to_whom())
+    got = run_simulated(udpin_served_to_whom())
     assert got["intruder"] == []
     assert len(got["planner"]) == 1  # the second heartbeat, after the planner's signed one

@@ -1,8 +1,10 @@
-"""docs/quality.md R2, R5-R10, R13 against the mock over UDP, in real time.
+"""docs/quality.md R2, R5-R10, R13 against the mock over UDP.
 
 Flights hover (the faults are about supervision, not tracking) and run concurrently in a few
-groups; each group takes ~15-20 s. A probe wraps the runner's link to log every setpoint sent
-(with the age of the sample it came from) and every heartbeat processed.
+groups, in simulated time (eso_offboard.clock: the mocks and the runners in lockstep on one event
+loop), so every time below is the loop's clock. R13 (the wall clock steps by +-1 h) is about real
+time and flies alone on the wall clock (``wallclock``). A probe wraps the runner's link to log
+every setpoint sent (with the age of the sample it came from) and every heartbeat processed.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import Any
 
 import pytest
 
+from eso_offboard.clock import now_s, run_realtime, run_simulated
 from eso_offboard.config import load_config
 from eso_offboard.runner.mockflight import FlightResult, fly_mock
 from eso_offboard.runner.runner import EXIT_DISENGAGED, EXIT_ERROR, EXIT_OK, EXIT_REFUSED, Runner
@@ -38,7 +41,9 @@ def cfg(**over: Any):
 class Probe:
     def __init__(self) -> None:
         self.sends: list[tuple[float, tuple[float, ...], float, float]] = []  # t, q, thrust, sample age
-        self.heartbeats: list[tuple[float, int]] = []  # processed at t, custom_mode
+        # processed at t, custom_mode, setpoints sent before it (simulated time: many events share
+        # an instant, so the order says what came after)
+        self.heartbeats: list[tuple[float, int, int]] = []
         self.t_fault: float | None = None
         self.dts: list[float] = []
 
@@ -50,13 +55,13 @@ class Probe:
         def probe_send(q, thrust):  # type: ignore[no-untyped-def]
             ok = send(q, thrust)
             if ok:
-                now = time.monotonic()
+                now = now_s()
                 self.sends.append((now, tuple(q), thrust, now - runner.loop.sample_t_s))
             return ok
 
         def probe_hb(mode, t):  # type: ignore[no-untyped-def]
             hb(mode, t)
-            self.heartbeats.append((time.monotonic(), mode.custom_mode))
+            self.heartbeats.append((now_s(), mode.custom_mode, len(self.sends)))
 
         link.send_attitude_target = probe_send
         link.on_heartbeat = probe_hb
@@ -66,9 +71,9 @@ class Probe:
 
 
 async def tracking(runner: Runner, timeout_s: float = 30.0) -> None:
-    t0 = time.monotonic()
+    t0 = now_s()
     while runner.supervisor is None or runner.supervisor.track_start_s is None:
-        if time.monotonic() - t0 > timeout_s:
+        if now_s() - t0 > timeout_s:
             sup = runner.supervisor
             raise AssertionError(f"never started tracking: {sup and sup.messages}")
         await asyncio.sleep(0.02)
@@ -80,7 +85,7 @@ def fault_after(probe: Probe, fault: str, delay_s: float = 1.0):  # type: ignore
         probe.attach(runner)
         await tracking(runner)
         await asyncio.sleep(delay_s)
-        probe.t_fault = time.monotonic()
+        probe.t_fault = now_s()
         mock.inject(fault)
 
     return during
@@ -108,11 +113,13 @@ class DtLogger:
         return getattr(self._inner, name)
 
 
-def run_all(*flights) -> list[FlightResult]:  # type: ignore[no-untyped-def]
-    async def go() -> list[FlightResult]:
-        return list(await asyncio.gather(*flights))
+async def _gather(*flights) -> list[FlightResult]:  # type: ignore[no-untyped-def]
+    return list(await asyncio.gather(*flights))
 
-    return asyncio.run(go())
+
+def run_all(*flights) -> list[FlightResult]:  # type: ignore[no-untyped-def]
+    """Fly ``flights`` concurrently in simulated time."""
+    return run_simulated(_gather(*flights))
 
 
 @pytest.fixture(scope="module")
@@ -149,15 +156,18 @@ def test_r5_position_stall_detected_hands_back_once_and_stops(group_a) -> None: 
     assert r.runner.supervisor.handbacks == 1
     assert all(age <= 0.2 for _, _, _, age in p.sends)  # never a setpoint from stale data
     last_sample = r.runner.loop.sample_t_s
-    assert max(t for t, *_ in p.sends) - last_sample <= 0.2 + 0.004 + 0.01  # threshold + 1 tick
+    # threshold + 1 tick (on the wall clock it had 10 ms more for scheduling; simulated: 0.196 s)
+    assert max(t for t, *_ in p.sends) - last_sample <= 0.2 + 0.004
     assert r.mock.snapshot().mode == "AUTO.LOITER"  # the hold we asked for
 
 
 def test_r6_mode_switch_stops_setpoints_at_once_and_never_reengages(group_a) -> None:  # type: ignore[no-untyped-def]
     r, p = group_a["r6"]
     assert r.exit_code == EXIT_DISENGAGED and "POSCTL" in r.messages[-1]
-    t_hb = min(t for t, mode in p.heartbeats if t > p.t_fault and mode != OFFBOARD)
-    assert p.sends_after(t_hb) == 0
+    # not one setpoint after the first heartbeat that says so (by order: in simulated time a tick
+    # can fall in the same instant, just before it)
+    _, _, sent_before = next(h for h in p.heartbeats if h[0] > p.t_fault and h[1] != OFFBOARD)
+    assert len(p.sends) == sent_before
     assert r.runner.supervisor.engage_requests == 1 and r.mock.snapshot().mode == "POSCTL"
 
 
@@ -193,36 +203,24 @@ def test_r2_implausible_samples_rejected_and_counted_flight_continues(group_a) -
 
 @pytest.fixture(scope="module")
 def group_b() -> dict[str, tuple[FlightResult, Probe]]:
-    probes = {k: Probe() for k in ("hb", "r13", "r10", "exc")}
+    probes = {k: Probe() for k in ("hb", "r10", "exc")}
     hb = probes["hb"]
 
     async def heartbeat_loss(runner: Runner, mock: Any) -> None:
         await asyncio.sleep(0)
         hb.attach(runner)
         await tracking(runner)
-        hb.t_fault = time.monotonic()
+        hb.t_fault = now_s()
         mock.inject("packet_loss:direction=out,probability=1.0@0+4")  # the vehicle falls silent
         await asyncio.sleep(8.0)  # lost after 3 s, back after 4 s, then 4 s more
         hb.state_after_return = runner.state  # type: ignore[attr-defined]
         hb.engages_after_return = runner.supervisor.engage_requests  # type: ignore[attr-defined]
         runner.request_engage()
-        t0 = time.monotonic()
-        while runner.state is not State.ENGAGED and time.monotonic() - t0 < 8.0:
+        t0 = now_s()
+        while runner.state is not State.ENGAGED and now_s() - t0 < 8.0:
             await asyncio.sleep(0.05)
         hb.reengaged = runner.state is State.ENGAGED  # type: ignore[attr-defined]
         runner.request_stop("test done")
-
-    real_time = time.time
-
-    async def wall_clock_steps(runner: Runner, mock: Any) -> None:
-        await asyncio.sleep(0)
-        probes["r13"].attach(runner)
-        await tracking(runner)
-        for step in (3600.0, -3600.0):
-            await asyncio.sleep(1.5)
-            time.time = lambda s=step: real_time() + s  # type: ignore[assignment]
-        await asyncio.sleep(1.5)
-        time.time = real_time  # type: ignore[assignment]
 
     async def exception(runner: Runner, mock: Any) -> None:
         await asyncio.sleep(0)
@@ -230,10 +228,10 @@ def group_b() -> dict[str, tuple[FlightResult, Probe]]:
         await tracking(runner)
         await asyncio.sleep(1.0)
 
-        def boom(now_s: float):  # type: ignore[no-untyped-def]
+        def boom(_now_s: float):  # type: ignore[no-untyped-def]
             raise RuntimeError("injected controller failure")
 
-        probes["exc"].t_fault = time.monotonic()
+        probes["exc"].t_fault = now_s()
         runner.loop.on_timer = boom  # type: ignore[method-assign]
 
     async def r10(runner: Runner, mock: Any) -> None:
@@ -246,15 +244,11 @@ def group_b() -> dict[str, tuple[FlightResult, Probe]]:
         "packet_reorder:direction=out,probability=0.05",
         "packet_duplicate:direction=out,probability=0.05",
     ]
-    try:
-        results = run_all(
-            fly_mock(cfg(), during=heartbeat_loss, runner_kw={"exit_on_disengage": False}),
-            fly_mock(cfg(), during=wall_clock_steps),
-            fly_mock(cfg(**{"supervisor.duration_s": 10.0}), faults=faults, during=r10),
-            fly_mock(cfg(), during=exception),
-        )
-    finally:
-        time.time = real_time  # type: ignore[assignment]
+    results = run_all(
+        fly_mock(cfg(), during=heartbeat_loss, runner_kw={"exit_on_disengage": False}),
+        fly_mock(cfg(**{"supervisor.duration_s": 10.0}), faults=faults, during=r10),
+        fly_mock(cfg(), during=exception),
+    )
     return dict(zip(probes, zip(results, probes.values(), strict=True), strict=True))
 
 
@@ -262,16 +256,38 @@ def test_r7_vehicle_silence_disengages_and_reengage_needs_request(group_b) -> No
     r, p = group_b["hb"]
     assert any("no message from the vehicle for 3 s" in m for m in r.messages), r.messages
     assert p.state_after_return is State.IDLE and p.engages_after_return == 1
-    lost = [t for t, *_ in p.sends if p.t_fault + 3.0 + 0.1 < t < p.t_fault + 7.0]
+    # the silence is noticed 3 s after the last message, which came before t_fault (on the wall
+    # clock the window started 0.1 s later, for scheduling)
+    lost = [t for t, *_ in p.sends if p.t_fault + 3.0 < t < p.t_fault + 7.0]
     assert not lost  # not streaming while disengaged
     assert p.reengaged and r.runner.supervisor.engage_requests == 2
 
 
-def test_r13_wall_clock_steps_do_not_trip_any_watchdog(group_b) -> None:  # type: ignore[no-untyped-def]
-    r, p = group_b["r13"]
+@pytest.mark.wallclock
+def test_r13_wall_clock_steps_do_not_trip_any_watchdog() -> None:
+    """The wall clock (``time.time``) steps by +1 h, then -1 h, during a flight. In simulated time
+    no timeout could read it, so this one flies on the wall clock, as ``eso-offboard run`` does
+    (:func:`~eso_offboard.clock.run_realtime`: the monotonic clock)."""
+    probe = Probe()
+    real_time = time.time
+
+    async def wall_clock_steps(runner: Runner, mock: Any) -> None:
+        await asyncio.sleep(0)
+        probe.attach(runner)
+        await tracking(runner)
+        for step in (3600.0, -3600.0):
+            await asyncio.sleep(1.5)
+            time.time = lambda s=step: real_time() + s  # type: ignore[assignment]
+        await asyncio.sleep(1.5)
+        time.time = real_time  # type: ignore[assignment]
+
+    try:
+        r = run_realtime(fly_mock(cfg(), during=wall_clock_steps))
+    finally:
+        time.time = real_time  # type: ignore[assignment]
     assert r.exit_code == EXIT_OK and not r.messages
     assert r.runner.supervisor.handbacks == 1  # only the end of the trajectory
-    gaps = [b[0] - a[0] for a, b in zip(p.sends, p.sends[1:], strict=False)]
+    gaps = [b[0] - a[0] for a, b in zip(probe.sends, probe.sends[1:], strict=False)]
     # A misfiring watchdog stops the stream for good (stale position: 0.2 s, then hand-back) or
     # disengages (asserted above); a VM stall of the whole process can delay a few setpoints by
     # up to ~0.1 s (S3 measured such stalls), which is not a misfire. So: below the stale limit.
@@ -294,7 +310,7 @@ def test_r10_latency_reorder_duplicates_dropped_dt_positive_flight_stable(group_
 def test_r9_exception_hands_back_once_and_stops(group_b) -> None:  # type: ignore[no-untyped-def]
     r, p = group_b["exc"]
     assert r.exit_code == EXIT_ERROR and r.runner.supervisor.handbacks == 1
-    assert p.sends_after(p.t_fault + 0.01) == 0
+    assert p.sends_after(p.t_fault) == 0  # none after the fault's instant (wall clock: + 10 ms)
     assert r.runner.finished_s - p.t_fault < 1.0
     assert r.mock.snapshot().mode == "AUTO.LOITER"
 
@@ -307,11 +323,11 @@ def test_r9_sigint_hands_back_once_and_exits_within_1s() -> None:
         probe.attach(runner)
         await tracking(runner)
         await asyncio.sleep(1.0)
-        probe.t_fault = time.monotonic()
+        probe.t_fault = now_s()
         os.kill(os.getpid(), signal.SIGINT)
 
     (r,) = run_all(fly_mock(cfg(), during=interrupt, runner_kw={"install_signals": True}))
     assert r.exit_code == EXIT_OK and r.runner.supervisor.handbacks == 1
     assert r.runner.finished_s - probe.t_fault < 1.0
-    assert probe.sends_after(probe.t_fault + 0.01) == 0
+    assert probe.sends_after(probe.t_fault) == 0  # none after the kill's instant (wall clock: + 10 ms)
     assert r.mock.snapshot().mode == "AUTO.LOITER"

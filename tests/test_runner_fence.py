@@ -1,11 +1,13 @@
 """The fence in flight (docs/quality.md R18): a reference that leaves it is clipped, and a vehicle
-pushed out of it is handed back; judged on the mock's true state."""
+pushed out of it is handed back; judged on the mock's true state. Both flights fly concurrently in
+simulated time (eso_offboard.clock)."""
 
 from __future__ import annotations
 
 import asyncio
 from typing import Any
 
+from eso_offboard.clock import run_simulated
 from eso_offboard.config import load_config
 from eso_offboard.runner.mockflight import fly_mock
 from eso_offboard.runner.runner import EXIT_DISENGAGED, EXIT_OK, Runner
@@ -39,7 +41,7 @@ def test_a_climbing_reference_is_clipped_and_a_vehicle_blown_out_is_handed_back(
             ),
         )
 
-    clipped, out = asyncio.run(go())
+    clipped, out = run_simulated(go())
     assert clipped.exit_code == EXIT_OK, clipped.messages
     assert clipped.runner.loop.clipped > 100  # the helix would climb to 12 m
     assert max(heights) < 4.3, max(heights)

@@ -1,5 +1,9 @@
 """Recording never ends a flight, records survive a kill -9 up to about the last second, and the
-exit status says what happened (docs/quality.md R19; exit statuses of ``eso-offboard run``)."""
+exit status says what happened (docs/quality.md R19; exit statuses of ``eso-offboard run``).
+
+The flights of the runner against the in-process mock fly in simulated time (eso_offboard.clock);
+the kill -9 of ``eso-offboard run`` (a subprocess, on the wall clock as in the field) is
+``wallclock``."""
 
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ from typing import Any
 
 import pytest
 
+from eso_offboard.clock import now_s, run_simulated
 from eso_offboard.config import load_config
 from eso_offboard.runner.assemble import build_guard
 from eso_offboard.runner.mockflight import fly_mock
@@ -28,9 +33,9 @@ def cfg(**over: Any):
 
 
 async def tracking(runner: Runner, timeout_s: float = 30.0) -> None:
-    t0 = time.monotonic()
+    t0 = now_s()
     while runner.supervisor is None or runner.supervisor.track_start_s is None:
-        assert time.monotonic() - t0 < timeout_s, runner.supervisor and runner.supervisor.messages
+        assert now_s() - t0 < timeout_s, runner.supervisor and runner.supervisor.messages
         await asyncio.sleep(0.02)
 
 
@@ -59,7 +64,7 @@ def test_a_full_disk_never_ends_the_flight_and_a_lost_handback_is_exit_1(tmp_pat
     async def go():
         return await asyncio.gather(fly_mock(cfg(), record_dir=full), fly_mock(cfg(), during=deaf_at_the_end))
 
-    disk, deaf = asyncio.run(go())
+    disk, deaf = run_simulated(go())
     assert disk.exit_code == EXIT_OK, disk.messages
     assert "No space left" in disk.runner.record.file.error
     assert "No space left" in disk.runner.link._tlog.error
@@ -71,20 +76,21 @@ def test_ctrl_c_while_disengaged_after_a_fault_is_exit_4() -> None:
     async def fault_then_interrupt(runner: Runner, mock: Any) -> None:
         await tracking(runner)
         mock.inject("mode_switch:mode=POSCTL")
-        t0 = time.monotonic()
+        t0 = now_s()
         while runner.state is not State.IDLE:
-            assert time.monotonic() - t0 < 5.0
+            assert now_s() - t0 < 5.0
             await asyncio.sleep(0.02)
         os.kill(os.getpid(), signal.SIGINT)
 
     kw = {"install_signals": True, "exit_on_disengage": False}
-    r = asyncio.run(
+    r = run_simulated(
         fly_mock(cfg(**{"supervisor.duration_s": 20.0}), during=fault_then_interrupt, runner_kw=kw)
     )
     assert r.exit_code == EXIT_DISENGAGED and "POSCTL" in r.messages[0]
     assert r.runner.supervisor.handbacks == 0  # the pilot has it: nothing to hand back
 
 
+@pytest.mark.wallclock  # a kill -9 of the real command, whose clock is the system's
 @pytest.mark.timeout(120)
 def test_records_are_readable_up_to_about_a_second_before_a_kill_9(tmp_path: Path) -> None:
     mock = subprocess.Popen(

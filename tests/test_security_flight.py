@@ -6,7 +6,9 @@ setpoint rate of an unattacked flight in the same run held, and nothing of ours 
 attacker. The signed flight also shows that an unsigned spoofer changes nothing, on either side
 of the link.
 
-The three flights (baseline, attacked, signed and attacked) run concurrently (~20 s)."""
+The four flights (baseline, attacked, signed and attacked, a second runner) run concurrently in
+simulated time (eso_offboard.clock): the mocks, the runners and the attackers step together on one
+event loop, so the attack's rate and the setpoint times are on the loop's clock."""
 
 from __future__ import annotations
 
@@ -15,7 +17,6 @@ import math
 import os
 import random
 import socket
-import time
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,7 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
+from eso_offboard.clock import now_s, run_simulated  # noqa: E402
 from eso_offboard.config import load_config  # noqa: E402
 from eso_offboard.link.signing import passphrase_to_key, signing_timestamp  # noqa: E402
 from eso_offboard.runner.assemble import build_link  # noqa: E402
@@ -63,7 +65,7 @@ class Watch:
         def probe_send(q, thrust):  # type: ignore[no-untyped-def]
             ok = send(q, thrust)
             if ok and runner.supervisor is not None and runner.supervisor.tracking:
-                self.setpoint_s.append(time.monotonic())
+                self.setpoint_s.append(now_s())
             return ok
 
         async def probe_handback(adapter, kind):  # type: ignore[no-untyped-def]
@@ -106,7 +108,7 @@ async def attack(runner: Runner, watch: Watch, mock_addr: tuple[str, int] | None
     mav = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
     gcs = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
     rng = random.Random(14)
-    t0 = time.monotonic()
+    t0 = now_s()
     i = 0
     half30 = math.radians(15.0)
 
@@ -119,7 +121,7 @@ async def attack(runner: Runner, watch: Watch, mock_addr: tuple[str, int] | None
         while True:
             await asyncio.sleep(0.005)
             i += 1
-            t = time.monotonic() - t0
+            t = now_s() - t0
             sample = runner.loop.sample
             t_ms = runner.link.last_time_boot_ms + 300
             x, y, z = sample.pos_ned_m if sample is not None else (0.0, 0.0, -2.5)
@@ -220,7 +222,7 @@ def flights() -> dict[str, tuple[FlightResult, Watch]]:
             flight(watches["second_runner"], attacked=False, signed=False, who=SECOND_RUNNER),
         )
 
-    results = asyncio.run(go())
+    results = run_simulated(go())
     return {name: (res, watches[name]) for name, res in zip(watches, results, strict=True)}
 
 
@@ -238,14 +240,19 @@ def as_if_alone(res: FlightResult, watch: Watch, alone: Watch) -> None:
     assert res.max_pos_err_m < 0.3
     assert watch.rate_hz() >= 0.9 * alone.rate_hz()
     gaps = [b - a for a, b in zip(watch.setpoint_s, watch.setpoint_s[1:], strict=False)]
-    assert max(gaps) < 0.1
+    # never a tick without a setpoint: in simulated time nothing but the attack could delay one
+    # (the wall clock allowed 0.1 s for the machine's scheduling)
+    assert max(gaps) <= 1.0 / runner.rcfg.rate_hz + 1e-6, max(gaps)
     assert watch.attacker_rx == 0  # nothing of ours went to the attacker
 
 
 def test_r14_r15_attacked_flight_completes_as_if_alone(flights) -> None:  # type: ignore[no-untyped-def]
     res, watch = flights["attacked"]
-    alone = flights["alone"][1]
+    alone_res, alone = flights["alone"]
     as_if_alone(res, watch, alone)
+    # In simulated time the same seed flies the same flight: nothing the attacker sent reached the
+    # controller, so the true error is the unattacked flight's, sample for sample.
+    assert res.errors == alone_res.errors
     link = res.runner.link
     assert watch.attacker_tx > 2000 and link.stats.foreign_msgs > 1000
     assert link.stats.bad_frames > 100

@@ -1,6 +1,9 @@
 """docs/quality.md R14-R17 at the link: a real VehicleLink on 127.0.0.1, a fake vehicle socket and an
 attacker socket (another UDP source address), crafted datagrams; what reaches the callbacks and
-where our frames go. The attacks are the link-level rows of issue 10's table."""
+where our frames go. The attacks are the link-level rows of issue 10's table.
+
+Each test runs in simulated time (:func:`eso_offboard.clock.run_simulated`): the sockets are real,
+the waits (identification windows, timeouts, heartbeats) are the loop's clock."""
 
 from __future__ import annotations
 
@@ -18,6 +21,7 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
+from eso_offboard.clock import run_simulated  # noqa: E402
 from eso_offboard.link.guard import SetpointGuard  # noqa: E402
 from eso_offboard.link.mavlink import MAX_SOURCES, VehicleLink  # noqa: E402
 from eso_offboard.link.signing import (  # noqa: E402
@@ -158,7 +162,7 @@ def test_r14_spoofed_ids_from_another_source_reach_nothing() -> None:
         assert r.link.stats.foreign_by_source[f"udp 127.0.0.1:{a.port}"] == 60
         close(r)
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r14_spoofed_ack_and_param_do_not_answer_for_the_vehicle() -> None:
@@ -185,7 +189,7 @@ def test_r14_spoofed_ack_and_param_do_not_answer_for_the_vehicle() -> None:
         await task
         close(r)
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r15_a_flood_from_another_port_gets_none_of_our_frames() -> None:
@@ -209,7 +213,7 @@ def test_r15_a_flood_from_another_port_gets_none_of_our_frames() -> None:
         assert a.drain() == [] and a.datagrams == 0
         close(r)
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r15_partial_frames_and_garbage_from_elsewhere_do_not_eat_the_vehicles_frames() -> None:
@@ -235,7 +239,7 @@ def test_r15_partial_frames_and_garbage_from_elsewhere_do_not_eat_the_vehicles_f
         assert len(r.heartbeats) == n // 10
         close(r)
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r16_two_autopilots_at_start_are_refused_naming_both_unless_sysid_picks_one() -> None:
@@ -280,7 +284,7 @@ def test_r16_two_autopilots_at_start_are_refused_naming_both_unless_sysid_picks_
         one.close()
         link.close()
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r16_spoofed_vehicle_ids_from_two_sources_are_refused_even_with_sysid() -> None:
@@ -299,7 +303,7 @@ def test_r16_spoofed_vehicle_ids_from_two_sources_are_refused_even_with_sysid() 
         spoof.close()
         real.close()
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r16_another_sender_of_offboard_setpoints_is_reported_with_who_it_is() -> None:
@@ -340,7 +344,7 @@ def test_r16_another_sender_of_offboard_setpoints_is_reported_with_who_it_is() -
         gcs.close()
         close(r)
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r15_a_second_tcp_client_does_not_replace_the_vehicle() -> None:
@@ -377,7 +381,7 @@ def test_r15_a_second_tcp_client_does_not_replace_the_vehicle() -> None:
         vw.close()
         link.close()
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r15_tcp_pins_the_connection_the_vehicle_speaks_on_even_if_it_came_second() -> None:
@@ -412,7 +416,7 @@ def test_r15_tcp_pins_the_connection_the_vehicle_speaks_on_even_if_it_came_secon
         vw.close()
         link.close()
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_endpoints_know_loopback_and_udpout_to_loopback_binds_loopback() -> None:
@@ -437,7 +441,7 @@ def test_endpoints_know_loopback_and_udpout_to_loopback_binds_loopback() -> None
         assert link.transport.local_address[0] == "127.0.0.1"
         link.close()
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r1_r15_no_source_can_corrupt_anothers_frames() -> None:
@@ -471,7 +475,7 @@ def test_r1_r15_no_source_can_corrupt_anothers_frames() -> None:
         assert len(link._parsers) <= MAX_SOURCES
         close(r)
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_parser_table_is_bounded_and_keeps_the_vehicle() -> None:
@@ -487,7 +491,7 @@ def test_parser_table_is_bounded_and_keeps_the_vehicle() -> None:
         assert link.vehicle_source in link._parsers
         close(r)
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r4_liveness_is_any_message_from_the_pinned_vehicle() -> None:
@@ -509,7 +513,7 @@ def test_r4_liveness_is_any_message_from_the_pinned_vehicle() -> None:
         assert r.link.last_heartbeat_s == t_pin  # the mode still comes from heartbeats only
         close(r)
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 # -- signing (R17) -------------------------------------------------------------------------
@@ -564,7 +568,7 @@ def test_r17_signed_link_rejects_unsigned_and_badly_signed_frames_and_signs_its_
         wrong.close()
         close(r)
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 @pytest.mark.parametrize("key", [None, KEY])
@@ -594,7 +598,7 @@ def test_r17_before_identification_only_an_unsigned_link_answers_the_latest_send
         stranger.close()
         vehicle.close()
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r17_a_companion_computer_with_its_clock_unset_signs_on_from_the_vehicles_timestamp() -> None:
@@ -610,7 +614,7 @@ def test_r17_a_companion_computer_with_its_clock_unset_signs_on_from_the_vehicle
         assert len(v.types("SET_ATTITUDE_TARGET")) == 1  # the vehicle accepts our stream
         close(r)
 
-    asyncio.run(go())
+    run_simulated(go())
 
 
 def test_r17_one_forged_frame_with_a_future_timestamp_does_not_lock_out_the_vehicle() -> None:
@@ -635,4 +639,4 @@ def test_r17_one_forged_frame_with_a_future_timestamp_does_not_lock_out_the_vehi
         assert [p.time_boot_ms for p in r.positions][-2:] == [204, 300]
         close(r)
 
-    asyncio.run(go())
+    run_simulated(go())

@@ -1,6 +1,10 @@
 """The mock's MAVLink 2 signing (docs/quality.md R17): SETUP_SIGNING provisions the key as MAVProxy's
 ``signing setup`` does; then the mock signs everything and drops what its personality would drop
-(PX4: MAV_SIGN_CFG, RADIO_STATUS always let through; ArduPilot: only RADIO_STATUS / RADIO)."""
+(PX4: MAV_SIGN_CFG, RADIO_STATUS always let through; ArduPilot: only RADIO_STATUS / RADIO).
+
+In simulated time: the mock and the clients step together on one event loop. The signing
+timestamps are the protocol's calendar stamps (10 us since 2015, from the wall clock as MAVProxy
+takes them); nothing waits on them, and the mock only compares them with each other."""
 
 from __future__ import annotations
 
@@ -53,10 +57,11 @@ def provision(cli: MiniClient, key: bytes) -> None:
     ("autopilot", "params", "unsigned_obeyed"),
     [("px4", {"MAV_SIGN_CFG": 2.0}, False), ("px4", {"MAV_SIGN_CFG": 0.0}, True), ("ardupilot", {}, False)],
 )
-def test_mock_signing_per_personality(autopilot, params, unsigned_obeyed) -> None:  # type: ignore[no-untyped-def]
-    cli, other = MiniClient(), MiniClient(sysid=254)
+def test_mock_signing_per_personality(autopilot, params, unsigned_obeyed, sim_loop) -> None:  # type: ignore[no-untyped-def]
+    cli, other = MiniClient(loop=sim_loop), MiniClient(sysid=254, loop=sim_loop)
     targets = [cli.address, other.address]
-    with MockVehicle(autopilot, targets=targets, disturbance="none", params=params) as mv:
+    mv = MockVehicle(autopilot, targets=targets, disturbance="none", params=params).start(sim_loop)
+    try:
         cli.wait_for("HEARTBEAT")
         other.wait_for("HEARTBEAT")
         assert cli.command(400, 1.0).result is not None  # plain, before any key
@@ -86,22 +91,27 @@ def test_mock_signing_per_personality(autopilot, params, unsigned_obeyed) -> Non
         assert mv.server.signing_key is None
         signed(cli, None)
         assert obeyed(other, cli)
+    finally:
+        mv.stop()
     cli.close()
     other.close()
     assert mv.error is None
 
 
-def test_mock_parses_signed_frames_of_the_mavlink_reference() -> None:
+def test_mock_parses_signed_frames_of_the_mavlink_reference(sim_loop) -> None:
     """A frame signed by pymavlink's reference implementation with MAVProxy's passphrase key is
     accepted by the mock (the key convention is MAVProxy's: sha256 of the passphrase)."""
     key = hashlib.sha256(b"passphrase").digest()
-    cli = MiniClient()
-    with MockVehicle("ardupilot", targets=[cli.address], disturbance="none") as mv:
+    cli = MiniClient(loop=sim_loop)
+    mv = MockVehicle("ardupilot", targets=[cli.address], disturbance="none").start(sim_loop)
+    try:
         cli.wait_for("HEARTBEAT")
         provision(cli, key)
         signed(cli, key)
         hb = cli.wait_for("HEARTBEAT", 2.0)
         assert hb._signed
         assert cli.command(mav2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1.0).result == 0
+    finally:
+        mv.stop()
     cli.close()
     assert mv.error is None

@@ -1,9 +1,9 @@
-"""ArduPilot Copter personality flown by a pymavlink client in GUIDED (real time, 127.0.0.1)."""
+"""ArduPilot Copter personality flown by a pymavlink client in GUIDED (127.0.0.1, in simulated
+time: the mock and the client step together on one event loop)."""
 
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 
@@ -15,9 +15,9 @@ GUIDED = 4
 
 
 @pytest.fixture
-def ardu():
-    cli = MiniClient()
-    mv = MockVehicle("ardupilot", targets=[cli.address], disturbance="none", seed=4).start()
+def ardu(sim_loop):
+    cli = MiniClient(loop=sim_loop)
+    mv = MockVehicle("ardupilot", targets=[cli.address], disturbance="none", seed=4).start(sim_loop)
     cli.wait_for("HEARTBEAT")
     yield mv, cli
     mv.stop()
@@ -28,7 +28,6 @@ def ardu():
 def _guided_armed(cli: MiniClient) -> None:
     assert cli.command(176, 1.0, GUIDED).result == 0  # DO_SET_MODE: custom mode in param2
     assert cli.command(400, 1.0).result == 0
-
 
 
 def test_heartbeat_and_param_encoding(ardu) -> None:
@@ -90,13 +89,15 @@ def test_guid_timeout_levels_and_holds_altitude(ardu) -> None:
     cli.stream_attitude(0.5, 0.5, tilted)
     assert math.degrees(rot.tilt_of(mv.snapshot().q_wxyz)) > 10.0
     # no more targets: levelling starts once GUID_TIMEOUT has passed (mock clock), not before
-    end = time.monotonic() + 3.0
-    while mv.ap.guided_att_active and time.monotonic() < end:
+    end = cli.now() + 3.0
+    while mv.ap.guided_att_active and cli.now() < end:
         assert math.degrees(rot.tilt_of(mv.snapshot().q_wxyz)) > 10.0, "levelled before GUID_TIMEOUT"
-        time.sleep(0.01)
+        cli.pump(0.01)
     waited = mv.snapshot().t_s - mv.ap.last_target_s
-    assert 0.5 <= waited < 0.5 + 0.25, waited
-    time.sleep(0.6)  # ~5 attitude time constants
+    # late by at most the mock's longest sleep (20 ms) and this poll (10 ms): in simulated time no
+    # thread scheduling comes on top (the wall clock needed 0.25 s of slack)
+    assert 0.5 <= waited < 0.5 + 0.03, waited
+    cli.pump(0.6)  # ~5 attitude time constants
     s = mv.snapshot()
     assert math.degrees(rot.tilt_of(s.q_wxyz)) < 2.0
     assert math.degrees(rot.yaw_of(s.q_wxyz)) == pytest.approx(30.0, abs=3.0)  # yaw held
@@ -125,8 +126,8 @@ def test_nav_takeoff_in_guided_then_land(ardu) -> None:
     mv, cli = ardu
     _guided_armed(cli)
     assert cli.command(22, 0, 0, 0, 0, 0, 0, 1.0).result == 0
-    end = time.monotonic() + 6.0
-    while time.monotonic() < end and mv.snapshot().pos_ned_m[2] > -0.95:
+    end = cli.now() + 6.0
+    while cli.now() < end and mv.snapshot().pos_ned_m[2] > -0.95:
         cli.pump(0.05)
     assert mv.snapshot().pos_ned_m[2] == pytest.approx(-1.0, abs=0.1)
     assert cli.command(21).result == 0

@@ -1,4 +1,7 @@
-"""``eso-offboard mock`` / ``python -m eso_offboard_sitl`` as a subprocess: listens, answers, stops."""
+"""``eso-offboard mock`` / ``python -m eso_offboard_sitl`` as a subprocess: listens, answers, stops.
+
+The mock in another process runs its own thread on the monotonic clock, which no event loop here
+can step: the tests that talk to it (and time how soon it stops) run on the wall clock."""
 
 from __future__ import annotations
 
@@ -7,6 +10,8 @@ import signal
 import subprocess
 import sys
 import time
+
+import pytest
 
 from eso_offboard_sitl.client import MiniClient
 
@@ -22,6 +27,7 @@ def _spawn(args: list[str]) -> tuple[subprocess.Popen, tuple[str, int]]:
     return proc, (m.group(1), int(m.group(2)))
 
 
+@pytest.mark.wallclock
 def test_eso_offboard_mock_subprocess_talks_records_and_stops_on_sigterm(tmp_path) -> None:
     with MiniClient() as cli:
         proc, addr = _spawn(
@@ -58,6 +64,7 @@ def test_eso_offboard_mock_subprocess_talks_records_and_stops_on_sigterm(tmp_pat
     assert (tmp_path / "truth.csv").read_text().count("\n") > 25  # 100 Hz rows for >= 0.3 s
 
 
+@pytest.mark.wallclock
 def test_python_m_sitl_listens_where_asked_and_stops_on_sigint() -> None:
     with MiniClient() as cli:
         proc, addr = _spawn(

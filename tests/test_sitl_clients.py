@@ -1,7 +1,11 @@
 """Third-party clients fly the mock: MAVSDK-Python (gRPC, its bundled mavsdk_server) and
 DroneKit-Python 2.9.2, through our own scripts in ``tests/clients/`` (each in its own venv, made by
 ``scripts/setup``). All scripts run at once, one mock each on its own ports; each is judged on the
-mock's true state (snapshots every 50 ms), not on what the client says."""
+mock's true state (snapshots every 50 ms), not on what the client says.
+
+On the wall clock: the clients are other processes (mavsdk_server's C++ core, DroneKit's threads)
+that no event loop can step, so each mock runs in its own thread on the monotonic clock, the
+clock the scripts' phase marks carry (``tests/clients/_common.py``)."""
 
 from __future__ import annotations
 
@@ -31,6 +35,7 @@ SCRIPTS = {  # script -> (client, autopilot)
     "dronekit_nogps": ("dronekit", "ardupilot"),
 }
 TIMEOUT_S = 100.0
+pytestmark = pytest.mark.wallclock
 
 
 def _free_port(kind: int) -> int:

@@ -1,10 +1,13 @@
-"""Fault injection: specs, position-stream faults, packet faults, reboot, pilot switch, failsafe."""
+"""Fault injection: specs, position-stream faults, packet faults, reboot, pilot switch, failsafe
+(flown in simulated time: the mock and the client step together on one event loop)."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from collections import Counter
+from collections.abc import Iterator
 
 import pytest
 
@@ -44,6 +47,17 @@ PROMPT = dataclasses.replace(
 )
 
 
+@contextlib.contextmanager
+def _flying(loop, autopilot: str, profile="realistic", **kw) -> Iterator[tuple[MiniClient, MockVehicle]]:
+    """A client and a mock on ``loop`` (the mock sends to the client)."""
+    with MiniClient(loop=loop) as cli:
+        mv = MockVehicle(autopilot, profile, targets=[cli.address], **kw).start(loop)
+        try:
+            yield cli, mv
+        finally:
+            mv.stop()
+
+
 def _stamps(cli: MiniClient, lo_ms: int, hi_ms: int, cond=None) -> list:
     """LOCAL_POSITION_NED received with time_boot_ms in [lo, hi) (the mock's clock, not ours)."""
     return [
@@ -53,8 +67,8 @@ def _stamps(cli: MiniClient, lo_ms: int, hi_ms: int, cond=None) -> list:
     ]
 
 
-def test_position_stream_faults_and_heartbeat_stop() -> None:
-    with MiniClient() as cli, MockVehicle("px4", PROMPT, targets=[cli.address], disturbance="none") as mv:
+def test_position_stream_faults_and_heartbeat_stop(sim_loop) -> None:
+    with _flying(sim_loop, "px4", PROMPT, disturbance="none") as (cli, mv):
         cli.wait_for("HEARTBEAT")
         cli.pump(0.2)
         mv.inject(Fault("position_off", duration_s=0.4))
@@ -91,8 +105,8 @@ def test_position_stream_faults_and_heartbeat_stop() -> None:
         assert len(cli.received["LOCAL_POSITION_NED"]) > 0
 
 
-def test_packet_faults_per_direction_and_duplicates() -> None:
-    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], disturbance="none") as mv:
+def test_packet_faults_per_direction_and_duplicates(sim_loop) -> None:
+    with _flying(sim_loop, "px4", disturbance="none") as (cli, mv):
         cli.wait_for("HEARTBEAT")
         mv.inject(Fault("packet_loss", direction="in", duration_s=0.5))
         with pytest.raises(TimeoutError):
@@ -111,13 +125,13 @@ def test_packet_faults_per_direction_and_duplicates() -> None:
         msgs = cli.pump(0.2)
         counts = Counter(m.get_seq() for m in msgs)
         assert len(counts) > 10
-        # all twice but the window's edges (frames in flight when the fault began: a few, however
-        # the threads were scheduled)
-        assert sum(c == 2 for c in counts.values()) >= 0.85 * len(counts), counts
+        # all twice: in lockstep no frame is in flight when the fault begins (on the wall clock a
+        # few at the window's edge were not, however the threads were scheduled: 85 % was asked)
+        assert all(c == 2 for c in counts.values()), counts
 
 
-def test_reboot_restarts_time_boot_ms_and_disarms() -> None:
-    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], disturbance="none") as mv:
+def test_reboot_restarts_time_boot_ms_and_disarms(sim_loop) -> None:
+    with _flying(sim_loop, "px4", disturbance="none") as (cli, mv):
         cli.wait_for("HEARTBEAT")
         cli.pump(0.5)
         assert cli.command(400, 1.0).result == 0
@@ -131,10 +145,11 @@ def test_reboot_restarts_time_boot_ms_and_disarms() -> None:
         assert not mv.snapshot().armed and mv.snapshot().mode == "POSCTL"
 
 
-def test_pilot_mode_switch_and_failsafe_at_given_times() -> None:
+def test_pilot_mode_switch_and_failsafe_at_given_times(sim_loop) -> None:
     faults = ["mode_switch:mode=ALTCTL@0.3", "failsafe:action=land,text=Low battery@0.8"]
-    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], faults=faults) as mv:
+    with _flying(sim_loop, "px4", faults=faults) as (cli, mv):
         cli.wait_for("HEARTBEAT")
+        cli.wait_for("LOCAL_POSITION_NED")  # PX4 arms once it has a position estimate
         assert cli.command(400, 1.0).result == 0
         cli.pump(0.5 - mv.snapshot().t_s)
         assert mv.snapshot().mode == "ALTCTL"
@@ -143,13 +158,13 @@ def test_pilot_mode_switch_and_failsafe_at_given_times() -> None:
         assert any("Low battery" in m.text for _, m in cli.received["STATUSTEXT"])
 
 
-def test_position_faults_also_apply_to_an_explicit_rate_stream() -> None:
-    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], disturbance="none") as mv:
+def test_position_faults_also_apply_to_an_explicit_rate_stream(sim_loop) -> None:
+    with _flying(sim_loop, "px4", disturbance="none") as (cli, mv):
         cli.wait_for("HEARTBEAT")
         assert cli.command(511, 32.0, 100_000.0).result == 0  # LOCAL_POSITION_NED at 10 Hz
         mv.inject(Fault("position_off", duration_s=0.4))
         msgs = [m for m in cli.pump(0.3) if m.get_type() == "LOCAL_POSITION_NED"]
-        assert len(msgs) <= 1  # at most one already in flight
+        assert not msgs  # in lockstep none is in flight (on the wall clock at most one was)
         cli.pump(0.2)
         msgs = [m for m in cli.pump(0.5) if m.get_type() == "LOCAL_POSITION_NED"]
         assert 4 <= len(msgs) <= 6
@@ -158,12 +173,12 @@ def test_position_faults_also_apply_to_an_explicit_rate_stream() -> None:
         assert not [m for m in cli.pump(0.3) if m.get_type() == "LOCAL_POSITION_NED"]
 
 
-def test_garbage_and_hostile_values_do_not_stop_the_mock() -> None:
+def test_garbage_and_hostile_values_do_not_stop_the_mock(sim_loop) -> None:
     """Random datagrams, mutated frames and non-finite setpoints: the mock keeps answering."""
     import random
 
     rng = random.Random(7)
-    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], disturbance="none") as mv:
+    with _flying(sim_loop, "px4", disturbance="none") as (cli, mv):
         cli.wait_for("HEARTBEAT")
         good = cli.mav.set_attitude_target_encode(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.6).pack(cli.mav)
         for _ in range(300):
@@ -180,6 +195,7 @@ def test_garbage_and_hostile_values_do_not_stop_the_mock() -> None:
         cli.attitude_target((1.0, 0.0, 0.0, 0.0), math.inf)
         cli.position_target((math.inf, 0.0, -1.0))
         cli.send(cli.mav.command_long_encode(1, 1, 176, 0, math.nan, math.inf, -1e30, 0, 0, 0, 0))
+        cli.wait_for("LOCAL_POSITION_NED")  # PX4 arms once it has a position estimate
         assert cli.command(400, 1.0).result == 0
         s = mv.snapshot()
         assert s.armed and all(math.isfinite(v) for v in s.pos_ned_m + s.q_wxyz)
@@ -187,8 +203,8 @@ def test_garbage_and_hostile_values_do_not_stop_the_mock() -> None:
     assert mv.error is None
 
 
-def test_stuck_intermittent_and_reordered_streams() -> None:
-    with MiniClient() as cli, MockVehicle("px4", PROMPT, targets=[cli.address]) as mv:  # noisy sensor
+def test_stuck_intermittent_and_reordered_streams(sim_loop) -> None:
+    with _flying(sim_loop, "px4", PROMPT) as (cli, mv):  # noisy sensor
         cli.wait_for("HEARTBEAT")
         cli.pump(0.1)
         mv.inject(Fault("position_stuck", duration_s=0.3))

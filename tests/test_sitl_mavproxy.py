@@ -9,6 +9,10 @@ Known MAVProxy limitation (not the mock's): ``mode NAME`` on a PX4 vehicle raise
 ``struct.error: required argument is not a float`` inside MAVProxy before anything is sent
 (MAVProxy 1.8.75 passes pymavlink's ``px4_map`` tuple to ``set_mode``, which only unpacks mode
 names). The PX4 test therefore changes mode with MAVProxy's generic ``long DO_SET_MODE``.
+
+MAVProxy is another process that no event loop can step: its flights run on the wall clock (the
+mock in its own thread on the monotonic clock). What MAVProxy needed from the mock is checked
+without it, in simulated time (the mock and a MiniClient step together on one event loop).
 """
 
 from __future__ import annotations
@@ -139,6 +143,7 @@ def fly(tmp_path: Path):
             assert "fence breach" not in out, mp.transcript()
 
 
+@pytest.mark.wallclock
 def test_ardupilot_guided_takeoff_and_land(fly) -> None:
     mv, mp = fly("ardupilot")
     # parameters both ways: MAVProxy's set reaches the vehicle, its fetch reads the vehicle's value
@@ -167,6 +172,7 @@ def test_ardupilot_guided_takeoff_and_land(fly) -> None:
     mp.wait_output(r"DISARMED", 5.0, mark)
 
 
+@pytest.mark.wallclock
 def test_px4_arm_disarm_takeoff_and_land(fly) -> None:
     mv, mp = fly("px4")
     mp.wait_output(r"Mode POSCTL", 1.0)  # MAVProxy decodes PX4's main/sub custom mode
@@ -228,9 +234,9 @@ def test_ftp_server_has_no_files(opcode: int, code: int, error: int | None) -> N
 
 
 @pytest.mark.parametrize(("autopilot", "fence_healthy"), [("ardupilot", True), ("px4", False)])
-def test_ftp_over_mavlink_and_fence_health(autopilot: str, fence_healthy: bool) -> None:
-    cli = MiniClient()
-    mv = MockVehicle(autopilot, targets=[cli.address], disturbance="none").start()
+def test_ftp_over_mavlink_and_fence_health(autopilot: str, fence_healthy: bool, sim_loop) -> None:
+    cli = MiniClient(loop=sim_loop)
+    mv = MockVehicle(autopilot, targets=[cli.address], disturbance="none").start(sim_loop)
     try:
         st = cli.wait_for("SYS_STATUS", 3.0)
         assert bool(st.onboard_control_sensors_health & (1 << 20)) == fence_healthy

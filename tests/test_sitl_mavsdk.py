@@ -1,4 +1,7 @@
-"""An unmodified MAVSDK (native binding, mavsdk >= 4) flies the mock's PX4 personality."""
+"""An unmodified MAVSDK (native binding, mavsdk >= 4) flies the mock's PX4 personality.
+
+On the wall clock: MAVSDK's C++ core runs threads of its own that no event loop can step, so the
+mock runs in its own thread on the monotonic clock and the flight under ``asyncio.run``."""
 
 from __future__ import annotations
 
@@ -14,6 +17,8 @@ from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync  # noqa: E40
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync  # noqa: E402
 
 from eso_offboard_sitl import MockVehicle  # noqa: E402
+
+pytestmark = pytest.mark.wallclock
 
 
 def _free_udp_port() -> int:

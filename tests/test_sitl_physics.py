@@ -1,11 +1,11 @@
-"""Physics sanity of the mock's plant (offline, simulated time) and its truth record (real time)."""
+"""Physics sanity of the mock's plant (offline, stepped by hand) and its truth record (a flight in
+simulated time: the mock and the client step together on one event loop)."""
 
 from __future__ import annotations
 
 import csv
 import dataclasses
 import math
-import time
 
 import pytest
 
@@ -128,14 +128,20 @@ def test_profile_validation_names_the_key(tmp_path) -> None:
     assert load_profile("ideal").attitude_time_constant_s == 0.0
 
 
-def test_truth_csv_disturbance_matches_profile(tmp_path) -> None:
-    """Real time: arm on the ground (no take-off) and check tau_d and sigma rows against (6)-(7)."""
+def test_truth_csv_disturbance_matches_profile(tmp_path, sim_loop) -> None:
+    """Arm on the ground (no take-off) and check tau_d and sigma rows against (6)-(7)."""
     from eso_offboard_sitl.client import MiniClient
 
-    with MiniClient() as cli, MockVehicle("px4", targets=[cli.address], record_dir=tmp_path, seed=3) as mv:
-        cli.wait_for("HEARTBEAT")
-        assert cli.command(400, 1.0).result == 0
-        time.sleep(1.5)
+    with MiniClient(loop=sim_loop) as cli:
+        mv = MockVehicle("px4", targets=[cli.address], record_dir=tmp_path, seed=3).start(sim_loop)
+        try:
+            cli.wait_for("HEARTBEAT")
+            cli.wait_for("LOCAL_POSITION_NED")  # PX4 arms once it has a position estimate
+            assert cli.command(400, 1.0).result == 0
+            cli.pump(1.5)
+        finally:
+            mv.stop()
+    assert mv.error is None
     rows = list(csv.DictReader(open(tmp_path / "truth.csv", encoding="utf-8")))
     armed = [r for r in rows if r["armed"] == "1"]
     assert len(armed) > 50
@@ -151,7 +157,9 @@ def test_truth_csv_disturbance_matches_profile(tmp_path) -> None:
             assert sig[i] == pytest.approx(
                 (got[i] - prof.drag_linear_n_s_m[i] * vel[i]) / prof.mass_kg, abs=1e-4
             )
-    assert float(armed[-1]["dist_t_s"]) == pytest.approx(1.5, abs=0.3)
+    # armed for the 1.5 s pumped, less the last 100 Hz row's period (in simulated time no thread
+    # scheduling comes on top: the wall clock needed 0.3 s of slack)
+    assert float(armed[-1]["dist_t_s"]) == pytest.approx(1.5, abs=0.03)
     # the tlog holds both directions and pymavlink's reader takes it
     from pymavlink import mavutil
 

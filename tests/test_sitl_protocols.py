@@ -1,10 +1,10 @@
-"""Streams, set-point frames, commands and the mission protocol of both personalities (MiniClient,
-real time on 127.0.0.1). Judged on the mock's true state."""
+"""Streams, set-point frames, commands and the mission protocol of both personalities (MiniClient
+on 127.0.0.1, in simulated time: the mocks and the clients step together on one event loop).
+Judged on the mock's true state."""
 
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 
@@ -18,17 +18,20 @@ PX4_OFFBOARD_MODE = (1, 6)  # DO_SET_MODE params: custom flag, main mode
 HOME = (47.397742, 8.545594, 488.0)
 
 
-def _vehicle(autopilot: str, **kw):
-    cli = MiniClient()
+def _vehicle(loop, autopilot: str, **kw):
+    cli = MiniClient(loop=loop)
     cli.keep |= {"MISSION_ITEM_REACHED", "MISSION_CURRENT", "MISSION_ACK"}
-    mv = MockVehicle(autopilot, targets=[cli.address], disturbance="none", profile="ideal", **kw).start()
+    mv = MockVehicle(autopilot, targets=[cli.address], disturbance="none", profile="ideal", **kw).start(loop)
     cli.wait_for("HEARTBEAT")
+    # a position estimate before commanding, as a ground station waits for one: the first heartbeat
+    # goes out at start, before the first estimate, and PX4 refuses to arm or take off without one
+    cli.wait_for("LOCAL_POSITION_NED")
     return mv, cli
 
 
 @pytest.fixture
-def px4():
-    mv, cli = _vehicle("px4")
+def px4(sim_loop):
+    mv, cli = _vehicle(sim_loop, "px4")
     yield mv, cli
     mv.stop()
     cli.close()
@@ -36,23 +39,20 @@ def px4():
 
 
 @pytest.fixture
-def ardu():
-    mv, cli = _vehicle("ardupilot")
+def ardu(sim_loop):
+    mv, cli = _vehicle(sim_loop, "ardupilot")
     yield mv, cli
     mv.stop()
     cli.close()
     assert mv.error is None
 
 
-def _wait(mv: MockVehicle, cond, timeout_s: float, cli: MiniClient | None = None) -> bool:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
+def _wait(mv: MockVehicle, cond, timeout_s: float, cli: MiniClient) -> bool:
+    end = cli.now() + timeout_s
+    while cli.now() < end:
         if cond(mv.snapshot()):
             return True
-        if cli is not None:
-            cli.pump(0.05)
-        else:
-            time.sleep(0.05)
+        cli.pump(0.05)
     return False
 
 
@@ -99,8 +99,8 @@ def test_px4_body_ned_velocity_is_rotated_by_the_attitude(px4) -> None:
         cli.position_target(hold, yaw=yaw, type_mask=0b100111111000)
         cli.pump(0.05)
     assert abs(rot.yaw_of(mv.snapshot().q_wxyz) - yaw) < math.radians(5)
-    t_end = time.monotonic() + 3.0
-    while time.monotonic() < t_end:  # body forward 1.5 m/s, yaw held (MAVSDK set_velocity_body)
+    t_end = cli.now() + 3.0
+    while cli.now() < t_end:  # body forward 1.5 m/s, yaw held (MAVSDK set_velocity_body)
         cli.send(
             cli.mav.set_position_target_local_ned_encode(
                 0, 1, 1, 8, 0b010111000111, 0, 0, 0, 1.5, 0, 0, 0, 0, 0, 0, 0

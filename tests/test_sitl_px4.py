@@ -24,10 +24,33 @@ def px4(sim_loop):
     cli = MiniClient(loop=sim_loop)
     mv = MockVehicle("px4", targets=[cli.address], disturbance="none", seed=2).start(sim_loop)
     cli.wait_for("HEARTBEAT")
+    cli.wait_for("LOCAL_POSITION_NED")  # as a ground station does: a position estimate before arming
     yield mv, cli
     mv.stop()
     cli.close()
     assert mv.error is None
+
+
+def test_arming_and_take_off_wait_for_a_local_position_estimate(sim_loop) -> None:
+    """HealthAndArmingChecks/checks/modeCheck.cpp: POSCTL and AUTO.TAKEOFF need a local position;
+    without one the arm is TEMPORARILY_REJECTED (Commander.cpp) and so is the take-off."""
+    cli = MiniClient(loop=sim_loop)
+    mv = MockVehicle("px4", targets=[cli.address], disturbance="none").start(sim_loop)
+    try:
+        cli.wait_for("HEARTBEAT")  # sent at start, before the first estimate (20-30 ms later)
+        assert "LOCAL_POSITION_NED" not in cli.last
+        assert cli.command(400, 1.0).result == 1
+        assert cli.command(22, 0, 0, 0, 0, 0, 0, 0).result == 1
+        texts = [str(m.text) for _, m in cli.received["STATUSTEXT"]] + [
+            str(m.text) for m in cli.pump(0.05) if m.get_type() == "STATUSTEXT"
+        ]
+        assert any("No valid local position estimate" in t for t in texts), texts
+        assert not mv.snapshot().armed
+        cli.wait_for("LOCAL_POSITION_NED")
+        assert cli.command(400, 1.0).result == 0 and mv.snapshot().armed
+    finally:
+        mv.stop()
+        cli.close()
 
 
 def test_heartbeat_ack_addressing_and_offboard_needs_one_recent_setpoint(px4) -> None:
@@ -190,6 +213,7 @@ def test_tcp_client_commands_and_receives_telemetry(sim_loop) -> None:
 
     mv = MockVehicle("px4", targets=[], tcp_bind=("127.0.0.1", 0), disturbance="none").start(sim_loop)
     try:
+        sim_loop.run_until_complete(asyncio.sleep(0.1))  # a position estimate, which arming needs
         assert mv.tcp_address is not None
         with socket.create_connection(mv.tcp_address, timeout=1.0) as conn:
             conn.setblocking(False)

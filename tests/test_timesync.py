@@ -1,10 +1,10 @@
 """TIMESYNC: the vehicle's clock from round trips (pure), the loop dating samples by the measured
-age, and the link measuring the mock's clock over real UDP."""
-
-import asyncio
+age, and the link measuring the mock's clock over real UDP (a flight in simulated time: the mock
+and the runner step together on one event loop)."""
 
 import pytest
 
+from eso_offboard.clock import run_simulated
 from eso_offboard.config import load_config
 from eso_offboard.core.loop import ControlLoop, LoopConfig
 from eso_offboard.factory import build_loop
@@ -138,10 +138,12 @@ def test_the_link_measures_the_mock_clock_and_the_runner_dates_by_it():
             "trajectory.kind": "hover",
         },
     )
-    r = asyncio.run(fly_mock(cfg, profile=prof, disturbance=None, align_paper_phase=False))
+    r = run_simulated(fly_mock(cfg, profile=prof, disturbance=None, align_paper_phase=False))
     assert r.exit_code == 0
     run = r.runner
     rtt, _ = run.link.clock_sync.best
-    assert rtt < 0.02
-    assert 0.038 <= run.loop.sample_age_s <= 0.040 + 0.005  # sent as it arrives (ms stamps)
+    # in simulated time the mock answers within the send and publishes on the microsecond: the
+    # wall clock's scheduling (a 20 ms round trip, 5 ms on the age) no longer comes on top
+    assert rtt < 0.001
+    assert 0.038 <= run.loop.sample_age_s <= 0.040 + 0.001  # sent as it arrives (ms stamps)
     assert run.loop.observer.params.input_delay_s == pytest.approx(run.loop.sample_age_s, abs=0.0015)
