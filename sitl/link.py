@@ -39,6 +39,7 @@ class UdpLink:
         self.address: Addr = self.sock.getsockname()
         self.targets: list[Addr] = [(socket.gethostbyname(h), int(p)) for h, p in targets]
         self.learned: OrderedDict[Addr, float] = OrderedDict()  # peer -> last heard (t_s), oldest first
+        self._peers: list[Addr] | None = None  # targets + learned, kept until a peer comes or goes
         self.on_peer_expired: Callable[[Addr], None] | None = None
         self._rng = random.Random(seed ^ 0x5EED)
         self._held: list[tuple[float, int, str, bytes, Addr | None]] = []
@@ -50,6 +51,7 @@ class UdpLink:
         self.tcp_listener: socket.socket | None = None
         self.tcp_address: Addr | None = None
         self.tcp_clients: dict[socket.socket, Addr] = {}
+        self.sockets_changed = False  # a TCP client came or went since the loop last looked
         if tcp_bind is not None:
             self.tcp_listener = socket.create_server(tcp_bind)
             self.tcp_listener.setblocking(False)
@@ -104,13 +106,18 @@ class UdpLink:
     @property
     def peers(self) -> list[Addr]:
         """Where every frame goes: the configured targets, then the learned peers."""
-        return self.targets + [a for a in self.learned if a not in self.targets]
+        if self._peers is None:
+            self._peers = self.targets + [a for a in self.learned if a not in self.targets]
+        return self._peers
 
     def _heard(self, addr: Addr, t_s: float) -> None:
+        if addr not in self.learned:
+            self._peers = None
         self.learned[addr] = t_s
         self.learned.move_to_end(addr)
 
     def _forget(self, addr: Addr) -> None:
+        self._peers = None
         self.learned.pop(addr, None)
         if self.on_peer_expired is not None:
             self.on_peer_expired(addr)
@@ -179,6 +186,7 @@ class UdpLink:
             conn.settimeout(0.2)
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             self.tcp_clients[conn] = ("tcp:" + addr[0], addr[1])
+            self.sockets_changed = True
         if not self.tcp_clients:
             return
         readable, _, _ = select.select(list(self.tcp_clients), [], [], 0.0)
@@ -195,6 +203,7 @@ class UdpLink:
             self._incoming(data, addr, t_s, out)
 
     def _drop_tcp(self, c: socket.socket) -> None:
+        self.sockets_changed = True
         addr = self.tcp_clients.pop(c, None)
         c.close()
         if addr is not None and self.on_peer_expired is not None:

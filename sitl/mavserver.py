@@ -43,7 +43,7 @@ from .autopilot import (
 )
 from .geodesy import ned_to_global
 from .mission import MissionProtocol
-from .view import VehicleView
+from .view import Snapshot, VehicleView
 
 log = logging.getLogger(__name__)
 
@@ -122,6 +122,9 @@ INT32_MAX = 2**31 - 1
 LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_IN_AIR = 1, 2
 MAX_PARSERS = 32  # peers with a parser at once (the link forgets idle ones; this bounds a burst)
+_SAT = mavlink.MAVLink_set_attitude_target_message
+_SAT_PAYLOAD = struct.Struct(_SAT.unpacker.format)  # time, q[4], rates[3], thrust, target, mask
+_SAT_CRC_EXTRA = bytes((_SAT.crc_extra,))
 
 
 class MavServer:
@@ -160,9 +163,11 @@ class MavServer:
     def statustext(self, severity: int, text: str) -> None:
         self.send(self.mav.statustext_encode(severity, text[:50].encode("ascii", "replace")))
 
-    def send_stream(self, msg_id: int) -> None:
+    def send_stream(self, msg_id: int, s: Snapshot | None = None) -> None:
+        """Send one stream's message, from ``s`` (the vehicle's state now, taken if not given)."""
         v, ap, m = self.v, self.ap, self.mav
-        s = v.state()
+        if s is None:
+            s = v.state()
         tb = s.time_boot_ms
         if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             self.send(
@@ -286,13 +291,16 @@ class MavServer:
     def streams_due(self, now_s: float) -> float:
         """Send every stream that is due; return the next due time."""
         nxt = math.inf
+        state: Snapshot | None = None  # one for every message sent now
         for msg_id, interval in self.intervals.items():
             if interval <= 0:
                 continue
             due = self.next_due.get(msg_id, 0.0)
             if now_s >= due:
                 if not (msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and self.v.heartbeat_suppressed(now_s)):
-                    self.send_stream(msg_id)
+                    if state is None:
+                        state = self.v.state()
+                    self.send_stream(msg_id, state)
                 due = due + interval if 0.0 < due and now_s - due < interval else now_s + interval
                 self.next_due[msg_id] = due
             nxt = min(nxt, due)
@@ -322,7 +330,9 @@ class MavServer:
         """The link dropped a peer: drop its parser (and any partial frame) too."""
         self._parsers.pop(addr, None)
 
-    def handle_datagram(self, data: bytes, addr: tuple[str, int], now_s: float) -> None:
+    def handle_datagram(self, data: bytes, addr: tuple[str, int], now_s: float) -> bool:
+        """Take one datagram from ``addr``. False if it was only an attitude setpoint (which
+        changes nothing the vehicle's timers and streams depend on), True otherwise."""
         parser = self._parsers.get(addr)
         if parser is None:
             parser = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
@@ -334,13 +344,20 @@ class MavServer:
                 self._parsers.popitem(last=False)
         else:
             self._parsers.move_to_end(addr)
+        fields = self._attitude_target(data, parser)
+        if fields is not None:
+            self.stats["rx_msgs"] += 1
+            _, q0, q1, q2, q3, rr, pr, yr, thrust, ts, tc, mask = fields
+            if ts in (0, 1) and tc in (0, 1):
+                self.ap.on_attitude_target((q0, q1, q2, q3), (rr, pr, yr), thrust, mask, now_s)
+            return bool(self.ap.statustext)
         rejects = parser.signing.reject_count
         try:
             msgs = parser.parse_buffer(data) or []
         except Exception as exc:  # noqa: BLE001 - a hostile datagram must not kill the mock
             self.stats["rx_bad"] += 1
             log.debug("bad datagram from %s: %s", addr, exc)
-            return
+            return True
         self.stats["rx_rejected_signature"] += parser.signing.reject_count - rejects
         for msg in msgs:
             if msg.get_type() == "BAD_DATA":
@@ -351,6 +368,26 @@ class MavServer:
                 self.handle(msg, now_s)
             except Exception:  # noqa: BLE001
                 log.exception("error handling %s", msg.get_type())
+        return True
+
+    def _attitude_target(self, data: bytes, parser: Any) -> tuple[Any, ...] | None:
+        """The fields of ``data`` if it is exactly one unsigned MAVLink 2 SET_ATTITUDE_TARGET frame
+        with a valid CRC, signing is off and the peer's parser holds no partial frame; else None
+        (pymavlink parses it). The setpoint stream is most of what the mock decodes; a test
+        checks this against pymavlink."""
+        n = len(data)
+        if self.signing_key is not None or n < 12 or data[0] != 0xFD or data[2] != 0:
+            return None
+        if data[7] != _SAT.id or data[8] or data[9]:
+            return None
+        plen = data[1]
+        if n != plen + 12 or plen > _SAT_PAYLOAD.size or parser.buf_len():
+            return None
+        crc = mavlink.x25crc(data[1 : 10 + plen])
+        crc.accumulate(_SAT_CRC_EXTRA)
+        if crc.crc != data[10 + plen] | data[11 + plen] << 8:
+            return None
+        return _SAT_PAYLOAD.unpack(data[10 : 10 + plen] + bytes(_SAT_PAYLOAD.size - plen))  # zero truncation
 
     def _for_us(self, msg: Any) -> bool:
         ts = getattr(msg, "target_system", 0)

@@ -115,6 +115,12 @@ class Plant:
         self.disturbance = Disturbance(profile, seed)
         self._max_tilt = math.radians(profile.tilt_limit_deg)
         self._rate_max = math.radians(profile.attitude_rate_limit_deg_s)
+        # the last setpoint and motor command with what they give (they change far less often
+        # than the physics steps: each autopilot update, not each of the 1 kHz steps)
+        self._q_sp_in: rot.Quat | None = None
+        self._q_sp_limited: rot.Quat | None = None
+        self._motor_in = -1.0
+        self._motor_force_n = 0.0
 
     def motor_force_n(self, motor_cmd: float) -> float:
         """Real motor curve: force for motor command ``u`` in [0, 1]."""
@@ -141,7 +147,9 @@ class Plant:
         # --- attitude: first-order lag with rate limit (body frame error) ---
         q = s.q_wxyz
         if q_sp is not None:
-            q_sp = rot.limit_tilt(q_sp, self._max_tilt)
+            if q_sp is not self._q_sp_in:
+                self._q_sp_in, self._q_sp_limited = q_sp, rot.limit_tilt(q_sp, self._max_tilt)
+            q_sp = self._q_sp_limited
             if p.attitude_time_constant_s <= 0.0:
                 q, w = q_sp, (0.0, 0.0, 0.0)
             else:
@@ -162,7 +170,9 @@ class Plant:
                 q = rot.limit_tilt(q, self._max_tilt)
         s.q_wxyz, s.rates_frd_rad_s = q, w
         # --- thrust: first-order lag on the force ---
-        target_n = self.motor_force_n(motor_cmd)
+        if motor_cmd != self._motor_in:
+            self._motor_in, self._motor_force_n = motor_cmd, self.motor_force_n(motor_cmd)
+        target_n = self._motor_force_n
         tau_t = p.thrust_time_constant_s
         if tau_t <= 0.0:
             s.thrust_n = target_n

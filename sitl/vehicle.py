@@ -134,6 +134,7 @@ class MockVehicle:
         self._unix_t0 = 0.0
         self._loop: asyncio.AbstractEventLoop | None = None  # start(loop): the loop driving us
         self._timer: asyncio.TimerHandle | None = None
+        self._deadline_s = 0.0  # the next deadline _service gave (sim s)
         self._watched: dict[socket.socket, int] = {}  # the sockets the loop reads for us, their fds
         self._dt = 1.0 / prof.physics_rate_hz
         self._steps = 0
@@ -369,19 +370,21 @@ class MockVehicle:
         sensor = prof.sensor
         sample_dt = 1.0 / sensor.rate_hz
         truth_dt = 1.0 / prof.truth_rate_hz
+        # the autopilot's outputs hold between its updates, which come between these calls
         motor = self._motor_cmd()
+        if ap.armed and self._arm_s is None:
+            self._arm_s = self._steps * dt
+        elif not ap.armed:
+            self._arm_s = None
+        q_set = ap.q_sp if ap.ctrl != "rates" else None
+        level = ap.ctrl in ("idle", "ground") and q_set is None  # hold level at the current heading
+        rates, boost, arm_s = ap.rates_sp, ap.angle_boost, self._arm_s
         for _ in range(n):
-            if ap.armed and self._arm_s is None:
-                self._arm_s = self._steps * dt
-            elif not ap.armed:
-                self._arm_s = None
-            dist_t = None if self._arm_s is None else self._steps * dt - self._arm_s
-            if ap.angle_boost:
+            dist_t = None if arm_s is None else self._steps * dt - arm_s
+            if boost:
                 motor = self._motor_cmd()
-            q_sp = ap.q_sp if ap.ctrl != "rates" else None
-            if ap.ctrl in ("idle", "ground") and q_sp is None:
-                q_sp = rot.from_euler(0.0, 0.0, rot.yaw_of(plant.state.q_wxyz))
-            plant.step(dt, q_sp, ap.rates_sp, motor, dist_t)
+            q_sp = rot.from_euler(0.0, 0.0, rot.yaw_of(plant.state.q_wxyz)) if level else q_set
+            plant.step(dt, q_sp, rates, motor, dist_t)
             self._steps += 1
             t = self._steps * dt
             if t >= self._next_sample_s:
@@ -530,33 +533,41 @@ class MockVehicle:
         (a step time such as 3.821 s reads 3821, not 3820 from 3820.9999999999995)."""
         return max(0, int(round((t - self._boot_s) * 1e6)) // 1000)
 
-    def _pump(self) -> float:
-        """One wake: the physics up to now, every datagram that arrived, everything due.
-        Returns the next deadline (sim seconds)."""
+    def _pump(self, readable: bool = True) -> float:
+        """One wake: the physics up to now, every datagram that arrived (``readable``: a socket
+        may have some; else only the held ones are due), everything due. Returns the next
+        deadline (sim seconds). A wake for nothing but attitude setpoints before the deadline
+        leaves the timers and streams alone: a setpoint changes nothing they depend on."""
         link, server, rec = self.link, self.server, self.recorder
         assert link is not None and server is not None
         with self._lock:
             self.loop_stats["wakes"] += 1
             now = self.sim_time()
             self._advance(now)
-            for data, addr in link.receive(now):
+            busy = not readable  # the timer's wake: the deadline, or the MAX_SLEEP_S check
+            for data, addr in link.receive(now) if readable else link.due(now):
                 if self._rebooting():
                     continue
                 if rec is not None:
                     rec.frame(data, self._unix_t0 + now)
-                server.handle_datagram(data, addr, now)
-            return self._service(now)
+                busy |= server.handle_datagram(data, addr, now)
+            if busy or now >= self._deadline_s:
+                self._deadline_s = self._service(now)
+            return self._deadline_s
 
     def _run(self) -> None:
         """The thread: pump, then sleep until the next deadline or a datagram."""
         assert self.link is not None
         link = self.link
         try:
+            readable = True
             while not self._stop_evt.is_set():
-                deadline = self._pump()
+                deadline = self._pump(readable)
                 wait = min(MAX_SLEEP_S, deadline - self.sim_time())
+                readable = True
                 if wait > 0:
                     r, _, _ = select.select([*link.sockets(), self._wake_r], [], [], wait)
+                    readable = bool(r)
                     if self._wake_r in r:
                         with contextlib.suppress(OSError):
                             self._wake_r.recv(64)
@@ -564,29 +575,35 @@ class MockVehicle:
             self.error = exc
             log.exception("mock vehicle loop died")
 
-    def _on_loop(self) -> None:
-        """On a loop: pump, watch the sockets (TCP clients come and go), wake at the deadline."""
+    def _on_loop(self, readable: bool = True) -> None:
+        """On a loop: pump, watch the sockets (TCP clients come and go), wake at the deadline
+        (``readable`` False: the timer's wake, no socket needs reading)."""
         loop, link = self._loop, self.link
         if self._stopped or loop is None or link is None:
             return
         try:
-            deadline = self._pump()
+            deadline = self._pump(readable)
         except BaseException as exc:  # noqa: BLE001 - surfaced via .error and the log
             self.error = exc
             log.exception("mock vehicle loop died")
             return
-        socks = link.sockets()
-        for sock in [k for k in self._watched if k not in socks]:  # closed first: its fd may be reused
-            loop.remove_reader(self._watched.pop(sock))
-        for sock in socks:
-            if sock not in self._watched:
-                self._watched[sock] = sock.fileno()
-                loop.add_reader(sock, self._on_loop)
+        if link.sockets_changed or not self._watched:
+            link.sockets_changed = False
+            socks = link.sockets()
+            for sock in [k for k in self._watched if k not in socks]:  # closed first: its fd may be reused
+                loop.remove_reader(self._watched.pop(sock))
+            for sock in socks:
+                if sock not in self._watched:
+                    self._watched[sock] = sock.fileno()
+                    loop.add_reader(sock, self._on_loop)
         now = self.sim_time()
-        if self._timer is not None:
-            self._timer.cancel()
-        wake = max(now, min(deadline, now + MAX_SLEEP_S))
-        self._timer = loop.call_at(self._t0 + wake + WAKE_AFTER_S, self._on_loop)
+        when = self._t0 + max(now, min(deadline, now + MAX_SLEEP_S)) + WAKE_AFTER_S
+        timer = self._timer
+        if timer is not None and not timer.cancelled() and timer.when() == when and when > loop.time():
+            return  # already set for then
+        if timer is not None:
+            timer.cancel()
+        self._timer = loop.call_at(when, self._on_loop, False)
 
 
 def _checked_addr(what: str, addr: tuple[str, int], min_port: int) -> tuple[str, int]:

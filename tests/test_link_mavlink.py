@@ -20,7 +20,7 @@ from eso_offboard.clock import run_simulated  # noqa: E402
 from eso_offboard.link.codec import MAX_RX_BUFFER_BYTES, Codec  # noqa: E402
 from eso_offboard.link.endpoint import Endpoint, parse_endpoint  # noqa: E402
 from eso_offboard.link.guard import SetpointGuard, tilt_rad  # noqa: E402
-from eso_offboard.link.mavlink import VehicleLink  # noqa: E402
+from eso_offboard.link.mavlink import COUNTED_ONLY, VehicleLink  # noqa: E402
 
 
 def test_endpoints_parse_as_mavsdk_writes_them() -> None:
@@ -176,22 +176,29 @@ def test_loopback_identifies_vehicle_reads_params_and_guards_setpoints() -> None
 
 @given(
     st.integers(0, 2**32 - 1),
-    st.tuples(*[st.floats(-1e4, 1e4, allow_nan=False, width=32)] * 6),
+    st.tuples(*[st.floats(-1e4, 1e4, allow_nan=False, width=32)] * 11),
     st.integers(1, 255),
 )
-def test_fast_position_path_decodes_what_pymavlink_decodes(t_ms, v, sysid):
+def test_fast_paths_decode_what_pymavlink_decodes(t_ms, v, sysid):
     tx = mav2.MAVLink(None, srcSystem=sysid, srcComponent=1)
-    frame = tx.local_position_ned_encode(t_ms, *v).pack(tx)
     codec = Codec(1, 191, lambda b: None)
-    fast = codec.position_frame(frame)
-    (msg,) = codec.feed(frame)
-    assert fast == (sysid, (msg.time_boot_ms, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
+    lpn = tx.local_position_ned_encode(t_ms, *v[:6]).pack(tx)
+    (msg,) = codec.feed(lpn)
+    assert codec.fast_frame(lpn) == (32, (msg.time_boot_ms, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
+    assert lpn[5] == sysid
+    aq = tx.attitude_quaternion_encode(t_ms, *v[:7], list(v[7:11])).pack(tx)
+    (msg,) = codec.feed(aq)
+    fields = (msg.time_boot_ms, msg.q1, msg.q2, msg.q3, msg.q4, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+    assert codec.fast_frame(aq) == (31, (*fields, *msg.repr_offset_q))
+    # a message the link only counts is checked, not decoded
+    att = tx.attitude_encode(t_ms, *v[:6]).pack(tx)
+    assert codec.fast_frame(att, COUNTED_ONLY) == (30, None) and codec.fast_frame(att) is None
     # anything else takes pymavlink's path: a bad CRC, two frames, another message, a MAVLink 1 frame
-    bad = frame[:-1] + bytes([frame[-1] ^ 1])
-    assert codec.position_frame(bad) is None and codec.position_frame(frame + frame) is None
-    hb = tx.heartbeat_encode(2, 12, 0, 0, 0).pack(tx)
-    assert codec.position_frame(hb) is None
-    assert codec.position_frame(tx.local_position_ned_encode(t_ms, *v).pack(tx, force_mavlink1=True)) is None
+    for frame in (lpn, aq, att):
+        bad = frame[:-1] + bytes([frame[-1] ^ 1])
+        assert codec.fast_frame(bad, COUNTED_ONLY) is None and codec.fast_frame(frame + frame) is None
+    assert codec.fast_frame(tx.heartbeat_encode(2, 12, 0, 0, 0).pack(tx), COUNTED_ONLY) is None
+    assert codec.fast_frame(tx.local_position_ned_encode(t_ms, *v[:6]).pack(tx, force_mavlink1=True)) is None
 
 
 def test_landed_state_origin_and_home_come_from_the_pinned_vehicle_only() -> None:

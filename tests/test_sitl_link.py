@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import socket
 
+from hypothesis import given
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import eso_offboard_sitl.link as link_mod
@@ -44,3 +46,34 @@ def test_one_shot_peers_are_bounded_and_expire(monkeypatch, sim_loop) -> None:
         finally:
             mv.stop()
         assert mv.error is None
+
+
+@given(
+    st.integers(0, 2**32 - 1),
+    st.tuples(*[st.floats(-1e4, 1e4, allow_nan=False, width=32)] * 8),
+    st.integers(0, 255),
+    st.integers(0, 255),
+    st.integers(0, 255),
+)
+def test_the_setpoint_fast_path_decodes_what_pymavlink_decodes(t_ms, v, ts, tc, mask) -> None:
+    """The server's SET_ATTITUDE_TARGET path against pymavlink's parser; anything else (a bad CRC,
+    two frames, another message, MAVLink 1, a signed frame, a partial frame buffered) is left to
+    pymavlink."""
+    server = mavserver.MavServer(MockVehicle("px4"), lambda frame: None)
+    tx = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    frame = tx.set_attitude_target_encode(t_ms, ts, tc, mask, list(v[:4]), *v[4:]).pack(tx)
+    parser = mavlink.MAVLink(None)
+    (msg,) = mavlink.MAVLink(None).parse_buffer(frame)
+    fast = server._attitude_target(frame, parser)
+    assert fast == (msg.time_boot_ms, *msg.q, msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate,
+                    msg.thrust, msg.target_system, msg.target_component, msg.type_mask)  # fmt: skip
+    bad = frame[:-1] + bytes([frame[-1] ^ 1])
+    assert server._attitude_target(bad, parser) is None
+    assert server._attitude_target(frame + frame, parser) is None
+    assert server._attitude_target(tx.heartbeat_encode(6, 8, 0, 0, 0).pack(tx), parser) is None
+    v1 = tx.set_attitude_target_encode(t_ms, ts, tc, mask, list(v[:4]), *v[4:]).pack(tx, force_mavlink1=True)
+    assert server._attitude_target(v1, parser) is None
+    parser.parse_buffer(frame[:5])  # a partial frame waits in the peer's parser
+    assert server._attitude_target(frame, parser) is None
+    server.signing_key = bytes(32)
+    assert server._attitude_target(frame, mavlink.MAVLink(None)) is None

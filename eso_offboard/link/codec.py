@@ -1,6 +1,7 @@
 """MAVLink 2 framing for the link: pymavlink's parser (robust, bounded, signature checked first)
-and the two fast paths of the sample-to-setpoint latency (LOCAL_POSITION_NED in,
-SET_ATTITUDE_TARGET out, both checked byte for byte against pymavlink by tests); the tlog record.
+and the fast paths of the streams that carry the flight (LOCAL_POSITION_NED and
+ATTITUDE_QUATERNION in, SET_ATTITUDE_TARGET out, each checked against pymavlink by tests); the
+tlog record.
 """
 
 from __future__ import annotations
@@ -28,9 +29,12 @@ _SAT_PAYLOAD = struct.Struct(_SAT.unpacker.format)  # wire order: time, q[4], ra
 _SAT_CRC_EXTRA = bytes((_SAT.crc_extra,))
 _V2_HEADER = struct.Struct("<BBBBBBBHB")
 _UNKNOWN = mavlink2.MAVLink_unknown
-_LPN = mavlink2.MAVLink_local_position_ned_message
-_LPN_PAYLOAD = struct.Struct(_LPN.unpacker.format)  # time_boot_ms, x, y, z, vx, vy, vz
-_LPN_CRC_EXTRA = bytes((_LPN.crc_extra,))  # magic, len, incompat, compat, seq, sys, comp, msgid (24 bit)
+# message id -> payload layout of the frames decoded without pymavlink: LOCAL_POSITION_NED
+# (time_boot_ms, x, y, z, vx, vy, vz), ATTITUDE_QUATERNION (time_boot_ms, q1..q4, rates, repr_offset_q)
+_FAST_IN = {
+    m.id: struct.Struct(m.unpacker.format)
+    for m in (mavlink2.MAVLink_local_position_ned_message, mavlink2.MAVLink_attitude_quaternion_message)
+}
 
 
 class Codec:
@@ -88,26 +92,36 @@ class Codec:
     def send(self, msg: Any) -> None:
         self.mav.send(msg)
 
-    def position_frame(self, data: bytes) -> tuple[int, tuple[Any, ...]] | None:
-        """``(source system, LOCAL_POSITION_NED fields)`` if ``data`` is exactly one unsigned
-        MAVLink 2 LOCAL_POSITION_NED frame with a valid CRC and no partial frame is buffered;
-        else None (the datagram then goes through pymavlink's parser). The fast path of the
-        sample-to-setpoint latency (docs/quality.md S2); a test checks it against pymavlink. With
-        signing on it is never taken: every frame goes through the signature check."""
+    def fast_frame(
+        self, data: bytes, unread: frozenset[int] = frozenset()
+    ) -> tuple[int, tuple[Any, ...] | None] | None:
+        """``(message id, fields)`` if ``data`` is exactly one unsigned MAVLink 2
+        LOCAL_POSITION_NED or ATTITUDE_QUATERNION frame with a valid CRC and no partial frame is
+        buffered, ``(message id, None)`` for such a frame of a message in ``unread`` (checked,
+        not decoded: what the caller only counts); else None (the datagram then goes through
+        pymavlink's parser). The position is the sample-to-setpoint latency's path
+        (docs/quality.md S2), the streams are most of what the vehicle sends; a test checks this
+        against pymavlink. The source ids are ``data[5]`` and ``data[6]``. With signing on it is
+        never taken: every frame goes through the signature check."""
         n = len(data)
-        if self.signed or n < 12 or data[0] != 0xFD or data[2] != 0:
+        if self.signed or n < 12 or data[0] != 0xFD or data[2] != 0 or data[8] or data[9]:
             return None
-        if data[7] != _LPN.id or data[8] or data[9]:
+        msg_id = data[7]
+        layout = _FAST_IN.get(msg_id)
+        if layout is None and msg_id not in unread:
             return None
+        kind = mavlink2.mavlink_map[msg_id]
         plen = data[1]
-        if n != plen + 12 or plen > _LPN_PAYLOAD.size or self.mav.buf_len():
+        if n != plen + 12 or plen > kind.unpacker.size or self.mav.buf_len():
             return None
         crc = mavlink2.x25crc(data[1 : 10 + plen])
-        crc.accumulate(_LPN_CRC_EXTRA)
+        crc.accumulate(bytes((kind.crc_extra,)))
         if crc.crc != data[10 + plen] | data[11 + plen] << 8:
             return None
-        payload = data[10 : 10 + plen] + bytes(_LPN_PAYLOAD.size - plen)  # MAVLink 2 zero truncation
-        return data[5], _LPN_PAYLOAD.unpack(payload)
+        if layout is None:
+            return msg_id, None
+        payload = data[10 : 10 + plen] + bytes(layout.size - plen)  # MAVLink 2 zero truncation
+        return msg_id, layout.unpack(payload)
 
     def send_attitude_target(
         self, time_boot_ms: int, target: tuple[int, int], type_mask: int, q: Quat, thrust: float

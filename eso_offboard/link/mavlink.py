@@ -66,6 +66,15 @@ OFFBOARD_SETPOINTS = frozenset(
 )
 MSG_ID_LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 MSG_ID_ATTITUDE_QUATERNION = mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+# What autopilots stream by default that the vehicle's dispatch only counts (liveness): checked and
+# counted on the fast path, never decoded
+COUNTED_ONLY = frozenset(
+    getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")
+    for name in (
+        "ATTITUDE", "GLOBAL_POSITION_INT", "ATTITUDE_TARGET", "VFR_HUD", "GPS_RAW_INT",
+        "BATTERY_STATUS", "SYS_STATUS", "MISSION_CURRENT", "EKF_STATUS_REPORT",
+    )
+)  # fmt: skip
 CMD_SET_MESSAGE_INTERVAL = mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL
 # SET_ATTITUDE_TARGET.type_mask: ignore body roll/pitch/yaw rates, use attitude and thrust.
 ATTITUDE_TYPE_MASK = 0b0000_0111
@@ -219,6 +228,7 @@ class VehicleLink:
     async def open(self) -> None:
         if self.transport is not None:
             return
+        self.clock = asyncio.get_running_loop().time  # now_s, bound to the loop it runs on
         self._t0, self._unix_t0 = self.clock(), time.time()
         self.transport = await open_transport(self.endpoint, self._on_bytes)
         # with the key only a signed heartbeat identifies the vehicle; until then an udpin link
@@ -297,21 +307,9 @@ class VehicleLink:
             self.on_raw(data)  # the vehicle's own datagrams only, as they came (the proxy)
         if pinned:
             codec = self._vehicle_codec
-            fast = codec.position_frame(data)
+            fast = codec.fast_frame(data, COUNTED_ONLY)
             if fast is not None:
-                self.stats.rx_msgs += 1
-                if self._tlog is not None:
-                    self._tlog.write(data)
-                src, (t_ms, x, y, z, vx, vy, vz) = fast
-                if src != self.target_system or data[6] != self.target_component:
-                    self.stats.foreign_msgs += 1
-                    self._count_foreign(source, t_s, "LOCAL_POSITION_NED")
-                    return
-                self.last_rx_s = t_s
-                counts = self.stats.counts
-                counts["LOCAL_POSITION_NED"] = counts.get("LOCAL_POSITION_NED", 0) + 1
-                self.on_alive(t_s)
-                self._position(PositionSample(t_ms, (x, y, z), (vx, vy, vz)), t_s)
+                self._fast(fast, data, t_s, source)
                 return
         else:
             codec = self.parser(source)
@@ -334,6 +332,32 @@ class VehicleLink:
             if pinned and self._tlog is not None:
                 self._tlog.write(msg.get_msgbuf())
             self._dispatch(msg, t_s, source)
+
+    def _fast(
+        self, fast: tuple[int, tuple[Any, ...] | None], data: bytes, t_s: float, source: Source
+    ) -> None:
+        """A frame of the pinned source taken by :meth:`Codec.fast_frame`, as :meth:`_dispatch`
+        would take the same message from pymavlink."""
+        msg_id, fields = fast
+        name = mavlink2.mavlink_map[msg_id].msgname
+        self.stats.rx_msgs += 1
+        if self._tlog is not None:
+            self._tlog.write(data)
+        if data[5] != self.target_system or data[6] != self.target_component:
+            self.stats.foreign_msgs += 1
+            self._count_foreign(source, t_s, name)
+            return
+        self.last_rx_s = t_s
+        counts = self.stats.counts
+        counts[name] = counts.get(name, 0) + 1
+        self.on_alive(t_s)
+        if fields is None:  # counted only
+            return
+        if msg_id == MSG_ID_LOCAL_POSITION_NED:
+            t_ms, x, y, z, vx, vy, vz = fields
+            self._position(PositionSample(t_ms, (x, y, z), (vx, vy, vz)), t_s)
+        else:
+            self.on_attitude(AttitudeSample(fields[0], fields[1:5]), t_s)
 
     def _dispatch(self, msg: Any, t_s: float, source: Source = ("udp", "?", 0)) -> None:
         if self.vehicle_source is None:

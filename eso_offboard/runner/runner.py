@@ -130,7 +130,7 @@ class Runner:
         if setpoint not in ("attitude", "position"):
             raise ValueError(f"setpoint must be 'attitude' or 'position', got {setpoint!r}")
         self.cfg, self.rcfg, self.link = cfg, cfg.runner, link
-        self.clock: Callable[[], float] = now_s  # the running loop's (eso_offboard.clock)
+        self.clock: Callable[[], float] = now_s  # the running loop's (eso_offboard.clock); bound in run()
         self.setpoint = setpoint
         self.autopilot_name = autopilot
         self.install_signals = install_signals
@@ -202,6 +202,7 @@ class Runner:
 
     async def run(self) -> int:
         loop = asyncio.get_running_loop()
+        self.clock = loop.time  # the same clock as now_s, without looking the loop up each time
         self._done = loop.create_future()
         link = self.link
         link.on_heartbeat = self._on_heartbeat

@@ -2,11 +2,12 @@
 
 The paper helix on the default config against the mock (PX4, realistic profile, the paper's
 disturbance, seed 1), 20 s of tracking after the take-off, in simulated time
-(``eso_offboard.clock.run_simulated``), pinned to one processor. Prints the wall time of the
-flight (the imports are warmed up first), the simulated time it covered and their ratio; then
-flies it again and says whether ``states.csv`` and ``truth.csv`` came out byte for byte the same.
-Without ``--quick`` it also flies the same flight on the wall clock and prints both RMS errors:
-the plant and the controller are the same, so they agree within noise.
+(``eso_offboard.clock.run_simulated``), pinned to one processor, the imports warmed up first.
+Prints the wall time of the flight (the best of three: a shared machine only ever adds), the
+simulated time it covered and their ratio; then flies it twice more recording ``states.csv``,
+``truth.csv`` and both tlogs, prints that wall time and whether the two runs' CSVs came out
+byte for byte the same. Without ``--quick`` it also flies the same flight on the wall clock and
+prints both RMS errors: the plant and the controller are the same, so they agree within noise.
 """
 
 from __future__ import annotations
@@ -29,7 +30,16 @@ def _fly(record: Path | None, simulated: bool):  # type: ignore[no-untyped-def]
     from eso_offboard.runner.mockflight import fly_mock
 
     over = {"supervisor.engage": "auto", "supervisor.auto_arm": True, "supervisor.duration_s": DURATION_S}
-    return run(fly_mock(load_config("default", over), seed=1, record_dir=record), simulated=simulated)
+    r = run(fly_mock(load_config("default", over), seed=1, record_dir=record), simulated=simulated)
+    if r.exit_code != 0:
+        raise RuntimeError(f"flight failed: {r.messages}")
+    return r
+
+
+def _timed(record: Path | None):  # type: ignore[no-untyped-def]
+    t0 = time.perf_counter()
+    r = _fly(record, simulated=True)
+    return time.perf_counter() - t0, r
 
 
 def _digest(folder: Path) -> str:
@@ -44,23 +54,20 @@ def run(quick: bool) -> dict[str, float]:
     import eso_offboard_sitl.vehicle  # noqa: F401 - warm the imports (pymavlink's dialect)
     from eso_offboard.runner import mockflight  # noqa: F401
 
+    flights = [_timed(None) for _ in range(3)]
+    wall, r = min(flights, key=lambda f: f[0])
+    flown = r.mock.sim_time()
     with tempfile.TemporaryDirectory() as tmp:
-        walls, digests = [], []
-        for k in range(2):
-            t0 = time.perf_counter()
-            r = _fly(Path(tmp) / str(k), simulated=True)
-            walls.append(time.perf_counter() - t0)
-            if r.exit_code != 0:
-                raise RuntimeError(f"simulated flight failed: {r.messages}")
-            digests.append(_digest(Path(tmp) / str(k)))
-        flown = r.mock.sim_time()
-        out = {
-            "s6_flight_wall_s": round(min(walls), 3),
-            "s6_flight_simulated_s": round(flown, 2),
-            "s6_speedup": round(flown / min(walls), 1),
-            "s6_identical_records": float(digests[0] == digests[1]),
-            "s6_rms_simulated_m": round(r.rms_pos_err_m, 5),
-        }
+        recorded = [_timed(Path(tmp) / str(k)) for k in range(2)]
+        same = _digest(Path(tmp) / "0") == _digest(Path(tmp) / "1")
+    out = {
+        "s6_flight_wall_s": round(wall, 3),
+        "s6_flight_simulated_s": round(flown, 2),
+        "s6_speedup": round(flown / wall, 1),
+        "s6_recorded_flight_wall_s": round(min(w for w, _ in recorded), 3),
+        "s6_identical_records": float(same),
+        "s6_rms_simulated_m": round(r.rms_pos_err_m, 5),
+    }
     if not quick:
         real = _fly(None, simulated=False)
         out["s6_rms_wall_clock_m"] = round(real.rms_pos_err_m, 5)
