@@ -149,16 +149,19 @@ class UdpLink:
             self.on_sent(frame)
 
     # ---- in ----------------------------------------------------------------------------
-    def receive(self, t_s: float) -> list[tuple[bytes, Addr]]:
-        """Datagrams that arrived and are deliverable now (in-direction faults applied)."""
+    def receive(self, t_s: float, max_datagrams: int | None = None) -> list[tuple[bytes, Addr]]:
+        """Datagrams that arrived and are deliverable now (in-direction faults applied): all that
+        wait, or at most ``max_datagrams`` (a caller woken again while the socket still has some)."""
         out: list[tuple[bytes, Addr]] = []
-        while True:
+        n = 0
+        while max_datagrams is None or n < max_datagrams:
             try:
                 data, addr = self.sock.recvfrom(65536)
             except (BlockingIOError, InterruptedError):
                 break
             except OSError:  # e.g. ICMP port unreachable surfaced on Linux
                 continue
+            n += 1
             self._heard(addr, t_s)
             self._incoming(data, addr, t_s, out)
         self._tcp_receive(t_s, out)

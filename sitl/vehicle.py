@@ -135,6 +135,9 @@ class MockVehicle:
         self._loop: asyncio.AbstractEventLoop | None = None  # start(loop): the loop driving us
         self._timer: asyncio.TimerHandle | None = None
         self._deadline_s = 0.0  # the next deadline _service gave (sim s)
+        # datagrams read per wake: all that wait (the thread), or one (a loop calls again while the
+        # socket is readable, and an empty read would cost a system call and an exception)
+        self._rx_batch: int | None = None
         self._watched: dict[socket.socket, int] = {}  # the sockets the loop reads for us, their fds
         self._dt = 1.0 / prof.physics_rate_hz
         self._steps = 0
@@ -188,7 +191,7 @@ class MockVehicle:
         self.link.on_peer_expired = self.server.forget_peer
         self._unix_t0 = time.time()
         if loop is not None:
-            self._loop, self._clock = loop, loop.time
+            self._loop, self._clock, self._rx_batch = loop, loop.time, 1
             self._t0 = loop.time()
             self._on_loop()
             return self
@@ -545,7 +548,7 @@ class MockVehicle:
             now = self.sim_time()
             self._advance(now)
             busy = not readable  # the timer's wake: the deadline, or the MAX_SLEEP_S check
-            for data, addr in link.receive(now) if readable else link.due(now):
+            for data, addr in link.receive(now, self._rx_batch) if readable else link.due(now):
                 if self._rebooting():
                     continue
                 if rec is not None:

@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from . import rotation as rot
 from .autopilot import Autopilot
@@ -15,9 +15,9 @@ from .autopilot import Autopilot
 Vec3 = tuple[float, float, float]
 
 
-@dataclass(frozen=True)
-class Snapshot:
-    """A consistent copy of the true state (NED, SI)."""
+class Snapshot(NamedTuple):
+    """A consistent copy of the true state (NED, SI). A named tuple: the server takes one per
+    batch of telemetry, hundreds a second, and a frozen dataclass costs 9 us to build."""
 
     t_s: float  # seconds since start() (the physics step the state belongs to)
     clock_s: float  # the same instant on the clock the vehicle runs on (see MockVehicle.start)

@@ -222,25 +222,18 @@ def fly_one(cell: Cell, simulated: bool = True) -> dict[str, Any]:
     return row
 
 
-def _worker(cells: list[Cell], simulated: bool) -> list[dict[str, Any]]:
+def _init_worker() -> None:
     logging.basicConfig(level=logging.WARNING)
-    return [fly_one(c, simulated) for c in cells]
 
 
 def fly_matrix(cells: list[Cell], jobs: int = 2, simulated: bool = True) -> list[dict[str, Any]]:
-    """Fly ``cells`` one after the other in each of ``jobs`` processes."""
+    """Fly ``cells`` in ``jobs`` processes, each taking the next cell when it is free; the rows
+    come back in the order of ``cells``."""
     if jobs <= 1:
-        return _worker(cells, simulated)
-    chunks = [cells[i::jobs] for i in range(jobs)]
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        parts = list(pool.map(_worker, chunks, [simulated] * jobs))
-    by_key = {json.dumps(dataclasses.asdict(c), sort_keys=True): None for c in cells}
-    flat = [row for part in parts for row in part]
-    order = list(by_key)
-    flat.sort(
-        key=lambda r: order.index(json.dumps({k: r[k] for k in dataclasses.asdict(cells[0])}, sort_keys=True))
-    )
-    return flat
+        _init_worker()
+        return [fly_one(c, simulated) for c in cells]
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker) as pool:
+        return list(pool.map(fly_one, cells, [simulated] * len(cells)))
 
 
 # -- verdicts ------------------------------------------------------------------------------
