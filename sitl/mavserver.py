@@ -123,8 +123,51 @@ LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_IN_AIR = 1, 2
 MAX_PARSERS = 32  # peers with a parser at once (the link forgets idle ones; this bounds a burst)
 _SAT = mavlink.MAVLink_set_attitude_target_message
-_SAT_PAYLOAD = struct.Struct(_SAT.unpacker.format)  # time, q[4], rates[3], thrust, target, mask
-_SAT_CRC_EXTRA = bytes((_SAT.crc_extra,))
+_SPT = mavlink.MAVLink_set_position_target_local_ned_message
+# the offboard setpoints, decoded without pymavlink: message id -> (payload layout, crc extra)
+_SETPOINTS = {m.id: (struct.Struct(m.unpacker.format), bytes((m.crc_extra,))) for m in (_SAT, _SPT)}
+_SPT_VALUES = ("x", "y", "z", "vx", "vy", "vz", "afx", "afy", "afz", "yaw")
+_V2_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, msgid 24 bit
+_LAYOUTS: dict[type, tuple[tuple[tuple[str, bool], ...], bytes]] = {}  # message class -> fields, crc extra
+
+
+def _layout(cls: type) -> tuple[tuple[tuple[str, bool], ...], bytes]:
+    """A message class's fields in wire order, each as the attribute that holds its wire value
+    (pymavlink keeps a char array's bytes in ``_<name>_raw``) and whether it is an array to
+    spread, and the class's CRC extra byte."""
+    found = _LAYOUTS.get(cls)
+    if found is None:
+        types = dict(zip(cls.fieldnames, cls.fieldtypes, strict=True))  # type: ignore[attr-defined]
+        fields = tuple(
+            (f"_{name}_raw", False) if types[name] == "char" else (name, n > 0)
+            for name, n in zip(cls.ordered_fieldnames, cls.array_lengths, strict=True)  # type: ignore[attr-defined]
+        )
+        found = _LAYOUTS[cls] = (fields, bytes((cls.crc_extra,)))  # type: ignore[attr-defined]
+    return found
+
+
+def frame_v2(msg: Any, seq: int, system: int, component: int) -> bytes:
+    """``msg`` as an unsigned MAVLink 2 frame: the bytes of pymavlink's ``msg.pack(mav)`` (a test
+    compares them), without the header object and the bookkeeping pack() also does (the mock
+    sends hundreds of messages a second)."""
+    cls = type(msg)
+    fields, crc_extra = _layout(cls)
+    values: list[Any] = []
+    for name, spread in fields:
+        if spread:
+            values.extend(getattr(msg, name))
+        else:
+            values.append(getattr(msg, name))
+    payload = cls.unpacker.pack(*values)  # type: ignore[attr-defined]
+    n = len(payload)
+    while n > 1 and payload[n - 1] == 0:  # MAVLink 2 drops trailing zero bytes
+        n -= 1
+    msg_id = cls.id  # type: ignore[attr-defined]
+    head = _V2_HEADER.pack(0xFD, n, 0, 0, seq, system, component, msg_id & 0xFFFF, msg_id >> 16)
+    body = head[1:] + payload[:n]
+    crc = mavlink.x25crc(body)
+    crc.accumulate(crc_extra)
+    return b"\xfd" + body + struct.pack("<H", crc.crc)
 
 
 class MavServer:
@@ -156,8 +199,12 @@ class MavServer:
 
     # ---- sending -----------------------------------------------------------------------
     def send(self, msg: Any) -> None:
-        frame = msg.pack(self.mav)
-        self.mav.seq = (self.mav.seq + 1) % 256  # pack() alone does not advance the sequence
+        mav = self.mav
+        if mav.signing.sign_outgoing:
+            frame = msg.pack(mav)
+        else:
+            frame = frame_v2(msg, mav.seq, mav.srcSystem, mav.srcComponent)
+        mav.seq = (mav.seq + 1) % 256  # pack() alone does not advance the sequence
         self._send(frame)
 
     def statustext(self, severity: int, text: str) -> None:
@@ -344,12 +391,19 @@ class MavServer:
                 self._parsers.popitem(last=False)
         else:
             self._parsers.move_to_end(addr)
-        fields = self._attitude_target(data, parser)
-        if fields is not None:
+        fast = self._setpoint(data, parser)
+        if fast is not None:
             self.stats["rx_msgs"] += 1
-            _, q0, q1, q2, q3, rr, pr, yr, thrust, ts, tc, mask = fields
-            if ts in (0, 1) and tc in (0, 1):
-                self.ap.on_attitude_target((q0, q1, q2, q3), (rr, pr, yr), thrust, mask, now_s)
+            msg_id, fields = fast
+            if msg_id == _SAT.id:
+                _, q0, q1, q2, q3, rr, pr, yr, thrust, ts, tc, mask = fields
+                if ts in (0, 1) and tc in (0, 1):
+                    self.ap.on_attitude_target((q0, q1, q2, q3), (rr, pr, yr), thrust, mask, now_s)
+            else:
+                mask, ts, tc, frame = fields[12:]
+                if ts in (0, 1) and tc in (0, 1):
+                    values = dict(zip(_SPT_VALUES, fields[1:11], strict=True))
+                    self.ap.on_position_target(values, mask, frame, now_s)
             return bool(self.ap.statustext)
         rejects = parser.signing.reject_count
         try:
@@ -370,24 +424,27 @@ class MavServer:
                 log.exception("error handling %s", msg.get_type())
         return True
 
-    def _attitude_target(self, data: bytes, parser: Any) -> tuple[Any, ...] | None:
-        """The fields of ``data`` if it is exactly one unsigned MAVLink 2 SET_ATTITUDE_TARGET frame
-        with a valid CRC, signing is off and the peer's parser holds no partial frame; else None
-        (pymavlink parses it). The setpoint stream is most of what the mock decodes; a test
-        checks this against pymavlink."""
+    def _setpoint(self, data: bytes, parser: Any) -> tuple[int, tuple[Any, ...]] | None:
+        """``(message id, fields)`` if ``data`` is exactly one unsigned MAVLink 2
+        SET_ATTITUDE_TARGET or SET_POSITION_TARGET_LOCAL_NED frame with a valid CRC, signing is
+        off and the peer's parser holds no partial frame; else None (pymavlink parses it). The
+        setpoint stream is most of what the mock decodes; a test checks this against pymavlink."""
         n = len(data)
-        if self.signing_key is not None or n < 12 or data[0] != 0xFD or data[2] != 0:
+        if self.signing_key is not None or n < 12 or data[0] != 0xFD or data[2] != 0 or data[8] or data[9]:
             return None
-        if data[7] != _SAT.id or data[8] or data[9]:
+        layout = _SETPOINTS.get(data[7])
+        if layout is None:
             return None
+        payload_struct, crc_extra = layout
         plen = data[1]
-        if n != plen + 12 or plen > _SAT_PAYLOAD.size or parser.buf_len():
+        if n != plen + 12 or plen > payload_struct.size or parser.buf_len():
             return None
         crc = mavlink.x25crc(data[1 : 10 + plen])
-        crc.accumulate(_SAT_CRC_EXTRA)
+        crc.accumulate(crc_extra)
         if crc.crc != data[10 + plen] | data[11 + plen] << 8:
             return None
-        return _SAT_PAYLOAD.unpack(data[10 : 10 + plen] + bytes(_SAT_PAYLOAD.size - plen))  # zero truncation
+        payload = data[10 : 10 + plen] + bytes(payload_struct.size - plen)  # MAVLink 2 zero truncation
+        return data[7], payload_struct.unpack(payload)
 
     def _for_us(self, msg: Any) -> bool:
         ts = getattr(msg, "target_system", 0)
@@ -408,9 +465,7 @@ class MavServer:
                 )
         elif t == "SET_POSITION_TARGET_LOCAL_NED":
             if self._for_us(msg):
-                vals = {
-                    k: getattr(msg, k) for k in ("x", "y", "z", "vx", "vy", "vz", "afx", "afy", "afz", "yaw")
-                }
+                vals = {k: getattr(msg, k) for k in _SPT_VALUES}
                 ap.on_position_target(vals, msg.type_mask, msg.coordinate_frame, now_s)
         elif t == "SET_POSITION_TARGET_GLOBAL_INT":
             if self._for_us(msg):

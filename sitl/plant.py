@@ -153,7 +153,7 @@ class Plant:
             if p.attitude_time_constant_s <= 0.0:
                 q, w = q_sp, (0.0, 0.0, 0.0)
             else:
-                e = rot.to_rotvec(rot.mul(rot.conj(q), q_sp))
+                e = rot.rotvec_between(q, q_sp)
                 k = 1.0 / p.attitude_time_constant_s
                 w = (e[0] * k, e[1] * k, e[2] * k)
         elif rates_sp_frd is not None:
@@ -165,7 +165,7 @@ class Plant:
             if n > self._rate_max:
                 w = (w[0] * self._rate_max / n, w[1] * self._rate_max / n, w[2] * self._rate_max / n)
         if w != (0.0, 0.0, 0.0):
-            q = rot.normalize(rot.mul(q, rot.from_rotvec((w[0] * dt_s, w[1] * dt_s, w[2] * dt_s))))
+            q = rot.integrate(q, w, dt_s)
             if q_sp is None and rot.tilt_of(q) > self._max_tilt:
                 q = rot.limit_tilt(q, self._max_tilt)
         s.q_wxyz, s.rates_frd_rad_s = q, w

@@ -76,6 +76,46 @@ def to_rotvec(q: Quat) -> Vec3:
     return (x * k, y * k, z * k)
 
 
+def rotvec_between(q: Quat, target: Quat) -> Vec3:
+    """``to_rotvec(mul(conj(q), target))``, the body-frame error from ``q`` to ``target``, in one
+    call (the plant takes it at every physics step): the same operations, the same result."""
+    aw, ax, ay, az = q[0], -q[1], -q[2], -q[3]
+    bw, bx, by, bz = target
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-9:
+        return (2.0 * x, 2.0 * y, 2.0 * z)
+    angle = 2.0 * math.atan2(s, w)
+    k = angle / s
+    return (x * k, y * k, z * k)
+
+
+def integrate(q: Quat, rates: Vec3, dt_s: float) -> Quat:
+    """``normalize(mul(q, from_rotvec(rates * dt_s)))``, ``q`` turned by body rates for ``dt_s``,
+    in one call (every physics step): the same operations, the same result."""
+    r0, r1, r2 = rates[0] * dt_s, rates[1] * dt_s, rates[2] * dt_s
+    angle = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    if angle < 1e-12:
+        bw, bx, by, bz = normalize((1.0, 0.5 * r0, 0.5 * r1, 0.5 * r2))
+    else:
+        sa = math.sin(0.5 * angle) / angle
+        bw, bx, by, bz = math.cos(0.5 * angle), r0 * sa, r1 * sa, r2 * sa
+    aw, ax, ay, az = q
+    return normalize(
+        (
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        )
+    )
+
+
 def from_rotvec(r: Vec3) -> Quat:
     angle = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
     if angle < 1e-12:

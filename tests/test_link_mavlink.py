@@ -223,3 +223,24 @@ async def _landed_state_origin_and_home() -> None:
     link._on_bytes(ours.gps_global_origin_encode(0, 0, 0).pack(ours), vehicle)  # no fix: not an origin
     link._on_bytes(ours.gps_global_origin_encode(95 * 10**7, 0, 0).pack(ours), vehicle)
     assert link.gps_origin == pytest.approx((47.397742, 8.545594, 488.0))
+
+
+@given(
+    st.integers(0, 2**32 - 1),
+    st.tuples(*[st.floats(-1e4, 1e4, allow_nan=False, width=32)] * 12),
+    st.integers(0, 255),
+    st.integers(0, 255),
+)
+def test_the_setpoints_are_framed_as_pymavlink_frames_them(t_ms, v, mask, seq) -> None:
+    """SET_ATTITUDE_TARGET and SET_POSITION_TARGET_LOCAL_NED framed by the codec itself are the bytes
+    of pymavlink's encode().pack(), sequence number included."""
+    out: list[bytes] = []
+    codec = Codec(1, 191, out.append)
+    ref = mav2.MAVLink(None, srcSystem=1, srcComponent=191)
+    codec.mav.seq = ref.seq = seq
+    codec.send_attitude_target(t_ms, (7, 1), mask, v[:4], v[4])
+    assert out.pop() == ref.set_attitude_target_encode(t_ms, 7, 1, mask, list(v[:4]), 0, 0, 0, v[4]).pack(ref)
+    ref.seq = codec.mav.seq
+    codec.send_position_target(t_ms, (7, 1), 1, mask, v[:11])
+    assert out.pop() == ref.set_position_target_local_ned_encode(t_ms, 7, 1, 1, mask, *v[:11]).pack(ref)
+    assert codec.mav.seq == (seq + 2) % 256

@@ -50,30 +50,65 @@ def test_one_shot_peers_are_bounded_and_expire(monkeypatch, sim_loop) -> None:
 
 @given(
     st.integers(0, 2**32 - 1),
-    st.tuples(*[st.floats(-1e4, 1e4, allow_nan=False, width=32)] * 8),
+    st.tuples(*[st.floats(-1e4, 1e4, allow_nan=False, width=32)] * 11),
     st.integers(0, 255),
     st.integers(0, 255),
     st.integers(0, 255),
 )
 def test_the_setpoint_fast_path_decodes_what_pymavlink_decodes(t_ms, v, ts, tc, mask) -> None:
-    """The server's SET_ATTITUDE_TARGET path against pymavlink's parser; anything else (a bad CRC,
-    two frames, another message, MAVLink 1, a signed frame, a partial frame buffered) is left to
-    pymavlink."""
+    """The server's path for SET_ATTITUDE_TARGET and SET_POSITION_TARGET_LOCAL_NED against
+    pymavlink's parser; anything else (a bad CRC, two frames, another message, MAVLink 1, a signed
+    frame, a partial frame buffered) is left to pymavlink."""
     server = mavserver.MavServer(MockVehicle("px4"), lambda frame: None)
     tx = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-    frame = tx.set_attitude_target_encode(t_ms, ts, tc, mask, list(v[:4]), *v[4:]).pack(tx)
+    att = tx.set_attitude_target_encode(t_ms, ts, tc, mask, list(v[:4]), *v[4:8]).pack(tx)
+    pos = tx.set_position_target_local_ned_encode(t_ms, ts, tc, 1, mask, *v).pack(tx)
     parser = mavlink.MAVLink(None)
-    (msg,) = mavlink.MAVLink(None).parse_buffer(frame)
-    fast = server._attitude_target(frame, parser)
-    assert fast == (msg.time_boot_ms, *msg.q, msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate,
-                    msg.thrust, msg.target_system, msg.target_component, msg.type_mask)  # fmt: skip
-    bad = frame[:-1] + bytes([frame[-1] ^ 1])
-    assert server._attitude_target(bad, parser) is None
-    assert server._attitude_target(frame + frame, parser) is None
-    assert server._attitude_target(tx.heartbeat_encode(6, 8, 0, 0, 0).pack(tx), parser) is None
-    v1 = tx.set_attitude_target_encode(t_ms, ts, tc, mask, list(v[:4]), *v[4:]).pack(tx, force_mavlink1=True)
-    assert server._attitude_target(v1, parser) is None
-    parser.parse_buffer(frame[:5])  # a partial frame waits in the peer's parser
-    assert server._attitude_target(frame, parser) is None
+    (msg,) = mavlink.MAVLink(None).parse_buffer(att)
+    assert server._setpoint(att, parser) == (82, (
+        msg.time_boot_ms, *msg.q, msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate, msg.thrust,
+        msg.target_system, msg.target_component, msg.type_mask))  # fmt: skip
+    (msg,) = mavlink.MAVLink(None).parse_buffer(pos)
+    names = ("time_boot_ms", *mavserver._SPT_VALUES, "yaw_rate", "type_mask", "target_system",
+             "target_component", "coordinate_frame")  # fmt: skip
+    assert server._setpoint(pos, parser) == (84, tuple(getattr(msg, k) for k in names))
+    for frame in (att, pos):
+        bad = frame[:-1] + bytes([frame[-1] ^ 1])
+        assert server._setpoint(bad, parser) is None
+        assert server._setpoint(frame + frame, parser) is None
+    assert server._setpoint(tx.heartbeat_encode(6, 8, 0, 0, 0).pack(tx), parser) is None
+    v1 = tx.set_attitude_target_encode(t_ms, ts, tc, mask, list(v[:4]), *v[4:8]).pack(tx, force_mavlink1=True)
+    assert server._setpoint(v1, parser) is None
+    parser.parse_buffer(att[:5])  # a partial frame waits in the peer's parser
+    assert server._setpoint(att, parser) is None
     server.signing_key = bytes(32)
-    assert server._attitude_target(frame, mavlink.MAVLink(None)) is None
+    assert server._setpoint(att, mavlink.MAVLink(None)) is None
+
+
+def test_what_the_mock_sends_is_what_pymavlink_packs(sim_loop) -> None:
+    """Every frame of a short session (streams, acks, parameters, texts, TIMESYNC, mission) repacked
+    by pymavlink from its decoded message gives the same bytes as the mock's own framing."""
+    with MiniClient(loop=sim_loop) as cli:
+        mv = MockVehicle("px4", targets=[cli.address], profile="ideal").start(sim_loop)
+        frames: list[bytes] = []
+        assert mv.link is not None
+        mv.link.on_sent = frames.append
+        try:
+            cli.wait_for("LOCAL_POSITION_NED")
+            cli.command(400, 1.0)
+            cli.command(176, 1.0, 6.0)  # refused: a STATUSTEXT follows the ack
+            cli.send(cli.mav.param_request_list_encode(1, 1))
+            cli.send(cli.mav.timesync_encode(0, 123))
+            cli.send(cli.mav.mission_request_list_encode(1, 1, 0))
+            cli.command(512, 148.0)  # AUTOPILOT_VERSION
+            cli.pump(1.0)
+        finally:
+            mv.stop()
+    ref = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    kinds = set()
+    for frame in frames:
+        (msg,) = mavlink.MAVLink(None).parse_buffer(frame)
+        ref.seq = frame[4]
+        assert msg.pack(ref) == frame, msg.get_type()
+        kinds.add(msg.get_type())
+    assert {"HEARTBEAT", "STATUSTEXT", "PARAM_VALUE", "TIMESYNC", "COMMAND_ACK", "AUTOPILOT_VERSION"} <= kinds

@@ -8,6 +8,8 @@ import dataclasses
 import math
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from eso_offboard_sitl import MockVehicle, ProfileError, load_profile
 from eso_offboard_sitl import rotation as rot
@@ -169,3 +171,16 @@ def test_truth_csv_disturbance_matches_profile(tmp_path, sim_loop) -> None:
         types[m.get_type()] = types.get(m.get_type(), 0) + 1
     assert types.get("COMMAND_LONG") == 1 and types.get("COMMAND_ACK") == 1
     assert types.get("LOCAL_POSITION_NED", 0) > 60
+
+
+@given(
+    st.tuples(*[st.floats(-1.0, 1.0)] * 4).filter(lambda q: sum(v * v for v in q) > 1e-3),
+    st.tuples(*[st.floats(-1.0, 1.0)] * 4).filter(lambda q: sum(v * v for v in q) > 1e-3),
+    st.tuples(*[st.floats(-20.0, 20.0)] * 3),
+)
+def test_the_fused_rotation_steps_are_their_compositions_exactly(a, b, w) -> None:
+    """The plant's two per-step helpers give the very floats of the functions they fuse."""
+    qa, qb = rot.normalize(a), rot.normalize(b)
+    assert rot.rotvec_between(qa, qb) == rot.to_rotvec(rot.mul(rot.conj(qa), qb))
+    r = (w[0] * 0.001, w[1] * 0.001, w[2] * 0.001)
+    assert rot.integrate(qa, w, 0.001) == rot.normalize(rot.mul(qa, rot.from_rotvec(r)))

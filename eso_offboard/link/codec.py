@@ -26,7 +26,8 @@ MAX_RX_BUFFER_BYTES = 4096  # > 1 full MAVLink 2 frame (280 bytes) many times ov
 
 _SAT = mavlink2.MAVLink_set_attitude_target_message
 _SAT_PAYLOAD = struct.Struct(_SAT.unpacker.format)  # wire order: time, q[4], rates[3], thrust, ids, mask
-_SAT_CRC_EXTRA = bytes((_SAT.crc_extra,))
+_SPT = mavlink2.MAVLink_set_position_target_local_ned_message
+_SPT_PAYLOAD = struct.Struct(_SPT.unpacker.format)  # time, pos, vel, acc, yaw, yaw rate, mask, ids, frame
 _V2_HEADER = struct.Struct("<BBBBBBBHB")
 _UNKNOWN = mavlink2.MAVLink_unknown
 # message id -> payload layout of the frames decoded without pymavlink: LOCAL_POSITION_NED
@@ -131,19 +132,35 @@ class Codec:
         the time; this is on the sample-to-setpoint latency path (docs/quality.md S2)."""
         mav = self.mav
         if mav.signing.sign_outgoing:  # signing needs pymavlink's packer
-            msg = mav.set_attitude_target_encode(time_boot_ms, *target, type_mask, q, 0.0, 0.0, 0.0, thrust)
-            self.send(msg)
+            self.send(mav.set_attitude_target_encode(time_boot_ms, *target, type_mask, q, 0, 0, 0, thrust))
             return
         payload = _SAT_PAYLOAD.pack(time_boot_ms, *q, 0.0, 0.0, 0.0, thrust, target[0], target[1], type_mask)
+        self._send_frame(_SAT, payload)
+
+    def send_position_target(
+        self, time_boot_ms: int, target: tuple[int, int], frame: int, mask: int, values: tuple[float, ...]
+    ) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED (``values``: position, velocity, acceleration, yaw, yaw
+        rate) framed directly, as :meth:`send_attitude_target` (a test compares the bytes)."""
+        mav = self.mav
+        if mav.signing.sign_outgoing:
+            self.send(mav.set_position_target_local_ned_encode(time_boot_ms, *target, frame, mask, *values))
+            return
+        payload = _SPT_PAYLOAD.pack(time_boot_ms, *values, mask, target[0], target[1], frame)
+        self._send_frame(_SPT, payload)
+
+    def _send_frame(self, kind: Any, payload: bytes) -> None:
+        """One unsigned MAVLink 2 frame of message class ``kind`` around ``payload``."""
+        mav = self.mav
         n = len(payload)
         while n > 1 and payload[n - 1] == 0:  # MAVLink 2 drops trailing zero bytes
             n -= 1
-        mid = _SAT.id
+        mid = kind.id
         head = (0xFD, n, 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF, mid >> 16)
         frame = _V2_HEADER.pack(*head)
         frame += payload[:n]
         crc = mavlink2.x25crc(frame[1:])
-        crc.accumulate(_SAT_CRC_EXTRA)
+        crc.accumulate(bytes((kind.crc_extra,)))
         frame += struct.pack("<H", crc.crc)
         mav.seq = (mav.seq + 1) % 256
         mav.total_packets_sent += 1

@@ -26,15 +26,19 @@ class SetpointGuard:
 
     def check(self, q_wxyz: Quat, thrust: float) -> tuple[Quat, float] | None:
         """Return the setpoint to send, or None (and count it) if it must not be sent."""
-        values = (*q_wxyz, thrust)
-        if len(q_wxyz) != 4 or not all(math.isfinite(v) for v in values):
+        if len(q_wxyz) != 4:
             self.rejected += 1
             return None
-        n = math.sqrt(sum(v * v for v in q_wxyz))
+        w, x, y, z = q_wxyz
+        isfinite = math.isfinite
+        if not (isfinite(w) and isfinite(x) and isfinite(y) and isfinite(z) and isfinite(thrust)):
+            self.rejected += 1
+            return None
+        n = math.sqrt(w * w + x * x + y * y + z * z)
         if abs(n - 1.0) > 1e-3:
             self.rejected += 1
             return None
-        w, x, y, z = (v / n for v in q_wxyz)
+        w, x, y, z = w / n, x / n, y / n, z / n
         # NED z of the body z axis: cos(tilt) = R33 = 1 - 2 (x^2 + y^2)
         cos_tilt = max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y)))
         if math.acos(cos_tilt) > self.max_tilt_rad + self.tilt_tolerance_rad:

@@ -624,16 +624,13 @@ class VehicleLink:
             self.stats.setpoints_blocked += 1
             return False
         mask = 0b0000_1000_0000_0000  # ignore yaw rate only (bit 11)
-        self._send(
-            self.codec.mav.set_position_target_local_ned_encode(
-                self._stamp_setpoint(),
-                self.target_system,
-                self.target_component,
-                mavlink2.MAV_FRAME_LOCAL_NED,
-                mask,
-                *values,
-                0.0,
-            )
+        self.stats.tx_msgs += 1
+        self.codec.send_position_target(
+            self._stamp_setpoint(),
+            (self.target_system, self.target_component),
+            mavlink2.MAV_FRAME_LOCAL_NED,
+            mask,
+            (*values, 0.0),
         )
         self.stats.setpoints_sent += 1
         return True

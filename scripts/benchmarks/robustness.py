@@ -229,6 +229,9 @@ def _init_worker() -> None:
 def fly_matrix(cells: list[Cell], jobs: int = 2, simulated: bool = True) -> list[dict[str, Any]]:
     """Fly ``cells`` in ``jobs`` processes, each taking the next cell when it is free; the rows
     come back in the order of ``cells``."""
+    import eso_offboard.runner.mockflight  # noqa: F401 - before the pool forks: the workers have it
+    import eso_offboard_sitl.vehicle  # noqa: F401
+
     if jobs <= 1:
         _init_worker()
         return [fly_one(c, simulated) for c in cells]
