@@ -96,3 +96,25 @@ def test_built_from_config():
     assert isinstance(trajectory_from_config(TrajectoryConfig(kind="figure_eight")), FigureEight)
     wp = trajectory_from_config(TrajectoryConfig(kind="waypoints", points_ned_m=((0, 0, 0), (1, 1, -1))))
     assert isinstance(wp, Waypoints) and wp.sample(1e6).pos_ned_m == (1.0, 1.0, -1.0)
+
+
+def test_the_fence_look_ahead_is_bounded_and_still_finds_a_late_exit() -> None:
+    """The runner checks the whole trajectory against the fence when tracking starts, on its event
+    loop: an hour is looked at in at most 1000 samples (at 50 ms it held the loop 0.2 s, as long
+    as a stale estimate), and a climb that leaves the 30 m fence after 50 min is still found."""
+    from eso_offboard.core.fence import Fence, FenceConfig, FencedTrajectory
+    from eso_offboard.core.trajectories import TrajectorySample
+
+    class Climb:
+        calls = 0
+
+        def sample(self, t_s: float) -> TrajectorySample:
+            Climb.calls += 1
+            return TrajectorySample((0.0, 0.0, -2.0 - t_s / 100.0), (0.0, 0.0, -0.01), (0.0, 0.0, 0.0), 0.0)
+
+    fenced = FencedTrajectory(Climb(), Fence(FenceConfig(), (0.0, 0.0, 0.0)))
+    t = fenced.leaves(0.0, 3600.0)
+    assert Climb.calls <= 1001
+    assert t is not None and 2800.0 <= t <= 2800.0 + 3.6  # 30 m at 28 m above the start
+    Climb.calls = 0
+    assert fenced.leaves(0.0, 20.0) is None and Climb.calls == 401  # short ones as before: every 50 ms

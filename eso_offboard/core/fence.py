@@ -91,10 +91,14 @@ class FencedTrajectory:
     def sample(self, t_s: float) -> TrajectorySample:
         return self.fence.clip(self.inner.sample(t_s))[0]  # type: ignore[attr-defined]
 
-    def leaves(self, t0_s: float, t1_s: float, step_s: float = 0.05) -> float | None:
-        """The first time in ``[t0_s, t1_s]`` (sampled every ``step_s``) at which the unclipped
-        reference is outside the fence, or None."""
-        n = max(1, math.ceil((t1_s - t0_s) / step_s))
+    def leaves(
+        self, t0_s: float, t1_s: float, step_s: float = 0.05, max_samples: int = 1000
+    ) -> float | None:
+        """The first time in ``[t0_s, t1_s]`` (sampled every ``step_s``, at most ``max_samples``
+        times: the runner asks at the moment it starts tracking, and an hour sampled every 50 ms
+        held its event loop for 0.2 s) at which the unclipped reference is outside the fence, or
+        None."""
+        n = min(max_samples, max(1, math.ceil((t1_s - t0_s) / step_s)))
         for k in range(n + 1):
             t = t0_s + (t1_s - t0_s) * k / n
             if self.fence.clip(self.inner.sample(t))[1]:  # type: ignore[attr-defined]
