@@ -23,6 +23,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from eso_offboard.clock import run_realtime
 from eso_offboard.config import load_config
 from eso_offboard.proxy.mockflight import PlannerFlight, fly_planner
 
@@ -73,7 +74,7 @@ def main() -> None:
     ex = _example()
     for autopilot in args.autopilot:
         results = {
-            name: [asyncio.run(pair(ex, dist, seed, args.hold, autopilot)) for seed in range(args.seeds)]
+            name: [run_realtime(pair(ex, dist, seed, args.hold, autopilot)) for seed in range(args.seeds)]
             for name, dist in CASES.items()
         }
         report(ex, autopilot, results, args)

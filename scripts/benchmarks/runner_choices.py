@@ -6,7 +6,8 @@ disturbance) over UDP and is scored with the mock's true state; RMS over the sec
     .venv/bin/python scripts/benchmarks/runner_choices.py            # 16 s helix per flight
     .venv/bin/python scripts/benchmarks/runner_choices.py --quick    # 10 s
 
-Variants fly two at a time (one mock each, separate ports).
+Variants fly two at a time (one mock each, separate ports), in simulated time
+(``eso_offboard.clock.run_simulated``).
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ VARIANTS: dict[str, dict[str, object]] = {
 
 
 def run(quick: bool) -> dict[str, float]:
+    from eso_offboard.clock import run_simulated
     from eso_offboard.config import load_config
     from eso_offboard.runner.mockflight import fly_mock
 
@@ -59,7 +61,7 @@ def run(quick: bool) -> dict[str, float]:
             out[n] = round(r.rms_pos_err_m, 4) if r.exit_code == 0 else float("nan")
 
     for i in range(0, len(names), 2):
-        asyncio.run(pair(names[i : i + 2]))
+        run_simulated(pair(names[i : i + 2]))
     return out
 
 

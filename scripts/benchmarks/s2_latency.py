@@ -6,12 +6,12 @@ The mock runs as its own process, a timestamping relay process sits between it a
 forwards to the first attitude setpoint the runner sends back. The runner answers a fresh sample
 inside the datagram callback; its fixed-rate timer is set to 20 Hz here so that a timer tick
 rarely lands between a sample and its answer (a 250 Hz tick would within 0.3 ms about 7 % of the
-time and bias the figure low); the sample path does not depend on the timer rate.
+time and bias the figure low); the sample path does not depend on the timer rate. On the wall
+clock, on the loop ``eso-offboard run`` uses (``eso_offboard.clock.run_realtime``).
 """
 
 from __future__ import annotations
 
-import asyncio
 import json
 import subprocess
 import sys
@@ -31,7 +31,9 @@ def run(quick: bool) -> dict[str, float]:
     assert relay.stdout is not None and relay.stdout.readline().strip() == "ready"
     mock = start_mock(pv)
     try:
-        out = asyncio.run(
+        from eso_offboard.clock import run_realtime
+
+        out = run_realtime(
             hover_and_measure(f"udpout://127.0.0.1:{pr}", 5.0 if quick else 20.0, {"runner.rate_hz": 20.0})
         )
     finally:

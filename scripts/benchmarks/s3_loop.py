@@ -1,14 +1,14 @@
 """S3: the fixed-rate loop at 250 Hz for 60 s (quick: 10 s) against the mock, engaged and hovering
 (docs/quality.md S3: period jitter p99 <= 1 ms, no gap over 2 periods, CPU <= 15 % of one core).
 
-Jitter is ``|period - 4 ms|`` between consecutive timer ticks as the event loop runs them (not
-when the timer thread wakes); CPU is this process's (runner: loop + timer thread + sample ticks)
-over the window; the mock runs as its own process.
+Jitter is ``|period - 4 ms|`` between consecutive timer ticks as the event loop runs them; CPU
+is this process's (the runner's loop: timer and sample ticks) over the window; the mock runs as
+its own process. The runner runs on ``eso_offboard.clock.run_realtime``, as ``eso-offboard run``
+does.
 """
 
 from __future__ import annotations
 
-import asyncio
 import os
 import sys
 from pathlib import Path
@@ -36,7 +36,9 @@ def run(quick: bool) -> dict[str, float]:
             mock.terminate()
             mock.wait(timeout=10)
 
-    out = asyncio.run(go())
+    from eso_offboard.clock import run_realtime
+
+    out = run_realtime(go())  # the loop eso-offboard run uses
     runner = out["runner"]
     ticks = list(runner.timer_ticks)[out["ticks_from"] : out["ticks_to"]]
     period = 1.0 / 250.0
