@@ -27,6 +27,8 @@ observer:
     input_delay_s: 0.01
   linear:
     bandwidth_rad_s: 18.46
+    input_lag_s: 0.025
+    input_delay_s: 0.01
 controller:
   p: 1.2
   p_diag: [2.5, 2.5, 2.5]

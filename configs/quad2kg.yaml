@@ -27,6 +27,8 @@ observer:
     input_delay_s: 0.025
   linear:
     bandwidth_rad_s: 11.43
+    input_lag_s: 0.05
+    input_delay_s: 0.025
 controller:
   p: 1.2
   p_diag: [3, 3, 3]

@@ -384,3 +384,49 @@ def test_input_model_delays_and_lags_the_applied_force():
     assert o.model_input(dt, (0.0, 0.0, -12.0))[2] == pytest.approx(
         -(12.0 + (9.8 - 12.0) * math.exp(-dt / tau) * tau / dt * (1 - math.exp(-dt / tau)))
     )
+
+
+def test_the_linear_eso_gets_the_same_input_model_as_the_holder_eso():
+    """Equal information: the same lag and delay give the same applied input, and the linear
+    ESO integrates that input (a model-off observer fed the modelled input by hand agrees)."""
+    from eso_offboard.core.linear_eso import LinearESO, LinearESOParams
+
+    rng = random.Random(3)
+    h = HolderESO(ESOParams(input_lag_s=0.03, input_delay_s=0.025))
+    lin = LinearESO(LinearESOParams(bandwidth_rad_s=15.0, input_lag_s=0.03, input_delay_s=0.025))
+    bare = LinearESO(LinearESOParams(bandwidth_rad_s=15.0))
+    for o in (h, lin, bare):
+        o.initialize((0.0, 0.0, -2.0), (0.0, 0.0, 0.0))
+    for k in range(60):
+        dt = rng.choice((0.018, 0.02, 0.022))
+        u = (rng.uniform(-2, 2), rng.uniform(-2, 2), -9.8 + rng.uniform(-3, 3))
+        pos, vel = (0.01 * k, -0.02 * k, -2.0), (0.5, -1.0, 0.0)
+        bare.update(dt, pos, vel, h.model_input(dt, u))  # the Hölder ESO's model of the input
+        lin.update(dt, pos, vel, u)
+    assert lin.sigma_m_s2 == bare.sigma_m_s2 and lin.pos_ned_m == bare.pos_ned_m
+    lin.set_input_delay(0.04)
+    assert lin.input_delay_s == 0.04 == lin.params.input_delay_s
+
+
+@pytest.mark.parametrize("kind", ["holder", "linear"])
+def test_the_loop_gives_either_observer_the_measured_delay(kind):
+    """The loop moves the observer's input delay to the measured sample age through the
+    ``Observer`` protocol, whichever observer the config names."""
+    import dataclasses
+
+    from eso_offboard.config import load_config
+    from eso_offboard.factory import build_loop
+    from eso_offboard.samples import PositionSample
+
+    cfg = load_config("default")
+    cfg = dataclasses.replace(cfg, observer=dataclasses.replace(cfg.observer, kind=kind))
+    loop = build_loop(cfg)
+    assert loop.observer.input_delay_s == pytest.approx(0.025)
+    loop.hold((0.0, 0.0, -2.0), 0.0)
+    offset = 100.0
+    loop.clock_offset_s = offset
+    for k in range(300):
+        tb = 1000 + 20 * k
+        loop.on_sample(PositionSample(tb, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0)), tb * 1e-3 + offset + 0.045)
+    assert loop.sample_age_s == pytest.approx(0.045, abs=1e-3)
+    assert loop.observer.input_delay_s == pytest.approx(0.045, abs=0.0015)

@@ -46,9 +46,10 @@ Measured latency (``measure_latency``): once the caller knows the vehicle's cloc
 (``clock_offset_s``, from TIMESYNC: :mod:`eso_offboard.timesync`), a sample was measured at
 ``time_boot + clock_offset_s`` on our clock: each sample is dated so, its own jitter included,
 and the timer ticks predict over its true age. The running mean of the ages at arrival
-(:data:`AGE_SMOOTHING` per sample, ``sample_age_s``) is the ESO's input delay where it models one
-(``input_delay_s``, :meth:`HolderESO.set_input_delay`): the quantity the class rule sets from the
-nominal latency (:func:`eso_offboard.core.observer.gains_for_loop`), now the vehicle's own. The
+(:data:`AGE_SMOOTHING` per sample, ``sample_age_s``) is the observer's input delay where it
+models one (``input_delay_s``, :meth:`Observer.set_input_delay`; the Hölder and the linear ESO
+alike): the quantity the class rule sets from the nominal latency
+(:func:`eso_offboard.core.observer.gains_for_loop`), now the vehicle's own. The
 clock is known to within ``clock_offset_error_s`` (half the round trip it was measured over) and
 ``time_boot_ms`` to its millisecond, so a sample of next to no latency can measure a slightly
 negative age: within that it is dated at its arrival (age 0). An age below that or above
@@ -109,6 +110,15 @@ class Observer(Protocol):
 
     @property
     def sigma_m_s2(self) -> Vec3: ...
+
+    @property
+    def input_delay_s(self) -> float:
+        """The sample age the applied-force model assumes (0: none modelled)."""
+        ...
+
+    def set_input_delay(self, delay_s: float) -> None:
+        """The measured sample age, from the next update on."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -395,8 +405,8 @@ class ControlLoop:
         prev = self.sample_age_s
         mean = self.sample_age_s = age if prev is None else prev + AGE_SMOOTHING * (age - prev)
         obs = self.observer
-        if isinstance(obs, HolderESO) and obs.params.input_delay_s > 0.0:
-            if abs(obs.params.input_delay_s - mean) >= _DELAY_STEP_S:
+        if obs is not None and obs.input_delay_s > 0.0:
+            if abs(obs.input_delay_s - mean) >= _DELAY_STEP_S:
                 obs.set_input_delay(max(_DELAY_STEP_S, round(mean / _DELAY_STEP_S) * _DELAY_STEP_S))
         return now_s - age
 

@@ -74,8 +74,9 @@ Applied-force model (``input_lag_s``, ``input_delay_s``)
 The loop passes the commanded thrust (along the measured attitude) as ``tau/M``; the vehicle
 realises its magnitude through the motor lag, and a sample reaches the loop some time after the
 state it carries, so the interval the loop closes at its arrival ends that much after the
-measured one. :meth:`HolderESO.model_input` turns the input into the acceleration actually
-applied over the measured interval (delayed window, first-order lag on the magnitude). The
+measured one. :class:`AppliedInput` turns the input into the acceleration actually applied
+over the measured interval (delayed window, first-order lag on the magnitude); the linear ESO
+(:mod:`eso_offboard.core.linear_eso`) holds the same model with the same parameters. The
 mismatch between applied and modelled force is what (7) would otherwise lump into ``sigma``,
 and ``sigma^`` fed back through the controller closes a loop around the lag; with the model,
 only the residual mismatch remains. See :func:`gains_for_loop` for the rule tying both to the
@@ -111,6 +112,13 @@ class ESOParams:
 
     def __post_init__(self) -> None:
         check_params(self)
+
+
+def lag_budget_s(motor_lag_s: float, delay_s: float, sample_period_s: float, delay_margin_s: float) -> float:
+    """``tau_u = motor_lag + delay + delay_margin + period / 2``: the lag between a force and its
+    measurement that the bandwidth rules (:func:`gains_for_loop`, the linear ESO's
+    ``linear_gains_for_loop``) budget for."""
+    return motor_lag_s + delay_s + delay_margin_s + 0.5 * sample_period_s
 
 
 def gains_for_loop(
@@ -155,7 +163,7 @@ def gains_for_loop(
         and beta > 0.0
     ):
         raise ParamError("gains_for_loop", "need lags >= 0, sample_period_s > 0, ball_m > 0, beta > 0")
-    tau_u = motor_lag_s + delay_s + delay_margin_s + 0.5 * sample_period_s
+    tau_u = lag_budget_s(motor_lag_s, delay_s, sample_period_s, delay_margin_s)
     omega0 = beta / tau_u
     c = omega0 / (math.sqrt(b.kappa * b.k3) * ball_m ** (b.alpha - 1.0))
     return dataclasses.replace(
@@ -199,93 +207,42 @@ def bounded_holder_power(v: Sequence[float], beta: float, r0: float) -> Vec3:
     return (f * x, f * y, f * z)
 
 
-class HolderESO:
-    """Hölder-continuous finite-time ESO (8), 3-D, NED, SI units.
+class AppliedInput:
+    """The applied-force model of an observer's input ``tau/M`` (module docstring): a window
+    ``delay_s`` back in the input history and a first-order lag ``lag_s`` on the magnitude. The
+    Hölder ESO and the linear ESO hold one each, from the same two parameters, so both are
+    given the same information about the vehicle."""
 
-    ``update(dt_s, pos, vel, accel_input)`` takes the applied acceleration input ``tau/M``
-    *without* gravity (the observer adds ``g = (0, 0, gravity_m_s2)`` itself).
-    """
+    __slots__ = ("lag_s", "delay_s", "_hist", "_lag_mag")
 
-    __slots__ = (
-        "params",
-        "gravity_m_s2",
-        "initialized",
-        "_ex",
-        "_ey",
-        "_ez",
-        "_mx",
-        "_my",
-        "_mz",
-        "_sx",
-        "_sy",
-        "_sz",
-        "_pe",
-        "_pm",
-        "_k",
-        "_hist",
-        "_lag_mag",
-        "_model_on",
-    )
-
-    def __init__(self, params: ESOParams | None = None, gravity_m_s2: float = 9.8) -> None:
-        self.params = params if params is not None else ESOParams()
-        if not (math.isfinite(gravity_m_s2) and gravity_m_s2 >= 0.0):
-            raise ParamError("gravity_m_s2", f"must be finite and >= 0, got {gravity_m_s2!r}")
-        self.gravity_m_s2 = float(gravity_m_s2)
-        p = self.params
-        # per-update constants, computed once: kappa, 1/kappa, k1+k2, k3, k2/kappa, (alpha-1)/2, ...
-        self._k = (
-            p.kappa, 1.0 / p.kappa, p.k1 + p.k2, p.k3, p.k2 / p.kappa, 0.5 * (p.alpha - 1.0),
-            p.max_substep_s, p.max_substeps, self.gravity_m_s2, p.ball_m * p.ball_m,
-        )  # fmt: skip
-        self._model_on = p.input_lag_s > 0.0 or p.input_delay_s > 0.0
-        self.reset()
-
-    def set_input_delay(self, delay_s: float) -> None:
-        """A new ``input_delay_s`` (a measured sample age) from the next update on; the input
-        history is kept, so the window only moves."""
-        self.params = dataclasses.replace(self.params, input_delay_s=delay_s)
-        self._model_on = self.params.input_lag_s > 0.0 or self.params.input_delay_s > 0.0
-
-    def reset(self) -> None:
-        """Back to uninitialised; the next ``initialize`` or ``update`` starts afresh."""
-        self.initialized = False
-        self._ex = self._ey = self._ez = 0.0
-        self._mx = self._my = self._mz = 0.0
-        self._sx = self._sy = self._sz = 0.0
-        self._pe: Vec3 = ZERO3
-        self._pm: Vec3 = ZERO3
+    def __init__(self, lag_s: float = 0.0, delay_s: float = 0.0) -> None:
+        self.lag_s = lag_s
+        self.delay_s = delay_s
         self._hist: deque[tuple[float, float, float, float]] = deque()
         self._lag_mag: float | None = None
 
-    def initialize(
-        self, pos_ned_m: Sequence[float], vel_ned_m_s: Sequence[float], sigma_m_s2: Sequence[float] = ZERO3
-    ) -> None:
-        """Start from a measurement: ``eta^ = eta``, ``mu^ = mu``, ``sigma^ = sigma_m_s2``."""
-        e = as_vec3(pos_ned_m, "pos_ned_m")
-        m = as_vec3(vel_ned_m_s, "vel_ned_m_s")
-        s = as_vec3(sigma_m_s2, "sigma_m_s2")
-        self._ex, self._ey, self._ez = e
-        self._mx, self._my, self._mz = m
-        self._sx, self._sy, self._sz = s
-        self._pe, self._pm = e, m
+    @property
+    def on(self) -> bool:
+        """Whether the input is modelled at all (both 0: it is passed through unchanged)."""
+        return self.lag_s > 0.0 or self.delay_s > 0.0
+
+    def reset(self) -> None:
+        """Forget the input history and the lag's state."""
         self._hist.clear()
         self._lag_mag = None
-        self.initialized = True
 
-    def model_input(self, dt_s: float, accel_input_ned_m_s2: Sequence[float]) -> Vec3:
+    def apply(self, dt_s: float, accel_input_ned_m_s2: Sequence[float]) -> Vec3:
         """The acceleration the vehicle applied over the interval, from the input over it.
 
-        ``input_delay_s``: the window is taken that much earlier in the input history (a
-        sample's measurement interval ends ``input_delay_s`` before the update that carries it;
-        before the history starts the oldest input stands). ``input_lag_s``: the magnitude goes
-        through a first-order lag (the motor response); the mean over the interval of the
-        lagged magnitude, exact for a piecewise-constant input, scales the vector. Both 0: the
-        input unchanged. Called once per :meth:`update`; it advances the input history.
+        ``delay_s``: the window is taken that much earlier in the input history (a sample's
+        measurement interval ends ``delay_s`` before the update that carries it; before the
+        history starts the oldest input stands). ``lag_s``: the magnitude goes through a
+        first-order lag (the motor response); the mean over the interval of the lagged
+        magnitude, exact for a piecewise-constant input, scales the vector. Both 0: the input
+        unchanged. Called once per observer update; it advances the input history.
         """
-        p = self.params
         ux, uy, uz = accel_input_ned_m_s2
-        d = p.input_delay_s
+        d = self.delay_s
         if d > 0.0:
             hist = self._hist
             hist.append((dt_s, ux, uy, uz))
@@ -314,7 +271,7 @@ class HolderESO:
             total = sum(h[0] for h in hist)
             while len(hist) > 1 and total - hist[0][0] >= hi:
                 total -= hist.popleft()[0]
-        tau = p.input_lag_s
+        tau = self.lag_s
         if tau > 0.0:
             mag = math.sqrt(ux * ux + uy * uy + uz * uz)
             m0 = mag if self._lag_mag is None else self._lag_mag
@@ -325,6 +282,87 @@ class HolderESO:
                 k = mean / mag
                 ux, uy, uz = ux * k, uy * k, uz * k
         return (ux, uy, uz)
+
+
+class HolderESO:
+    """Hölder-continuous finite-time ESO (8), 3-D, NED, SI units.
+
+    ``update(dt_s, pos, vel, accel_input)`` takes the applied acceleration input ``tau/M``
+    *without* gravity (the observer adds ``g = (0, 0, gravity_m_s2)`` itself).
+    """
+
+    __slots__ = (
+        "params",
+        "gravity_m_s2",
+        "initialized",
+        "_ex",
+        "_ey",
+        "_ez",
+        "_mx",
+        "_my",
+        "_mz",
+        "_sx",
+        "_sy",
+        "_sz",
+        "_pe",
+        "_pm",
+        "_k",
+        "_input",
+    )
+
+    def __init__(self, params: ESOParams | None = None, gravity_m_s2: float = 9.8) -> None:
+        self.params = params if params is not None else ESOParams()
+        if not (math.isfinite(gravity_m_s2) and gravity_m_s2 >= 0.0):
+            raise ParamError("gravity_m_s2", f"must be finite and >= 0, got {gravity_m_s2!r}")
+        self.gravity_m_s2 = float(gravity_m_s2)
+        p = self.params
+        # per-update constants, computed once: kappa, 1/kappa, k1+k2, k3, k2/kappa, (alpha-1)/2, ...
+        self._k = (
+            p.kappa, 1.0 / p.kappa, p.k1 + p.k2, p.k3, p.k2 / p.kappa, 0.5 * (p.alpha - 1.0),
+            p.max_substep_s, p.max_substeps, self.gravity_m_s2, p.ball_m * p.ball_m,
+        )  # fmt: skip
+        self._input = AppliedInput(p.input_lag_s, p.input_delay_s)
+        self.reset()
+
+    @property
+    def input_delay_s(self) -> float:
+        """The modelled age of a sample at its arrival (0: no delay modelled)."""
+        return self.params.input_delay_s
+
+    def set_input_delay(self, delay_s: float) -> None:
+        """A new ``input_delay_s`` (a measured sample age) from the next update on; the input
+        history is kept, so the window only moves."""
+        self.params = dataclasses.replace(self.params, input_delay_s=delay_s)
+        self._input.delay_s = self.params.input_delay_s
+
+    def reset(self) -> None:
+        """Back to uninitialised; the next ``initialize`` or ``update`` starts afresh."""
+        self.initialized = False
+        self._ex = self._ey = self._ez = 0.0
+        self._mx = self._my = self._mz = 0.0
+        self._sx = self._sy = self._sz = 0.0
+        self._pe: Vec3 = ZERO3
+        self._pm: Vec3 = ZERO3
+        self._input.reset()
+
+    def initialize(
+        self, pos_ned_m: Sequence[float], vel_ned_m_s: Sequence[float], sigma_m_s2: Sequence[float] = ZERO3
+    ) -> None:
+        """Start from a measurement: ``eta^ = eta``, ``mu^ = mu``, ``sigma^ = sigma_m_s2``."""
+        e = as_vec3(pos_ned_m, "pos_ned_m")
+        m = as_vec3(vel_ned_m_s, "vel_ned_m_s")
+        s = as_vec3(sigma_m_s2, "sigma_m_s2")
+        self._ex, self._ey, self._ez = e
+        self._mx, self._my, self._mz = m
+        self._sx, self._sy, self._sz = s
+        self._pe, self._pm = e, m
+        self._input.reset()
+        self.initialized = True
+
+    def model_input(self, dt_s: float, accel_input_ned_m_s2: Sequence[float]) -> Vec3:
+        """The acceleration the vehicle applied over the interval (:meth:`AppliedInput.apply`).
+        Called once per :meth:`update`; it advances the input history."""
+        return self._input.apply(dt_s, accel_input_ned_m_s2)
 
     def update(
         self,
@@ -351,8 +389,8 @@ class HolderESO:
             self.initialize((ex1, ey1, ez1), (mx1, my1, mz1))
             return
         kap, ik, ksum, k3, k2k, gexp, max_h, max_n, grav, r0sq = self._k
-        if self._model_on:
-            ux, uy, uz = self.model_input(dt_s, (ux, uy, uz))
+        if self._input.on:
+            ux, uy, uz = self._input.apply(dt_s, (ux, uy, uz))
         n = math.ceil(dt_s / max_h)
         if n > max_n:
             n = max_n
