@@ -7,13 +7,15 @@
         await vehicle.fly(Waypoints(points_ned_m=(...)))
         print(vehicle.sigma_m_s2, vehicle.status())
 
-:func:`connect` runs the same :class:`~eso_offboard.runner.runner.Runner` and
-:class:`~eso_offboard.runner.supervisor.Supervisor` as ``eso-offboard run`` (it identifies the
-vehicle, reads its parameters, streams hover setpoints before any mode request), with the
-supervisor's ``engage = "request"`` and a :class:`~eso_offboard.core.reference.ReferenceShaper`
-as the reference. Every reference goes through the shaper (eased in, feasible, fenced); one that
-stops coming is held, then handed back after ``reference.timeout_s``. Leaving the ``async with``
-block, normally or by an exception, hands back (hold or land, ``supervisor.handback``).
+:func:`connect` runs the same :class:`~eso_offboard.runner.session.Session` as
+``eso-offboard run`` (it identifies the vehicle, reads its parameters, streams hover setpoints
+before any mode request), with a live reference: the supervisor's ``engage = "request"`` and a
+:class:`~eso_offboard.core.reference.ReferenceShaper`. A refused request raises
+:class:`VehicleError` with the supervisor's reason (``err.reason``, a
+:class:`~eso_offboard.runner.supervisor.Reason`) as soon as the supervisor decides it. Every
+reference goes through the shaper (eased in, feasible, fenced); one that stops coming is held,
+then handed back after ``reference.timeout_s``. Leaving the ``async with`` block, normally or by
+an exception, hands back (hold or land, ``supervisor.handback``).
 """
 
 from __future__ import annotations
@@ -24,36 +26,21 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from eso_offboard.config import Config, load_config
-from eso_offboard.core.reference import ReferenceShaper
 from eso_offboard.core.vec3 import Vec3
 from eso_offboard.runner.assemble import build_link
 from eso_offboard.runner.runner import Runner
-from eso_offboard.runner.supervisor import State
+from eso_offboard.runner.session import Session
+from eso_offboard.runner.supervisor import Reason, Refused, State
 
 
 class VehicleError(RuntimeError):
-    """The vehicle cannot do what was asked (refused, disengaged, link lost); the message says why."""
+    """The vehicle cannot do what was asked (refused, disengaged, link lost); the message says
+    why, ``reason`` says it as a :class:`~eso_offboard.runner.supervisor.Reason` (None: the
+    session itself could not start)."""
 
-
-def build_reference(cfg: Config) -> ReferenceShaper:
-    """The live-reference shaper with the acceleration budget of ``cfg``'s vehicle and limits."""
-    limits = cfg.limits.force_limits(cfg.vehicle)
-    lim = cfg.reference.limits(
-        limits.max_thrust_n,
-        limits.min_thrust_n,
-        limits.max_tilt_rad,
-        cfg.vehicle.mass_kg,
-        cfg.vehicle.gravity_m_s2,
-    )
-    return ReferenceShaper(cfg.reference, lim)
-
-
-def live_config(cfg: Config) -> Config:
-    """``cfg`` with the supervisor engaging on request only (no auto-arm: :meth:`Vehicle.takeoff`)."""
-    import dataclasses
-
-    sup = dataclasses.replace(cfg.supervisor, engage="request", auto_arm=False)
-    return dataclasses.replace(cfg, supervisor=sup)
+    def __init__(self, text: str, reason: Reason | None = None) -> None:
+        super().__init__(text)
+        self.reason = reason
 
 
 class Vehicle:
@@ -68,34 +55,45 @@ class Vehicle:
         autopilot: str | None = None,
         vehicle_timeout_s: float = 10.0,
         link_factory: Callable[[Config, str], Any] | None = None,
-        runner_kw: dict[str, Any] | None = None,
     ) -> None:
         cfg = config if isinstance(config, Config) else load_config(config)
-        self.cfg = live_config(cfg)
         self.url = url
-        self.reference = build_reference(self.cfg)
-        link = (link_factory or (lambda c, u: build_link(c, u, backend=backend)))(self.cfg, url)
-        self.runner = Runner(
-            self.cfg,
-            link,
+        link = (link_factory or (lambda c, u: build_link(c, u, backend=backend)))(cfg, url)
+        self.session = Session(
+            cfg,
+            link=link,
+            live_reference=True,
             autopilot=autopilot,
             exit_on_disengage=False,
             vehicle_timeout_s=vehicle_timeout_s,
-            reference=self.reference,
-            **(runner_kw or {}),
         )
-        self.clock = self.runner.clock
+        self.cfg = self.session.cfg
+        assert self.session.reference is not None
+        self.reference = self.session.reference
         self._task: asyncio.Task[int] | None = None
+
+    @property
+    def runner(self) -> Runner:
+        """The session's runner (for tests and diagnostics)."""
+        return self.session.runner
+
+    def clock(self) -> float:
+        return self.session.clock()
 
     # -- lifecycle -------------------------------------------------------------------------
     async def __aenter__(self) -> Vehicle:
-        self._task = asyncio.get_running_loop().create_task(self.runner.run())
+        self._task = asyncio.get_running_loop().create_task(self.session.run())
         try:
-            await self._until(
+            ready = await self.session.wait_until(
                 lambda s: s.state not in (State.WAIT_VEHICLE, State.WAIT_ESTIMATE),
-                self.runner.vehicle_timeout_s + 10.0,
-                "identify the vehicle and stream hover setpoints",
+                self.session.runner.vehicle_timeout_s + 10.0,
             )
+            state = self.session.state
+            if not ready or state in (State.REFUSED, State.DONE):
+                raise VehicleError(
+                    f"cannot identify the vehicle and stream hover setpoints: {self._why()}",
+                    self._last_reason(),
+                )
         except BaseException:
             await self.close("connect failed")
             raise
@@ -110,62 +108,52 @@ class Vehicle:
         if task is None:
             return None
         if not task.done():
-            self.runner.request_stop(reason)
+            self.session.request_stop(reason)
             try:
                 await asyncio.wait_for(asyncio.shield(task), 5.0)
             except TimeoutError:
                 task.cancel()
         self._task = None
-        return self.runner.exit_code
+        return self.session.exit_code
 
     # -- helpers ---------------------------------------------------------------------------
     def _why(self) -> str:
-        sup = self.runner.supervisor
-        if sup is None:
-            return self.runner.open_error or "no vehicle"
-        return sup.messages[-1] if sup.messages else (sup.reason or sup.state.value)
+        msgs = self.session.messages
+        if msgs:
+            return msgs[-1]
+        return self.session.open_error or self.session.state.value
 
-    async def _until(self, ok: Callable[[Any], bool], timeout_s: float, what: str) -> None:
-        t0 = self.clock()
-        n0 = len(self.runner.supervisor.messages) if self.runner.supervisor else 0
-        while True:
-            sup = self.runner.supervisor
-            if sup is not None and ok(sup):
-                return
-            if self._task is None or self._task.done():
-                raise VehicleError(f"cannot {what}: the runner stopped ({self._why()})")
-            if sup is not None and sup.state in (State.REFUSED, State.DONE, State.IDLE):
-                raise VehicleError(f"cannot {what}: {self._why()}")
-            if sup is not None and len(sup.messages) > n0 and "refused" in sup.messages[-1]:
-                raise VehicleError(f"cannot {what}: {sup.messages[-1]}")
-            if self.clock() - t0 > timeout_s:
-                raise VehicleError(f"cannot {what} within {timeout_s:g} s ({self._why()})")
-            await asyncio.sleep(0.02)
+    def _last_reason(self) -> Reason | None:
+        stop = self.session.last_stop
+        return stop.reason if stop is not None else None
 
     def _require_tracking(self) -> None:
-        sup = self.runner.supervisor
-        if sup is None or not sup.tracking:
-            state = sup.state.value if sup else "not connected"
-            raise VehicleError(f"not engaged ({state}): call engage() first; {self._why()}")
+        if not self.session.tracking:
+            raise VehicleError(
+                f"not engaged ({self.session.state.value}): call engage() first; {self._why()}",
+                self._last_reason(),
+            )
+
+    @staticmethod
+    def _raise(what: str, outcome: Refused) -> None:
+        raise VehicleError(f"cannot {what}: {outcome.text}", outcome.reason)
 
     # -- commands --------------------------------------------------------------------------
     async def takeoff(self, altitude_m: float = 2.0, timeout_s: float | None = None) -> None:
         """Arm and take off to ``altitude_m`` (SITL / the mock only), then stream hover setpoints."""
         if not (math.isfinite(altitude_m) and 0.0 < altitude_m <= 100.0):
             raise ValueError(f"takeoff: altitude_m must be in (0, 100] m, got {altitude_m!r}")
-        self.runner.request_takeoff(altitude_m)
-        await self._until(lambda s: s.state is State.TAKING_OFF, 2.0, "take off")
         limit = timeout_s if timeout_s is not None else self.cfg.supervisor.takeoff_timeout_s + 5.0
-        await self._until(lambda s: s.state in (State.PRESTREAM, State.WAIT_PILOT), limit, "take off")
+        outcome = await self.session.takeoff(altitude_m, limit)
+        if isinstance(outcome, Refused):
+            self._raise("take off", outcome)
 
     async def engage(self, timeout_s: float = 15.0) -> None:
         """Request OFFBOARD / GUIDED (after the prestream, under the supervisor's preconditions)
         and wait until our setpoints fly; :class:`VehicleError` with the reason if refused."""
-        sup = self.runner.supervisor
-        if sup is not None and sup.tracking:
-            return
-        self.runner.request_engage()
-        await self._until(lambda s: s.tracking, timeout_s, "engage")
+        outcome = await self.session.engage(timeout_s)
+        if isinstance(outcome, Refused):
+            self._raise("engage", outcome)
 
     def set_reference(
         self,
@@ -181,7 +169,7 @@ class Vehicle:
         p = None if pos_ned_m is None else tuple(pos_ned_m)
         v = None if vel_ned_m_s is None else tuple(vel_ned_m_s)
         a = None if acc_ned_m_s2 is None else tuple(acc_ned_m_s2)
-        if not self.reference.set_target(self.clock(), p, v, a, yaw_rad):  # type: ignore[arg-type]
+        if not self.session.set_target(p, v, a, yaw_rad):  # type: ignore[arg-type]
             raise ValueError(
                 f"set_reference: expected finite 3-vectors and yaw, got pos {p}, vel {v}, acc {a}, "
                 f"yaw {yaw_rad}"
@@ -207,11 +195,10 @@ class Vehicle:
         t_start = float(getattr(trajectory, "start_s", 0.0))
         t0 = self.clock()
         while True:
-            now = self.clock()
-            tau = now - t0
+            tau = self.clock() - t0
             self._require_tracking()
             s = trajectory.sample(t_start + min(tau, duration))
-            self.reference.set_target(now, s.pos_ned_m, s.vel_ned_m_s, s.acc_ned_m_s2, s.yaw_rad)
+            self.session.set_target(s.pos_ned_m, s.vel_ned_m_s, s.acc_ned_m_s2, s.yaw_rad)
             if tau >= duration + settle_s:
                 return
             await asyncio.sleep(1.0 / rate_hz)
@@ -220,39 +207,16 @@ class Vehicle:
     @property
     def sigma_m_s2(self) -> Vec3:
         """The ESO's live disturbance estimate (NED, m/s^2; zero before engagement)."""
-        return self.runner.loop.sigma_m_s2
+        return self.session.sigma_m_s2
 
     @property
     def pos_ned_m(self) -> Vec3 | None:
-        s = self.runner.loop.sample
+        s = self.session.position
         return None if s is None else s.pos_ned_m
 
     def status(self) -> dict[str, Any]:
         """State, mode, errors and counters, as plain values."""
-        r, sup = self.runner, self.runner.supervisor
-        c = r.loop.last
-        ap = r.autopilot
-        now = self.clock()
-        return {
-            "state": sup.state.value if sup else "wait_vehicle",
-            "reason": sup.reason if sup else "",
-            "mode": ap.mode_name(sup.mode.custom_mode) if sup and sup.mode and ap else None,
-            "armed": bool(sup and sup.mode and sup.mode.armed),
-            "pos_ned_m": c.pos_ned_m if c else None,
-            "ref_pos_ned_m": c.ref.pos_ned_m if c and c.ref else None,
-            "err_m": math.dist(c.pos_ned_m, c.ref.pos_ned_m) if c and c.ref else math.nan,
-            "sigma_m_s2": r.loop.sigma_m_s2,
-            "reference_age_s": self.reference.age_s(now),
-            "reference_holding": self.reference.holding,
-            "messages": list(sup.messages) if sup else [],
-            "setpoints": r.setpoints,
-            "blocked": r.blocked,
-            "rejected_samples": r.gate.rejected,
-            "clipped_references": self.reference.clipped,
-            "rejected_references": self.reference.rejected,
-            "headroom": r.gcs.headroom,
-            "t_s": now,
-        }
+        return self.session.status()
 
 
 def connect(url: str, config: Config | str | None = "default", **kw: Any) -> Vehicle:

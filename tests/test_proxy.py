@@ -129,7 +129,7 @@ def test_the_planners_stop_and_land_go_to_the_vehicle_without_a_hand_back(flight
     assert sup.handbacks == 0
     assert any("the planner" in m for m in sup.messages)
     assert f.trace[-1][3] == "AUTO.LAND"  # the mock lands: our stream stopped, nothing overrode it
-    assert f.proxy.runner.exit_code == 0  # released by the planner, then stopped: a normal end
+    assert f.proxy.exit_code == 0  # released by the planner, then stopped: a normal end
 
 
 def test_the_proxy_beats_the_cascade_on_every_target_under_wind(flights: dict) -> None:

@@ -77,4 +77,4 @@ def test_offboard_stop_is_a_clean_release_and_the_vehicle_lands(flight: PlannerF
     after = [c for _, i, c, _ in flight.controls if i == len(TARGETS) - 1][-10:]
     assert "attitude" not in after  # our stream stopped
     assert flight.controls[-1][3] == "LAND"  # MAVSDK's land reached the vehicle
-    assert proxy.runner.exit_code == 0
+    assert proxy.exit_code == 0

@@ -115,17 +115,14 @@ def _run(args: argparse.Namespace) -> int:
         sysid=args.sysid,
         signing_key=keys["--signing-key"],
         serve_signing_key=keys["--serve-signing-key"],
-        runner_kw={
-            "record_dir": rec,
-            "on_open": lambda w: print(f"eso-offboard proxy: vehicle link on {w}", file=sys.stderr),
-        },
+        record_dir=rec,
+        on_open=lambda w: print(f"eso-offboard proxy: vehicle link on {w}", file=sys.stderr),
     )
     try:
         code = run_realtime(proxy.run())
     except OSError as err:
         raise CommandError(f"cannot open a --serve endpoint: {err.strerror or err}", 2) from None
-    sup = proxy.runner.supervisor
-    for msg in sup.messages if sup else ():
+    for msg in proxy.session.messages:
         print(f"eso-offboard proxy: {msg}", file=sys.stderr)
     if proxy.link.vehicle_signs:
         print(
@@ -133,8 +130,8 @@ def _run(args: argparse.Namespace) -> int:
             "that requires signing ignores the proxy and the planners",
             file=sys.stderr,
         )
-    if proxy.runner.open_error:
-        print(f"eso-offboard proxy: {proxy.runner.open_error}", file=sys.stderr)
+    if proxy.session.open_error:
+        print(f"eso-offboard proxy: {proxy.session.open_error}", file=sys.stderr)
     print(
         f"eso-offboard proxy: {proxy.targets_flown} planner targets flown, "
         f"{proxy.planner.stats.forwarded_to_vehicle} messages forwarded to the vehicle, "

@@ -115,8 +115,8 @@ def link_options(args: argparse.Namespace) -> dict[str, object]:
 def _run(args: argparse.Namespace) -> int:
     from eso_offboard.clock import run_realtime
     from eso_offboard.config import load_config
-    from eso_offboard.runner.assemble import build_link, tracking_duration_s
-    from eso_offboard.runner.runner import Runner
+    from eso_offboard.runner.assemble import tracking_duration_s
+    from eso_offboard.runner.session import Session
     from eso_offboard.runner.telemetry import StatusLine
 
     if not 0.0 < args.vehicle_timeout <= 3600.0:
@@ -126,31 +126,31 @@ def _run(args: argparse.Namespace) -> int:
     try:
         link_kw = link_options(args)
         rec = None if args.no_record else open_record_dir(args.record_dir, "run")
-        link = build_link(
-            cfg, args.connect, backend=args.backend, tlog_path=rec / "flight.tlog" if rec else None, **link_kw
+        session = Session(
+            cfg,
+            args.connect,
+            backend=args.backend,
+            tlog_path=rec / "flight.tlog" if rec else None,
+            link_kw=link_kw,
+            record_dir=rec,
+            status=StatusLine(),
+            autopilot=args.autopilot,
+            install_signals=True,
+            exit_on_disengage=False,
+            vehicle_timeout_s=args.vehicle_timeout,
+            on_open=lambda where: print(f"eso-offboard run: listening on {where}", file=sys.stderr),
         )
     except ValueError as err:
         raise CommandError(str(err), 2) from None
-    runner = Runner(
-        cfg,
-        link,
-        record_dir=rec,
-        status=StatusLine(),
-        autopilot=args.autopilot,
-        install_signals=True,
-        exit_on_disengage=False,
-        vehicle_timeout_s=args.vehicle_timeout,
-        on_open=lambda where: print(f"eso-offboard run: listening on {where}", file=sys.stderr),
-    )
-    code = run_realtime(runner.run())
-    sup = runner.supervisor
-    for msg in sup.messages if sup else ():
+    code = run_realtime(session.run())
+    for msg in session.messages:
         print(f"eso-offboard run: {msg}", file=sys.stderr)
+    runner = session.runner
     if runner.stalls:
         print(f"eso-offboard run: this process stalled {runner.stalls} times (> 50 ms)", file=sys.stderr)
     if runner.blocked:
         print(f"eso-offboard run: {runner.blocked} setpoints blocked by the guard", file=sys.stderr)
-    stats = getattr(link, "stats", None)
+    stats = getattr(session.link, "stats", None)
     if stats is not None and (stats.foreign_msgs or stats.signature_rejects):
         print(
             f"eso-offboard run: ignored {stats.foreign_msgs} messages from other sources "
@@ -158,8 +158,8 @@ def _run(args: argparse.Namespace) -> int:
             f"{stats.signature_rejects} unsigned or badly signed",
             file=sys.stderr,
         )
-    if runner.open_error:
-        print(f"eso-offboard run: {runner.open_error}", file=sys.stderr)
+    if session.open_error:
+        print(f"eso-offboard run: {session.open_error}", file=sys.stderr)
     if rec:
         print(f"flight record: {rec}", file=sys.stderr)
     return code

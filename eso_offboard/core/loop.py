@@ -59,6 +59,7 @@ negative age: within that it is dated at its arrival (age 0). An age below that 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import Counter
 from collections.abc import Sequence
@@ -304,10 +305,11 @@ class ControlLoop:
         self.thrust_scale = 1.0  # learned realised / modelled thrust (module docstring)
 
     # -- reference -------------------------------------------------------------------------
-    def hold(self, pos_ned_m: Vec3, yaw_rad: float) -> None:
-        """Hover at ``pos_ned_m`` with yaw ``yaw_rad``."""
+    def hold(self, pos_ned_m: Vec3, yaw_rad: float, fence: Fence | None = None) -> None:
+        """Hover at ``pos_ned_m`` with yaw ``yaw_rad``, references clipped to ``fence``."""
         self.trajectory = Hover(origin_ned_m=pos_ned_m)
         self.yaw_rad = yaw_rad
+        self.fence = fence
 
     def track(
         self,
@@ -316,13 +318,31 @@ class ControlLoop:
         start_s: float,
         yaw_rad: float,
         ramp_s: float | None = None,
+        fence: Fence | None = None,
     ) -> None:
         """Fly ``trajectory`` from ``start_pos_ned_m`` with its clock starting at ``start_s``,
-        eased in over ``ramp_s`` (default ``config.ramp_s``; see :mod:`eso_offboard.core.ramp`)."""
+        eased in over ``ramp_s`` (default ``config.ramp_s``; see :mod:`eso_offboard.core.ramp`),
+        references clipped to ``fence``."""
         ramp = self.config.ramp_s if ramp_s is None else ramp_s
         traj = anchored(trajectory, start_pos_ned_m, start_s)
         self.trajectory = RampedStart(traj, start_s, ramp) if ramp > 0.0 else traj
         self.yaw_rad = yaw_rad
+        self.fence = fence
+
+    def follow(self, reference: Trajectory, fence: Fence | None = None) -> None:
+        """Fly a live reference as it is (no anchoring, no ramp: it shapes itself), its yaw absolute."""
+        self.trajectory, self.yaw_rad, self.fence = reference, 0.0, fence
+
+    def set_clock_offset(self, offset_s: float | None, error_s: float | None) -> None:
+        """Our clock minus the vehicle's (TIMESYNC; None: unknown) and how far off it may be
+        (half the round trip it was measured over), for dating samples (module docstring)."""
+        self.clock_offset_s, self.clock_offset_error_s = offset_s, error_s or 0.0
+
+    def set_angle_boost(self, on: bool) -> None:
+        """The autopilot scales thrust with tilt itself (ArduPilot ``ATC_ANGLE_BOOST``): the
+        force-to-setpoint mapping must not do it twice."""
+        if on != self.thrust_model.angle_boost:
+            self.thrust_model = dataclasses.replace(self.thrust_model, angle_boost=on)
 
     def start_estimation(self) -> None:
         """(Re)start the ESO from the latest sample: from now on our setpoints are flown."""

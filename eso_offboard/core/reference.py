@@ -126,8 +126,18 @@ class ReferenceShaper:
         self._held = False
 
     # -- inputs ----------------------------------------------------------------------------
-    def start(self, pos_ned_m: Vec3, t_s: float, yaw_rad: float, vel_ned_m_s: Vec3 = ZERO3) -> None:
-        """Begin at ``pos_ned_m`` (at rest, or ``vel_ned_m_s``), holding it, counting as fresh."""
+    def start(
+        self,
+        pos_ned_m: Vec3,
+        t_s: float,
+        yaw_rad: float,
+        vel_ned_m_s: Vec3 = ZERO3,
+        fence: Fence | None = None,
+    ) -> None:
+        """Begin at ``pos_ned_m`` (at rest, or ``vel_ned_m_s``), holding it, counting as fresh;
+        with ``fence``, every target is clipped to it from now on."""
+        if fence is not None:
+            self.fence = fence
         self.t_s = t_s
         self.pos_ned_m, self.vel_ned_m_s, self.acc_ned_m_s2 = pos_ned_m, vel_ned_m_s, ZERO3
         self.yaw_rad = yaw_rad

@@ -54,7 +54,6 @@ import logging
 import math
 from typing import Any
 
-from eso_offboard.api import build_reference, live_config
 from eso_offboard.config import Config
 from eso_offboard.core.attitude import yaw_from_quat
 from eso_offboard.core.vec3 import Vec3
@@ -63,8 +62,8 @@ from eso_offboard.proxy.frames import FRAME_LOCAL_NED, IGNORE_POS, FrameError, t
 from eso_offboard.proxy.geo import GeoPoint, global_to_local, origin_from_home
 from eso_offboard.runner.assemble import build_link
 from eso_offboard.runner.runner import EXIT_DISENGAGED, EXIT_OK, Runner
-from eso_offboard.runner.supervisor import State
-from eso_offboard.runner.telemetry import MAV_SEVERITY_WARNING
+from eso_offboard.runner.session import Session
+from eso_offboard.runner.supervisor import Engaged, Reason, Released, State
 from eso_offboard.samples import ModeSample
 
 log = logging.getLogger(__name__)
@@ -113,52 +112,63 @@ class Proxy:
         sysid: int | None = None,
         signing_key: bytes | None = None,
         serve_signing_key: bytes | None = None,
-        runner_kw: dict[str, Any] | None = None,
+        record_dir: Any = None,
+        on_open: Any = None,
     ) -> None:
-        self.cfg = live_config(cfg)
-        self.reference = build_reference(self.cfg)
         link_kw: dict[str, Any] = {} if sysid is None else {"sysid": sysid}
         if signing_key is not None:
             link_kw["signing_key"] = signing_key
-        self.link = build_link(self.cfg, vehicle_url, tlog_path=tlog_path, **link_kw)
-        self.runner = Runner(
-            self.cfg,
-            self.link,
+        self.link = build_link(cfg, vehicle_url, tlog_path=tlog_path, **link_kw)
+        self.planner = PlannerLink(serve_urls, signing_key=serve_signing_key)
+        self.session = Session(
+            cfg,
+            link=self.link,
+            live_reference=True,
+            gcs_sink=_Tee(self.link, self.planner),
             autopilot=autopilot,
             exit_on_disengage=False,
             vehicle_timeout_s=vehicle_timeout_s,
             install_signals=install_signals,
-            reference=self.reference,
-            **(runner_kw or {}),
+            record_dir=record_dir,
+            on_open=on_open,
         )
-        self.clock = self.runner.clock
-        self.planner = PlannerLink(serve_urls, signing_key=serve_signing_key)
+        self.cfg = self.session.cfg
+        assert self.session.reference is not None
+        self.reference = self.session.reference
         self.link.on_raw = self.planner.forward_to_planners
         self.planner.to_vehicle = self.link.send_raw
         self.planner.on_target = self._on_target
         self.planner.on_set_mode = self._on_set_mode
         self.planner.on_forwarded_command = self._on_forwarded_command
-        self.runner.gcs.link = _Tee(self.link, self.planner)
         self.targets_flown = 0
         self.targets_before_engage = 0
         self.target_errors: dict[str, int] = {}
         self.engage_replies: list[tuple[float, int]] = []  # (time, MAV_RESULT) sent to planners
         self.guided_on_ground = 0  # ArduPilot GUIDED requests forwarded as take-off preparations
         self._tasks: set[asyncio.Task[Any]] = set()
-        self._released = ""  # the reason of the latest release by the planner
+        self.exit_code: int | None = None  # run()'s
+
+    @property
+    def runner(self) -> Runner:
+        """The session's runner (for tests and diagnostics)."""
+        return self.session.runner
+
+    def clock(self) -> float:
+        return self.session.clock()
 
     def request_stop(self, reason: str = "proxy stopped") -> None:
-        self.runner.request_stop(reason)
+        self.session.request_stop(reason)
 
     async def run(self) -> int:
-        """The runner's exit status, except that stopping while released by the planner (its
+        """The session's exit status, except that stopping while released by the planner (its
         own mode request, not a fault) is a normal end (0)."""
         await self.planner.open()
         try:
-            code = await self.runner.run()
-            sup = self.runner.supervisor
-            if code == EXIT_DISENGAGED and sup is not None and sup.messages[-1:] == [self._released]:
-                code = self.runner.exit_code = EXIT_OK
+            code = await self.session.run()
+            stop = self.session.last_stop
+            if code == EXIT_DISENGAGED and isinstance(stop, Released) and stop.reason is Reason.RELEASED:
+                code = EXIT_OK
+            self.exit_code = code
             return code
         finally:
             for t in self._tasks:
@@ -167,22 +177,22 @@ class Proxy:
 
     # -- planner targets -------------------------------------------------------------------------
     def _on_target(self, t: PlannerTarget, now_s: float) -> None:
-        runner, sup = self.runner, self.runner.supervisor
-        if sup is None or runner.autopilot is None or not sup.tracking:
+        session = self.session
+        autopilot = session.autopilot
+        if autopilot is None or not session.tracking:
             self.targets_before_engage += 1
             return
-        loop = runner.loop
-        s = loop.sample
-        q = loop.attitude_q or (1.0, 0.0, 0.0, 0.0)
+        s = session.position
+        q = session.attitude_q or (1.0, 0.0, 0.0, 0.0)
         if s is None:
             return
         ref = self.reference
         frame, mask, pos = t.frame, t.type_mask, t.pos
         try:
             if t.global_int:
-                frame, mask, pos = self._global_as_local(runner.autopilot.name, t)
+                frame, mask, pos = self._global_as_local(autopilot.name, t)
             target = target_from(
-                runner.autopilot.name,
+                autopilot.name,
                 frame,
                 mask,
                 pos,
@@ -199,7 +209,7 @@ class Proxy:
             reason = str(err)
             if reason not in self.target_errors:
                 log.warning("planner target refused: %s", reason)
-                runner.gcs.say(f"target refused: {reason}", MAV_SEVERITY_WARNING)
+                session.say(f"target refused: {reason}")
             self.target_errors[reason] = self.target_errors.get(reason, 0) + 1
             return
         if ref.set_target(now_s, *target):
@@ -224,7 +234,7 @@ class Proxy:
 
     # -- planner mode requests -------------------------------------------------------------------
     def _asks_engage(self, req: ModeRequest) -> bool:
-        ap = self.runner.autopilot
+        ap = self.session.autopilot
         assert ap is not None
         if req.custom_mode is not None:  # SET_MODE: the HEARTBEAT encoding
             return ap.is_engaged(ModeSample(0, ap.mav_autopilot, 1, req.custom_mode, 4))
@@ -239,57 +249,45 @@ class Proxy:
             return True
         if landed:  # 0: MAV_LANDED_STATE_UNDEFINED, as good as not sent
             return landed == MAV_LANDED_STATE_ON_GROUND
-        s = self.runner.loop.sample
+        s = self.session.position
         return s is None or -s.pos_ned_m[2] < GROUND_HEIGHT_M
 
     def _on_forwarded_command(self, command: int, now_s: float) -> None:
         """A mode-changing command from the planner went to the vehicle while we fly: let go at
         once (the heartbeat would tell us within a second; a hand-back must not override it)."""
-        sup = self.runner.supervisor
-        if sup is not None and command in _MODE_CHANGING:
+        if command in _MODE_CHANGING:
             self._release(f"the planner sent command {command}: stopped streaming, not handing back")
 
     def _release(self, reason: str) -> None:
-        sup = self.runner.supervisor
-        assert sup is not None
-        if sup.state in (State.ENGAGING, State.ENGAGED):
-            self._released = reason
-            self.runner.execute(sup.release(self.clock(), reason))
+        if self.session.state in (State.ENGAGING, State.ENGAGED):
+            self.session.release(reason)
 
     def _on_set_mode(self, req: ModeRequest, reply: Any) -> bool:
-        runner, sup = self.runner, self.runner.supervisor
-        if sup is None or runner.autopilot is None:
+        autopilot = self.session.autopilot
+        if autopilot is None:
             return False
         if not self._asks_engage(req):  # forwarded: the vehicle decides and acks
             self._release("the planner requested another mode: stopped streaming, not handing back")
             return False
-        if runner.autopilot.name == "ardupilot" and self._on_ground():
+        if autopilot.name == "ardupilot" and self._on_ground():
             log.info("planner asked for GUIDED on the ground: forwarded (a take-off preparation)")
             self.guided_on_ground += 1
             return False
-        if sup.tracking:
+        if self.session.tracking:
             self._reply(reply, MAV_RESULT_ACCEPTED)
             return True
-        runner.request_engage()
-        task = asyncio.get_running_loop().create_task(self._answer_engage(reply, len(sup.messages)))
+        task = asyncio.get_running_loop().create_task(self._answer_engage(reply))
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
         return True
 
-    async def _answer_engage(self, reply: Any, n_messages: int) -> None:
-        sup = self.runner.supervisor
-        assert sup is not None
-        limit = self.clock() + sup.cfg.prestream_s + sup.cfg.engage_timeout_s + 2.0
-        while self.clock() < limit:
-            if sup.tracking:
-                self._reply(reply, MAV_RESULT_ACCEPTED)
-                return
-            refused = [m for m in sup.messages[n_messages:] if "refused" in m]
-            if refused or sup.state in (State.REFUSED, State.DONE):
-                self._reply(reply, MAV_RESULT_TEMPORARILY_REJECTED)
-                return
-            await asyncio.sleep(0.01)
-        self._reply(reply, MAV_RESULT_TEMPORARILY_REJECTED)
+    async def _answer_engage(self, reply: Any) -> None:
+        """ACCEPTED once our setpoints fly; TEMPORARILY_REJECTED the moment the supervisor refuses
+        (the reason reaches the planner as STATUSTEXT), or if nothing settles it in time."""
+        sup = self.cfg.supervisor
+        outcome = await self.session.engage(sup.prestream_s + sup.engage_timeout_s + 2.0)
+        ok = isinstance(outcome, Engaged)
+        self._reply(reply, MAV_RESULT_ACCEPTED if ok else MAV_RESULT_TEMPORARILY_REJECTED)
 
     def _reply(self, reply: Any, result: int) -> None:
         self.planner.vehicle_system = self.link.target_system or 1

@@ -16,7 +16,7 @@ from eso_offboard.config import Config, ConfigError
 from eso_offboard.core.loop import ControlLoop
 from eso_offboard.factory import build_loop, build_trajectory
 from eso_offboard.link.guard import SetpointGuard
-from eso_offboard.runner.supervisor import Supervisor
+from eso_offboard.runner.supervisor import Event, Supervisor
 from eso_offboard.samples import AttitudeGate, SampleGate
 
 
@@ -53,15 +53,24 @@ def tracking_duration_s(cfg: Config) -> float:
 
 
 def build_supervisor(
-    cfg: Config, autopilot: Autopilot, track_gate: Callable[[float], bool] | None = None
+    cfg: Config,
+    autopilot: Autopilot,
+    track_gate: Callable[[float], bool] | None = None,
+    *,
+    live_reference: bool = False,
+    on_event: Callable[[Event], None] | None = None,
 ) -> Supervisor:
+    """``live_reference``: the reference comes live (the API, the proxy): no end time, and a
+    freshness limit (``reference.timeout_s``)."""
     return Supervisor(
         autopilot,
         cfg.supervisor,
         stale_s=cfg.loop.stale_s,
         fence=cfg.limits.fence,
-        duration_s=tracking_duration_s(cfg),
+        duration_s=math.inf if live_reference else tracking_duration_s(cfg),
         track_gate=track_gate,
+        reference_timeout_s=cfg.reference.timeout_s if live_reference else None,
+        on_event=on_event,
     )
 
 

@@ -17,7 +17,6 @@ record folder.
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import gc
 import logging
 import math
@@ -39,7 +38,7 @@ from eso_offboard.factory import build_trajectory
 from eso_offboard.link.protocol import Link
 from eso_offboard.runner.assemble import build_attitude_gate, build_gate, build_live_loop, build_supervisor
 from eso_offboard.runner.record import StateRecord
-from eso_offboard.runner.supervisor import Action, ActionKind, State, Supervisor
+from eso_offboard.runner.supervisor import Action, ActionKind, Event, State, Supervisor
 from eso_offboard.runner.telemetry import (
     MAV_SEVERITY_INFO,
     MAV_SEVERITY_WARNING,
@@ -109,6 +108,9 @@ class Runner:
     true (e.g. to align a disturbance's phase in simulation). ``reference``: a live reference
     (:class:`~eso_offboard.core.reference.ReferenceShaper`) is flown instead of the configured
     trajectory, for as long as it keeps coming (``reference.timeout_s``), with no end time.
+    ``gcs_sink``: where the ground-station messages go (default ``link``; the proxy adds its
+    planners). ``on_event``: called with each supervisor
+    :data:`~eso_offboard.runner.supervisor.Event` as it happens.
     """
 
     def __init__(
@@ -126,6 +128,8 @@ class Runner:
         track_gate: Callable[[float], bool] | None = None,
         on_open: Callable[[str], None] | None = None,
         reference: ReferenceShaper | None = None,
+        gcs_sink: Any = None,
+        on_event: Callable[[Event], None] | None = None,
     ) -> None:
         if setpoint not in ("attitude", "position"):
             raise ValueError(f"setpoint must be 'attitude' or 'position', got {setpoint!r}")
@@ -139,6 +143,7 @@ class Runner:
         self.track_gate = track_gate
         self.on_open = on_open
         self.reference = reference
+        self.on_event = on_event
         self.open_error = ""  # why the link could not be opened
         self.status = status or StatusLine(enabled=False)
         self.loop = build_live_loop(cfg)
@@ -146,7 +151,11 @@ class Runner:
         self.attitude_gate = build_attitude_gate(cfg)
         self.trajectory = build_trajectory(cfg)
         self.gcs = GroundStation(
-            link, self.rcfg.gcs_rate_hz, self.loop.limits, cfg.vehicle.mass_kg, cfg.vehicle.gravity_m_s2
+            gcs_sink if gcs_sink is not None else link,
+            self.rcfg.gcs_rate_hz,
+            self.loop.limits,
+            cfg.vehicle.mass_kg,
+            cfg.vehicle.gravity_m_s2,
         )
         self.autopilot: Autopilot | None = None
         self.supervisor: Supervisor | None = None
@@ -279,10 +288,13 @@ class Runner:
             )
             return False
         self.autopilot = detected
-        self.supervisor = build_supervisor(self.cfg, detected, self.track_gate)
-        if self.reference is not None:  # a live reference: no end time, a freshness limit
-            self.supervisor.duration_s = math.inf
-            self.supervisor.reference_timeout_s = self.cfg.reference.timeout_s
+        self.supervisor = build_supervisor(
+            self.cfg,
+            detected,
+            self.track_gate,
+            live_reference=self.reference is not None,
+            on_event=self.on_event,
+        )
         if self.link.last_heartbeat is not None and self.link.last_heartbeat_s is not None:
             self.supervisor.on_heartbeat(self.link.last_heartbeat, self.link.last_heartbeat_s)
         return True
@@ -304,9 +316,8 @@ class Runner:
                 check.hover_thrust,
                 hover,
             )
-        model = self.loop.thrust_model
-        if check.angle_boost is not None and check.angle_boost != model.angle_boost:
-            self.loop.thrust_model = dataclasses.replace(model, angle_boost=check.angle_boost)
+        if check.angle_boost is not None:
+            self.loop.set_angle_boost(check.angle_boost)
         self._execute(sup.on_params(check, self.clock()))
 
     # -- events (event-loop thread) --------------------------------------------------------
@@ -336,8 +347,7 @@ class Runner:
         try:
             if self.reference is not None:
                 self.reference.advance(t_s)
-            self.loop.clock_offset_s = self.link.clock_offset_s
-            self.loop.clock_offset_error_s = self.link.clock_offset_error_s or 0.0
+            self.loop.set_clock_offset(self.link.clock_offset_s, self.link.clock_offset_error_s)
             sp = self.loop.on_sample(s, t_s, restart=verdict.restarts, defer_observer=True)
             self._execute(sup.on_position(s, self.loop.sample_t_s, reboot=verdict is Verdict.REBOOT))
             if self.rcfg.send_on_sample:
@@ -457,8 +467,7 @@ class Runner:
                 assert a.pos_ned_m is not None
                 q = self.loop.attitude_q
                 self._yaw = yaw_from_quat(q) if q is not None else 0.0
-                self.loop.hold(a.pos_ned_m, self._yaw)
-                self.loop.fence = self.supervisor.fence if self.supervisor else None
+                self.loop.hold(a.pos_ned_m, self._yaw, self.supervisor.fence if self.supervisor else None)
             elif kind is ActionKind.TRACK:
                 assert a.pos_ned_m is not None
                 self._track(a.pos_ned_m)
@@ -486,15 +495,13 @@ class Runner:
         sup = self.supervisor
         assert sup is not None
         fence = sup.fence
-        self.loop.fence = fence
         ref = self.reference
         if ref is not None:  # the live reference starts at rest where we hover
-            ref.fence = fence
-            ref.start(start_ned_m, now, self._yaw)
-            self.loop.trajectory, self.loop.yaw_rad = ref, 0.0
+            ref.start(start_ned_m, now, self._yaw, fence=fence)
+            self.loop.follow(ref, fence)
             log.info("tracking the live reference from %s", start_ned_m)
             return
-        self.loop.track(self.trajectory, start_ned_m, now, self._yaw)
+        self.loop.track(self.trajectory, start_ned_m, now, self._yaw, fence=fence)
         log.info("tracking %s from %s for %.1f s", self.cfg.trajectory.kind, start_ned_m, sup.duration_s)
         if fence is not None and self.loop.trajectory is not None:
             leaves = FencedTrajectory(self.loop.trajectory, fence).leaves(now, now + sup.duration_s)

@@ -46,7 +46,12 @@ Rules:
 - a live reference (``reference_timeout_s`` set): once tracking, no new reference
   (:meth:`on_reference`) for ``reference_timeout_s``: hand back once.
 
-Every state change is also written to ``transitions`` (for the ground station).
+Verdicts are typed: every refusal, engagement, take-off, hand-back and release is an
+:data:`Event` (:class:`Refused`, :class:`Engaged`, :class:`TookOff`, :class:`HandedBack`,
+:class:`Released`, and :class:`Transition` for every state change) carrying a :class:`Reason`;
+they go to ``events`` and to the ``on_event`` callback as they happen, so a request's caller
+learns its answer at once (:class:`~eso_offboard.runner.session.Session`). Their ``text`` is for
+humans and ground stations only (``messages``, ``transitions``); code decides on the types.
 """
 
 from __future__ import annotations
@@ -98,6 +103,96 @@ class Action:
     altitude_m: float | None = None  # TAKEOFF: the altitude requested (None: the configured one)
 
 
+class Request(Enum):
+    """What an operator or planner asked for (a :class:`Refused` says which it answers)."""
+
+    ENGAGE = "engage"
+    TAKEOFF = "takeoff"
+
+
+class Reason(Enum):
+    """Why a request was refused or an engagement ended."""
+
+    PRECONDITIONS = "preconditions"  # armed, estimate, parameters, prestream, fence, other senders
+    PARAMETERS = "parameters"  # the start-up parameter check found a problem
+    VEHICLE_REJECTED = "vehicle_rejected"  # the mode request was answered with a refusal
+    NOT_CONFIRMED = "not_confirmed"  # the mode did not show within engage_timeout_s
+    PRECONDITION_TIMEOUT = "precondition_timeout"  # engage = "auto": never became possible
+    BUSY = "busy"  # the supervisor's state does not take the request
+    ARMED = "armed"  # take-off: armed already
+    NO_ESTIMATE = "no_estimate"  # take-off: no fresh position
+    TAKEOFF_FAILED = "takeoff_failed"
+    TAKEOFF_TIMEOUT = "takeoff_timeout"
+    STOPPED = "stopped"  # request_stop: signal, exception, API exit
+    FINISHED = "finished"  # the trajectory's duration is over
+    MODE_CHANGED = "mode_changed"  # the pilot or the autopilot left the engaged mode
+    RELEASED = "released"  # a planner asked the vehicle for another mode (release)
+    STALE = "stale"
+    FENCE = "fence"
+    LINK_LOST = "link_lost"
+    MODE_LOST = "mode_lost"
+    REBOOT = "reboot"
+    OTHER_SENDER = "other_sender"
+    REFERENCE_TIMEOUT = "reference_timeout"
+    TIMEOUT = "timeout"  # the requester gave up waiting for an answer
+
+
+@dataclass(frozen=True, slots=True)
+class Refused:
+    """``request`` will not be carried out (the supervisor keeps going; ask again if it may)."""
+
+    request: Request
+    reason: Reason
+    text: str
+    t_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class Engaged:
+    """Our setpoints fly and the reference has started (``tracking``)."""
+
+    t_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class TookOff:
+    """The requested take-off reached its altitude: streaming hover setpoints."""
+
+    t_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class HandedBack:
+    """Streaming stopped and the hand-back (``handback``: hold / land) was requested."""
+
+    reason: Reason
+    text: str
+    handback: str
+    t_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class Released:
+    """Streaming stopped without a hand-back (someone else chose the mode, or none can be asked)."""
+
+    reason: Reason
+    text: str
+    t_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class Transition:
+    """Any state change."""
+
+    old: State
+    new: State
+    text: str
+    t_s: float
+
+
+Event = Refused | Engaged | TookOff | HandedBack | Released | Transition
+
+
 @dataclass(frozen=True)
 class SupervisorConfig:
     """The ``supervisor`` config section."""
@@ -141,6 +236,7 @@ class Supervisor:
         duration_s: float | None = None,
         track_gate: Callable[[float], bool] | None = None,
         reference_timeout_s: float | None = None,
+        on_event: Callable[[Event], None] | None = None,
     ) -> None:
         self.autopilot = autopilot
         self.cfg = config if config is not None else SupervisorConfig()
@@ -169,8 +265,10 @@ class Supervisor:
         self._waiting_reason = ""
         self._lost = False
         self._mode_lost = False
-        self.messages: list[str] = []  # user-facing refusals and disengagements, in order
-        self.transitions: list[str] = []  # every state change, "old -> new: reason"
+        self.events: list[Event] = []  # every verdict and state change, in order
+        self.on_event = on_event  # called with each event as it happens
+        self.messages: list[str] = []  # the text of refusals and disengagements, for humans
+        self.transitions: list[str] = []  # every state change, "old -> new: reason", for humans
         self.reference_timeout_s = reference_timeout_s
         self.reference_s: float | None = None  # when the live reference was last updated
         self.takeoff_alt_m: float | None = None
@@ -207,13 +305,25 @@ class Supervisor:
         return self.last_sample_s is not None and now_s - self.last_sample_s <= self.stale_s
 
     # -- helpers ---------------------------------------------------------------------------
+    def _emit(self, event: Event, message: bool = False) -> None:
+        self.events.append(event)
+        if message:
+            self.messages.append(event.text)  # type: ignore[union-attr]
+        if self.on_event is not None:
+            self.on_event(event)
+
+    def _refuse(self, request: Request, why: Reason, text: str, now_s: float) -> None:
+        """A refusal that leaves the state as it is (the caller may change it)."""
+        self._emit(Refused(request, why, text, now_s), message=True)
+
     def _go(self, state: State, now_s: float, reason: str = "") -> list[Action]:
         """Enter ``state``; the actions entering it implies."""
         previous = self.state
+        self.state, self.reason, self._since_s = state, reason, now_s
         if state is not previous:
             log.info("supervisor: %s -> %s %s", previous.value, state.value, reason)
             self.transitions.append(f"{previous.value} -> {state.value}" + (f": {reason}" if reason else ""))
-        self.state, self.reason, self._since_s = state, reason, now_s
+            self._emit(Transition(previous, state, reason, now_s))
         if state in (State.REFUSED, State.IDLE) and reason:
             self.messages.append(reason)
         if state is not State.ENGAGED:
@@ -227,20 +337,27 @@ class Supervisor:
         self.engaged_s = now_s
         return [Action(ActionKind.START_ESTIMATION)]
 
-    def _handback(self, now_s: float, reason: str, state: State) -> list[Action]:
+    def _handback(self, now_s: float, why: Reason, reason: str, state: State) -> list[Action]:
         """Hand back once per engagement and stop streaming."""
         self._go(state, now_s, reason)
         self.handbacks += 1
+        self._emit(HandedBack(why, reason, self.cfg.handback, now_s))
         return [Action(ActionKind.HANDBACK, reason, handback=self.cfg.handback)]
 
-    def _disengage(self, now_s: float, reason: str, handback: bool) -> list[Action]:
-        if self.state in _COMMANDING:
-            return (
-                self._handback(now_s, reason, State.IDLE) if handback else self._go(State.IDLE, now_s, reason)
-            )
-        if self.ever_engaged or self.state is State.IDLE:
-            return self._go(State.IDLE, now_s, reason)
-        return self._go(State.WAIT_ESTIMATE, now_s, reason)
+    def _stop_streaming(self, now_s: float, why: Reason, reason: str, state: State) -> list[Action]:
+        """Enter ``state`` without a hand-back; a :class:`Released` if setpoints were streaming."""
+        streaming = self.state in _STREAMING
+        actions = self._go(state, now_s, reason)
+        if streaming:
+            self._emit(Released(why, reason, now_s))
+        return actions
+
+    def _disengage(self, now_s: float, why: Reason, reason: str, handback: bool) -> list[Action]:
+        if self.state in _COMMANDING and handback:
+            return self._handback(now_s, why, reason, State.IDLE)
+        if self.state in _COMMANDING or self.ever_engaged or self.state is State.IDLE:
+            return self._stop_streaming(now_s, why, reason, State.IDLE)
+        return self._stop_streaming(now_s, why, reason, State.WAIT_ESTIMATE)
 
     def preconditions(self, now_s: float) -> list[str]:
         """What stops an engage request now (empty: may engage)."""
@@ -284,11 +401,12 @@ class Supervisor:
         engaged_mode = self.autopilot.is_engaged(mode)
         if self.state is State.ENGAGED and not engaged_mode:
             # The pilot or the autopilot took over; stop at once and never ask again.
-            return self._go(
-                State.IDLE,
+            return self._stop_streaming(
                 now_s,
+                Reason.MODE_CHANGED,
                 f"mode changed to {self.autopilot.mode_name(mode.custom_mode)} while engaged: "
                 "stopped streaming, not re-engaging",
+                State.IDLE,
             )
         if engaged_mode and (
             self.state is State.ENGAGING or (self.state is State.WAIT_PILOT and self.cfg.engage != "request")
@@ -299,7 +417,9 @@ class Supervisor:
     def on_params(self, check: ParamCheck, now_s: float) -> list[Action]:
         self.params = check
         if check.problems and self.state is not State.DONE:
-            self._go(State.REFUSED, now_s, "refusing to engage: " + "; ".join(check.problems))
+            text = "refusing to engage: " + "; ".join(check.problems)
+            self._go(State.REFUSED, now_s, text)
+            self._emit(Refused(Request.ENGAGE, Reason.PARAMETERS, text, now_s))
         return []
 
     def on_position(self, sample: PositionSample, measured_s: float, reboot: bool = False) -> list[Action]:
@@ -312,7 +432,7 @@ class Supervisor:
                 "vehicle rebooted (time_boot_ms went back): observer reset, disengaged; "
                 "re-engage needs an explicit request"
             )
-            actions += self._disengage(measured_s, reason, handback=False)
+            actions += self._disengage(measured_s, Reason.REBOOT, reason, handback=False)
         self.last_sample, self.last_sample_s = sample, measured_s
         if self.cfg.engage == "pilot" and self.state in (State.PRESTREAM, State.WAIT_PILOT):
             # The pilot may fly anywhere and switch at any moment (seen only at the next
@@ -323,7 +443,7 @@ class Supervisor:
             excess = fence.excess_m(sample.pos_ned_m)
             if excess > fence.config.margin_m:
                 actions += self._handback(
-                    measured_s, f"outside the fence by {excess:.1f} m: handed back", State.IDLE
+                    measured_s, Reason.FENCE, f"outside the fence by {excess:.1f} m: handed back", State.IDLE
                 )
         return actions
 
@@ -335,7 +455,8 @@ class Supervisor:
         if first:
             log.warning("%s is sending offboard setpoints to the vehicle", who)
         if self.state in _COMMANDING:
-            return self._handback(now_s, f"{who} is also sending offboard setpoints: handed back", State.IDLE)
+            text = f"{who} is also sending offboard setpoints: handed back"
+            return self._handback(now_s, Reason.OTHER_SENDER, text, State.IDLE)
         return []
 
     def on_engage_result(self, result: CommandResult, now_s: float) -> list[Action]:
@@ -345,18 +466,27 @@ class Supervisor:
             return self._go(State.ENGAGED, now_s)
         if result is not CommandResult.NO_ANSWER:
             name = self.autopilot.engaged_mode_name
-            text = f"the vehicle rejected the {name} request ({result.name})"
-            if self.cfg.engage == "request":  # the requester may ask again
-                self.messages.append(f"engage refused: {text}")
-                self._go(State.WAIT_PILOT, now_s, text)
-                self._since_s -= self._prestream_s
-            else:
-                self._go(State.REFUSED, now_s, text)
+            self._engage_failed(
+                now_s, Reason.VEHICLE_REJECTED, f"the vehicle rejected the {name} request ({result.name})"
+            )
         return []
+
+    def _engage_failed(self, now_s: float, why: Reason, text: str) -> None:
+        """The mode request failed: back to waiting for a request (the requester may ask again),
+        or (engage = "auto") refused for good."""
+        if self.cfg.engage == "request":
+            self._refuse(Request.ENGAGE, why, f"engage refused: {text}", now_s)
+            self._go(State.WAIT_PILOT, now_s, text)
+            self._since_s -= self._prestream_s
+        else:
+            self._go(State.REFUSED, now_s, text)
+            self._emit(Refused(Request.ENGAGE, why, text, now_s))
 
     def on_takeoff_failed(self, reason: str, now_s: float) -> list[Action]:
         if self.state is State.TAKING_OFF:
-            self._go(State.REFUSED, now_s, f"take-off failed: {reason}")
+            text = f"take-off failed: {reason}"
+            self._go(State.REFUSED, now_s, text)
+            self._emit(Refused(Request.TAKEOFF, Reason.TAKEOFF_FAILED, text, now_s))
         return []
 
     def request_engage(self, now_s: float) -> list[Action]:
@@ -367,6 +497,11 @@ class Supervisor:
             self._go(State.WAIT_ESTIMATE, now_s, "engage requested")
             return []
         if self.cfg.engage != "request":
+            return []
+        if self.state in (State.REFUSED, State.DONE):
+            self._refuse(
+                Request.ENGAGE, Reason.BUSY, f"engage refused: the supervisor is {self.state.value}", now_s
+            )
             return []
         if self.state in (State.WAIT_VEHICLE, State.WAIT_ESTIMATE, State.TAKING_OFF, State.PRESTREAM):
             self._engage_requested = True  # engages once prestreamed
@@ -379,13 +514,19 @@ class Supervisor:
         """Arm and take off to ``altitude_m`` (SITL / the mock only) before engaging; refused
         (a message says why) when armed already or not waiting."""
         if self.state not in (State.WAIT_ESTIMATE, State.PRESTREAM, State.WAIT_PILOT):
-            self.messages.append(f"take-off refused: the supervisor is {self.state.value}")
+            self._refuse(
+                Request.TAKEOFF, Reason.BUSY, f"take-off refused: the supervisor is {self.state.value}", now_s
+            )
             return []
         if self.mode is not None and self.mode.armed:
-            self.messages.append("take-off refused: the vehicle is armed already")
+            self._refuse(
+                Request.TAKEOFF, Reason.ARMED, "take-off refused: the vehicle is armed already", now_s
+            )
             return []
         if not self.fresh(now_s) or self.last_sample is None:
-            self.messages.append("take-off refused: no fresh position estimate")
+            self._refuse(
+                Request.TAKEOFF, Reason.NO_ESTIMATE, "take-off refused: no fresh position estimate", now_s
+            )
             return []
         self.takeoff_alt_m = altitude_m
         self._takeoff_ground_z = self.last_sample.pos_ned_m[2]
@@ -406,7 +547,7 @@ class Supervisor:
             actions += self._hold_here(s.pos_ned_m)
         missing = self.preconditions(now_s)
         if missing:
-            self.messages.append("engage refused: " + "; ".join(missing))
+            self._refuse(Request.ENGAGE, Reason.PRECONDITIONS, "engage refused: " + "; ".join(missing), now_s)
             return actions
         self._go(State.ENGAGING, now_s, "engage requested")
         self.engage_requests += 1
@@ -416,17 +557,16 @@ class Supervisor:
         """Someone with the right to (the planner behind the proxy) asked the vehicle for another
         mode: stop streaming at once, without a hand-back that would override their request."""
         if self.state in _COMMANDING:
-            return self._go(State.IDLE, now_s, reason)
+            return self._stop_streaming(now_s, Reason.RELEASED, reason, State.IDLE)
         return []
 
-    def request_stop(self, now_s: float, reason: str) -> list[Action]:
+    def request_stop(self, now_s: float, reason: str, why: Reason = Reason.STOPPED) -> list[Action]:
         """Signal, exception or end of the run: hand back once if commanding, stop streaming."""
         if self.state is State.DONE:
             return []
         if self.state in _COMMANDING:
-            return self._handback(now_s, reason, State.DONE)
-        self._go(State.DONE, now_s, reason)
-        return []
+            return self._handback(now_s, why, reason, State.DONE)
+        return self._stop_streaming(now_s, why, reason, State.DONE)
 
     # -- time ------------------------------------------------------------------------------
     def tick(self, now_s: float) -> list[Action]:
@@ -443,13 +583,13 @@ class Supervisor:
             and st in _COMMANDING
         ):
             self._mode_lost = True
-            return self._handback(
-                now_s, f"no HEARTBEAT for {cfg.mode_lost_s:g} s: the vehicle's mode is unknown", State.IDLE
-            )
+            text = f"no HEARTBEAT for {cfg.mode_lost_s:g} s: the vehicle's mode is unknown"
+            return self._handback(now_s, Reason.MODE_LOST, text, State.IDLE)
         if st in _STREAMING and not self.fresh(now_s):
             age = "never" if self.last_sample_s is None else f"{(now_s - self.last_sample_s) * 1000:.0f} ms"
             return self._disengage(
                 now_s,
+                Reason.STALE,
                 f"position estimate stale ({age} old, limit {self.stale_s * 1000:.0f} ms): stopped streaming",
                 handback=True,
             )
@@ -462,12 +602,7 @@ class Supervisor:
         if st is State.ENGAGING and now_s - self._since_s > cfg.engage_timeout_s:
             name = self.autopilot.engaged_mode_name
             text = f"{name} not confirmed within {cfg.engage_timeout_s:g} s of the request"
-            if cfg.engage == "request":  # the requester may ask again
-                self.messages.append(f"engage refused: {text}")
-                self._go(State.WAIT_PILOT, now_s, text)
-                self._since_s -= self._prestream_s
-            else:
-                self._go(State.REFUSED, now_s, text)
+            self._engage_failed(now_s, Reason.NOT_CONFIRMED, text)
         elif st is State.ENGAGED:
             return self._tick_engaged(now_s)
         return []
@@ -483,10 +618,9 @@ class Supervisor:
         )
         actions = [Action(ActionKind.RESET_OBSERVER, "vehicle lost")]
         if st in _COMMANDING:
-            return actions + self._handback(now_s, reason, State.IDLE)
-        if self.ever_engaged or st is State.IDLE:
-            return actions + self._go(State.IDLE, now_s, reason)
-        return actions + self._go(State.WAIT_VEHICLE, now_s, reason)
+            return actions + self._handback(now_s, Reason.LINK_LOST, reason, State.IDLE)
+        state = State.IDLE if self.ever_engaged or st is State.IDLE else State.WAIT_VEHICLE
+        return actions + self._stop_streaming(now_s, Reason.LINK_LOST, reason, state)
 
     def _tick_wait_estimate(self, now_s: float) -> list[Action]:
         if not (self.fresh(now_s) and self.params is not None and self.mode):
@@ -507,10 +641,13 @@ class Supervisor:
             settled = climbed >= alt - 0.5 and abs(s.vel_ned_m_s[2]) < 0.5
             finished = climbed >= 1.0 and self.mode is not None and self.autopilot.takeoff_complete(self.mode)
             if settled or finished:
-                return self._start_prestream(now_s)
+                actions = self._start_prestream(now_s)
+                self._emit(TookOff(now_s))
+                return actions
         if now_s - self._since_s > cfg.takeoff_timeout_s:
             reason = f"take-off did not reach {alt:g} m within {cfg.takeoff_timeout_s:g} s"
             self._go(State.REFUSED, now_s, reason)
+            self._emit(Refused(Request.TAKEOFF, Reason.TAKEOFF_TIMEOUT, reason, now_s))
         return []
 
     def _tick_prestreamed(self, now_s: float) -> list[Action]:
@@ -539,6 +676,7 @@ class Supervisor:
             log.warning(text)
         if now_s - self._since_s > self.cfg.precondition_timeout_s:
             self._go(State.REFUSED, now_s, text)
+            self._emit(Refused(Request.ENGAGE, Reason.PRECONDITION_TIMEOUT, text, now_s))
         return []
 
     def _tick_engaged(self, now_s: float) -> list[Action]:
@@ -547,15 +685,17 @@ class Supervisor:
                 return []
             assert self.hover_pos_ned_m is not None
             self.track_start_s = now_s
+            self._emit(Engaged(now_s))
             return [Action(ActionKind.TRACK, pos_ned_m=self.hover_pos_ned_m)]
         if math.isfinite(self.duration_s) and now_s - self.track_start_s >= self.duration_s:
-            return self.request_stop(now_s, "trajectory finished")
+            return self.request_stop(now_s, "trajectory finished", Reason.FINISHED)
         timeout = self.reference_timeout_s
         if timeout is not None:
             last = max(self.reference_s if self.reference_s is not None else -math.inf, self.track_start_s)
             if now_s - last > timeout:
                 return self._handback(
                     now_s,
+                    Reason.REFERENCE_TIMEOUT,
                     f"no new reference for {timeout:g} s (reference.timeout_s): handed back",
                     State.IDLE,
                 )
