@@ -7,8 +7,8 @@ simulated time on an event loop of its own (``eso_offboard.clock``): a row depen
 alone, not on the machine's load or on what else was flown (``--real-time``: on the wall clock,
 one flight at a time per process).
 
-- vehicles: the bundled profiles ``micro``, ``quad250``, ``quad2kg``, ``hexa8kg``, each flown with
-  its class config ``configs/<class>.yaml``;
+- vehicles: the bundled profiles ``micro``, ``quad250``, ``racer`` (a stiff 0.5 kg racer, T/W 8,
+  8 ms motors), ``quad2kg``, ``hexa8kg``, each flown with its class config ``configs/<class>.yaml``;
 - scenarios (mock settings on top of the class profile): ``quiet`` (no disturbance, no sensor
   noise, the class's lag and latency), ``wind`` (constant wind through the drag), ``gusts``
   (Ornstein-Uhlenbeck gusts on the wind), ``payload`` (+25 % mass half-way through the
@@ -18,17 +18,27 @@ one flight at a time per process).
   40 ms late);
 - trajectories: ``hover``, ``figure8`` (4 m x 2 m lemniscate at ~2 m/s peak), ``helix`` (the
   class config's helix);
+- mismatch (``MISMATCHES``; ``none`` is the matched cell): the plant is not the one the config
+  was made from, the config stays the class's: motor lag x0.5 / x2, latency x0.5 / x1.5, sensor
+  noise x2, mass x0.7 / x1.3 with the same motors (the config's hover thrust off by as much), or
+  ``neighbour``: the next class's config (``NEIGHBOUR``) flying this class's trajectory;
 - variants: ``holder`` (the class config), ``no_eso`` (same controller, no disturbance
-  estimate), ``linear`` (the class's linear-ESO bandwidth), ``cascade`` (the mock's PX4-style
-  position cascade fed position, velocity and acceleration of the reference).
+  estimate), ``linear`` (the linear ESO with the same input model and measured delay, the
+  class's bandwidth), ``cascade`` (the mock's PX4-style position cascade fed position, velocity
+  and acceleration of the reference, PX4's default gains), ``cascade_tuned`` (the same with the
+  gains ``eso_offboard_sitl.tuning.tuned_params`` gives for the config's class).
+
+Criteria per cell: :func:`verdicts`. Every row carries the ``commit`` and ``dirty`` flag of the
+tree it was flown from (:func:`provenance`, taken once per run).
 
 ``run(quick)`` returns ``{"cells": [...]}`` (bench.py prints it as one JSON line; each row says its
-``clock``) and writes a
-heat map of the Hölder ESO's RMS over each baseline's (``bench-out/robustness.png``, or the
-folder in ``ESO_BENCH_OUT``). ``--quick``: every vehicle, the ``quiet`` hover and the ``gusts``
-helix, one seed. Run directly for a chosen sub-matrix (``--help``), or with ``--judge`` to judge the
-saved rows of several runs together without flying (other seeds of the same commit, or a
-sub-matrix flown again after a change, whose rows replace the earlier ones).
+``clock``) and writes a heat map of the Hölder ESO's RMS over each baseline's
+(``bench-out/robustness.png``, or the folder in ``ESO_BENCH_OUT``); ``run(False)`` flies
+:func:`full_cells`. ``--quick``: every vehicle, the ``quiet`` hover and the ``gusts`` helix, one
+seed, every variant, and two mismatches per class on the gusts helix (``QUICK_MISMATCH``). Run
+directly for a chosen sub-matrix (``--help``), or with ``--judge`` to judge the saved rows of
+several runs of one commit together without flying (other seeds); rows of different commits and
+a flight present twice are refused.
 """
 
 import argparse
@@ -50,9 +60,11 @@ if str(ROOT) not in sys.path:
 
 log = logging.getLogger("robustness")
 
-VEHICLES = ("micro", "quad250", "quad2kg", "hexa8kg")
+VEHICLES = ("micro", "quad250", "racer", "quad2kg", "hexa8kg")  # by mass
 TRAJECTORIES = ("hover", "figure8", "helix")
-VARIANTS = ("holder", "no_eso", "linear", "cascade")
+VARIANTS = ("holder", "no_eso", "linear", "cascade", "cascade_tuned")
+BASELINES = VARIANTS[1:]
+CASCADES = ("cascade", "cascade_tuned")  # the mock's own controller flies: our loop computes only
 WIND = (3.0, -2.0, 0.0)
 SCENARIOS: dict[str, dict[str, Any]] = {
     "quiet": {"noise": False},
@@ -68,8 +80,40 @@ SCENARIOS: dict[str, dict[str, Any]] = {
     "latency0": {"dist": {"wind_ned_m_s": WIND}, "latency_s": 0.0},
     "latency40": {"dist": {"wind_ned_m_s": WIND}, "latency_s": 0.04},
 }
+# Mismatch: the plant is not the one the class config was made from (the config stays the
+# class's). Factors on the class profile's motor lag, latency (and its jitter), sensor noise; mass
+# with the motors unchanged (the thrust-to-weight falls as the mass grows: the config's hover
+# thrust is off by the same factor); or the neighbouring class's config on this plant.
+MISMATCHES: dict[str, dict[str, float]] = {
+    "none": {},
+    "lag_x0.5": {"lag": 0.5},
+    "lag_x2": {"lag": 2.0},
+    "latency_x0.5": {"latency": 0.5},
+    "latency_x1.5": {"latency": 1.5},
+    "noise_x2": {"noise": 2.0},
+    "mass_x0.7": {"mass": 0.7},
+    "mass_x1.3": {"mass": 1.3},
+    "neighbour": {},
+}
+NEIGHBOUR = {
+    "micro": "quad250",
+    "quad250": "racer",
+    "racer": "quad2kg",
+    "quad2kg": "hexa8kg",
+    "hexa8kg": "quad2kg",
+}
+MISMATCH_PAIRS = (("quiet", "hover"), ("wind", "hover"), ("gusts", "helix"), ("payload", "figure8"))
 QUICK = (("quiet", "hover"), ("gusts", "helix"))
+QUICK_MISMATCH = {  # the gusts helix, every mismatch on at least one class
+    "micro": ("lag_x2", "neighbour"),
+    "quad250": ("latency_x1.5", "mass_x0.7"),
+    "racer": ("noise_x2", "lag_x0.5"),
+    "quad2kg": ("mass_x1.3", "latency_x0.5"),
+    "hexa8kg": ("lag_x2", "neighbour"),
+}
+QUICK_MISMATCH_VARIANTS = ("holder", "no_eso", "linear")
 SETTLED_M = 0.002  # the quiet-hover bar (issue 9 point 2)
+MISMATCH_RATIO = 1.5  # a mismatch cell's Hölder RMS against its matched cell's
 DURATION_S = {"hover": 12.0, "figure8": 16.0, "helix": 16.0}
 
 
@@ -80,6 +124,7 @@ class Cell:
     trajectory: str
     variant: str
     seed: int
+    mismatch: str = "none"
 
 
 def cells_for(
@@ -87,19 +132,74 @@ def cells_for(
     pairs: tuple[tuple[str, str], ...] | None = None,
     variants: tuple[str, ...] = VARIANTS,
     seeds: tuple[int, ...] = (1, 2),
+    mismatches: tuple[str, ...] = ("none",),
 ) -> list[Cell]:
     """Every combination (``pairs``: (scenario, trajectory) pairs, default all of both)."""
     if pairs is None:
         pairs = tuple((s, t) for s in SCENARIOS for t in TRAJECTORIES)
     return [
-        Cell(v, s, t, var, seed) for v in vehicles for s, t in pairs for var in variants for seed in seeds
+        Cell(v, s, t, var, seed, mm)
+        for v in vehicles
+        for mm in mismatches
+        for s, t in pairs
+        for var in variants
+        for seed in seeds
     ]
 
 
-def _profile(cell: Cell) -> Any:
-    from eso_offboard_sitl.profile import DisturbanceProfile, load_profile
+def full_cells(seeds: tuple[int, ...] = (1, 2)) -> list[Cell]:
+    """The whole matrix: every matched cell, and every mismatch on ``MISMATCH_PAIRS``."""
+    mm = tuple(m for m in MISMATCHES if m != "none")
+    return cells_for(seeds=seeds) + cells_for(pairs=MISMATCH_PAIRS, seeds=seeds, mismatches=mm)
 
-    prof = load_profile(cell.vehicle)
+
+def quick_cells() -> list[Cell]:
+    """``--quick``: the ``QUICK`` pairs on every class, and the ``QUICK_MISMATCH`` cells."""
+    mm = [
+        Cell(v, "gusts", "helix", var, 1, m)
+        for v, ms in QUICK_MISMATCH.items()
+        for m in ms
+        for var in QUICK_MISMATCH_VARIANTS
+    ]
+    return cells_for(pairs=QUICK, seeds=(1,)) + mm
+
+
+def config_class(cell: Cell) -> str:
+    """The class whose config (and tuned cascade) flies the cell."""
+    return NEIGHBOUR[cell.vehicle] if cell.mismatch == "neighbour" else cell.vehicle
+
+
+def plant_profile(vehicle: str, mismatch: str = "none") -> Any:
+    """The class profile with the mismatch applied (no scenario yet)."""
+    from eso_offboard_sitl.profile import load_profile
+
+    prof = load_profile(vehicle)
+    mm = MISMATCHES[mismatch]
+    if "lag" in mm:
+        prof = dataclasses.replace(prof, thrust_time_constant_s=prof.thrust_time_constant_s * mm["lag"])
+    if "latency" in mm:
+        f = mm["latency"]
+        sensor = prof.sensor
+        sensor = dataclasses.replace(
+            sensor, latency_s=sensor.latency_s * f, latency_jitter_s=sensor.latency_jitter_s * f
+        )
+        prof = dataclasses.replace(prof, sensor=sensor)
+    if "noise" in mm:
+        f = mm["noise"]
+        sensor = dataclasses.replace(
+            prof.sensor, pos_noise_m=prof.sensor.pos_noise_m * f, vel_noise_m_s=prof.sensor.vel_noise_m_s * f
+        )
+        prof = dataclasses.replace(prof, sensor=sensor)
+    if "mass" in mm:  # the same motors: the maximum thrust stays, the hover thrust moves with the mass
+        f = mm["mass"]
+        prof = dataclasses.replace(prof, mass_kg=prof.mass_kg * f, thrust_to_weight=prof.thrust_to_weight / f)
+    return prof
+
+
+def _profile(cell: Cell) -> Any:
+    from eso_offboard_sitl.profile import DisturbanceProfile
+
+    prof = plant_profile(cell.vehicle, cell.mismatch)
     sc = SCENARIOS[cell.scenario]
     dist: dict[str, Any] = dict(sc.get("dist", {}))
     if sc.get("paper"):
@@ -112,7 +212,9 @@ def _profile(cell: Cell) -> Any:
     return dataclasses.replace(prof, sensor=sensor, disturbance=DisturbanceProfile(**dist))
 
 
-def _config(cell: Cell, duration_s: float) -> Any:
+def _config(cell: Cell, duration_s: float, overrides: dict[str, Any] | None = None) -> Any:
+    """The class config (the neighbour's for ``neighbour``, flying this class's trajectory) with
+    the cell's settings and ``overrides`` (dotted keys) on top."""
     from eso_offboard.config import load_config
 
     over: dict[str, Any] = {
@@ -132,7 +234,21 @@ def _config(cell: Cell, duration_s: float) -> Any:
         over["controller.use_disturbance_estimate"] = False
     elif cell.variant == "linear":
         over["observer.kind"] = "linear"
-    return load_config(ROOT / "configs" / f"{cell.vehicle}.yaml", over)
+    over.update(overrides or {})
+    cfg = load_config(ROOT / "configs" / f"{config_class(cell)}.yaml", over)
+    if config_class(cell) != cell.vehicle:  # the same trajectory as the matched cell
+        own = load_config(ROOT / "configs" / f"{cell.vehicle}.yaml", over)
+        cfg = dataclasses.replace(cfg, trajectory=own.trajectory)
+    return cfg
+
+
+def tuned_cascade_params(cell: Cell) -> dict[str, float]:
+    """The tuned cascade's autopilot parameters for the class the config was made from (not the
+    mismatched plant: the tuning knows what our rule knows). Imported when flown."""
+    from eso_offboard_sitl.profile import load_profile
+    from eso_offboard_sitl.tuning import tuned_params
+
+    return tuned_params("px4", load_profile(config_class(cell)))
 
 
 def _sat_counter(runner: Any) -> dict[str, int]:
@@ -161,11 +277,23 @@ def _sat_counter(runner: Any) -> dict[str, int]:
     return counts
 
 
-async def fly_cell(cell: Cell, duration_s: float | None = None) -> dict[str, Any]:
-    """One cell's flight on the running loop, as a row."""
+async def fly_cell(
+    cell: Cell, duration_s: float | None = None, overrides: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """One cell's flight on the running loop, as a row (``overrides``: config keys on top of
+    the cell's, e.g. a swept bandwidth)."""
     from eso_offboard.runner.mockflight import fly_mock
 
     dur = duration_s if duration_s is not None else DURATION_S[cell.trajectory]
+    params = None
+    if cell.variant == "cascade_tuned":
+        try:
+            params = tuned_cascade_params(cell)
+        except ImportError as exc:  # no tuning rule yet: the row says so, the cell gets no verdict
+            out = dataclasses.asdict(cell)
+            out.update(rms_pos_err_m=None, max_pos_err_m=None, saturated_fraction=None)
+            out["error"] = f"no tuned cascade: {exc}"
+            return out
     payload = SCENARIOS[cell.scenario].get("payload", 0.0)
     holder: dict[str, dict[str, int]] = {}
 
@@ -182,16 +310,17 @@ async def fly_cell(cell: Cell, duration_s: float | None = None) -> dict[str, Any
         )
 
     r = await fly_mock(
-        _config(cell, dur),
+        _config(cell, dur, overrides),
         profile=_profile(cell),
         disturbance=None,
+        params=params,
         seed=cell.seed,
-        setpoint="position" if cell.variant == "cascade" else "attitude",
+        setpoint="position" if cell.variant in CASCADES else "attitude",
         align_paper_phase=False,
         during=during,
     )
     c = holder.get("c", {"ticks": 0, "saturated": 0})
-    sat = None if cell.variant == "cascade" or not c["ticks"] else round(c["saturated"] / c["ticks"], 4)
+    sat = None if cell.variant in CASCADES or not c["ticks"] else round(c["saturated"] / c["ticks"], 4)
     out = dataclasses.asdict(cell)
     ok = r.exit_code == 0 and len(r.errors) > 50
     out.update(
@@ -203,7 +332,7 @@ async def fly_cell(cell: Cell, duration_s: float | None = None) -> dict[str, Any
     if run is not None and run.loop.sample_age_s is not None:  # measured with TIMESYNC
         out["sample_age_ms"] = round(run.loop.sample_age_s * 1e3, 2)
     if run is not None:
-        if cell.variant != "cascade":  # the cascade flies on the autopilot: our loop's scale means nothing
+        if cell.variant not in CASCADES:  # the cascade flies on the autopilot: our loop's scale means nothing
             out["thrust_scale"] = round(run.loop.thrust_scale, 3)  # learned (loop.hover_thrust_tau_s)
         out["stalls"] = run.stalls  # the runner's own scheduling stalls (a loaded machine, wall clock)
         if run.loop.ignored:
@@ -239,43 +368,97 @@ def fly_matrix(cells: list[Cell], jobs: int = 2, simulated: bool = True) -> list
         return list(pool.map(fly_one, cells, [simulated] * len(cells)))
 
 
+def provenance(root: Path = ROOT) -> dict[str, Any]:
+    """``commit`` (``git rev-parse HEAD``) and ``dirty`` (a tracked file differs from it) of the
+    tree the flights run from; both None outside a git checkout. Taken once per run, in the
+    parent, and stamped on every row."""
+    import subprocess
+
+    def git(*args: str) -> str | None:
+        try:
+            out = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=30)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return out.stdout if out.returncode == 0 else None
+
+    head = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no")
+    return {
+        "commit": head.strip() if head else None,
+        "dirty": None if status is None else bool(status.strip()),
+    }
+
+
+def stamped(rows: list[dict[str, Any]], prov: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every row with the run's ``commit`` and ``dirty``."""
+    return [{**r, **prov} for r in rows]
+
+
 # -- verdicts ------------------------------------------------------------------------------
-def mean_rms(rows: list[dict[str, Any]]) -> dict[tuple[str, str, str, str], float]:
-    """Mean RMS over seeds per (vehicle, scenario, trajectory, variant) (NaN if a flight failed)."""
-    acc: dict[tuple[str, str, str, str], list[float]] = {}
+Key = tuple[str, str, str, str, str]  # vehicle, scenario, trajectory, mismatch, variant
+
+
+def mean_rms(rows: list[dict[str, Any]]) -> dict[Key, float]:
+    """Mean RMS over seeds per (vehicle, scenario, trajectory, mismatch, variant) (NaN if a
+    flight failed; rows without ``mismatch`` are matched cells)."""
+    acc: dict[Key, list[float]] = {}
     for r in rows:
-        key = (r["vehicle"], r["scenario"], r["trajectory"], r["variant"])
+        key = (r["vehicle"], r["scenario"], r["trajectory"], r.get("mismatch", "none"), r["variant"])
         v = r["rms_pos_err_m"]
         acc.setdefault(key, []).append(math.nan if v is None else float(v))
     return {k: sum(v) / len(v) for k, v in acc.items()}
 
 
+def _finite(x: float | None) -> bool:
+    return x is not None and math.isfinite(x)
+
+
 def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Issue 9 point 2 per cell: the Hölder ESO against each baseline (ratios and pass/fail)."""
+    """Per cell, the Hölder ESO against each baseline flown in it (ratios and failed checks).
+
+    Every cell: at most 0.5x no ESO where a disturbance is present (not ``quiet``), below the
+    stock and the tuned cascade, at most 1.1x the linear ESO with the same information; the quiet
+    hover below 2 mm. Where the Hölder ESO settled below 2 mm the ratios are not judged (noise
+    against noise). A mismatch cell: below no ESO (instead of half of it), the other baselines
+    as above, and at most ``MISMATCH_RATIO`` x its matched cell (unless both settled). A baseline
+    not flown, or whose flight failed, gives no verdict."""
     m = mean_rms(rows)
     out = []
-    for (veh, sc, tr, var), h in sorted(m.items()):
+    for (veh, sc, tr, mm, var), h in sorted(m.items()):
         if var != "holder":
             continue
-        cell: dict[str, Any] = {"vehicle": veh, "scenario": sc, "trajectory": tr, "holder_rms_m": h}
+        cell: dict[str, Any] = {
+            "vehicle": veh, "scenario": sc, "trajectory": tr, "mismatch": mm, "holder_rms_m": h,
+        }  # fmt: skip
         checks = []
         if not math.isfinite(h):
             cell["failed"] = ["holder flight failed"]
             out.append(cell)
             continue
-        for base in ("no_eso", "linear", "cascade"):
-            b = m.get((veh, sc, tr, base))
-            if b is None or not math.isfinite(b):  # not flown, or the flight failed: no verdict
+        for base in BASELINES:
+            b = m.get((veh, sc, tr, mm, base))
+            if not _finite(b):  # not flown, or the flight failed: no verdict
                 continue
+            assert b is not None
             cell[f"vs_{base}"] = h / b if b > 0 else math.inf
             if h < SETTLED_M:  # settled below the limit-cycle bar: ratios of noise-free zeros mean nothing
                 continue
             if base == "no_eso" and sc != "quiet":
-                checks.append(("half of no_eso", h <= 0.5 * b))
-            if base == "cascade":
-                checks.append(("below cascade", h < b))
+                if mm == "none":
+                    checks.append(("half of no_eso", h <= 0.5 * b))
+                else:
+                    checks.append(("below no_eso", h < b))
+            if base in CASCADES:
+                checks.append((f"below {base}", h < b))
             if base == "linear":
                 checks.append(("within 10 % of linear", h <= 1.1 * b))
+        if mm != "none":
+            h0 = m.get((veh, sc, tr, "none", "holder"))
+            if _finite(h0):
+                assert h0 is not None
+                cell["vs_matched"] = h / h0 if h0 > 0 else math.inf
+                if not _settled(h, h0):
+                    checks.append((f"within {MISMATCH_RATIO:g}x of matched", h <= MISMATCH_RATIO * h0))
         if sc == "quiet" and tr == "hover":
             checks.append(("quiet hover < 2 mm", h < SETTLED_M))
         cell["failed"] = [name for name, ok in checks if not ok]
@@ -293,9 +476,19 @@ def _settled(a: float | None, b: float | None) -> bool:
     return a is not None and b is not None and a < SETTLED_M and b < SETTLED_M
 
 
+def _order(k: tuple[str, str, str]) -> tuple[int, int, int]:
+    v, s, mm = k
+    return (
+        VEHICLES.index(v) if v in VEHICLES else 99,
+        list(MISMATCHES).index(mm) if mm in MISMATCHES else 99,
+        list(SCENARIOS).index(s) if s in SCENARIOS else 99,
+    )
+
+
 def heatmap(rows: list[dict[str, Any]], path: Path) -> Path | None:
-    """Heat map of holder RMS / baseline RMS: one panel per baseline, a row per vehicle and
-    scenario, a column per trajectory (green: the Hölder ESO better; grey text: both < 2 mm)."""
+    """Heat map of holder RMS / baseline RMS: one panel per baseline, a row per vehicle,
+    scenario and mismatch, a column per trajectory (green: the Hölder ESO better; grey text:
+    both < 2 mm)."""
     try:
         import matplotlib
 
@@ -305,12 +498,9 @@ def heatmap(rows: list[dict[str, Any]], path: Path) -> Path | None:
         log.warning("matplotlib missing: no heat map")
         return None
     m = mean_rms(rows)
-    vs = sorted(
-        {(v, s) for v, s, _, _ in m},
-        key=lambda k: (VEHICLES.index(k[0]) if k[0] in VEHICLES else 99, list(SCENARIOS).index(k[1])),
-    )
+    vs = sorted({(v, s, mm) for v, s, _, mm, _ in m}, key=_order)
     trajs = [t for t in TRAJECTORIES if any(k[2] == t for k in m)]
-    bases = [b for b in ("no_eso", "linear", "cascade") if any(k[3] == b for k in m)]
+    bases = [b for b in BASELINES if any(k[4] == b and _finite(x) for k, x in m.items())]
     if not vs or not bases or not trajs:
         return None
     fig, axes = plt.subplots(
@@ -319,10 +509,10 @@ def heatmap(rows: list[dict[str, Any]], path: Path) -> Path | None:
     im = None
     for ax, b in zip(axes[0], bases, strict=True):
         data, text = [], []
-        for v, s in vs:
+        for v, s, mm in vs:
             drow, trow = [], []
             for t in trajs:
-                h, x = m.get((v, s, t, "holder")), m.get((v, s, t, b))
+                h, x = m.get((v, s, t, mm, "holder")), m.get((v, s, t, mm, b))
                 if _settled(h, x):
                     drow.append(math.nan)
                     trow.append("<2mm")
@@ -346,7 +536,8 @@ def heatmap(rows: list[dict[str, Any]], path: Path) -> Path | None:
                 )
         ax.set_xticks(range(len(trajs)), trajs, fontsize=7)
         ax.set_title(f"holder / {b}", fontsize=8)
-    axes[0][0].set_yticks(range(len(vs)), [f"{v} {s}" for v, s in vs], fontsize=6)
+    labels = [f"{v} {s}" + ("" if mm == "none" else f" [{mm}]") for v, s, mm in vs]
+    axes[0][0].set_yticks(range(len(vs)), labels, fontsize=6)
     fig.suptitle("RMS position error, Hölder ESO over each baseline (green: ESO better)", fontsize=8)
     if im is not None:
         fig.colorbar(im, ax=axes[0].tolist(), label="log2 ratio", shrink=0.5)
@@ -356,46 +547,65 @@ def heatmap(rows: list[dict[str, Any]], path: Path) -> Path | None:
     return path
 
 
+def _cell_name(v: dict[str, Any]) -> str:
+    mm = v.get("mismatch", "none")
+    return f"{v['vehicle']} {v['scenario']} {v['trajectory']}" + ("" if mm == "none" else f" [{mm}]")
+
+
 def table_md(rows: list[dict[str, Any]]) -> str:
     """A markdown table: mean RMS (cm) per variant and the failed checks, per cell."""
     m = mean_rms(rows)
     lines = [
-        "| vehicle | scenario | trajectory | holder | no_eso | linear | cascade | fails |",
-        "|---|---|---|---|---|---|---|---|",
+        "| vehicle | scenario | trajectory | mismatch | " + " | ".join(VARIANTS) + " | fails |",
+        "|---|---|---|---|" + "---|" * len(VARIANTS) + "---|",
     ]
     for v in verdicts(rows):
-        key = (v["vehicle"], v["scenario"], v["trajectory"])
+        key = (v["vehicle"], v["scenario"], v["trajectory"], v["mismatch"])
         cm = [m.get((*key, var)) for var in VARIANTS]
-        cells = " | ".join("-" if x is None else f"{100 * x:.2f}" for x in cm)
-        lines.append(f"| {key[0]} | {key[1]} | {key[2]} | {cells} | {', '.join(v['failed']) or 'none'} |")
+        cells = " | ".join("-" if x is None or not math.isfinite(x) else f"{100 * x:.2f}" for x in cm)
+        lines.append(f"| {' | '.join(key)} | {cells} | {', '.join(v['failed']) or 'none'} |")
     return "\n".join(lines)
 
 
 def summary_md(rows: list[dict[str, Any]]) -> str:
     """The matrix as a whole: per baseline the summed RMS, the geometric-mean ratio and how many
-    cells the Hölder ESO wins (cells where both settled below 2 mm are not counted); saturation;
-    how many cells pass every check."""
+    cells the Hölder ESO wins (cells where both settled below 2 mm are not counted), matched and
+    mismatch cells apart; saturation; the flights that failed; how many cells pass every check,
+    and every cell that does not, with the checks it fails."""
     m = mean_rms(rows)
     lines = []
-    for base in VARIANTS[1:]:
-        both = [(h, m.get((v, s, t, base), math.nan)) for (v, s, t, var), h in m.items() if var == "holder"]
-        pairs = [(h, b) for h, b in both if math.isfinite(h) and math.isfinite(b)]
-        if not pairs:
-            continue
-        judged = [(h, b) for h, b in pairs if not _settled(h, b)]
-        logs = [math.log(h / b) for h, b in judged if h > 0.0 and b > 0.0]
-        gm = math.exp(sum(logs) / len(logs)) if logs else math.nan
-        lines.append(
-            f"- vs {base}: {len(pairs)} cells; sum of RMS {sum(h for h, _ in pairs):.2f} m (holder) vs "
-            f"{sum(b for _, b in pairs):.2f} m; geometric-mean ratio {gm:.2f}; holder lower in "
-            f"{sum(h < b for h, b in judged)} of {len(judged)}"
-        )
+    for label, matched in (("matched", True), ("mismatch", False)):
+        for base in BASELINES:
+            both = [
+                (h, m.get((v, s, t, mm, base), math.nan))
+                for (v, s, t, mm, var), h in m.items()
+                if var == "holder" and (mm == "none") == matched
+            ]
+            pairs = [(h, b) for h, b in both if math.isfinite(h) and math.isfinite(b)]
+            if not pairs:
+                continue
+            judged = [(h, b) for h, b in pairs if not _settled(h, b)]
+            logs = [math.log(h / b) for h, b in judged if h > 0.0 and b > 0.0]
+            gm = math.exp(sum(logs) / len(logs)) if logs else math.nan
+            lines.append(
+                f"- {label} vs {base}: {len(pairs)} cells; sum of RMS {sum(h for h, _ in pairs):.2f} m "
+                f"(holder) vs {sum(b for _, b in pairs):.2f} m; geometric-mean ratio {gm:.2f}; holder "
+                f"lower in {sum(h < b for h, b in judged)} of {len(judged)}"
+            )
     holder = [r["saturated_fraction"] for r in rows if r["variant"] == "holder"]
     sat = sorted(x for x in holder if x is not None)
     if sat:
         lines.append(f"- holder saturated fraction: median {sat[len(sat) // 2]:.3f}, max {sat[-1]:.3f}")
+    failed = [r for r in rows if r.get("rms_pos_err_m") is None]
+    if failed:
+        lines.append(f"- flights without a result: {len(failed)}")
+        for r in failed[:20]:
+            lines.append(f"  - {_cell_name(r)} {r['variant']} seed {r['seed']}: {r.get('error', '?')}")
     v = verdicts(rows)
-    lines.append(f"- cells with every check passed: {sum(not c['failed'] for c in v)} of {len(v)}")
+    bad = [c for c in v if c["failed"]]
+    lines.append(f"- cells with every check passed: {len(v) - len(bad)} of {len(v)}")
+    for c in bad:
+        lines.append(f"  - fails: {_cell_name(c)}: {', '.join(c['failed'])}")
     return "\n".join(lines)
 
 
@@ -407,38 +617,58 @@ def run(quick: bool) -> dict[str, Any]:
         import importlib
 
         return importlib.import_module("benchmarks.robustness").run(quick)
-    cells = cells_for(pairs=QUICK, seeds=(1,)) if quick else cells_for()
+    cells = quick_cells() if quick else full_cells()
+    prov = provenance()
     t0 = time.monotonic()
-    rows = fly_matrix(cells, jobs=int(os.environ.get("ESO_BENCH_JOBS", "2")))
+    rows = stamped(fly_matrix(cells, jobs=int(os.environ.get("ESO_BENCH_JOBS", "2"))), prov)
     out_dir = Path(os.environ.get("ESO_BENCH_OUT", "bench-out"))
     png = heatmap(rows, out_dir / "robustness.png")
     print(table_md(rows), file=sys.stderr)
     print(summary_md(rows), file=sys.stderr)
     print(
-        f"robustness: {len(rows)} flights in {time.monotonic() - t0:.0f} s; heat map {png}", file=sys.stderr
+        f"robustness: {len(rows)} flights in {time.monotonic() - t0:.0f} s at {prov['commit']}"
+        f"{' (dirty)' if prov['dirty'] else ''}; heat map {png}",
+        file=sys.stderr,
     )
     return {"cells": rows}
 
 
+FLIGHT = ("vehicle", "scenario", "trajectory", "mismatch", "variant", "seed")
+
+
 def saved_rows(paths: list[Path]) -> list[dict[str, Any]]:
-    """The rows of several ``robustness.json`` files. A flight (vehicle, scenario, trajectory,
-    variant, seed) in more than one is taken from the last: a sub-matrix flown again after a
-    change replaces those rows, and no flight counts twice in a cell's mean."""
-    keys = ("vehicle", "scenario", "trajectory", "variant", "seed")
-    rows: dict[tuple[Any, ...], dict[str, Any]] = {}
-    replaced = 0
+    """The rows of several ``robustness.json`` files, to judge together (other seeds of the
+    same commit). Refused (``ValueError``): a file that is not a run; rows of more than one
+    commit (a figure is one commit's, never spliced); a flight (vehicle, scenario, trajectory,
+    mismatch, variant, seed) in more than one row, which would count twice in a cell's mean or
+    silently replace another."""
+    rows: list[dict[str, Any]] = []
+    seen: dict[tuple[Any, ...], Path] = {}
+    commits: dict[Path, set[str]] = {}
     for path in paths:
         try:
             cells = json.loads(path.read_text())["cells"]
-            flights = [(tuple(c[k] for k in keys), c) for c in cells]
+            flights = [
+                (tuple(c.get(k, "none") if k == "mismatch" else c[k] for k in FLIGHT), c) for c in cells
+            ]
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ValueError(f"{path}: not a robustness.json ({{'cells': [...]}}): {exc}") from exc
         for key, c in flights:
-            replaced += key in rows
-            rows[key] = c
-    if replaced:
-        print(f"robustness: {replaced} flights taken from a later file", file=sys.stderr)
-    return list(rows.values())
+            if key in seen:
+                where = f"{seen[key]} and {path}" if seen[key] != path else f"{path} twice"
+                raise ValueError(
+                    f"flight {dict(zip(FLIGHT, key, strict=True))} is in {where}: a flight counts once; "
+                    "judge one of them"
+                )
+            seen[key] = path
+            commits.setdefault(path, set()).add(
+                f"{c.get('commit') or 'no commit'}{' (dirty)' if c.get('dirty') else ''}"
+            )
+            rows.append(c)
+    if len({r.get("commit") for r in rows}) > 1:
+        named = "; ".join(f"{p}: {', '.join(sorted(cs))}" for p, cs in commits.items())
+        raise ValueError(f"rows of different commits ({named}): judge one commit's runs together")
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -447,7 +677,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
     ap.add_argument("--trajectories", default=",".join(TRAJECTORIES))
     ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument(
+        "--mismatches", default="none", help=f"comma-separated, of {', '.join(MISMATCHES)} (default none)"
+    )
     ap.add_argument("--seeds", default="1,2")
+    ap.add_argument(
+        "--full",
+        action="store_true",
+        help="the whole matrix as bench.py flies it (every matched cell, every mismatch on "
+        "MISMATCH_PAIRS; --seeds applies, the other selections do not)",
+    )
     ap.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
     ap.add_argument(
         "--real-time", action="store_true", help="fly on the wall clock (default: simulated time, lockstep)"
@@ -459,8 +698,8 @@ def main(argv: list[str] | None = None) -> int:
         type=Path,
         nargs="+",
         metavar="JSON",
-        help="fly nothing: judge earlier runs' robustness.json together (other seeds; a later file's "
-        "flight replaces the same flight of an earlier one)",
+        help="fly nothing: judge earlier runs' robustness.json together (other seeds of one commit; "
+        "rows of different commits, or the same flight twice, are refused)",
     )
     a = ap.parse_args(argv)
     split = lambda s: tuple(x for x in s.split(",") if x)  # noqa: E731
@@ -472,10 +711,21 @@ def main(argv: list[str] | None = None) -> int:
             print(f"robustness: {exc}", file=sys.stderr)
             return 2
     else:
-        pairs = tuple((s, t) for s in split(a.scenarios) for t in split(a.trajectories))
         seeds = tuple(int(x) for x in split(a.seeds))
-        cells = cells_for(split(a.vehicles), pairs, split(a.variants), seeds)
-        rows = fly_matrix(cells, a.jobs, simulated=not a.real_time)
+        if a.full:
+            cells = full_cells(seeds)
+        else:
+            unknown = [x for x in split(a.mismatches) if x not in MISMATCHES]
+            if unknown:
+                print(
+                    f"robustness: unknown mismatch {unknown} (known: {', '.join(MISMATCHES)})",
+                    file=sys.stderr,
+                )
+                return 2
+            pairs = tuple((s, t) for s in split(a.scenarios) for t in split(a.trajectories))
+            cells = cells_for(split(a.vehicles), pairs, split(a.variants), seeds, split(a.mismatches))
+        prov = provenance()
+        rows = stamped(fly_matrix(cells, a.jobs, simulated=not a.real_time), prov)
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "robustness.json").write_text(json.dumps({"cells": rows}))
     png = heatmap(rows, a.out / "robustness.png")
