@@ -79,7 +79,7 @@ def _run(args: argparse.Namespace) -> int:
     (args.out / "metrics.json").write_text(
         json.dumps({"window_s": window, "autopilot": args.autopilot, **metrics}, indent=2)
     )
-    _plot(results, args.out / "errors.png", args.duration)
+    plotted = _plot(results, args.out / "errors.png", args.duration)
     w, wo = results["with_eso"], results["without_eso"]
     if args.json:
         print(json.dumps({"with_eso": w.summary(), "without_eso": wo.summary(), "autopilot": args.autopilot}))
@@ -100,11 +100,18 @@ def _run(args: argparse.Namespace) -> int:
         f"ESO improvement: {wo.rms_pos_err_m / w.rms_pos_err_m:.1f}x lower RMS; "
         f"ESO estimation error RMS {w.rms_sigma_err_m_s2:.2f} m/s^2"
     )
-    print(f"wrote {args.out / 'errors.png'}, {args.out / 'metrics.json'} and flight records in {args.out}/*/")
+    wrote = f"{args.out / 'errors.png'}, " if plotted else ""
+    print(f"wrote {wrote}{args.out / 'metrics.json'} and flight records in {args.out}/*/")
     return 0
 
 
-def _plot(results: dict, path: Path, duration: float) -> None:
+def _plot(results: dict, path: Path, duration: float) -> bool:
+    """The error plot at ``path``; False (and a note why) without the ``plots`` extra."""
+    from eso_offboard.extras import available, hint
+
+    if not available("matplotlib"):
+        print(f"eso-offboard demo: {hint('matplotlib', 'the error plot')}", file=sys.stderr)
+        return False
     import matplotlib
 
     matplotlib.use("Agg")
@@ -124,3 +131,4 @@ def _plot(results: dict, path: Path, duration: float) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return True

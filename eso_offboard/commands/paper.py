@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from eso_offboard.commands import CommandError, add_config_options
@@ -61,9 +62,15 @@ def _run(args: argparse.Namespace) -> int:
     runs, metrics = run_paper(cfg, setup)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     if not args.no_figures:
-        from eso_offboard.paper_plots import write_figures
+        from eso_offboard.extras import available, hint
 
-        write_figures(runs, window, out)
+        if available("matplotlib"):
+            from eso_offboard.paper_plots import write_figures
+
+            write_figures(runs, window, out)
+        else:
+            note = hint("matplotlib", "the figures")
+            print(f"eso-offboard paper: {note}; wrote the metrics only", file=sys.stderr)
     w, wo = metrics["with_eso"], metrics["without_eso"]
     print(
         f"Section V, plant (6), dt {args.dt * 1e3:g} ms, metrics over t in [{window[0]:g}, {window[1]:g}] s"

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from eso_offboard.commands import add_set_option
+from eso_offboard.extras import available, hint
 
 EXIT_OK = 0
 EXIT_USAGE = 2
@@ -181,20 +182,13 @@ def _run(args: argparse.Namespace) -> int:
         if dataset.exists() and not dataset.is_dir():
             print(f"eso-offboard replay: --dataset {dataset}: exists and is not a directory", file=sys.stderr)
             return EXIT_USAGE
-        try:
-            import pyarrow  # noqa: F401
-        except ImportError:
-            print("eso-offboard replay: --dataset needs pyarrow (pip install pyarrow)", file=sys.stderr)
+        if not available("pyarrow"):
+            print(f"eso-offboard replay: {hint('pyarrow', '--dataset')}", file=sys.stderr)
             return EXIT_USAGE
-    if args.scheduler is not None:
-        try:
-            import distributed  # noqa: F401
-        except ImportError:
-            print(
-                "eso-offboard replay: --scheduler needs dask.distributed (pip install distributed)",
-                file=sys.stderr,
-            )
-            return EXIT_USAGE
+    if args.scheduler is not None and not available("distributed"):
+        print(f"eso-offboard replay: {hint('distributed', '--scheduler')}", file=sys.stderr)
+        return EXIT_USAGE
+
     files = expand_inputs(args.files)
     if not files:
         print("eso-offboard replay: no log files in " + ", ".join(args.files), file=sys.stderr)

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from eso_offboard.config import Config
+from eso_offboard.extras import available, hint
 from eso_offboard.replay.outputs import OutputError, unique_stems, write_summary
 
 log = logging.getLogger(__name__)
@@ -64,6 +65,34 @@ class LogTask:
     plot: bool = True
     dataset: str | None = None
     read_path: str | None = None
+
+
+class _NoBar:
+    """Stands in for tqdm where the ``replay`` extra is not installed: no progress bar."""
+
+    def __init__(self, *args: Any, total: int | None = None, **kw: Any) -> None:
+        self.total, self.n = total, 0
+
+    def __enter__(self) -> _NoBar:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        pass
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+
+    def close(self) -> None:
+        pass
+
+
+def progress_bar() -> Any:
+    """tqdm's progress bar class, or a silent stand-in without the ``replay`` extra."""
+    if not available("tqdm"):
+        return _NoBar
+    from tqdm import tqdm
+
+    return tqdm
 
 
 def replay_file(task: LogTask, progress: Callable[[int, int | None], None] | None = None) -> dict[str, Any]:
@@ -214,8 +243,10 @@ def replay_files(
     sends one task per log to that Dask cluster (:mod:`eso_offboard.replay.distributed`). The
     summaries come back in input order either way, so every output is the same.
     """
-    from tqdm import tqdm
-
+    tqdm = progress_bar()
+    if plot and not available("matplotlib"):
+        log.warning("%s; replaying without plots", hint("matplotlib", "a plot of each log"))
+        plot = False
     out_dir.mkdir(parents=True, exist_ok=True)
     if dataset is not None:
         dataset.mkdir(parents=True, exist_ok=True)

@@ -30,9 +30,9 @@ def run_on_cluster(tasks: Sequence[Any], address: Any, show_progress: bool = Fal
         if show_progress:
             import sys
 
-            from tqdm import tqdm
+            from eso_offboard.replay.batch import progress_bar
 
-            with tqdm(total=len(futures), desc="logs", unit="log", file=sys.stderr) as bar:
+            with progress_bar()(total=len(futures), desc="logs", unit="log", file=sys.stderr) as bar:
                 for _ in as_completed(futures):
                     bar.update(1)
         return list(client.gather(futures))

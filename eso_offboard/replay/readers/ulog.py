@@ -35,6 +35,7 @@ from eso_offboard.autopilot.base import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED as CUS
 from eso_offboard.autopilot.base import MAV_MODE_FLAG_SAFETY_ARMED as SAFETY_ARMED
 from eso_offboard.autopilot.px4 import custom_mode_from_nav_state
 from eso_offboard.core.attitude import normalized
+from eso_offboard.extras import MissingExtra, require
 from eso_offboard.replay.readers.base import AUTOPILOT_PX4, LogData, LogError, LogInfo, Sample
 from eso_offboard.replay.readers.registry import REGISTRY
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample
@@ -53,7 +54,10 @@ def _topic(ulog: Any, name: str) -> dict[str, Any] | None:
 
 def read_ulog(path: str | Path) -> LogData:
     """Read a PX4 ``.ulg`` log (see the module docstring)."""
-    from pyulog import ULog  # heavy: imported when used
+    try:
+        ULog = require("pyulog", "reading a PX4 .ulg log").ULog  # heavy: imported when used
+    except MissingExtra as exc:  # this log is not read; the others of a batch still are
+        raise LogError(f"{path}: {exc}") from exc
 
     path = Path(path)
     try:
