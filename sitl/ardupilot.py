@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 
 from . import rotation as rot
+from .ac_poscontrol import DEFAULT_PARAMS as PSC_DEFAULTS
+from .ac_poscontrol import ACPosControl
 from .autopilot import (
     ATT_IGNORE_THRUST,
     MAV_AUTOPILOT_ARDUPILOTMEGA,
@@ -23,7 +25,7 @@ from .autopilot import (
     Param,
     as_int,
 )
-from .cascade import DEFAULT_GAINS
+from .cascade import DEFAULT_GAINS, PositionCascade
 
 MODES: dict[str, int] = {  # ArduCopter/mode.h (Mode::Number)
     "STABILIZE": 0,
@@ -64,6 +66,8 @@ class ArduPilot(Autopilot):
     # moment (time_boot_ms = AP_HAL::millis()); the mock's estimate is the latest sensor sample,
     # sent with its own sampling time.
     position_stream_on_update = False
+    # ArduCopter/Copter.cpp scheduler table: GCS::update_send runs at 400 Hz.
+    stream_pass_s = 1.0 / 400.0
     guided_att_active = False  # attitude/rate targets are being followed (GUID_TIMEOUT applies)
     last_target_s = -1.0
 
@@ -81,13 +85,42 @@ class ArduPilot(Autopilot):
             "WPNAV_SPEED": Param(1000.0),
             "RTL_ALT": Param(1500.0),
             "SYSID_THISMAV": Param(1, PARAM_INT32),
+            **{k: Param(v) for k, v in PSC_DEFAULTS.items()},  # AC_PosControl's, AC_WPNav's accelerations
         }
 
+    _CONTROLLER_PARAMS = (
+        *PSC_DEFAULTS,
+        "MOT_THST_HOVER",
+        "ANGLE_MAX",
+        "WPNAV_SPEED",
+        "WPNAV_SPEED_UP",
+        "WPNAV_SPEED_DN",
+    )
+
     def _gains(self) -> dict[str, float]:
+        return {k: self.params[k].value for k in self._CONTROLLER_PARAMS}
+
+    def make_controller(self) -> ACPosControl:  # type: ignore[override]
+        """GUIDED's (and LOITER's, AUTO's, RTL's, LAND's) position controller: AC_PosControl."""
+        return ACPosControl(self._gains())
+
+    def make_climb_controller(self) -> PositionCascade:
+        """The climb-rate demand of GUIDED attitude targets and ALT_HOLD: a velocity loop on the
+        vertical axis only (the mock keeps the PX4-style loop there, at the hover thrust and
+        tilt limit of the vehicle, not AC_PosControl's z controller)."""
         gains = dict(DEFAULT_GAINS)
         gains["MPC_THR_HOVER"] = self.params["MOT_THST_HOVER"].value
         gains["MPC_TILTMAX_AIR"] = self.params["ANGLE_MAX"].value / 100.0
-        return gains
+        return PositionCascade(gains)
+
+    def set_param(self, name: str, value: float) -> Param:
+        p = super().set_param(name, value)
+        if hasattr(self, "climb_ctrl"):
+            self.climb_ctrl.params.update(
+                MPC_THR_HOVER=self.params["MOT_THST_HOVER"].value,
+                MPC_TILTMAX_AIR=self.params["ANGLE_MAX"].value / 100.0,
+            )
+        return p
 
     def initial_mode(self) -> str:
         return "STABILIZE"

@@ -70,6 +70,7 @@ class Estimate:
     t_s: float
     pos_ned_m: Vec3
     vel_ned_m_s: Vec3
+    acc_ned_m_s2: Vec3 = (0.0, 0.0, 0.0)  # the IMU's (ArduCopter's acceleration loop), at t_s
 
 
 class Autopilot:
@@ -87,6 +88,8 @@ class Autopilot:
     # An explicit-rate LOCAL_POSITION_NED stream sends only an estimate it has not sent yet, as
     # soon as the slot is due (PX4); otherwise it sends the latest estimate in every slot.
     position_stream_on_update = False
+    # The telemetry loop's period: a stream's message goes out on its next pass (0 = at once).
+    stream_pass_s = 0.0
 
     @property
     def angle_boost(self) -> bool:
@@ -103,7 +106,8 @@ class Autopilot:
         self.params: dict[str, Param] = self.default_params(hover_thrust, tilt_limit_deg, motor_factor)
         self.min_stream_s = min_stream_s
         self.armed = False
-        self.cascade = PositionCascade(self._gains())
+        self.cascade = self.make_controller()
+        self.climb_ctrl = self.make_climb_controller()
         # idle (disarmed) | ground (armed, resting) | attitude | rates | position | climb
         self.ctrl = "idle"
         self.cascade_sp = CascadeSetpoint()
@@ -156,6 +160,14 @@ class Autopilot:
     def _gains(self) -> dict[str, float]:
         return {k: self.params[k].value for k in DEFAULT_GAINS if k in self.params}
 
+    def make_controller(self) -> PositionCascade:
+        """The personality's own position controller, reading its gains from the parameters."""
+        return PositionCascade(self._gains())
+
+    def make_climb_controller(self) -> PositionCascade:
+        """The climb-rate loop of the altitude-holding modes (the position controller itself)."""
+        return self.cascade
+
     # ---- modes -------------------------------------------------------------------------
     def initial_mode(self) -> str:
         raise NotImplementedError
@@ -189,6 +201,7 @@ class Autopilot:
             return MAV_RESULT_ACCEPTED, ""
         self.armed = True
         self.cascade.reset()
+        self.climb_ctrl.reset()
         self.enter_mode(now_s)
         return MAV_RESULT_ACCEPTED, ""
 
@@ -353,20 +366,20 @@ class Autopilot:
             }
             try:
                 self.q_sp, self.thrust = self.cascade.update(
-                    dt_s, est.pos_ned_m, est.vel_ned_m_s, self.cascade_sp
+                    dt_s, est.pos_ned_m, est.vel_ned_m_s, self.cascade_sp, est.acc_ned_m_s2, self.att_q
                 )
             finally:
                 self.cascade.params = gains
             self.rates_sp = None
         elif self.ctrl == "position":
             self.q_sp, self.thrust = self.cascade.update(
-                dt_s, est.pos_ned_m, est.vel_ned_m_s, self.cascade_sp
+                dt_s, est.pos_ned_m, est.vel_ned_m_s, self.cascade_sp, est.acc_ned_m_s2, self.att_q
             )
             self.rates_sp = None
         elif self.ctrl == "climb":
             sp = CascadeSetpoint(vel_ned_m_s=(NAN, NAN, -self.climb_rate_m_s))
-            _, _ = self.cascade.update(dt_s, est.pos_ned_m, est.vel_ned_m_s, sp)
-            thr_up = -self.cascade.thr_sp[2]
+            _, _ = self.climb_ctrl.update(dt_s, est.pos_ned_m, est.vel_ned_m_s, sp, est.acc_ned_m_s2)
+            thr_up = -self.climb_ctrl.thr_sp[2]
             tilt = rot.tilt_of(self.att_q)  # keep the vertical thrust at the actual tilt
             self.thrust = min(self.param_thr_max(), thr_up / max(0.5, math.cos(tilt)))
         self.after_estimate(now_s)

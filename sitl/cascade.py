@@ -101,9 +101,17 @@ class PositionCascade:
         return float(self.params.get(name, DEFAULT_GAINS[name]))
 
     def update(
-        self, dt_s: float, pos_ned_m: Vec3, vel_ned_m_s: Vec3, sp: CascadeSetpoint
+        self,
+        dt_s: float,
+        pos_ned_m: Vec3,
+        vel_ned_m_s: Vec3,
+        sp: CascadeSetpoint,
+        acc_ned_m_s2: Vec3 | None = None,
+        att_q: rot.Quat | None = None,
     ) -> tuple[rot.Quat, float]:
-        """One controller update on an estimate sample (``dt_s`` since the previous one)."""
+        """One controller update on an estimate sample (``dt_s`` since the previous one). PX4's
+        controller uses neither the IMU's acceleration nor the attitude (``acc_ned_m_s2``,
+        ``att_q``: for the interface ArduPilot's shares)."""
         g = self._g
         self._update_vel_dot(dt_s, vel_ned_m_s)
         acc_ned_m_s2 = self.vel_dot

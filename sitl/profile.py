@@ -34,6 +34,14 @@ class SensorProfile:
     vel_noise_m_s: float = 0.05
     latency_s: float = 0.0  # age of a sample when it is published
     latency_jitter_s: float = 0.0  # plus a seeded uniform [0, jitter] extra age (order kept)
+    # The autopilot's own estimator output, which its position controller runs on (PX4
+    # mc_pos_control on EKF2's vehicle_local_position, ArduCopter AC_PosControl on the AHRS/EKF3
+    # output): its rate (0 = ``rate_hz``, one sample for both) and its age at the controller.
+    # EKF2 publishes a delay-compensated estimate (its output predictor, ekf2 EKF/output_predictor.cpp)
+    # within a few ms of the IMU sample it integrates; ``latency_s`` is the age at the companion,
+    # which includes it (the MAVLink stream and the link come on top).
+    estimator_rate_hz: float = 0.0
+    estimator_delay_s: float = 0.004
 
 
 @dataclass(frozen=True)
@@ -93,6 +101,16 @@ class Profile:
     disturbance: DisturbanceProfile = field(default_factory=DisturbanceProfile)
 
     @property
+    def estimator_rate_hz(self) -> float:
+        """The rate of the autopilot's own estimate (the sensor's unless the profile sets one)."""
+        return self.sensor.estimator_rate_hz or self.sensor.rate_hz
+
+    @property
+    def estimator_delay_s(self) -> float:
+        """The age of that estimate at the autopilot's controller (never above the companion's)."""
+        return min(self.sensor.estimator_delay_s, self.sensor.latency_s)
+
+    @property
     def max_thrust_n(self) -> float:
         return self.thrust_to_weight * self.mass_kg * self.gravity_m_s2
 
@@ -126,6 +144,8 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "gust_std_n": (0.0, None),
     "gust_time_constant_s": (1e-3, None),
     "latency_jitter_s": (0.0, 1.0),
+    "estimator_rate_hz": (0.0, 1000.0),
+    "estimator_delay_s": (0.0, 1.0),
     "wind_gust_std_m_s": (0.0, None),
     "wind_gust_time_constant_s": (1e-3, None),
     "payload_step_frac": (-0.5, 5.0),

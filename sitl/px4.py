@@ -74,8 +74,11 @@ class PX4(Autopilot):
     linearisation_param = "THR_MDL_FAC"
     # mavlink/streams/LOCAL_POSITION_NED.hpp send() returns false unless vehicle_local_position
     # updated; mavlink_stream.cpp MavlinkStream::update() then leaves _last_sent alone, so the
-    # next update goes out on the next main-loop pass (modelled: at once).
+    # next update goes out on the next main-loop pass.
     position_stream_on_update = True
+    # mavlink_main.cpp Mavlink::task_main: the main loop sleeps _main_loop_delay between passes,
+    # at least MAVLINK_MIN_INTERVAL (1500 us, mavlink_main.h) on a fast link.
+    stream_pass_s = 1.5e-3
     takeoff_alt_m = 2.5  # of the latest NAV_TAKEOFF (MIS_TAKEOFF_ALT unless param7 gives one)
 
     def default_params(self, hover: float, tilt_deg: float, motor_factor: float) -> dict[str, Param]:

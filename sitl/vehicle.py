@@ -13,9 +13,22 @@ Either way the physics advances by whole fixed steps (``physics_rate_hz``, 1 kHz
 the clock, lazily, whenever the vehicle wakes: for an incoming datagram (handled at once, after
 the physics caught up to its arrival), a sensor sample, a telemetry stream or a held packet.
 
-Sensor: every ``1 / sensor.rate_hz`` the true position/velocity plus Gaussian noise is sampled;
-it is published ``latency_s`` later to the autopilot (its estimate) and as LOCAL_POSITION_NED
-(``time_boot_ms`` = sampling time), the latter through the position-stream faults.
+Estimate: every ``1 / sensor.rate_hz`` the true position/velocity plus Gaussian noise is
+sampled. Two paths, as on a real autopilot:
+
+- the autopilot's own controller runs on its estimator's output (PX4 ``mc_pos_control`` on
+  EKF2's ``vehicle_local_position``, ``src/modules/ekf2/EKF2.cpp`` publishing the output
+  predictor's delay-compensated state; ArduCopter ``AC_PosControl`` on ``AP_InertialNav``): the
+  sample reaches it ``Profile.estimator_delay_s`` later (a few ms), at
+  ``Profile.estimator_rate_hz`` (the sensor rate unless the profile sets another, e.g. 100 Hz;
+  then the estimator draws its own samples);
+- LOCAL_POSITION_NED (``time_boot_ms`` = sampling time) reaches the companion ``latency_s``
+  after sampling (the age the profile states, the estimator's delay included), through the
+  position-stream faults. PX4's stream goes out on a pass of the MAVLink main loop
+  (``src/modules/mavlink/mavlink_main.cpp`` ``Mavlink::task_main``: the loop sleeps
+  ``_main_loop_delay``, at least ``MAVLINK_MIN_INTERVAL``), ArduPilot's on a pass of the GCS
+  loop (``GCS_MAVLINK::update_send``, scheduled in ArduCopter's 400 Hz main loop): the sample's
+  publication is rounded up to the next pass (``Autopilot.stream_pass_s``).
 """
 
 from __future__ import annotations
@@ -148,6 +161,9 @@ class MockVehicle:
         self._next_sample_s = 0.0
         self._next_truth_s = 0.0
         self._pending: deque[tuple[float, float, Vec3, Vec3]] = deque()  # (pub_t, t, pos, vel)
+        # the autopilot's estimator output: (due_t, t, pos, vel, acc)
+        self._est_pending: deque[tuple[float, float, Vec3, Vec3, Vec3]] = deque()
+        self._next_est_s = 0.0
         self._last_est_t: float | None = None
         self.last_published: tuple[int, Vec3, Vec3] | None = None
         self._pos_out: deque[tuple[float, int, Vec3, Vec3]] = deque()  # position stream after faults
@@ -372,6 +388,10 @@ class MockVehicle:
         dt, plant, ap, prof = self._dt, self.plant, self.ap, self.profile
         sensor = prof.sensor
         sample_dt = 1.0 / sensor.rate_hz
+        est_dt = 1.0 / prof.estimator_rate_hz
+        shared = abs(est_dt - sample_dt) < 1e-12  # one sample feeds both paths
+        est_delay = prof.estimator_delay_s
+        stream_pass = ap.stream_pass_s
         truth_dt = 1.0 / prof.truth_rate_hz
         # the autopilot's outputs hold between its updates, which come between these calls
         motor = self._motor_cmd()
@@ -402,7 +422,19 @@ class MockVehicle:
                     pub += self._rng.uniform(0.0, sensor.latency_jitter_s)
                     if self._pending:
                         pub = max(pub, self._pending[-1][0])
+                if stream_pass > 0.0:  # the next pass of the MAVLink loop
+                    pub = math.ceil(pub / stream_pass - STEP_TOLERANCE) * stream_pass
                 self._pending.append((pub, t, pos, vel))  # type: ignore[arg-type]
+                if shared:
+                    self._est_pending.append((t + est_delay, t, pos, vel, s.acc_ned_m_s2))  # type: ignore[arg-type]
+            if not shared and t >= self._next_est_s:
+                self._next_est_s += est_dt
+                s = plant.state
+                g = self._rng.gauss
+                pn, vn = sensor.pos_noise_m, sensor.vel_noise_m_s
+                pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
+                vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
+                self._est_pending.append((t + est_delay, t, pos, vel, s.acc_ned_m_s2))  # type: ignore[arg-type]
             if self.recorder is not None and t >= self._next_truth_s:
                 self._next_truth_s += truth_dt
                 self._truth_row(t)
@@ -450,12 +482,15 @@ class MockVehicle:
             self._boot_s = self._steps * self._dt  # time_boot_ms restarts
         link.due(now_s)
         link.expire(now_s)
-        while self._pending and self._pending[0][0] <= now_s:
-            _, t, pos, vel = self._pending.popleft()
-            dt = t - self._last_est_t if self._last_est_t is not None else 1.0 / self.profile.sensor.rate_hz
+        while self._est_pending and self._est_pending[0][0] <= now_s:
+            _, t, pos, vel, acc = self._est_pending.popleft()
+            last = self._last_est_t
+            dt = t - last if last is not None else 1.0 / self.profile.estimator_rate_hz
             self._last_est_t = t
             ap.on_ground = self.plant.state.on_ground
-            ap.on_estimate(Estimate(t, pos, vel), dt, now_s)
+            ap.on_estimate(Estimate(t, pos, vel, acc), dt, now_s)
+        while self._pending and self._pending[0][0] <= now_s:
+            _, t, pos, vel = self._pending.popleft()
             self._latest_sample = (t, pos, vel)
             self._sample_unsent = True
             if server.position_interval_s is None:  # default: every sample goes out
@@ -474,10 +509,13 @@ class MockVehicle:
             _, tb, pos, vel = self._pos_out.popleft()
             self.last_published = (tb, pos, vel)
             server.send_local_position(tb, pos, vel)
+        prof = self.profile
+        shared = prof.estimator_rate_hz == prof.sensor.rate_hz
         for cand in (
-            self._pending[0][0]
-            if self._pending
-            else self._next_sample_s + self._dt + self.profile.sensor.latency_s,
+            self._pending[0][0] if self._pending else self._next_sample_s + self._dt + prof.sensor.latency_s,
+            self._est_pending[0][0]
+            if self._est_pending
+            else (self._next_sample_s if shared else self._next_est_s) + self._dt + prof.estimator_delay_s,
             self._pos_out[0][0] if self._pos_out else math.inf,
             link.next_deadline() or math.inf,
         ):
