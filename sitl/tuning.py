@@ -20,11 +20,19 @@ controller (``Profile.estimator_delay_s``) and half its sample period (a zero-or
 
 A velocity loop ``K / s`` around a lag ``tau`` crosses over at ``K`` with phase margin
 ``90 deg - atan(K tau)`` (a delay counts as lag to first order), so the velocity P gain is a
-fixed fraction of ``1 / tau``: ``omega_v = beta / tau`` (``beta`` 0.9: ~48 deg margin). The
-position loop sits a factor ``POS_RATIO`` below it (a cascade's usual separation, PX4's own
-defaults have 1.8 / 0.95 = 1.9 horizontally, 4 / 1 vertically) and the velocity integrator's
-zero a factor ``INT_RATIO`` below the velocity crossover (``I = P omega_v / INT_RATIO``). The
-same shape holds for the two personalities; only the names and the units differ.
+fixed multiple of ``1 / tau``: ``omega_v = beta / tau``. Vertically ``BETA_Z`` 0.9 (~48 deg on
+the motor lag). Horizontally the lag is mostly the attitude loop's first-order response, which
+costs less phase than the same time as a delay, and PX4's derivative term adds damping:
+``BETA_XY`` 1.6, the best of a sweep (0.6 to 2 flown by ``scripts/benchmarks/cascade_tuning.py
+--beta``: every class flew its gusty hover and helix better the higher the bandwidth, up to the
+range's end). The position loop sits a factor ``POS_RATIO_XY`` / ``POS_RATIO_Z`` below it (a
+cascade's usual separation; PX4's own defaults have 1.8 / 0.95 = 1.9 horizontally, 4 / 1
+vertically), and the velocity integrator's zero at ``1 / (INT_RATIO tau)``: ``I = P / (INT_RATIO
+tau)`` (the sweep: ``P / (3 tau)`` and ``P / (1.5 tau)`` wind up on the heavy class's tilt limit,
+``omega_v / 6`` leaves the light classes' gust error uncorrected). Every value is then clamped
+to its documented range; the bandwidth is clamped before the ratios, so the loops keep their
+separation at the range's end. The same shape holds for the two personalities; only the names
+and the units differ.
 
 Sources of the ranges (the ``min`` / ``max`` of each parameter):
 
