@@ -7,7 +7,7 @@ registered here with :func:`register`.
 from __future__ import annotations
 
 from eso_offboard.autopilot.ardupilot import ArduPilot
-from eso_offboard.autopilot.base import Autopilot, Command, CommandResult, ParamCheck
+from eso_offboard.autopilot.base import Autopilot, Command, CommandResult, HoverPrior, LogThrust, ParamCheck
 from eso_offboard.autopilot.px4 import Px4
 
 _BY_ID: dict[int, Autopilot] = {}
@@ -22,7 +22,16 @@ def register(autopilot: Autopilot) -> None:
 
 
 def names() -> tuple[str, ...]:
+    """The registered autopilots' names (``px4``, ``ardupilot``): the command line's choices."""
     return tuple(a.name for a in _BY_ID.values())
+
+
+autopilot_names = names
+
+
+def registered() -> tuple[Autopilot, ...]:
+    """Every registered autopilot module, in registration order."""
+    return tuple(_BY_ID.values())
 
 
 def lookup(autopilot: int | str | None) -> Autopilot | None:
@@ -45,5 +54,6 @@ def autopilot_for(autopilot: int | str | None) -> Autopilot:
 register(Px4())
 register(ArduPilot())
 
-__all__ = ["Autopilot", "Command", "CommandResult", "ParamCheck", "UnsupportedAutopilot", "autopilot_for",
-           "lookup", "names", "register"]  # fmt: skip
+__all__ = ["Autopilot", "Command", "CommandResult", "HoverPrior", "LogThrust", "ParamCheck",
+           "UnsupportedAutopilot", "autopilot_for", "autopilot_names", "lookup", "names", "register",
+           "registered"]  # fmt: skip

@@ -1,20 +1,46 @@
-"""ArduPilot (Copter first): modes, engage / hand-back / take-off, parameter checks, log names.
+"""ArduPilot (Copter first): modes, engage / hand-back / take-off, parameter checks, hover
+prior, position-target frames and geodesy, log names and thrust.
 
 HEARTBEAT ``custom_mode`` is the vehicle's mode number, whose meaning depends on the vehicle
 (ArduCopter ``mode.h``, ArduSub ``mode.h``, ArduPlane ``mode.h``, Rover ``mode.h``).
+
+Position targets as ArduCopter reads them (``ArduCopter/GCS_Mavlink.cpp``,
+``SET_POSITION_TARGET_LOCAL_NED``): ``MAV_FRAME_LOCAL_NED`` (1) as is;
+``MAV_FRAME_LOCAL_OFFSET_NED`` (7): position relative to the current position;
+``MAV_FRAME_BODY_NED`` (8) and ``MAV_FRAME_BODY_OFFSET_NED`` (9): position rotated by the
+heading and relative to the current position, velocity and acceleration rotated by the heading,
+yaw relative to the current heading; any other frame refused. A global target
+(``SET_POSITION_TARGET_GLOBAL_INT``) is placed from the EKF origin by
+``Location::get_distance_NE`` (``AP_Common/Location.cpp``: latitude and longitude differences
+scaled by ``LOCATION_SCALING_FACTOR``, longitude by the cosine of the mean latitude).
 """
 
 from __future__ import annotations
+
+import math
+from collections.abc import Mapping
 
 from eso_offboard.autopilot.base import (
     CMD_COMPONENT_ARM_DISARM,
     CMD_DO_SET_MODE,
     CMD_NAV_TAKEOFF,
     Command,
+    HoverPrior,
+    LogThrust,
     ParamCheck,
     describe,
-    hover_prior,
+    hover_prior_from,
 )
+from eso_offboard.autopilot.frames import (
+    FRAME_BODY_NED,
+    FRAME_BODY_OFFSET_NED,
+    FRAME_LOCAL_NED,
+    FRAME_LOCAL_OFFSET_NED,
+    FrameError,
+    LocalTarget,
+    rotate_yaw,
+)
+from eso_offboard.core.vec3 import Quat, Vec3
 from eso_offboard.samples import ModeSample
 
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
@@ -49,15 +75,34 @@ FIRMWARE_NAMES = (
 )
 # quad, coax, heli, hexa, octo, tri, dodeca, deca
 MULTIROTOR_MAV_TYPES = frozenset({2, 3, 4, 13, 14, 15, 29, 35})
+# AP_Common/Location.h: metres per 1e-7 degree (a sphere of 6378.1 km)
+LOCATION_SCALING_FACTOR = 0.011131884502145034
+
+
+def distance_ne(
+    origin_lat_deg: float, origin_lon_deg: float, lat_deg: float, lon_deg: float
+) -> tuple[float, float]:
+    """``Location::get_distance_NE`` from the origin (``Location::diff_longitude`` wraps)."""
+    dlat_e7 = (lat_deg - origin_lat_deg) * 1e7
+    dlon_deg = (lon_deg - origin_lon_deg + 180.0) % 360.0 - 180.0
+    scale = max(0.01, math.cos(math.radians((lat_deg + origin_lat_deg) / 2.0)))
+    return dlat_e7 * LOCATION_SCALING_FACTOR, dlon_deg * 1e7 * LOCATION_SCALING_FACTOR * scale
 
 
 class ArduPilot:
     name = "ardupilot"
+    display_name = "ArduPilot"
     mav_autopilot = MAV_AUTOPILOT_ARDUPILOTMEGA
     engaged_mode_name = "GUIDED"
     needs_prestream = False
+    # ArduCopter takes off from NAV_TAKEOFF in GUIDED only (``Mode::do_user_takeoff``)
+    takeoff_in_engaged_mode = True
     param_names = ("GUID_OPTIONS", "GUID_TIMEOUT", "MOT_THST_HOVER", "ATC_ANGLE_BOOST")
     required_params = {"GUID_OPTIONS": float(GUID_OPTIONS_SET_ATTITUDE_TARGET_THROTTLE)}
+    # THR_MID: ArduCopter 3.3's hover throttle (0..1000), before MOT_THST_HOVER
+    log_param_names = ("MOT_THST_HOVER", "ATC_ANGLE_BOOST", "GUID_OPTIONS", "THR_MID")
+    mass_param_names: tuple[str, ...] = ()
+    local_frames = (FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED, FRAME_BODY_NED, FRAME_BODY_OFFSET_NED)
 
     def is_engaged(self, mode: ModeSample) -> bool:
         return mode.custom_mode in (GUIDED, GUIDED_NOGPS)
@@ -68,11 +113,85 @@ class ArduPilot:
             return f"MODE_{custom_mode}"
         return table.get(custom_mode, f"MODE_{custom_mode}")
 
+    def mode_number(self, name: str, vehicle: str = "copter") -> int | None:
+        table = MODES.get(vehicle or "copter", {})
+        return next((number for number, n in table.items() if n == name), None)
+
     def describe_mode(self, vehicle: str, mode: ModeSample | None) -> str:
         return describe(self.mode_name(mode.custom_mode, vehicle) if mode else "", mode)
 
     def vehicle_name(self, mav_type: int | None) -> str:
         return _MAV_TYPE_VEHICLE.get(mav_type if mav_type is not None else -1, "copter")
+
+    def is_multirotor(self, vehicle: str) -> bool:
+        return vehicle == "copter"
+
+    def decode_param(self, value: float, param_type: int) -> float:
+        return value  # ArduPilot casts every value to the float (GCS_Param.cpp)
+
+    def hover_prior(self, values: Mapping[str, float | None]) -> HoverPrior:
+        """``MOT_THST_HOVER``; in an older log, ``THR_MID`` (0..1000) / 1000."""
+        return hover_prior_from(values, (("MOT_THST_HOVER", 1.0), ("THR_MID", 1000.0)))
+
+    def log_thrust(self, params: Mapping[str, float], mav_type: int | None) -> LogThrust:
+        """Attitude targets are thrust only with ``GUID_OPTIONS`` bit 3 (else ArduPilot reads
+        their thrust as a climb rate), divided by ``cos(tilt)`` unless ``ATC_ANGLE_BOOST`` is 0;
+        a multirotor's ``VFR_HUD.throttle`` is its motor throttle."""
+        guided_throttle = int(params.get("GUID_OPTIONS", 0)) & GUID_OPTIONS_SET_ATTITUDE_TARGET_THROTTLE != 0
+        return LogThrust(
+            attitude_targets=guided_throttle,
+            motor_throttle=mav_type in MULTIROTOR_MAV_TYPES,
+            angle_boost=params.get("ATC_ANGLE_BOOST", 1.0) != 0.0,
+            note=""
+            if guided_throttle
+            else (
+                "attitude targets ignored as thrust: GUID_OPTIONS bit 3 not set (or not in the log), "
+                "so ArduPilot read their thrust as a climb-rate demand"
+            ),
+        )
+
+    def local_target(
+        self,
+        frame: int,
+        type_mask: int,
+        given_pos: Vec3,
+        target: LocalTarget,
+        *,
+        vehicle_pos_ned_m: Vec3,
+        vehicle_q_wxyz: Quat,
+        vehicle_yaw_rad: float,
+    ) -> LocalTarget:
+        m = type_mask
+        p, v, a, yaw = target
+        if frame == FRAME_LOCAL_NED:
+            return target
+        if frame == FRAME_LOCAL_OFFSET_NED:
+            if p is not None:
+                p = tuple(
+                    vehicle_pos_ned_m[i] + float(given_pos[i]) if not m & (1 << i) else p[i] for i in range(3)
+                )  # type: ignore[assignment]
+            return LocalTarget(p, v, a, yaw)
+        if frame in (FRAME_BODY_NED, FRAME_BODY_OFFSET_NED):
+            hdg = vehicle_yaw_rad
+            if p is not None:
+                off = tuple(0.0 if m & (1 << i) else float(given_pos[i]) for i in range(3))
+                d = rotate_yaw(hdg, off)  # type: ignore[arg-type]
+                p = tuple(vehicle_pos_ned_m[i] + d[i] if not m & (1 << i) else p[i] for i in range(3))  # type: ignore[assignment]
+            return LocalTarget(
+                p,
+                None if v is None else rotate_yaw(hdg, v),
+                None if a is None else rotate_yaw(hdg, a),
+                None if yaw is None else hdg + yaw,
+            )
+        raise FrameError(
+            f"coordinate frame {frame} unsupported (ArduPilot takes 1 LOCAL_NED, 7 LOCAL_OFFSET_NED, "
+            "8 BODY_NED, 9 BODY_OFFSET_NED)"
+        )
+
+    def local_ne(
+        self, origin_lat_deg: float, origin_lon_deg: float, lat_deg: float, lon_deg: float
+    ) -> tuple[float, float]:
+        return distance_ne(origin_lat_deg, origin_lon_deg, lat_deg, lon_deg)
 
     def takeoff_complete(self, mode: ModeSample) -> bool:
         return False  # ArduPilot stays in GUIDED: judged from the altitude alone
@@ -108,5 +227,7 @@ class ArduPilot:
         timeout = values.get("GUID_TIMEOUT")
         if timeout is not None:
             notes.append(f"GUID_TIMEOUT = {timeout:g} s")
-        hover = hover_prior(values, "MOT_THST_HOVER", problems)
-        return ParamCheck(tuple(problems), hover, None, bool(boost), tuple(notes))
+        hover = self.hover_prior(values)
+        if hover.problem is not None:
+            problems.append(hover.problem)
+        return ParamCheck(tuple(problems), hover.value, None, bool(boost), tuple(notes))

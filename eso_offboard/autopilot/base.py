@@ -1,17 +1,24 @@
 """What every autopilot module provides, and the typed results of commands.
 
 An autopilot module (:mod:`~eso_offboard.autopilot.px4`, :mod:`~eso_offboard.autopilot.ardupilot`)
-only describes: mode encoding and names, the engage / hand-back / take-off command sequences, the
-start-up parameter checks and the names its logs use. The link sends, the supervisor decides.
-Commands are ``(MAV_CMD, params)`` tuples for COMMAND_LONG.
+only describes: mode encoding and names, the engage / hand-back / take-off command sequences and
+what take-off means, the start-up parameter checks, how parameter values are encoded, the hover
+thrust prior, the coordinate frames of a position target and the geodesy of a global one, and
+what its logs' names and thrust fields mean. The link sends, the supervisor decides, the proxy
+and the replay apply the rules. Commands are ``(MAV_CMD, params)`` tuples for COMMAND_LONG.
+Every rule that differs between autopilots is a member of :class:`Autopilot`; code outside this
+package asks the identified autopilot's module and never branches on its name.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum
 from typing import Protocol
 
+from eso_offboard.autopilot.frames import LocalTarget
+from eso_offboard.core.vec3 import Quat, Vec3
 from eso_offboard.samples import ModeSample
 
 Command = tuple[int, tuple[float, ...]]
@@ -61,17 +68,54 @@ class ParamCheck:
     notes: tuple[str, ...] = ()
 
 
-class Autopilot(Protocol):
-    """One autopilot family, as the runner, the supervisor, the links and the replay see it."""
+HOVER_RANGE = (0.05, 0.95)  # a hover thrust outside this is not a vehicle that hovers
 
-    name: str  # "px4", "ardupilot"
+
+@dataclass(frozen=True, slots=True)
+class HoverPrior:
+    """The hover thrust a vehicle's parameters (or a log's) give: ``value`` in
+    :data:`HOVER_RANGE`, or None; ``source`` names where it came from (``MPC_THR_HOVER``,
+    ``THR_MID / 1000``; ``""`` without one); ``problem`` says why a value present was refused."""
+
+    value: float | None
+    source: str = ""
+    problem: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class LogThrust:
+    """What a log's thrust fields mean on this autopilot (the replay's thrust input).
+
+    ``attitude_targets``: ``(SET_)ATTITUDE_TARGET.thrust`` is a normalised thrust;
+    ``motor_throttle``: ``VFR_HUD.throttle`` is the motor throttle (percent) and may stand in for
+    it; ``angle_boost``: the autopilot divides an attitude target's thrust by ``cos(tilt)``;
+    ``note``: why attitude targets are not thrust, when they are not."""
+
+    attitude_targets: bool
+    motor_throttle: bool = False
+    angle_boost: bool = False
+    note: str = ""
+
+
+class Autopilot(Protocol):
+    """One autopilot family, as the runner, the supervisor, the links, the proxy and the replay
+    see it. ``tests/test_autopilot_contract.py`` runs every member over every registered module."""
+
+    name: str  # "px4", "ardupilot": the registry's and the command line's name
+    display_name: str  # "PX4", "ArduPilot": for messages
     mav_autopilot: int  # HEARTBEAT.autopilot (MAV_AUTOPILOT)
     engaged_mode_name: str  # the mode our setpoints fly in, for messages
     # the switch to the engaged mode needs our setpoints streaming first (PX4 OFFBOARD); False:
     # they fly as soon as the vehicle is in that mode, whoever switched it (ArduPilot GUIDED)
     needs_prestream: bool
+    # the engaged mode is also the take-off mode: a request for it on the ground prepares a
+    # take-off, it does not engage (ArduPilot GUIDED, ``ArduCopter/takeoff.cpp``)
+    takeoff_in_engaged_mode: bool
     param_names: tuple[str, ...]  # read at start-up, handed to check_params
     required_params: dict[str, float]  # values check_params insists on (a simulator can preset them)
+    log_param_names: tuple[str, ...]  # parameters the replay takes from a log (PARAM_VALUE, PARM)
+    mass_param_names: tuple[str, ...]  # parameters that give the vehicle's mass in kg, if any
+    local_frames: tuple[int, ...]  # the MAV_FRAMEs SET_POSITION_TARGET_LOCAL_NED may use
 
     def is_engaged(self, mode: ModeSample) -> bool:
         """The vehicle flies our attitude setpoints in this mode."""
@@ -101,17 +145,74 @@ class Autopilot(Protocol):
         """The mode's name, suffixed ``(disarmed)`` when the vehicle is not armed."""
         ...
 
+    def mode_number(self, name: str, vehicle: str = "") -> int | None:
+        """The HEARTBEAT ``custom_mode`` :meth:`mode_name` names ``name`` (None if unknown)."""
+        ...
 
-def hover_prior(
-    values: dict[str, float | None], name: str, problems: list[str], hint: str = ""
-) -> float | None:
-    """The hover thrust parameter ``name`` as a prior, or None (a value outside 0.05..0.95 is a
-    problem, appended to ``problems``)."""
-    hover = values.get(name)
-    if hover is not None and not 0.05 <= hover <= 0.95:
-        problems.append(f"{name} = {hover:g}: outside 0.05..0.95{hint}")
-        return None
-    return hover
+    def is_multirotor(self, vehicle: str) -> bool:
+        """The multirotor model (thrust along body -z against gravity) describes ``vehicle``
+        (a :meth:`vehicle_name`)."""
+        ...
+
+    def decode_param(self, value: float, param_type: int) -> float:
+        """PARAM_VALUE's ``param_value`` (a float on the wire) as the parameter's value, for a
+        ``param_type`` (MAV_PARAM_TYPE)."""
+        ...
+
+    def hover_prior(self, values: Mapping[str, float | None]) -> HoverPrior:
+        """The hover thrust the parameters ``values`` give (live: :attr:`param_names` read from
+        the vehicle; replay: a log's :attr:`log_param_names`)."""
+        ...
+
+    def log_thrust(self, params: Mapping[str, float], mav_type: int | None) -> LogThrust:
+        """What a log's thrust fields mean, given the log's parameters and HEARTBEAT ``type``."""
+        ...
+
+    def local_target(
+        self,
+        frame: int,
+        type_mask: int,
+        given_pos: Vec3,
+        target: LocalTarget,
+        *,
+        vehicle_pos_ned_m: Vec3,
+        vehicle_q_wxyz: Quat,
+        vehicle_yaw_rad: float,
+    ) -> LocalTarget:
+        """SET_POSITION_TARGET_LOCAL_NED in ``frame`` as this autopilot flies it, in local NED.
+        ``target`` holds the message's groups with ignored axes filled in (position from the
+        current reference, velocity and acceleration zero; None: the group is absent),
+        ``given_pos`` its x/y/z as sent; :class:`~eso_offboard.autopilot.frames.FrameError` for
+        a frame it does not take."""
+        ...
+
+    def local_ne(
+        self, origin_lat_deg: float, origin_lon_deg: float, lat_deg: float, lon_deg: float
+    ) -> tuple[float, float]:
+        """North and east (m) of a global position from the local origin, as this autopilot
+        places a SET_POSITION_TARGET_GLOBAL_INT."""
+        ...
+
+
+def hover_prior_from(
+    values: Mapping[str, float | None], candidates: Sequence[tuple[str, float]], hint: str = ""
+) -> HoverPrior:
+    """The first of ``candidates`` (parameter name, divisor to a 0..1 thrust) present in
+    ``values`` with a scaled value inside :data:`HOVER_RANGE`; a value present outside it is
+    skipped, and is the ``problem`` when no candidate gives a prior."""
+    low, high = HOVER_RANGE
+    problem: str | None = None
+    for name, divisor in candidates:
+        raw = values.get(name)
+        if raw is None:
+            continue
+        source = name if divisor == 1.0 else f"{name} / {divisor:g}"
+        value = raw / divisor
+        if low <= value <= high:
+            return HoverPrior(value, source)
+        if problem is None:
+            problem = f"{source} = {value:g}: outside {low:g}..{high:g}{hint}"
+    return HoverPrior(None, "", problem)
 
 
 def describe(name: str, mode: ModeSample | None) -> str:

@@ -1,22 +1,42 @@
-"""PX4: modes, engage / hand-back / take-off, parameter checks, log names.
+"""PX4: modes, engage / hand-back / take-off, parameter checks and encoding, hover prior,
+position-target frames and geodesy, log names.
 
 HEARTBEAT ``custom_mode = (main << 16) | (sub << 24)`` (PX4 ``src/modules/commander/px4_custom_mode.h``);
 ``MAV_CMD_DO_SET_MODE`` takes param1 = 1 (custom mode enabled), param2 = main, param3 = sub.
+
+Position targets as PX4's receiver reads them (``src/modules/mavlink/mavlink_receiver.cpp``,
+``handle_message_set_position_target_local_ned``): ``MAV_FRAME_LOCAL_NED`` (1) as is;
+``MAV_FRAME_BODY_NED`` (8): velocity and acceleration rotated from the body by the vehicle's
+attitude, position ignored; any other frame refused. A global target
+(``handle_message_set_position_target_global_int``) is projected around the local origin by
+``lib/geo`` (azimuthal equidistant on a sphere of 6371 km).
 """
 
 from __future__ import annotations
 
 import math
+import struct
+from collections.abc import Mapping
 
 from eso_offboard.autopilot.base import (
     CMD_COMPONENT_ARM_DISARM,
     CMD_DO_SET_MODE,
     CMD_NAV_TAKEOFF,
     Command,
+    HoverPrior,
+    LogThrust,
     ParamCheck,
     describe,
-    hover_prior,
+    hover_prior_from,
 )
+from eso_offboard.autopilot.frames import (
+    FRAME_BODY_NED,
+    FRAME_LOCAL_NED,
+    FrameError,
+    LocalTarget,
+    rotate_q,
+)
+from eso_offboard.core.vec3 import Quat, Vec3
 from eso_offboard.samples import ModeSample
 
 MAV_AUTOPILOT_PX4 = 12
@@ -57,15 +77,38 @@ def custom_mode_from_nav_state(nav_state: int) -> int | None:
 
 
 OFFBOARD = custom_mode(MAIN_OFFBOARD)
+EARTH_RADIUS_M = 6371000.0  # lib/geo CONSTANTS_RADIUS_OF_EARTH
+# MAV_PARAM_TYPE UINT8, INT8, UINT16, INT16, UINT32, INT32: what PX4 packs bytewise into the float
+_INT_PARAM_TYPES = frozenset((1, 2, 3, 4, 5, 6))
+
+
+def project_ne(
+    origin_lat_deg: float, origin_lon_deg: float, lat_deg: float, lon_deg: float
+) -> tuple[float, float]:
+    """``lib/geo`` ``map_projection_project``: azimuthal equidistant around the origin."""
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    lat0, lon0 = math.radians(origin_lat_deg), math.radians(origin_lon_deg)
+    cos_dlon = math.cos(lon - lon0)
+    arg = math.sin(lat0) * math.sin(lat) + math.cos(lat0) * math.cos(lat) * cos_dlon
+    c = math.acos(max(-1.0, min(1.0, arg)))
+    k = 1.0 if abs(c) < 1e-12 else c / math.sin(c)
+    north = k * (math.cos(lat0) * math.sin(lat) - math.sin(lat0) * math.cos(lat) * cos_dlon)
+    east = k * math.cos(lat) * math.sin(lon - lon0)
+    return north * EARTH_RADIUS_M, east * EARTH_RADIUS_M
 
 
 class Px4:
     name = "px4"
+    display_name = "PX4"
     mav_autopilot = MAV_AUTOPILOT_PX4
     engaged_mode_name = "OFFBOARD"
     needs_prestream = True
+    takeoff_in_engaged_mode = False  # take-off is AUTO.TAKEOFF
     param_names = ("COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MPC_THR_HOVER", "THR_MDL_FAC")
     required_params: dict[str, float] = {}
+    log_param_names = ("MPC_THR_HOVER", "THR_MDL_FAC")
+    mass_param_names = ("SIH_MASS",)  # the simulation-in-hardware airframe's mass
+    local_frames = (FRAME_LOCAL_NED, FRAME_BODY_NED)
 
     def is_engaged(self, mode: ModeSample) -> bool:
         return mode.custom_mode == OFFBOARD
@@ -81,11 +124,74 @@ class Px4:
             return f"POSCTL.{_POSCTL_SUB[sub]}"
         return name
 
+    def mode_number(self, name: str, vehicle: str = "") -> int | None:
+        main_name, _, sub_name = name.partition(".")
+        mains = {v: k for k, v in _MAIN.items()}
+        main = mains.get(main_name)
+        if main is None:
+            return None
+        subs = {MAIN_AUTO: _AUTO_SUB, MAIN_POSCTL: _POSCTL_SUB}.get(main)
+        if not sub_name:
+            return custom_mode(main) if main != MAIN_AUTO else None
+        if subs is None:
+            return None
+        sub = {v: k for k, v in subs.items() if v}.get(sub_name)
+        return None if sub is None else custom_mode(main, sub)
+
     def describe_mode(self, vehicle: str, mode: ModeSample | None) -> str:
         return describe(self.mode_name(mode.custom_mode) if mode else "", mode)
 
     def vehicle_name(self, mav_type: int | None) -> str:
         return "px4"
+
+    def is_multirotor(self, vehicle: str) -> bool:
+        return True  # one mode table for every airframe: the replay takes PX4 logs as multirotors
+
+    def decode_param(self, value: float, param_type: int) -> float:
+        """PX4 sends integers bytewise inside the float (``MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE``,
+        ``src/modules/mavlink/mavlink_parameters.cpp``); a plain cast is accepted too."""
+        if param_type in _INT_PARAM_TYPES:
+            as_int = struct.unpack("<i", struct.pack("<f", value))[0]
+            if not (value.is_integer() and abs(value) < 1e6) or abs(as_int) < 1e6:
+                return float(as_int)
+        return value
+
+    def hover_prior(self, values: Mapping[str, float | None]) -> HoverPrior:
+        """``MPC_THR_HOVER``; in a log, the median of ``hover_thrust_estimate`` (the ULog
+        topic of ``mc_hover_thrust_estimator``, stored by the reader under that name) first."""
+        candidates = (("hover_thrust_estimate", 1.0), ("MPC_THR_HOVER", 1.0))
+        return hover_prior_from(values, candidates, ", set it to the real hover thrust")
+
+    def log_thrust(self, params: Mapping[str, float], mav_type: int | None) -> LogThrust:
+        return LogThrust(attitude_targets=True)  # MAVLink's normalised thrust, no tilt scaling
+
+    def local_target(
+        self,
+        frame: int,
+        type_mask: int,
+        given_pos: Vec3,
+        target: LocalTarget,
+        *,
+        vehicle_pos_ned_m: Vec3,
+        vehicle_q_wxyz: Quat,
+        vehicle_yaw_rad: float,
+    ) -> LocalTarget:
+        if frame == FRAME_LOCAL_NED:
+            return target
+        if frame == FRAME_BODY_NED:
+            v, a = target.vel_ned_m_s, target.acc_ned_m_s2
+            return LocalTarget(
+                None,
+                None if v is None else rotate_q(vehicle_q_wxyz, v),
+                None if a is None else rotate_q(vehicle_q_wxyz, a),
+                target.yaw_rad,
+            )
+        raise FrameError(f"coordinate frame {frame} unsupported (PX4 takes 1 LOCAL_NED, 8 BODY_NED)")
+
+    def local_ne(
+        self, origin_lat_deg: float, origin_lon_deg: float, lat_deg: float, lon_deg: float
+    ) -> tuple[float, float]:
+        return project_ne(origin_lat_deg, origin_lon_deg, lat_deg, lon_deg)
 
     def takeoff_complete(self, mode: ModeSample) -> bool:
         """PX4 switches AUTO.TAKEOFF -> AUTO.LOITER when its take-off altitude is reached."""
@@ -119,5 +225,7 @@ class Px4:
         act = values.get("COM_OBL_RC_ACT")
         if act is not None:
             notes.append(f"COM_OBL_RC_ACT = {act:g} (offboard-loss action)")
-        hover = hover_prior(values, "MPC_THR_HOVER", problems, ", set it to the real hover thrust")
-        return ParamCheck(tuple(problems), hover, values.get("THR_MDL_FAC"), None, tuple(notes))
+        hover = self.hover_prior(values)
+        if hover.problem is not None:
+            problems.append(hover.problem)
+        return ParamCheck(tuple(problems), hover.value, values.get("THR_MDL_FAC"), None, tuple(notes))

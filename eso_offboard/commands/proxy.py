@@ -7,6 +7,7 @@ import logging
 import sys
 from pathlib import Path
 
+from eso_offboard.autopilot import autopilot_names
 from eso_offboard.commands import CommandError, add_config_options, open_record_dir
 
 log = logging.getLogger(__name__)
@@ -41,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "examples listen for PX4 SITL)",
     )
     add_config_options(p, "default", "reference.timeout_s=2")
-    p.add_argument("--autopilot", choices=("px4", "ardupilot"), help="refuse to fly anything else")
+    p.add_argument("--autopilot", choices=autopilot_names(), help="refuse to fly anything else")
     p.add_argument("--sysid", type=int, help="fly only the autopilot with this MAVLink system id")
     p.add_argument(
         "--signing-key",

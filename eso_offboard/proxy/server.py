@@ -269,7 +269,7 @@ class Proxy:
         if not self._asks_engage(req):  # forwarded: the vehicle decides and acks
             self._release("the planner requested another mode: stopped streaming, not handing back")
             return False
-        if autopilot.name == "ardupilot" and self._on_ground():
+        if autopilot.takeoff_in_engaged_mode and self._on_ground():
             log.info("planner asked for GUIDED on the ground: forwarded (a take-off preparation)")
             self.guided_on_ground += 1
             return False
