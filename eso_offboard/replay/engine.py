@@ -33,6 +33,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from eso_offboard.autopilot import Autopilot, lookup, registered
 from eso_offboard.columns import NED, QUAT, column, columns
 from eso_offboard.config import Config
 from eso_offboard.core.loop import InputAccumulator, Observer, Setpoint
@@ -71,10 +72,6 @@ REFERENCE_COLUMNS = columns("ref_pos", "m") + columns("cmd_force", "N") + ["cmd_
 STATE_COLUMNS = columns("q", axes=QUAT) + ["thrust"]
 _NO_Q = (math.nan,) * 4
 
-# parameters that give the vehicle's mass in kg, where a log has one (PX4 SIH_MASS: the
-# simulation-in-hardware airframe's mass); flight firmware logs carry none as a rule
-MASS_PARAMS = ("SIH_MASS",)
-
 
 @dataclass(slots=True)
 class ReplayResult:
@@ -93,23 +90,39 @@ class ReplayResult:
         return self.summary["status"] == "ok"
 
 
+def _autopilots(info: LogInfo) -> tuple[Autopilot, ...]:
+    """The module of the log's autopilot; every registered one when the log does not say (their
+    parameter names do not overlap); none for an autopilot no module describes."""
+    if info.autopilot is None:
+        return registered()
+    module = lookup(info.autopilot)
+    return () if module is None else (module,)
+
+
 def hover_thrust_for(info: LogInfo, cfg: Config) -> tuple[float, str]:
-    """The hover thrust to interpret the log's thrust with, and where it comes from."""
+    """The hover thrust to interpret the log's thrust with, and where it comes from: the
+    autopilot module's prior (``Autopilot.hover_prior``, the rule the live start-up check
+    uses), else the config's."""
     if cfg.replay.hover_thrust_from_log:
-        p = info.params
-        for key in ("hover_thrust_estimate", "MPC_THR_HOVER", "MOT_THST_HOVER"):
-            if 0.0 < p.get(key, 0.0) <= 1.0:
-                return p[key], f"log {key}"
-        if 0.0 < p.get("THR_MID", 0.0) <= 1000.0:
-            return p["THR_MID"] / 1000.0, "log THR_MID / 1000"
+        problem = None
+        for module in _autopilots(info):
+            prior = module.hover_prior(info.params)
+            if prior.value is not None:
+                return prior.value, f"log {prior.source}"
+            problem = problem or prior.problem
+        if problem is not None:
+            return cfg.vehicle.hover_thrust, f"config vehicle.hover_thrust (log {problem})"
     return cfg.vehicle.hover_thrust, "config vehicle.hover_thrust"
 
 
 def mass_for(info: LogInfo, cfg: Config) -> tuple[float, str]:
-    """The mass the disturbance force ``M sigma^`` is given with, and where it comes from."""
-    for key in MASS_PARAMS:
-        if 0.0 < info.params.get(key, 0.0) < 1e4:
-            return info.params[key], f"log {key}"
+    """The mass the disturbance force ``M sigma^`` is given with, and where it comes from (the
+    autopilot's mass parameters, ``Autopilot.mass_param_names``; flight firmware logs carry none
+    as a rule)."""
+    for module in _autopilots(info):
+        for key in module.mass_param_names:
+            if 0.0 < info.params.get(key, 0.0) < 1e4:
+                return info.params[key], f"log {key}"
     return cfg.vehicle.mass_kg, "config vehicle.mass_kg (the log has no mass parameter)"
 
 

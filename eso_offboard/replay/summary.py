@@ -11,6 +11,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
+from eso_offboard.autopilot import lookup
 from eso_offboard.replay.clock import BootClock
 from eso_offboard.replay.readers.base import LogInfo
 from eso_offboard.replay.stats import DisturbanceStats
@@ -89,10 +90,12 @@ def build_summary(
             f"{position_count(info, position_messages)}); nothing to replay"
         )
     notes = list(info.notes)
-    if info.vehicle_name in ("sub", "plane", "rover"):
+    module = lookup(info.autopilot)
+    if module is not None and not module.is_multirotor(info.vehicle_name):
         notes.append(
-            f"the vehicle is an ArduPilot {info.vehicle_name}: the multirotor model (thrust along body -z "
-            "against gravity) does not describe it, so sigma^ is only the residual acceleration"
+            f"the vehicle ({module.display_name} {info.vehicle_name}) is not a multirotor: the multirotor "
+            "model (thrust along body -z against gravity) does not describe it, so sigma^ is only the "
+            "residual acceleration"
         )
     if thrust["no_thrust_in_log"]:
         notes.append(

@@ -9,9 +9,11 @@ Samples, all from the autopilot's system/component (see :func:`choose_source`):
 - ``LOCAL_POSITION_NED`` -> :class:`PositionSample`;
 - ``ATTITUDE_QUATERNION`` (preferred) or ``ATTITUDE`` -> :class:`AttitudeSample`;
 - thrust, the first of: ``ATTITUDE_TARGET`` from the autopilot, ``SET_ATTITUDE_TARGET`` addressed
-  to it, ``VFR_HUD.throttle`` (ArduPilot multirotors only: the motor throttle in percent) ->
-  :class:`ThrustSample`. ArduPilot attitude targets count as thrust only when the log's
-  ``GUID_OPTIONS`` has bit 3 (else ``thrust`` is a climb-rate demand);
+  to it, ``VFR_HUD.throttle`` -> :class:`ThrustSample`, as the autopilot's module says they read
+  (``Autopilot.log_thrust``: ArduPilot attitude targets count as thrust only when the log's
+  ``GUID_OPTIONS`` has bit 3, else ``thrust`` is a climb-rate demand; ``VFR_HUD.throttle`` only
+  on an ArduPilot multirotor, the motor throttle in percent). A log whose autopilot is not known
+  reads attitude-target thrust as MAVLink defines it (normalised) and says so in a note;
 - ``HEARTBEAT`` -> :class:`ModeSample` (on change).
 
 Messages without ``time_boot_ms`` (HEARTBEAT, VFR_HUD) and messages from other systems
@@ -28,11 +30,10 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from eso_offboard.autopilot import lookup
-from eso_offboard.autopilot.ardupilot import MULTIROTOR_MAV_TYPES
+from eso_offboard.autopilot import LogThrust, lookup, registered
+from eso_offboard.autopilot.identity import Heartbeat, vehicle_candidates
 from eso_offboard.core.attitude import normalized, quat_from_euler
 from eso_offboard.replay.readers.base import (
-    AUTOPILOT_ARDUPILOT,
     IntegrityIssue,
     LogData,
     LogError,
@@ -60,14 +61,14 @@ _DECODED = frozenset(NAME_TO_ID[n] for n in REGISTRY["tlog"].message_names)  # w
 assert _DECODED == {HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, VFR_HUD,
                     SET_ATTITUDE_TARGET, ATTITUDE_TARGET}  # fmt: skip
 
-# parameters the replay uses, where a log carries them (PARAM_VALUE)
-PARAMS_OF_INTEREST = frozenset(
-    ("MPC_THR_HOVER", "THR_MDL_FAC", "MOT_THST_HOVER", "ATC_ANGLE_BOOST", "GUID_OPTIONS", "THR_MID")
+# parameters the replay uses, where a log carries them (PARAM_VALUE): every autopilot module's
+PARAMS_OF_INTEREST = frozenset(name for ap in registered() for name in ap.log_param_names)
+# a log of an autopilot no module describes: thrust as MAVLink defines it
+_UNKNOWN_AUTOPILOT_THRUST = LogThrust(
+    attitude_targets=True,
+    note="the log's autopilot is unknown: attitude-target thrust read as MAVLink defines it (normalised)",
 )
 
-MAV_AUTOPILOT_INVALID = 8
-# MAV_TYPE values that are not a vehicle: GCS, gimbal, ADSB, camera, onboard computer, ...
-_NOT_A_VEHICLE = frozenset((6, 18, 26, 27, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43))
 IGNORE_THRUST = 64  # (SET_)ATTITUDE_TARGET type_mask bit
 
 
@@ -85,20 +86,16 @@ def choose_source(
 ) -> tuple[tuple[int, int] | None, str]:
     """Pick the autopilot's (sysid, compid) and say why.
 
-    Candidates are sources whose HEARTBEAT names a real autopilot (``autopilot`` not INVALID)
-    and a vehicle ``type`` (not GCS, camera, gimbal, onboard computer, ...); among them compid 1
-    wins, then the most messages. ``sysid`` restricts the choice to that system. Without any such
-    heartbeat the source sending the most ``LOCAL_POSITION_NED`` is taken (and the reason says so).
+    Candidates are the sources the live link would take for the vehicle
+    (:func:`eso_offboard.autopilot.identity.vehicle_candidates`: HEARTBEAT from component 1
+    naming a real autopilot and a vehicle ``type``, of system ``sysid`` if given); where the live
+    link would refuse two, the log's busiest is taken. Without any such heartbeat the source
+    sending the most ``LOCAL_POSITION_NED`` is taken (and the reason says so).
     """
-    cands = [
-        s
-        for s, (autopilot, mav_type) in heartbeats.items()
-        if autopilot != MAV_AUTOPILOT_INVALID and mav_type not in _NOT_A_VEHICLE
-    ]
-    if sysid is not None:
-        cands = [s for s in cands if s[0] == sysid]
+    heard = {s: Heartbeat(s[0], s[1], autopilot, mav_type) for s, (autopilot, mav_type) in heartbeats.items()}
+    cands = vehicle_candidates(heard, sysid)
     if cands:
-        best = max(cands, key=lambda s: (s[1] == 1, counts[s], -s[0], -s[1]))
+        best = max(cands, key=lambda s: (counts[s], -s[0], -s[1]))
         why = "--sysid" if sysid is not None else "autopilot heartbeat"
         return (
             best,
@@ -199,29 +196,26 @@ def read_tlog(path: str | Path, sysid: int | None = None) -> LogData:
 
 def _plan(info: LogInfo, types: Counter[int], set_targets: int) -> tuple[bool, int | None]:
     """(attitude from ATTITUDE_QUATERNION?, message id the thrust comes from); fills ``info``."""
-    params = info.params
     use_quat = types[ATTITUDE_QUATERNION] > 0
-    ardupilot = info.autopilot == AUTOPILOT_ARDUPILOT
-    guided_throttle = ardupilot and int(params.get("GUID_OPTIONS", 0)) & 8 != 0
+    module = lookup(info.autopilot)
+    rule = _UNKNOWN_AUTOPILOT_THRUST if module is None else module.log_thrust(info.params, info.vehicle_type)
+    attitude_targets = bool(types[ATTITUDE_TARGET] or set_targets)
     thrust_id: int | None = None
-    if types[ATTITUDE_TARGET] and (not ardupilot or guided_throttle):
+    if types[ATTITUDE_TARGET] and rule.attitude_targets:
         thrust_id, info.thrust_source = ATTITUDE_TARGET, "ATTITUDE_TARGET.thrust"
-    elif set_targets and (not ardupilot or guided_throttle):
+    elif set_targets and rule.attitude_targets:
         thrust_id, info.thrust_source = (
             SET_ATTITUDE_TARGET,
             "SET_ATTITUDE_TARGET.thrust (sent to the vehicle)",
         )
-    elif ardupilot and types[VFR_HUD] and info.vehicle_type in MULTIROTOR_MAV_TYPES:
+    elif types[VFR_HUD] and rule.motor_throttle:
         thrust_id, info.thrust_source = VFR_HUD, "VFR_HUD.throttle (motor throttle, 1 % steps)"
-    if ardupilot and (types[ATTITUDE_TARGET] or set_targets) and not guided_throttle:
-        info.notes.append(
-            "attitude targets ignored as thrust: GUID_OPTIONS bit 3 not set (or not in the log), "
-            "so ArduPilot read their thrust as a climb-rate demand"
-        )
+    if attitude_targets and rule.note:
+        info.notes.append(rule.note)
     if thrust_id is not None:
         info.thrust_meaning = "normalized"
-        if thrust_id != VFR_HUD and ardupilot and params.get("ATC_ANGLE_BOOST", 1.0) != 0.0:
-            info.thrust_meaning = "normalized_angle_boost"  # ArduPilot divides it by cos(tilt)
+        if thrust_id != VFR_HUD and rule.angle_boost:
+            info.thrust_meaning = "normalized_angle_boost"  # the autopilot divides it by cos(tilt)
     return use_quat, thrust_id
 
 

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from eso_offboard.autopilot import autopilot_for
 from eso_offboard.autopilot.base import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED as CUSTOM_MODE_ENABLED
 from eso_offboard.autopilot.base import MAV_MODE_FLAG_SAFETY_ARMED as SAFETY_ARMED
 from eso_offboard.autopilot.px4 import custom_mode_from_nav_state
@@ -70,7 +71,8 @@ def read_ulog(path: str | Path) -> LogData:
     if getattr(ulog, "file_corruption", False):
         info.notes.append("pyulog reports file corruption: data after the damage may be missing")
     params = ulog.initial_parameters
-    info.params = {k: float(params[k]) for k in ("MPC_THR_HOVER", "THR_MDL_FAC") if k in params}
+    names = autopilot_for(AUTOPILOT_PX4).log_param_names
+    info.params = {k: float(params[k]) for k in names if k in params}
     hte = _topic(ulog, "hover_thrust_estimate")
     if hte is not None:
         valid = [float(h) for h, v in zip(hte["hover_thrust"], hte["valid"], strict=True) if v and 0 < h < 1]
