@@ -183,5 +183,3 @@ class TlogWriter(RecordFile):
     def write(self, data: bytes) -> None:
         # Wall time only labels the record (tlog convention); no timeout ever reads it.
         super().write(struct.pack(">Q", int(self.unix_s() * 1e6)) + data)
-
-

@@ -29,23 +29,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from eso_offboard.autopilot import Autopilot, CommandResult
-from eso_offboard.autopilot.px4 import (
-    AUTO_LAND,
-    AUTO_LOITER,
-    AUTO_MISSION,
-    AUTO_RTL,
-    AUTO_TAKEOFF,
-    MAIN_ACRO,
-    MAIN_ALTCTL,
-    MAIN_AUTO,
-    MAIN_MANUAL,
-    MAIN_OFFBOARD,
-    MAIN_POSCTL,
-    MAIN_STABILIZED,
-    MAV_AUTOPILOT_PX4,
-    custom_mode,
-)
+from eso_offboard.autopilot import Autopilot, CommandResult, autopilot_for
 from eso_offboard.clock import now_s
 from eso_offboard.core.attitude import euler_from_quat
 from eso_offboard.core.vec3 import Quat, Vec3
@@ -54,20 +38,22 @@ from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample
 
 log = logging.getLogger(__name__)
 
-# MAVSDK FlightMode -> PX4 HEARTBEAT custom_mode
-_PX4_CUSTOM = {
-    "READY": custom_mode(MAIN_AUTO, AUTO_LOITER),
-    "TAKEOFF": custom_mode(MAIN_AUTO, AUTO_TAKEOFF),
-    "HOLD": custom_mode(MAIN_AUTO, AUTO_LOITER),
-    "MISSION": custom_mode(MAIN_AUTO, AUTO_MISSION),
-    "RETURN_TO_LAUNCH": custom_mode(MAIN_AUTO, AUTO_RTL),
-    "LAND": custom_mode(MAIN_AUTO, AUTO_LAND),
-    "OFFBOARD": custom_mode(MAIN_OFFBOARD),
-    "MANUAL": custom_mode(MAIN_MANUAL),
-    "ALTCTL": custom_mode(MAIN_ALTCTL),
-    "POSCTL": custom_mode(MAIN_POSCTL),
-    "ACRO": custom_mode(MAIN_ACRO),
-    "STABILIZED": custom_mode(MAIN_STABILIZED),
+# the one autopilot MAVSDK's Offboard plugin flies (its OFFBOARD mode), by the registry's name
+SUPPORTED_AUTOPILOT = "px4"
+# MAVSDK FlightMode -> the autopilot's mode name (``Autopilot.mode_number`` encodes it)
+_FLIGHT_MODE_NAMES = {
+    "READY": "AUTO.LOITER",
+    "TAKEOFF": "AUTO.TAKEOFF",
+    "HOLD": "AUTO.LOITER",
+    "MISSION": "AUTO.MISSION",
+    "RETURN_TO_LAUNCH": "AUTO.RTL",
+    "LAND": "AUTO.LAND",
+    "OFFBOARD": "OFFBOARD",
+    "MANUAL": "MANUAL",
+    "ALTCTL": "ALTCTL",
+    "POSCTL": "POSCTL",
+    "ACRO": "ACRO",
+    "STABILIZED": "STABILIZED",
 }
 
 
@@ -92,6 +78,8 @@ class MavsdkLink:
         # clock, so this backend flies in real time only
         self.clock: Callable[[], float] = now_s
         self.guard = guard
+        self._module = autopilot_for(SUPPORTED_AUTOPILOT)
+        self._custom_modes = {k: self._module.mode_number(v) or 0 for k, v in _FLIGHT_MODE_NAMES.items()}
         self.autopilot: int | None = None
         self.last_heartbeat: ModeSample | None = None
         self.last_heartbeat_s: float | None = None
@@ -143,7 +131,7 @@ class MavsdkLink:
         if kind != Autopilot.PX4:
             log.error("the mavsdk backend flies PX4 only (vehicle reports %s); use --backend pymavlink", kind)
             return False
-        self.autopilot = MAV_AUTOPILOT_PX4
+        self.autopilot = self._module.mav_autopilot
         self._system = system
         self.action, self.offboard = ActionAsync(system), OffboardAsync(system)
         self.telemetry, self.param = TelemetryAsync(system), ParamAsync(system)
@@ -198,8 +186,9 @@ class MavsdkLink:
         """A synthetic HEARTBEAT at 4 Hz while MAVSDK says the vehicle is connected."""
         while True:
             if self._connected:
-                custom = _PX4_CUSTOM.get(self._flight_mode, 0)
-                mode = ModeSample(self._ms(), MAV_AUTOPILOT_PX4, 1 | (128 if self._armed else 0), custom, 4)
+                custom = self._custom_modes.get(self._flight_mode, 0)
+                armed = 1 | (128 if self._armed else 0)
+                mode = ModeSample(self._ms(), self._module.mav_autopilot, armed, custom, 4)
                 self.last_heartbeat, self.last_heartbeat_s = mode, self.clock()
                 self.on_heartbeat(mode, self.last_heartbeat_s)
             await asyncio.sleep(0.25)

@@ -64,3 +64,27 @@ class Link(Protocol):
     def send_named_float(self, name: str, value: float) -> None: ...
 
     def send_statustext(self, text: str, severity: int) -> None: ...
+
+
+class ProxyLink(Link, Protocol):
+    """What the proxy (:mod:`eso_offboard.proxy.server`) needs of the vehicle link on top of
+    :class:`Link`: the vehicle's raw frames both ways (it forwards them as a router would), its
+    ids, its reported origin, home and landed state, and our clock and boot time for the
+    messages it sends the planners. :class:`~eso_offboard.link.mavlink.VehicleLink` implements it;
+    the MAVSDK backend, which hides MAVLink, does not."""
+
+    clock: Callable[[], float]  # the link's clock (the running loop's, once open)
+    on_raw: Callable[[bytes], None] | None  # the pinned vehicle's frames, as they came
+    target_system: int | None  # the pinned vehicle's system id (None: not identified yet)
+    landed_state: int | None  # EXTENDED_SYS_STATE.landed_state (MAV_LANDED_STATE), None if never sent
+    gps_origin: tuple[float, float, float] | None  # GPS_GLOBAL_ORIGIN: lat deg, lon deg, alt m AMSL
+    # HOME_POSITION: lat deg, lon deg, alt m AMSL, then home's local x, y, z (m)
+    home_position: tuple[float, float, float, float, float, float] | None
+
+    def send_raw(self, frame: bytes) -> None:
+        """One frame to the vehicle, signed with the link's key when signing is on."""
+        ...
+
+    def time_boot_ms(self) -> int:
+        """Our own boot time for outgoing messages."""
+        ...

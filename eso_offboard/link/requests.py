@@ -2,45 +2,38 @@
 PARAM_REQUEST_READ -> PARAM_VALUE, each sent, awaited and retried a bounded number of times.
 
 The link hands the pinned vehicle's answers to :meth:`Requests.on_ack` and
-:meth:`Requests.on_param_value`; answers from anyone else never get here.
+:meth:`Requests.on_param_value`; answers from anyone else never get here. A parameter's value is
+decoded by the identified autopilot's module (``Autopilot.decode_param``: PX4 packs integers
+bytewise into the float); reading a parameter of an autopilot no module describes is refused
+(:class:`~eso_offboard.autopilot.UnsupportedAutopilot`), as its encoding is unknown.
 """
 
 from __future__ import annotations
 
 import asyncio
 import os
-import struct
 from collections.abc import Callable
 from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
-from eso_offboard.autopilot import CommandResult  # noqa: E402
-
-_INT_PARAM_TYPES = {
-    mavlink2.MAV_PARAM_TYPE_INT8,
-    mavlink2.MAV_PARAM_TYPE_INT16,
-    mavlink2.MAV_PARAM_TYPE_INT32,
-    mavlink2.MAV_PARAM_TYPE_UINT8,
-    mavlink2.MAV_PARAM_TYPE_UINT16,
-    mavlink2.MAV_PARAM_TYPE_UINT32,
-}
+from eso_offboard.autopilot import Autopilot, CommandResult, UnsupportedAutopilot  # noqa: E402
 
 
 class Requests:
     """``send(msg)`` sends a pymavlink message; ``target()`` is the vehicle's ``(system,
-    component)``; ``bytewise_ints()`` says whether it packs integer parameters bytewise into the
-    float (PX4 does)."""
+    component)``; ``autopilot()`` the identified vehicle's autopilot module (None: not
+    identified, or no module describes it)."""
 
     def __init__(
         self,
         mav: Any,
         send: Callable[[Any], None],
         target: Callable[[], tuple[int, int]],
-        bytewise_ints: Callable[[], bool],
+        autopilot: Callable[[], Autopilot | None],
     ) -> None:
-        self.mav, self._send, self._target, self._bytewise = mav, send, target, bytewise_ints
+        self.mav, self._send, self._target, self._autopilot = mav, send, target, autopilot
         self._acks: dict[int, asyncio.Future[int]] = {}
         self._params: dict[str, asyncio.Future[float]] = {}
 
@@ -59,6 +52,14 @@ class Requests:
         )
 
     async def read_param(self, name: str, timeout_s: float = 1.0, retries: int = 3) -> float | None:
+        """PARAM_REQUEST_READ with retries; the value (None without an answer).
+        :class:`~eso_offboard.autopilot.UnsupportedAutopilot` before the vehicle's autopilot is
+        known to a module."""
+        if self._autopilot() is None:
+            raise UnsupportedAutopilot(
+                f"parameter {name}: the vehicle's autopilot and its encoding are unknown"
+            )
+
         def send() -> None:
             self._send(self.mav.param_request_read_encode(*self._target(), name.encode(), -1))
 
@@ -76,13 +77,9 @@ class Requests:
             fut.set_result(self._param_value(msg))
 
     def _param_value(self, msg: Any) -> float:
-        value = float(msg.param_value)
-        if self._bytewise() and msg.param_type in _INT_PARAM_TYPES:
-            # PX4 sends integers bytewise inside the float; accept a plain cast too.
-            as_int = struct.unpack("<i", struct.pack("<f", value))[0]
-            if not (value.is_integer() and abs(value) < 1e6) or abs(as_int) < 1e6:
-                return float(as_int)
-        return value
+        autopilot = self._autopilot()
+        assert autopilot is not None  # read_param checked it before asking
+        return autopilot.decode_param(float(msg.param_value), int(msg.param_type))
 
     @staticmethod
     async def _request(

@@ -170,3 +170,38 @@ def enable_signing(mav: Any, key: bytes, *, sign_outgoing: bool, link_id: int = 
     s.link_id = link_id
     s.allow_unsigned_callback = _allow_unsigned
     s.timestamp = max(s.timestamp, signing_timestamp())
+
+
+class LinkSigning:
+    """The vehicle link's side of signing, around its outgoing signing state ``ours`` (a
+    pymavlink ``MAVLinkSigning``; ``key`` None: signing off).
+
+    - :meth:`sign`: a frame someone else built (the proxy forwarding a planner's), signed when
+      signing is on, as it is otherwise;
+    - :meth:`follow`: sign on from the vehicle's latest good timestamp when it is ahead of ours
+      (a companion computer without a set clock): a receiver rejects a new stream more than a
+      minute behind its own, as the C library's shared signing state avoids;
+    - :meth:`unkeyed_signer`: the vehicle signs and we have no key (it then ignores us unless it
+      accepts unsigned frames).
+    """
+
+    def __init__(self, key: bytes | None, ours: Any) -> None:
+        self.key = key
+        self.ours = ours
+
+    @property
+    def enabled(self) -> bool:
+        return self.key is not None
+
+    def sign(self, frame: bytes) -> bytes:
+        """``frame`` signed with our key (:func:`sign_frame`), or as it is without one."""
+        return frame if self.key is None else sign_frame(frame, self.ours)
+
+    def follow(self, theirs: Any) -> None:
+        """Move our timestamp up to ``theirs`` (the vehicle parser's signing state) if ahead."""
+        if theirs.timestamp > self.ours.timestamp:
+            self.ours.timestamp = theirs.timestamp
+
+    def unkeyed_signer(self, frame: bytes) -> bool:
+        """``frame`` (the vehicle's) is signed and we have no key."""
+        return self.key is None and carries_signature(frame)

@@ -9,13 +9,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 from eso_offboard.autopilot import Autopilot
 from eso_offboard.config import Config, ConfigError
 from eso_offboard.core.loop import ControlLoop
 from eso_offboard.factory import build_loop, build_trajectory
 from eso_offboard.link.guard import SetpointGuard
+from eso_offboard.link.protocol import Link, ProxyLink
 from eso_offboard.runner.supervisor import Event, Supervisor
 from eso_offboard.samples import AttitudeGate, SampleGate
 
@@ -81,11 +82,30 @@ def build_live_loop(cfg: Config) -> ControlLoop:
     return loop
 
 
+@overload
+def build_link(
+    cfg: Config,
+    url: str,
+    *,
+    backend: Literal["pymavlink"] = "pymavlink",
+    tlog_path: Path | None = None,
+    **link_kw: Any,
+) -> ProxyLink: ...
+
+
+@overload
+def build_link(
+    cfg: Config, url: str, *, backend: str, tlog_path: Path | None = None, **link_kw: Any
+) -> Link: ...
+
+
 def build_link(
     cfg: Config, url: str, *, backend: str = "pymavlink", tlog_path: Path | None = None, **link_kw: Any
-) -> Any:
+) -> Link | ProxyLink:
     """The link to the vehicle at ``url`` (``backend``: ``pymavlink`` or ``mavsdk``) with the
-    config's guard and identity. ``ValueError`` for a malformed ``url``."""
+    config's guard and identity. ``ValueError`` for a malformed ``url``. The pymavlink link is
+    a :class:`~eso_offboard.link.protocol.ProxyLink` (what the proxy needs); any backend is a
+    :class:`~eso_offboard.link.protocol.Link` (what the runner needs)."""
     guard = build_guard(cfg)
     if backend == "mavsdk":
         from eso_offboard.link.mavsdk_backend import MavsdkLink

@@ -1,0 +1,117 @@
+"""Everything on the link that is not the pinned vehicle: counted, logged (rate-limited) and,
+when it is an offboard setpoint for the vehicle, reported as a :class:`ForeignSetpoint`.
+
+Every table here is bounded (:data:`MAX_SOURCES` entries, the oldest dropped), so a flood from
+many sources costs memory only up to that bound. Our own setpoints echoed back by a router are
+recognised by their ids and ``time_boot_ms`` stamp and not reported.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from eso_offboard.link.transport import Source, describe
+
+log = logging.getLogger(__name__)
+
+MAX_SOURCES = 32  # entries kept per table of sources (the oldest dropped)
+FOREIGN_LOG_INTERVAL_S = 5.0
+OFFBOARD_SETPOINTS = frozenset(
+    {"SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"}
+)
+
+
+class ForeignStats(Protocol):
+    """The counters :class:`ForeignTraffic` adds to (:class:`~eso_offboard.link.mavlink.LinkStats`)."""
+
+    foreign_msgs: int
+    foreign_setpoints: int
+    foreign_by_source: dict[str, int]
+
+
+@dataclass(slots=True)
+class ForeignSetpoint:
+    """Someone other than us sending offboard setpoints to the vehicle, as seen on our link."""
+
+    source: str  # transport source, e.g. "udp 127.0.0.1:14551"
+    system: int
+    component: int
+    msg_type: str
+    count: int
+    first_s: float
+    last_s: float
+
+    @property
+    def who(self) -> str:
+        return f"system {self.system} component {self.component} at {self.source} ({self.msg_type})"
+
+
+class ForeignTraffic:
+    """Accounting of messages not from the pinned vehicle.
+
+    ``is_own_echo(system, component, time_boot_ms)`` recognises our own setpoints;
+    ``on_setpoint(fs, t_s)`` is told of each foreign offboard setpoint for the vehicle
+    (:attr:`latest` is the latest one's record).
+    """
+
+    def __init__(
+        self,
+        stats: ForeignStats,
+        is_own_echo: Callable[[int, int, int], bool],
+        on_setpoint: Callable[[ForeignSetpoint, float], None],
+    ) -> None:
+        self.stats = stats
+        self._is_own_echo = is_own_echo
+        self._on_setpoint = on_setpoint
+        self.latest: ForeignSetpoint | None = None
+        self._setpoints: dict[tuple[Source, int, int], ForeignSetpoint] = {}
+        self._log_s: dict[Source, float] = {}
+
+    def message(self, msg: Any, t_s: float, source: Source, vehicle_system: int | None) -> None:
+        """A decoded message that is not the vehicle's (pymavlink)."""
+        self.stats.foreign_msgs += 1
+        mtype = msg.get_type()
+        self.count(source, t_s, mtype)
+        if mtype not in OFFBOARD_SETPOINTS:
+            return
+        system, component = msg.get_srcSystem(), msg.get_srcComponent()
+        if getattr(msg, "target_system", -1) not in (0, vehicle_system):
+            return
+        if self._is_own_echo(system, component, getattr(msg, "time_boot_ms", -1)):
+            return  # our own setpoint echoed back by a router
+        key = (source, system, component)
+        fs = self._setpoints.get(key)
+        if fs is None:
+            if len(self._setpoints) >= MAX_SOURCES:
+                self._setpoints.pop(next(iter(self._setpoints)))
+            fs = self._setpoints[key] = ForeignSetpoint(
+                describe(source), system, component, mtype, 0, t_s, t_s
+            )
+            log.warning("another sender of offboard setpoints to the vehicle: %s", fs.who)
+        fs.count += 1
+        fs.last_s, fs.msg_type = t_s, mtype
+        self.latest = fs
+        self.stats.foreign_setpoints += 1
+        self._on_setpoint(fs, t_s)
+
+    def count(self, source: Source, t_s: float, mtype: str) -> None:
+        """Count a message from ``source`` (by source, bounded) and log it now and then."""
+        name = describe(source)
+        by = self.stats.foreign_by_source
+        if name not in by and len(by) >= MAX_SOURCES:
+            by.pop(next(iter(by)))
+        by[name] = by.get(name, 0) + 1
+        last = self._log_s.get(source)
+        if last is None or t_s - last >= FOREIGN_LOG_INTERVAL_S:
+            if len(self._log_s) >= MAX_SOURCES:
+                self._log_s.pop(next(iter(self._log_s)))
+            self._log_s[source] = t_s
+            log.warning(
+                "ignoring traffic that is not the vehicle's: %s from %s (%d so far from there)",
+                mtype,
+                name,
+                by[name],
+            )
