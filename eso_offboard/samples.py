@@ -91,16 +91,11 @@ class Verdict(Enum):
 
 
 @dataclass(frozen=True, slots=True)
-class GateLimits:
-    """Plausibility limits for position samples (the ``gate`` config section, live and replay
-    alike; see :class:`SampleGate`)."""
+class TimelineLimits:
+    """How a gate follows the vehicle's ``time_boot_ms`` (:class:`VehicleClock`, reboots): the
+    fields both gate sections share, defined once (``gate`` and ``attitude_gate`` each take
+    them, under the same keys)."""
 
-    max_abs_pos_m: float = bounded(10_000.0, gt=0.0, doc="plausibility bound on |position| (m)")
-    max_abs_vel_m_s: float = bounded(100.0, gt=0.0, doc="plausibility bound on |velocity| (m/s)")
-    max_accel_m_s2: float = bounded(50.0, gt=0.0, doc="bounds the position change between samples")
-    max_speed_m_s: float = bounded(20.0, gt=0.0, doc="fastest the vehicle goes: bounds jumps over gaps")
-    jump_margin_m: float = bounded(0.5, ge=0.0, doc="position jump allowed on top of the motion bound")
-    gap_reset_s: float = bounded(1.0, gt=0.0, doc="a longer gap restarts the observer (s)")
     reboot_back_s: float = bounded(2.0, gt=0.0, doc="time going back by more than this is a reboot (s)")
     reboot_confirm_samples: int = bounded(3, ge=1, doc="consistent samples that confirm a reboot")
     max_ahead_s: float = bounded(0.1, gt=0.0, doc="a sample dated further ahead of our clock is rejected")
@@ -109,17 +104,26 @@ class GateLimits:
 
 
 @dataclass(frozen=True, slots=True)
-class AttitudeLimits:
-    """Plausibility limits for attitude samples (see :class:`AttitudeGate`)."""
+class GateLimits(TimelineLimits):
+    """Plausibility limits for position samples (the ``gate`` config section, live and replay
+    alike; see :class:`SampleGate`), with the :class:`TimelineLimits`."""
+
+    max_abs_pos_m: float = bounded(10_000.0, gt=0.0, doc="plausibility bound on |position| (m)")
+    max_abs_vel_m_s: float = bounded(100.0, gt=0.0, doc="plausibility bound on |velocity| (m/s)")
+    max_accel_m_s2: float = bounded(50.0, gt=0.0, doc="bounds the position change between samples")
+    max_speed_m_s: float = bounded(20.0, gt=0.0, doc="fastest the vehicle goes: bounds jumps over gaps")
+    jump_margin_m: float = bounded(0.5, ge=0.0, doc="position jump allowed on top of the motion bound")
+    gap_reset_s: float = bounded(1.0, gt=0.0, doc="a longer gap restarts the observer (s)")
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeLimits(TimelineLimits):
+    """Plausibility limits for attitude samples (the ``attitude_gate`` config section; see
+    :class:`AttitudeGate`), with the :class:`TimelineLimits`."""
 
     unit_tolerance: float = bounded(1e-2, gt=0.0, lt=0.5, doc="allowed | |q| - 1 |")
     max_rate_rad_s: float = bounded(35.0, gt=0.0, doc="fastest rotation believed (rad/s, ~2000 deg/s)")
     rate_margin_rad: float = bounded(0.05, ge=0.0, doc="rotation allowed on top of the rate bound (rad)")
-    reboot_back_s: float = bounded(2.0, gt=0.0, doc="time going back by more than this is a reboot (s)")
-    reboot_confirm_samples: int = bounded(3, ge=1, doc="consistent samples that confirm a reboot")
-    max_ahead_s: float = bounded(0.1, gt=0.0, doc="a sample dated further ahead of our clock is rejected")
-    clock_settle_samples: int = bounded(10, ge=1, doc="first samples that may move the clock freely")
-    timeline_tolerance_s: float = bounded(0.25, gt=0.0, doc="a new timeline must advance with ours (s)")
 
 
 @dataclass(slots=True)
