@@ -66,13 +66,13 @@ def read_ulog(path: str | Path) -> LogData:
     except Exception as exc:  # pyulog raises plain exceptions on a bad header or file
         raise LogError(f"{path}: not a readable ULog file ({type(exc).__name__}: {exc})") from exc
     info = LogInfo(path=str(path), format="ulog", size_bytes=path.stat().st_size)
-    info.autopilot, info.vehicle_name = AUTOPILOT_PX4, "px4"
+    px4 = autopilot_for(AUTOPILOT_PX4)  # ULog is PX4's format
+    info.autopilot, info.vehicle_name = px4.mav_autopilot, px4.vehicle_name(None)
     info.source_reason = "ULog (one vehicle, no system ids)"
     if getattr(ulog, "file_corruption", False):
         info.notes.append("pyulog reports file corruption: data after the damage may be missing")
     params = ulog.initial_parameters
-    names = autopilot_for(AUTOPILOT_PX4).log_param_names
-    info.params = {k: float(params[k]) for k in names if k in params}
+    info.params = {k: float(params[k]) for k in px4.log_param_names if k in params}
     hte = _topic(ulog, "hover_thrust_estimate")
     if hte is not None:
         valid = [float(h) for h, v in zip(hte["hover_thrust"], hte["valid"], strict=True) if v and 0 < h < 1]
