@@ -6,7 +6,8 @@
 # noise scale sqrt(3) (pos noise + kappa vel noise), observer.ball_for_noise) is
 # 1.5 / tau_u, tau_u = motor lag + latency + 20 ms margin + half the 20 ms sample period
 # = 105 ms; the ESO input models the motor lag and the nominal latency. The linear-ESO
-# baseline gets 1.2 / tau_u. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
+# baseline gets 1.6 / tau_u (its best in scripts/benchmarks/linear_eso_sweep.py)
+# and the same input model. Controller: (23) with eps_e 5 cm, eps_s 0.2 (a bounded gain near
 # e = 0, s = 0: the finite-time controller's own limit cycle at mm scale goes away); P and lambda
 # chosen offline per class (docs/robustness.md): quiet at 0-40 ms latency, then the helix.
 vehicle:
@@ -26,7 +27,7 @@ observer:
     input_lag_s: 0.05
     input_delay_s: 0.025
   linear:
-    bandwidth_rad_s: 11.43
+    bandwidth_rad_s: 15.24
     input_lag_s: 0.05
     input_delay_s: 0.025
 controller:

@@ -5,8 +5,9 @@
 # bandwidth inside the ball r0 = 0.4503 m (the residual's noise scale sqrt(3) (pos noise + kappa vel
 # noise), observer.ball_for_noise) is 1.5 / tau_u, tau_u = motor lag + latency + 20 ms margin + half
 # the 20 ms sample period = 48 ms; the ESO input models the motor lag and the nominal latency. The
-# linear-ESO baseline: linear_eso.linear_gains_for_loop with the class's factor (LINEAR_BETA), the
-# same input model. Controller: (23) with eps_e 5 cm, eps_s 0.2; P and lambda as the 250 g class.
+# linear-ESO baseline: linear_eso.linear_gains_for_loop with the class's factor 0.8 (LINEAR_BETA, its
+# best in scripts/benchmarks/linear_eso_sweep.py), the same input model. Controller: (23) with eps_e
+# 5 cm, eps_s 0.2; P and lambda as the 250 g class.
 vehicle:
   mass_kg: 0.5
   hover_thrust: 0.1250
@@ -24,7 +25,7 @@ observer:
     input_lag_s: 0.008
     input_delay_s: 0.01
   linear:
-    bandwidth_rad_s: 25.0
+    bandwidth_rad_s: 16.67
     input_lag_s: 0.008
     input_delay_s: 0.01
 controller:

@@ -53,7 +53,7 @@ class LinearESOParams:
         check_params(self)
 
 
-LINEAR_BETA: dict[str, float] = {"micro": 1.2, "quad250": 1.2, "racer": 1.2, "quad2kg": 1.2, "hexa8kg": 1.2}
+LINEAR_BETA: dict[str, float] = {"micro": 1.6, "quad250": 1.2, "racer": 0.8, "quad2kg": 1.6, "hexa8kg": 2.5}
 """Bandwidth factor ``beta`` of the linear ESO per bundled vehicle class (``w = beta / tau_u``):
 the best of a sweep over ``beta`` with the class flown against the mock
 (``scripts/benchmarks/linear_eso_sweep.py``, docs/robustness.md section 3)."""
