@@ -5,6 +5,9 @@ no paper-phase alignment), each in simulated time on an event loop of its own (`
 so a row is the same as the benchmark's for that cell: the Hölder ESO at most half the error of the same
 controller without it where a disturbance is present, below the mock's PX4-style cascade, within
 10 % of the class's linear ESO, and below 2 mm RMS in the quiet hover.
+
+The verdict criteria (the tuned cascade, mismatch cells against their matched cells), the
+provenance of the rows and ``--judge``'s refusals are tested on synthetic rows, without flights.
 """
 
 from __future__ import annotations
