@@ -39,7 +39,12 @@ Sources of the ranges (the ``min`` / ``max`` of each parameter):
 - PX4: ``src/modules/mc_pos_control/multicopter_position_control_gain_params.yaml``
   (the PX4 parameter reference, docs.px4.io ``advanced_config/parameter_reference``):
   MPC_XY_P 0..2, MPC_Z_P 0.1..1.5, MPC_XY_VEL_P_ACC 1.2..5, MPC_XY_VEL_I_ACC 0..60,
-  MPC_XY_VEL_D_ACC 0.1..2, MPC_Z_VEL_P_ACC 2..15, MPC_Z_VEL_I_ACC 0.2..3, MPC_Z_VEL_D_ACC 0..2.
+  MPC_XY_VEL_D_ACC 0.1..2, MPC_Z_VEL_P_ACC 2..15, MPC_Z_VEL_I_ACC 0.2..3, MPC_Z_VEL_D_ACC 0..2;
+  ``multicopter_position_control_limits_params.yaml``: MPC_THR_MIN 0.05..0.5 (default 0.12).
+  The thrust floor is lowered only where the default leaves no room to push down: at most 0.4
+  of the hover thrust (a 0.6 g downward acceleration), never above the default. A
+  thrust-to-weight-8 vehicle hovers at 0.125, where the default floor of 0.12 holds the
+  collective within 4 % of hover from below and the vertical loop cycles on it.
   The gains act as in ``PositionControl.cpp`` (``_positionControl``: ``vel_sp = Kp e_pos + ff``;
   ``_velocityControl``: ``acc_sp = Kp e_vel + I - D vel_dot + ff``), which ``cascade.py`` follows.
 - ArduCopter: ``libraries/AC_AttitudeControl/AC_PosControl.cpp`` ``var_info`` (the ArduPilot
@@ -74,6 +79,7 @@ PX4_RANGES: dict[str, tuple[float, float]] = {
     "MPC_Z_VEL_P_ACC": (2.0, 15.0),
     "MPC_Z_VEL_I_ACC": (0.2, 3.0),
     "MPC_Z_VEL_D_ACC": (0.0, 2.0),
+    "MPC_THR_MIN": (0.05, 0.5),
 }
 ARDUPILOT_RANGES: dict[str, tuple[float, float]] = {
     "PSC_POSXY_P": (0.5, 2.0),
@@ -129,6 +135,7 @@ def tuned_params(
                 "MPC_Z_P": vz / POS_RATIO_Z,
                 "MPC_Z_VEL_P_ACC": vz,
                 "MPC_Z_VEL_I_ACC": vz / (int_ratio * tau_z),
+                "MPC_THR_MIN": min(0.12, 0.4 / profile.thrust_to_weight),
             },
         )
     if autopilot == "ardupilot":

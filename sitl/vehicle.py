@@ -61,8 +61,8 @@ from .truth import Recorder
 from .view import Home, Snapshot
 
 # How early a PX4 stream slot counts as due: 0.3 of the mavlink main-loop delay, at its floor
-# (mavlink_main.cpp caps the main loop at 1 kHz on a fast link).
-PX4_STREAM_EARLY_S = 0.3 * 1e-3
+# (mavlink_main.cpp: _main_loop_delay at least MAVLINK_MIN_INTERVAL, 1500 us; PX4.stream_pass_s).
+PX4_STREAM_EARLY_S = 0.3 * 1.5e-3
 
 log = logging.getLogger(__name__)
 

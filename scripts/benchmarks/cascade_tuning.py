@@ -27,7 +27,9 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-VEHICLES = ("micro", "quad250", "quad2kg", "hexa8kg")
+# the classes that have a config (the racer's arrives with its own change)
+CLASSES = ("micro", "quad250", "quad2kg", "hexa8kg", "racer")
+VEHICLES = tuple(v for v in CLASSES if (ROOT / "configs" / f"{v}.yaml").is_file())
 AUTOPILOTS = ("px4", "ardupilot")
 GAINS = ("stock", "tuned")
 # scenario -> (disturbance on top of the class profile, sensor noise on)
