@@ -31,8 +31,10 @@ vertically), and the velocity integrator's zero at ``1 / (INT_RATIO tau)``: ``I 
 tau)`` (the sweep: ``P / (3 tau)`` and ``P / (1.5 tau)`` wind up on the heavy class's tilt limit,
 ``omega_v / 6`` leaves the light classes' gust error uncorrected). Every value is then clamped
 to its documented range; the bandwidth is clamped before the ratios, so the loops keep their
-separation at the range's end. The same shape holds for the two personalities; only the names
-and the units differ.
+separation at the range's end. The derivative terms stay where the sweep left them: PX4's
+MPC_XY_VEL_D_ACC at its floor 0.1 (0.2 and 0.4 fly the gusty helix worse), ArduCopter's
+PSC_VELXY_D at its default 0.5 (0, 0.25 and 1 no better). The same shape holds for the two
+personalities; only the names and the units differ.
 
 Sources of the ranges (the ``min`` / ``max`` of each parameter):
 
@@ -61,6 +63,7 @@ from __future__ import annotations
 
 import math
 
+from .ac_poscontrol import DEFAULT_PARAMS as PSC_DEFAULTS
 from .profile import Profile
 
 BETA_XY = 1.6  # horizontal velocity crossover x effective lag (the sweep's best; see docstring)
@@ -151,7 +154,7 @@ def tuned_params(
                 "PSC_POSXY_P": vxy / POS_RATIO_XY,
                 "PSC_VELXY_P": vxy,
                 "PSC_VELXY_I": vxy / (int_ratio * tau_xy),
-                "PSC_VELXY_D": 0.0,
+                "PSC_VELXY_D": PSC_DEFAULTS["PSC_VELXY_D"],  # the sweep: 0, 0.25, 1 no better
                 "PSC_POSZ_P": vz / POS_RATIO_Z,
                 "PSC_VELZ_P": vz,
                 "PSC_ACCZ_P": hover,
