@@ -75,6 +75,10 @@ FIRMWARE_NAMES = (
 )
 # quad, coax, heli, hexa, octo, tri, dodeca, deca
 MULTIROTOR_MAV_TYPES = frozenset({2, 3, 4, 13, 14, 15, 29, 35})
+_CLIMB_RATE_NOTE = (
+    "attitude targets ignored as thrust: GUID_OPTIONS bit 3 not set (or not in the log), "
+    "so ArduPilot read their thrust as a climb-rate demand"
+)
 # AP_Common/Location.h: metres per 1e-7 degree (a sphere of 6378.1 km)
 LOCATION_SCALING_FACTOR = 0.011131884502145034
 
@@ -142,12 +146,7 @@ class ArduPilot:
             attitude_targets=guided_throttle,
             motor_throttle=mav_type in MULTIROTOR_MAV_TYPES,
             angle_boost=params.get("ATC_ANGLE_BOOST", 1.0) != 0.0,
-            note=""
-            if guided_throttle
-            else (
-                "attitude targets ignored as thrust: GUID_OPTIONS bit 3 not set (or not in the log), "
-                "so ArduPilot read their thrust as a climb-rate demand"
-            ),
+            note="" if guided_throttle else _CLIMB_RATE_NOTE,
         )
 
     def local_target(
