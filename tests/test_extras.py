@@ -43,9 +43,7 @@ def test_the_package_depends_on_the_flight_packages_only_and_each_optional_modul
 
 
 def _run(code: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
-    )
+    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
 
 
 def test_the_flight_path_imports_no_optional_module() -> None:
@@ -62,16 +60,20 @@ def test_the_flight_path_imports_no_optional_module() -> None:
     assert json.loads(out.stdout.strip().splitlines()[-1]) == []
 
 
-def test_without_the_extras_a_tlog_replays_without_its_plot_and_a_ulog_names_the_extra(tmp_path: Path) -> None:
+def test_without_the_extras_a_tlog_replays_without_its_plot_and_a_ulog_names_the_extra(
+    tmp_path: Path,
+) -> None:
+    files = [str(DATA / "dronekit_flight_cut.tlog"), str(DATA / "px4_events_topics.ulg")]
     code = BLOCK.format(extras=set(EXTRA_OF)) + (
         "import json\n"
         "from pathlib import Path\n"
         "from eso_offboard.config import load_config\n"
         "from eso_offboard.replay.batch import replay_files\n"
-        f"files = [Path({str(DATA / 'dronekit_flight_cut.tlog')!r}), Path({str(DATA / 'px4_events_topics.ulg')!r})]\n"
-        f"b = replay_files(files, Path({str(tmp_path)!r}), load_config('default'), plot=True, show_progress=True)\n"
-        "print(json.dumps([{'status': s['status'], 'outputs': s.get('outputs'), 'message': s.get('message', '')}"
-        " for s in b.logs]))\n"
+        f"files = [Path(f) for f in {files!r}]\n"
+        f"b = replay_files(files, Path({str(tmp_path)!r}), load_config('default'), plot=True,\n"
+        "                 show_progress=True)\n"
+        "print(json.dumps([{'status': s['status'], 'outputs': s.get('outputs'),\n"
+        "                   'message': s.get('message', '')} for s in b.logs]))\n"
     )
     out = _run(code)
     assert out.returncode == 0, out.stderr[-2000:]

@@ -37,9 +37,7 @@ class Sim:
     def __init__(self, armed: bool = True, accept: CommandResult = CommandResult.ACCEPTED, **cfg_kw) -> None:  # type: ignore[no-untyped-def]
         self.heard: list[Event] = []
         cfg = SupervisorConfig(**{"engage": "request", **cfg_kw})
-        self.sup = Supervisor(
-            PX4, cfg, fence=FenceConfig(), duration_s=math.inf, on_event=self.heard.append
-        )
+        self.sup = Supervisor(PX4, cfg, fence=FenceConfig(), duration_s=math.inf, on_event=self.heard.append)
         self.sup.on_params(ParamCheck(problems=()), 0.0)
         self.t, self.armed, self.accept = 100.0, armed, accept
         self.mode = POSCTL
@@ -57,7 +55,9 @@ class Sim:
                 new += self.sup.on_heartbeat(hb, self.t)
             if k % 5 == 0 and self.positions:
                 self.sup.on_alive(self.t)
-                new += self.sup.on_position(PositionSample(int(self.t * 1000), self.where, (0.0,) * 3), self.t)
+                new += self.sup.on_position(
+                    PositionSample(int(self.t * 1000), self.where, (0.0,) * 3), self.t
+                )
             new += self.sup.tick(self.t)
             self.apply(new)
 
