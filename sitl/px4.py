@@ -82,6 +82,10 @@ class PX4(Autopilot):
     takeoff_alt_m = 2.5  # of the latest NAV_TAKEOFF (MIS_TAKEOFF_ALT unless param7 gives one)
 
     def default_params(self, hover: float, tilt_deg: float, motor_factor: float) -> dict[str, Param]:
+        """PX4's defaults. The position controller reads its MPC_* gains and limits from this table
+        (``Autopilot._gains``), so ``MockVehicle(params=...)`` and a PARAM_SET tune it, as
+        ``mc_pos_control`` reads them on a parameter update
+        (``MulticopterPositionControl::parameters_update``)."""
         params = {k: Param(v) for k, v in DEFAULT_GAINS.items()}
         params["MPC_THR_HOVER"] = Param(hover)
         params["MPC_TILTMAX_AIR"] = Param(tilt_deg)

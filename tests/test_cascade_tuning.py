@@ -204,3 +204,40 @@ def test_tuned_cascade_flies_the_gusty_hover_better_than_the_defaults(autopilot:
     stock, tuned = rms(None), rms(tuned_params(autopilot, load_profile("quad2kg")))
     assert tuned < 0.5 * stock, (stock, tuned)
     assert tuned < 0.06
+
+
+def test_ardupilot_guided_flies_ac_poscontrol_with_arducopter_defaults() -> None:
+    mv = MockVehicle(autopilot="ardupilot", profile="quad2kg")
+    assert isinstance(mv.ap.cascade, ACPosControl)
+    for name, value in (
+        ("PSC_POSXY_P", 1.0),
+        ("PSC_VELXY_P", 2.0),
+        ("PSC_VELXY_I", 1.0),
+        ("PSC_VELXY_D", 0.5),
+        ("PSC_POSZ_P", 1.0),
+        ("PSC_VELZ_P", 5.0),
+        ("PSC_ACCZ_P", 0.5),
+        ("PSC_ACCZ_I", 1.0),
+    ):
+        assert mv.param(name) == value
+    assert not isinstance(MockVehicle(autopilot="px4").ap.cascade, ACPosControl)
+
+
+@pytest.mark.parametrize("autopilot, period_s", [("px4", 1.5e-3), ("ardupilot", 2.5e-3)])
+def test_local_position_goes_out_on_a_pass_of_the_mavlink_loop(
+    sim_loop, autopilot: str, period_s: float
+) -> None:  # type: ignore[no-untyped-def]
+    mv = MockVehicle(autopilot=autopilot, profile="quad2kg", targets=[("127.0.0.1", 9)])
+    assert mv.ap.stream_pass_s == pytest.approx(period_s)
+    pubs: list[float] = []
+    mv.start(sim_loop)
+    try:
+        for _ in range(20):
+            sim_loop.run_until_complete(_sleep(0.013))
+            pubs.extend(p for p, *_ in mv._pending)
+    finally:
+        mv.stop()
+    assert pubs
+    for p in pubs:
+        k = p / period_s
+        assert abs(k - round(k)) < 1e-6, p
