@@ -54,6 +54,7 @@ import logging
 import math
 from typing import Any
 
+from eso_offboard.autopilot import Autopilot
 from eso_offboard.config import Config
 from eso_offboard.core.attitude import yaw_from_quat
 from eso_offboard.core.vec3 import Vec3
@@ -190,9 +191,9 @@ class Proxy:
         frame, mask, pos = t.frame, t.type_mask, t.pos
         try:
             if t.global_int:
-                frame, mask, pos = self._global_as_local(autopilot.name, t)
+                frame, mask, pos = self._global_as_local(autopilot, t)
             target = target_from(
-                autopilot.name,
+                autopilot,
                 frame,
                 mask,
                 pos,
@@ -215,7 +216,7 @@ class Proxy:
         if ref.set_target(now_s, *target):
             self.targets_flown += 1
 
-    def _global_as_local(self, autopilot: str, t: PlannerTarget) -> tuple[int, int, Vec3]:
+    def _global_as_local(self, autopilot: Autopilot, t: PlannerTarget) -> tuple[int, int, Vec3]:
         """A global target as the LOCAL_NED one the autopilot makes of it: the position (used
         only with none of x/y/z ignored, by both autopilots) converted around the vehicle's
         local origin; velocity, acceleration and yaw are NED already."""
