@@ -61,22 +61,31 @@ def test_the_unbounded_paper_form_limit_cycles_in_the_same_harness():
     assert fly(config("holder", ruled), plant).rms(6.0, 12.0) < SETTLED_M
 
 
+NOISY_2KG = PointMass(tau_m_s=0.05, tau_att_s=0.1, delay_samples=1.25, pos_noise_m=0.01, vel_noise_m_s=0.05)
+
+
+def _noisy_hover_rms(kind: str, over: dict[str, object]) -> float:
+    path = ROOT / "configs" / "quad2kg.yaml"
+    return fly(config(kind, over, path=path), NOISY_2KG, duration_s=16.0).rms(8.0, 16.0)
+
+
 def test_velocity_blend_lowers_the_noisy_hover_floor() -> None:
     """With the mock's sensor noise (1 cm, 5 cm/s white) the 2 kg class hovers closer with its
-    velocity blend than with the measured velocity in the ESO, and within 20 % of the linear ESO
-    given the same input model and delay: at the noise floor, with no disturbance to estimate, the
-    linear ESO's position-only feedback is the quieter one on the heavier classes
-    (``scripts/benchmarks/noise_floor.py`` has the full table, docs/robustness.md 2.5)."""
-    plant = PointMass(tau_m_s=0.05, tau_att_s=0.1, delay_samples=1.25, pos_noise_m=0.01, vel_noise_m_s=0.05)
-    path = ROOT / "configs" / "quad2kg.yaml"
+    velocity blend than with the measured velocity in the ESO."""
+    assert _noisy_hover_rms("holder", {}) < 0.95 * _noisy_hover_rms(
+        "holder", {"loop.velocity_blend_rad_s": 0.0}
+    )
 
-    def rms(kind: str, over: dict[str, object]) -> float:
-        return fly(config(kind, over, path=path), plant, duration_s=16.0).rms(8.0, 16.0)
 
-    blended = rms("holder", {})
-    measured = rms("holder", {"loop.velocity_blend_rad_s": 0.0})
-    assert blended < 0.95 * measured
-    assert blended < 1.2 * rms("linear", {})
+@pytest.mark.xfail(
+    strict=True,
+    reason="a cell the Hölder ESO loses: at the noise floor the linear ESO with the same input model "
+    "and delay hovers the noisy 2 kg class quieter (1.13x here; scripts/benchmarks/noise_floor.py, "
+    "docs/robustness.md 2.5)",
+)
+def test_at_the_noise_floor_the_holder_eso_is_within_10_percent_of_the_equal_information_linear_eso() -> None:
+    """The matrix's bar (Hölder <= 1.1x the linear ESO given the same information) on the noisy hover."""
+    assert _noisy_hover_rms("holder", {}) <= 1.1 * _noisy_hover_rms("linear", {})
 
 
 @pytest.mark.parametrize("thrust_error", [0.8, 1.2])
