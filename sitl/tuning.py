@@ -148,6 +148,8 @@ def tuned_params(
         g = profile.gravity_m_s2
         acc_xy = g * math.tan(math.radians(profile.tilt_limit_deg))  # the lean limit's acceleration
         acc_up = g * (profile.thrust_to_weight - 1.0)
+        lo, hi = ARDUPILOT_RANGES["PSC_ACCZ_P"]
+        accz_p = min(hi, max(lo, hover))  # the guide's P, within its range; I twice that
         return _clamp(
             ARDUPILOT_RANGES,
             {
@@ -157,8 +159,8 @@ def tuned_params(
                 "PSC_VELXY_D": PSC_DEFAULTS["PSC_VELXY_D"],  # the sweep: 0, 0.25, 1 no better
                 "PSC_POSZ_P": vz / POS_RATIO_Z,
                 "PSC_VELZ_P": vz,
-                "PSC_ACCZ_P": hover,
-                "PSC_ACCZ_I": 2.0 * hover,
+                "PSC_ACCZ_P": accz_p,
+                "PSC_ACCZ_I": 2.0 * accz_p,
                 # the target's shaping: the vehicle's accelerations, reached within one lag
                 "PSC_JERK_XY": acc_xy / tau_xy,
                 "PSC_JERK_Z": acc_up / tau_z,
