@@ -22,8 +22,10 @@ def test_demo_json_is_exactly_the_documented_object(monkeypatch, tmp_path: Path,
     seen = []
 
     async def fake(cfg, **kw):  # type: ignore[no-untyped-def]
-        seen.append((cfg.controller.use_disturbance_estimate, kw["setpoint"]))
-        return fake_result({(True, "attitude"): 0.02, (False, "attitude"): 0.2}.get(seen[-1], 2.0))
+        tuned = kw["params"] is not None
+        seen.append((cfg.controller.use_disturbance_estimate, kw["setpoint"], tuned, kw["align_paper_phase"]))
+        rms = {(True, "attitude"): 0.02, (False, "attitude"): 0.2, (True, "position"): 2.0}[seen[-1][:2]]
+        return fake_result(rms / 10.0 if tuned else rms)
 
     monkeypatch.setattr(mockflight, "fly_mock", fake)
     assert main(["demo", "--json", "--out", str(tmp_path)]) == 0
@@ -31,11 +33,20 @@ def test_demo_json_is_exactly_the_documented_object(monkeypatch, tmp_path: Path,
     assert out == {
         "with_eso": {"rms_pos_err_m": 0.02, "max_pos_err_m": 0.03},
         "without_eso": {"rms_pos_err_m": 0.2, "max_pos_err_m": 0.3},
+        "cascade": {"rms_pos_err_m": 2.0, "max_pos_err_m": 3.0},
+        "cascade_tuned": {"rms_pos_err_m": 0.2, "max_pos_err_m": 0.3},
         "autopilot": "px4",
+        "phase": "as flown",
     }
-    assert seen == [(True, "attitude"), (False, "attitude"), (True, "position")]
+    # the tuned row flies the autopilot's controller with parameters; nothing aligns the phase
+    assert seen == [
+        (True, "attitude", False, False),
+        (False, "attitude", False, False),
+        (True, "position", False, False),
+        (True, "position", True, False),
+    ]
     assert (tmp_path / "errors.png").stat().st_size > 1000
-    assert json.loads((tmp_path / "metrics.json").read_text())["autopilot_cascade"]["rms_pos_err_m"] == 2.0
+    assert json.loads((tmp_path / "metrics.json").read_text())["cascade_tuned"]["rms_pos_err_m"] == 0.2
 
 
 def test_demo_table(monkeypatch, tmp_path: Path, capsys) -> None:
