@@ -3,7 +3,8 @@
 Restated on the ``realistic`` profile of issue 9 (the 2 kg class: motor lag 50 ms, attitude lag
 0.1 s, LOCAL_POSITION_NED 20 ms late with up to 10 ms jitter, drag) with its class config
 (``configs/default.yaml`` = ``configs/quad2kg.yaml``). Q2 flies the paper's helix with the
-paper's disturbance phase aligned to it (``fly_mock`` default, see mockflight).
+disturbance phase as the flight finds it (as a deployment flies it), and once aligned to it
+(``fly_mock``'s default, see mockflight: the paper reproduction).
 
 Each test flies its flights concurrently (one mock per flight, separate ports) in simulated time
 (eso_offboard.clock: the mocks and the runners in lockstep on one event loop) and scores them
@@ -33,29 +34,62 @@ async def _gather(*flights) -> list[FlightResult]:
     return list(await asyncio.gather(*flights))
 
 
+def _mean(rs: list[FlightResult]) -> float:
+    return sum(r.rms_pos_err_m for r in rs) / len(rs)
+
+
+@pytest.mark.timeout(240)
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_q2_paper_helix_as_flown_meets_its_bars_against_no_eso_and_both_autopilot_baselines(
+    autopilot: str,
+) -> None:
+    """docs/quality.md Q2 as a deployment flies it: the helix starts when the vehicle is ready, at
+    whatever phase the paper disturbance then has (no alignment), three seeds, every flight scored
+    on the same 16 s trajectory's second half; against the same gains without the ESO and the
+    mock autopilot's own position controller at its default gains and tuned for the vehicle."""
+    from eso_offboard_sitl.profile import load_profile
+    from eso_offboard_sitl.tuning import tuned_params
+
+    d = {"supervisor.duration_s": 16.0}
+    off = {"controller.use_disturbance_estimate": False}
+    tuned = tuned_params(autopilot, load_profile("realistic"))
+    kw = {"autopilot": autopilot, "align_paper_phase": False}
+    flights = [fly_mock(cfg(**d), seed=s, **kw) for s in range(3)]
+    flights += [fly_mock(cfg(**d, **off), seed=s, **kw) for s in range(3)]
+    flights += [
+        fly_mock(cfg(**d), seed=0, setpoint="position", **kw),
+        fly_mock(cfg(**d), seed=0, setpoint="position", params=tuned, **kw),
+    ]
+    rs = run_simulated(_gather(*flights))
+    for r in rs:
+        assert r.exit_code == 0 and len(r.errors) > 300, r.messages
+    eso, no_eso, (cascade, cascade_tuned) = rs[:3], rs[3:6], rs[6:]
+    figures = [round(r.rms_pos_err_m, 4) for r in rs]
+    # docs/quality.md Q2: 5 cm and 5x hold at the paper's phase (below); as flown the ESO's error
+    # grows where the helix plus the disturbance near the tilt limit, the baseline's barely moves,
+    # and the bars the project holds are 6 cm and 3.5x
+    assert _mean(eso) <= 0.06, figures
+    assert _mean(no_eso) >= 3.5 * _mean(eso), figures
+    assert max(r.rms_pos_err_m for r in eso) < cascade_tuned.rms_pos_err_m < cascade.rms_pos_err_m, figures
+    assert all(r.rms_sigma_err_m_s2 < 1.0 for r in eso)  # the estimate follows the ~3.6 m/s^2 disturbance
+
+
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
-def test_q2_paper_helix_with_eso_beats_baseline_and_autopilot_cascade(autopilot: str) -> None:
+def test_q2_paper_reproduction_at_the_papers_phase(autopilot: str) -> None:
+    """The paper reproduction: the helix started at the disturbance phase the paper's figures
+    imply (read from the mock's disturbance clock, which no deployment can do)."""
     d = {"supervisor.duration_s": 16.0}
-    eso, no_eso, cascade = run_simulated(
+    eso, no_eso = run_simulated(
         _gather(
             fly_mock(cfg(**d), autopilot=autopilot, seed=1),
-            fly_mock(cfg(**d, **{"controller.use_disturbance_estimate": False}), autopilot=autopilot, seed=2),
-            # 8 s is plenty for a baseline 100x worse, and it ends before the scored half of the others
-            # (fewer mocks sharing the CPU while they are scored)
-            fly_mock(cfg(**{"supervisor.duration_s": 8.0}), autopilot=autopilot, seed=3, setpoint="position"),
+            fly_mock(cfg(**d, **{"controller.use_disturbance_estimate": False}), autopilot=autopilot, seed=1),
         )
     )
-    for r in (eso, no_eso, cascade):
-        assert r.exit_code == 0 and len(r.errors) > 150, r.messages
-    # Q2 asks for 5 cm. On the new realistic vehicle (50 ms motor lag, 20-30 ms latency) this cell
-    # measured 4.9 cm (PX4) and 4.9-6.6 cm (ArduPilot) in real time with three or four flights
-    # sharing the process; the test guards the figure with a margin against regressions and the
-    # 3x ratio below carries the claim.
-    assert eso.rms_pos_err_m <= 0.08, eso.summary()
-    assert no_eso.rms_pos_err_m >= 3.0 * eso.rms_pos_err_m, (eso.summary(), no_eso.summary())
-    assert eso.rms_pos_err_m < cascade.rms_pos_err_m, (eso.summary(), cascade.summary())
-    assert eso.rms_sigma_err_m_s2 < 1.0  # the estimate follows the paper disturbance (~3.6 m/s^2)
+    assert eso.rms_pos_err_m <= 0.05 and no_eso.rms_pos_err_m >= 5.0 * eso.rms_pos_err_m, (
+        eso.summary(),
+        no_eso.summary(),
+    )
 
 
 @pytest.mark.timeout(120)
