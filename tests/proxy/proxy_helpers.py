@@ -1,0 +1,73 @@
+"""Shared by the proxy tests: the MAVSDK (native binding) planner's set-up, the example planner
+script, and the ``eso-offboard proxy`` command line. MAVSDK is imported only by the functions
+that use it, so the tests without it (the CLI's, the signing ones) import this module too."""
+
+from __future__ import annotations
+
+import asyncio
+import importlib.util
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "mavsdk_offboard_position.py"
+
+
+def example_script(targets: Any, hold_s: float) -> Any:
+    """``examples/mavsdk_offboard_position.py``'s ``fly`` over ``targets``, each held ``hold_s``,
+    as a :func:`~eso_offboard.proxy.mockflight.fly_planner` script."""
+    spec = importlib.util.spec_from_file_location("mavsdk_offboard_position", EXAMPLE)
+    assert spec and spec.loader
+    ex = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ex)
+
+    async def script(url: str, on_target: Any) -> None:
+        await ex.fly(url, targets, hold_s=hold_s, on_target=on_target)
+
+    return script
+
+
+@asynccontextmanager
+async def mavsdk_planner(url: str) -> AsyncIterator[tuple[Any, Any, Any]]:
+    """A MAVSDK ground station on ``url`` once it has found the autopilot: (action, offboard,
+    telemetry) of that system."""
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.offboard import OffboardAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as drone:
+        await drone.add_any_connection(url)
+        system = await drone.first_autopilot(timeout_s=15.0)
+        assert system is not None, f"no autopilot on {url}"
+        yield ActionAsync(system), OffboardAsync(system), TelemetryAsync(system)
+
+
+async def take_off(action: Any, telemetry: Any, alt_m: float = 3.0) -> None:
+    """MAVSDK's take-off to ``alt_m``: arm, take off, then wait (at most 15 s) until it has
+    climbed to within 0.5 m of it."""
+    await action.set_takeoff_altitude(alt_m)
+    await action.arm()
+    await action.takeoff()
+    for _ in range(300):
+        if (await telemetry.position_velocity_ned()).position.down_m < 0.5 - alt_m:
+            return
+        await asyncio.sleep(0.05)
+
+
+def proxy_argv(vehicle_port: int, vehicle_timeout_s: float, *extra: str) -> list[str]:
+    """``eso-offboard proxy`` arguments for a vehicle sending to ``vehicle_port`` on 127.0.0.1,
+    planners served on a port nobody listens on (9, discard), no flight record."""
+    return [
+        "proxy",
+        "--connect",
+        f"udpin://127.0.0.1:{vehicle_port}",
+        "--serve",
+        "udpout://127.0.0.1:9",
+        "--vehicle-timeout",
+        str(vehicle_timeout_s),
+        "--no-record",
+        *extra,
+    ]
