@@ -99,7 +99,7 @@ class LogThrust:
 
 class Autopilot(Protocol):
     """One autopilot family, as the runner, the supervisor, the links, the proxy and the replay
-    see it. ``tests/test_autopilot_contract.py`` runs every member over every registered module."""
+    see it. ``tests/autopilot/test_autopilot_contract.py`` runs every member over every registered module."""
 
     name: str  # "px4", "ardupilot": the registry's and the command line's name
     display_name: str  # "PX4", "ArduPilot": for messages

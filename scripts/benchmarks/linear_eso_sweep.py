@@ -15,7 +15,7 @@ bar: a ``beta`` whose quiet hover is not below 2 mm (a limit cycle) is out. The 
 the lowest score among those in. Where the best is at an end of the grid (``BETAS``) the grid
 of that class is extended by the next step of ``LADDER`` past that end, until the best is inside
 (or the ladder ends). ``eso_offboard.core.linear_eso.LINEAR_BETA`` holds the result
-and ``configs/<class>.yaml`` the bandwidth it gives (``tests/test_robust_configs.py`` checks).
+and ``configs/<class>.yaml`` the bandwidth it gives (``tests/core/test_robust_configs.py`` checks).
 
 Usage: ``linear_eso_sweep.py [--classes ...] [--betas 0.8,1.2,...] [--seeds 1,2] [--jobs 2]
 [--out DIR]``: prints the table (markdown) and writes ``DIR/linear_eso_sweep.json`` (every row,
