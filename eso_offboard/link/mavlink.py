@@ -451,9 +451,11 @@ class VehicleLink:
     def send_named_float(self, name: str, value: float) -> None:
         self._sender.send_named_float(name, value)
 
-    def send_statustext(self, text: str, severity: int = 6) -> None:
-        """STATUSTEXT (severity: MAV_SEVERITY, 6 = INFO); at most 50 characters."""
-        self._sender.send_statustext(text, severity)
+    def send_statustext(
+        self, text: str | bytes, severity: int = 6, chunk_id: int = 0, chunk_seq: int = 0
+    ) -> None:
+        """One STATUSTEXT chunk (:meth:`~eso_offboard.link.sender.Sender.send_statustext`)."""
+        self._sender.send_statustext(text, severity, chunk_id, chunk_seq)
 
     async def read_param(self, name: str, timeout_s: float = 1.0, retries: int = 3) -> float | None:
         return await self.requests.read_param(name, timeout_s, retries)

@@ -230,7 +230,9 @@ class MavsdkLink:
     def send_named_float(self, name: str, value: float) -> None:
         """Not available through MAVSDK (see the module docstring)."""
 
-    def send_statustext(self, text: str, severity: int = 6) -> None:
+    def send_statustext(
+        self, text: str | bytes, severity: int = 6, chunk_id: int = 0, chunk_seq: int = 0
+    ) -> None:
         """Not available through MAVSDK (see the module docstring)."""
 
     # -- parameters, rates, actions ---------------------------------------------------------

@@ -167,8 +167,11 @@ class PlannerLink:
                 continue
             self.stats.forwarded_to_planner += 1
 
-    def send_statustext(self, text: str, severity: int) -> None:
-        self._send_all(lambda mav: mav.statustext_encode(severity, text.encode()[:50]))
+    def send_statustext(
+        self, text: str | bytes, severity: int, chunk_id: int = 0, chunk_seq: int = 0
+    ) -> None:
+        data = (text.encode() if isinstance(text, str) else text)[:50]
+        self._send_all(lambda mav: mav.statustext_encode(severity, data, chunk_id, chunk_seq))
 
     def send_named_float(self, name: str, value: float, time_boot_ms: int) -> None:
         self._send_all(lambda mav: mav.named_value_float_encode(time_boot_ms, name.encode()[:10], value))

@@ -63,7 +63,31 @@ class Link(Protocol):
 
     def send_named_float(self, name: str, value: float) -> None: ...
 
-    def send_statustext(self, text: str, severity: int) -> None: ...
+    def send_statustext(
+        self, text: str | bytes, severity: int, chunk_id: int = 0, chunk_seq: int = 0
+    ) -> None:
+        """One STATUSTEXT: ``text`` cut to 50 bytes; ``chunk_id`` / ``chunk_seq`` as
+        :func:`statustext_chunks` numbers them (0 / 0: a text of one chunk)."""
+        ...
+
+
+STATUSTEXT_BYTES = 50  # STATUSTEXT.text
+
+
+def statustext_chunks(text: str, max_chunks: int = 4) -> list[bytes]:
+    """``text`` as the STATUSTEXT chunks MAVLink defines (common.xml STATUSTEXT ``id``,
+    ``chunk_seq``): 50 bytes each, numbered from 0 under one non-zero id when there is more than
+    one; a receiver takes a chunk shorter than 50 bytes (its text null-terminated) as the last,
+    so a text whose length is a multiple of 50 gets an empty last chunk. At most ``max_chunks``
+    chunks: a longer text is cut, ending in ``...``."""
+    data = text.encode()
+    limit = max_chunks * STATUSTEXT_BYTES - 1  # room for the terminating short chunk
+    if len(data) > limit:
+        data = data[: limit - 3] + b"..."
+    chunks = [data[k : k + STATUSTEXT_BYTES] for k in range(0, len(data), STATUSTEXT_BYTES)] or [b""]
+    if len(chunks) > 1 and len(chunks[-1]) == STATUSTEXT_BYTES:
+        chunks.append(b"")
+    return chunks
 
 
 class ProxyLink(Link, Protocol):

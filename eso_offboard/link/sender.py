@@ -151,6 +151,10 @@ class Sender:
         if math.isfinite(value):
             self.send(self.codec.mav.named_value_float_encode(self.time_boot_ms(), name.encode()[:10], value))
 
-    def send_statustext(self, text: str, severity: int = 6) -> None:
-        """STATUSTEXT (severity: MAV_SEVERITY, 6 = INFO); at most 50 characters."""
-        self.send(self.codec.mav.statustext_encode(severity, text.encode()[:50]))
+    def send_statustext(
+        self, text: str | bytes, severity: int = 6, chunk_id: int = 0, chunk_seq: int = 0
+    ) -> None:
+        """STATUSTEXT (severity: MAV_SEVERITY, 6 = INFO), at most 50 bytes; ``chunk_id`` /
+        ``chunk_seq``: :func:`~eso_offboard.link.protocol.statustext_chunks`."""
+        data = text.encode() if isinstance(text, str) else text
+        self.send(self.codec.mav.statustext_encode(severity, data[:50], chunk_id, chunk_seq))

@@ -82,9 +82,11 @@ class _Tee:
     def __init__(self, link: Any, planner: PlannerLink) -> None:
         self.link, self.planner = link, planner
 
-    def send_statustext(self, text: str, severity: int = 6) -> None:
-        self.link.send_statustext(text, severity)
-        self.planner.send_statustext(text, severity)
+    def send_statustext(
+        self, text: str | bytes, severity: int = 6, chunk_id: int = 0, chunk_seq: int = 0
+    ) -> None:
+        self.link.send_statustext(text, severity, chunk_id, chunk_seq)
+        self.planner.send_statustext(text, severity, chunk_id, chunk_seq)
 
     def send_named_float(self, name: str, value: float) -> None:
         self.link.send_named_float(name, value)

@@ -10,6 +10,7 @@ from typing import Any, TextIO
 from eso_offboard.core.loop import Setpoint
 from eso_offboard.core.saturation import ForceLimits
 from eso_offboard.core.vec3 import Vec3
+from eso_offboard.link.protocol import statustext_chunks
 
 MAV_SEVERITY_WARNING, MAV_SEVERITY_NOTICE, MAV_SEVERITY_INFO = 4, 5, 6
 HEADROOM_WARN_SHARE = 0.8  # warn when the disturbance alone uses this share of a budget
@@ -51,6 +52,7 @@ class GroundStation:
         self.headroom: dict[str, float] | None = None  # the latest disturbance shares
         self.headroom_warnings = 0
         self._warned = False
+        self._chunk_id = 0  # the id of the latest multi-chunk STATUSTEXT
 
     def tick(self, now_s: float, sp: Setpoint | None) -> None:
         if sp is None or sp.ref is None or now_s - self._last_s < self.period_s:
@@ -84,10 +86,15 @@ class GroundStation:
             self._warned = False
 
     def say(self, text: str, severity: int = MAV_SEVERITY_INFO) -> None:
-        """STATUSTEXT, ``eso: `` prefixed, cut into 50-character pieces."""
-        text = f"eso: {text}"
-        for k in range(0, min(len(text), 200), 50):
-            self.link.send_statustext(text[k : k + 50], severity)
+        """STATUSTEXT, ``eso: `` prefixed, in MAVLink's chunks (:func:`statustext_chunks`): a
+        text longer than one chunk gets the next non-zero id."""
+        chunks = statustext_chunks(f"eso: {text}")
+        chunk_id = 0
+        if len(chunks) > 1:
+            self._chunk_id = self._chunk_id % 65535 + 1
+            chunk_id = self._chunk_id
+        for seq, chunk in enumerate(chunks):
+            self.link.send_statustext(chunk, severity, chunk_id, seq)
 
 
 class StatusLine:

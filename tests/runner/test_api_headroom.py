@@ -21,8 +21,8 @@ class Recorder:
         self.texts: list[tuple[str, int]] = []
         self.floats: dict[str, float] = {}
 
-    def send_statustext(self, text: str, severity: int) -> None:
-        self.texts.append((text, severity))
+    def send_statustext(self, text: bytes, severity: int, chunk_id: int = 0, chunk_seq: int = 0) -> None:
+        self.texts.append((text.decode(), severity))
 
     def send_named_float(self, name: str, value: float) -> None:
         self.floats[name] = value
