@@ -20,12 +20,16 @@ import asyncio
 import importlib.util
 import logging
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
-from eso_offboard.clock import run_realtime
-from eso_offboard.config import load_config
-from eso_offboard.proxy.mockflight import PlannerFlight, fly_planner
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # its harness beside it, however it is run
+
+from planner_flight import PlannerFlight, fly_planner  # noqa: E402
+
+from eso_offboard.clock import run_realtime  # noqa: E402
+from eso_offboard.config import load_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 WIND = {"constant_n": (3.0, 0.0, 0.0), "gust_std_n": 1.0, "gust_time_constant_s": 1.0}

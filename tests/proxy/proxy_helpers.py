@@ -16,7 +16,7 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "mavsdk_offboard_po
 
 def example_script(targets: Any, hold_s: float) -> Any:
     """``examples/mavsdk_offboard_position.py``'s ``fly`` over ``targets``, each held ``hold_s``,
-    as a :func:`~eso_offboard.proxy.mockflight.fly_planner` script."""
+    as a :func:`~benchmarks.planner_flight.fly_planner` script."""
     spec = importlib.util.spec_from_file_location("mavsdk_offboard_position", EXAMPLE)
     assert spec and spec.loader
     ex = importlib.util.module_from_spec(spec)

@@ -20,12 +20,12 @@ import pytest
 
 pytest.importorskip("mavsdk")
 pytestmark = pytest.mark.wallclock
+from benchmarks.planner_flight import fly_planner  # noqa: E402
 from mavsdk.asyncio.plugins.offboard import OffboardError, PositionNedYaw  # noqa: E402
 from proxy_helpers import example_script, mavsdk_planner, take_off  # noqa: E402
 
 from eso_offboard.clock import run_realtime  # noqa: E402
 from eso_offboard.config import load_config  # noqa: E402
-from eso_offboard.proxy.mockflight import fly_planner  # noqa: E402
 from eso_offboard.runner.supervisor import State  # noqa: E402
 
 WIND = {"constant_n": (3.0, 0.0, 0.0), "gust_std_n": 1.0, "gust_time_constant_s": 1.0}

@@ -13,11 +13,11 @@ from typing import Any
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
+from benchmarks.planner_flight import fly_planner  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
 from eso_offboard.clock import run_simulated  # noqa: E402
 from eso_offboard.config import load_config  # noqa: E402
-from eso_offboard.proxy.mockflight import fly_planner  # noqa: E402
 
 pytestmark = pytest.mark.flight  # starts a mock vehicle and flies it (pytest -m flight)
 

@@ -17,11 +17,11 @@ import pytest
 pytest.importorskip("mavsdk")
 pytestmark = pytest.mark.wallclock
 
+from benchmarks.planner_flight import PlannerFlight, fly_planner  # noqa: E402
 from proxy_helpers import example_script  # noqa: E402
 
 from eso_offboard.clock import run_realtime  # noqa: E402
 from eso_offboard.config import load_config  # noqa: E402
-from eso_offboard.proxy.mockflight import PlannerFlight, fly_planner  # noqa: E402
 
 WIND = {"constant_n": (3.0, 0.0, 0.0), "gust_std_n": 1.0, "gust_time_constant_s": 1.0}
 TARGETS = ((0.0, 0.0, -3.0, 0.0), (3.0, 0.0, -3.0, 90.0), (3.0, 2.0, -4.0, 0.0))

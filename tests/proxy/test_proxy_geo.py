@@ -14,6 +14,7 @@ import math
 from typing import Any
 
 import pytest
+from benchmarks.planner_flight import PlannerFlight, fly_planner
 from proxy_helpers import mavsdk_planner, take_off
 
 from eso_offboard.clock import now_s, run_realtime
@@ -28,7 +29,6 @@ from eso_offboard.proxy.geo import (
     global_to_local,
     origin_from_home,
 )
-from eso_offboard.proxy.mockflight import PlannerFlight, fly_planner
 from eso_offboard_sitl.geodesy import EARTH_RADIUS_M, global_to_ned, ned_to_global
 
 ORIGIN = GeoPoint(47.397742, 8.545594, 488.0)  # PX4 SITL's default home

@@ -13,10 +13,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from benchmarks.planner_flight import fly_planner
 
 from eso_offboard.clock import run_realtime
 from eso_offboard.config import load_config
-from eso_offboard.proxy.mockflight import fly_planner
 
 ROOT = Path(__file__).resolve().parents[2]
 PYTHON = ROOT / ".venv-mavsdk-grpc" / "bin" / "python"

@@ -28,6 +28,7 @@ from typing import Any
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
+from benchmarks.planner_flight import fly_planner, free_udp_port  # noqa: E402
 from proxy_helpers import proxy_argv  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
@@ -44,7 +45,6 @@ from eso_offboard.link.signing import (  # noqa: E402
     sign_frame,
     signing_timestamp,
 )
-from eso_offboard.proxy.mockflight import fly_planner, free_udp_port  # noqa: E402
 from eso_offboard.proxy.server import Proxy  # noqa: E402
 from eso_offboard.runner.assemble import build_link  # noqa: E402
 from eso_offboard_sitl import MockVehicle  # noqa: E402
