@@ -1,4 +1,4 @@
-"""Measure the mock: ``python -m eso_offboard_sitl.bench [--seconds 20] [--profile realistic]``.
+"""Measure the mock: ``python scripts/benchmarks/mock_cost.py [--seconds 20] [--profile realistic]``.
 
 1. Cost and timing of one real-time mock: runs ``python -m eso_offboard_sitl`` as a subprocess, streams
    position setpoints at 50 Hz to it in OFFBOARD (PX4), and reports the subprocess's CPU use
@@ -20,11 +20,11 @@ import sys
 import time
 from collections.abc import Sequence
 
-from .autopilot import Estimate
-from .cascade import CascadeSetpoint
-from .plant import Plant, hover_thrust
-from .profile import load_profile
-from .px4 import PX4
+from eso_offboard_sitl.autopilot import Estimate
+from eso_offboard_sitl.cascade import CascadeSetpoint
+from eso_offboard_sitl.plant import Plant, hover_thrust
+from eso_offboard_sitl.profile import load_profile
+from eso_offboard_sitl.px4 import PX4
 
 
 def _proc_cpu_s(pid: int) -> float:
@@ -126,7 +126,7 @@ def cascade_helix(profile_name: str, duration_s: float = 40.0, seed: int = 0) ->
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m eso_offboard_sitl.bench", description=__doc__.split("\n\n")[0]
+        prog="python scripts/benchmarks/mock_cost.py", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--profile", default="realistic")
