@@ -1,5 +1,5 @@
 # Flight defaults: the 2 kg quadrotor class, the same as configs/quad2kg.yaml (the mock's realistic
-# profile). sitl/profiles/quad2kg.yaml has the numbers and
+# profile). sitl/eso_offboard_sitl/profiles/quad2kg.yaml has the numbers and
 # their sources (mass 2 kg, thrust-to-weight 2, motor lag 50 ms, attitude lag 0.1 s,
 # LOCAL_POSITION_NED 25 ms late on average). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,

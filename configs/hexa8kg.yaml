@@ -1,4 +1,4 @@
-# Vehicle-class defaults for an 8 kg hexacopter: sitl/profiles/hexa8kg.yaml has the numbers and
+# Vehicle-class defaults for an 8 kg hexacopter: sitl/eso_offboard_sitl/profiles/hexa8kg.yaml has the numbers and
 # their sources (mass 8 kg, thrust-to-weight 1.6, motor lag 90 ms, attitude lag 0.2 s,
 # LOCAL_POSITION_NED 25 ms late on average). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,

@@ -1,4 +1,4 @@
-# Vehicle-class defaults for a ~30 g micro quadrotor (Crazyflie class): sitl/profiles/micro.yaml has the numbers and
+# Vehicle-class defaults for a ~30 g micro quadrotor (Crazyflie class): sitl/eso_offboard_sitl/profiles/micro.yaml has the numbers and
 # their sources (mass 0.03 kg, thrust-to-weight 2, motor lag 25 ms, attitude lag 0.14 s,
 # LOCAL_POSITION_NED 10 ms late on average). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,

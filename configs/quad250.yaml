@@ -1,4 +1,4 @@
-# Vehicle-class defaults for a 250 g-class quadrotor: sitl/profiles/quad250.yaml has the numbers and
+# Vehicle-class defaults for a 250 g-class quadrotor: sitl/eso_offboard_sitl/profiles/quad250.yaml has the numbers and
 # their sources (mass 0.25 kg, thrust-to-weight 3.5, motor lag 25 ms, attitude lag 0.06 s,
 # LOCAL_POSITION_NED 10 ms late on average). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,

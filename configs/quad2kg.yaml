@@ -1,4 +1,4 @@
-# Vehicle-class defaults for a 2 kg quadrotor (mock: realistic): sitl/profiles/quad2kg.yaml has the numbers and
+# Vehicle-class defaults for a 2 kg quadrotor (mock: realistic): sitl/eso_offboard_sitl/profiles/quad2kg.yaml has the numbers and
 # their sources (mass 2 kg, thrust-to-weight 2, motor lag 50 ms, attitude lag 0.1 s,
 # LOCAL_POSITION_NED 25 ms late on average). The observer gains follow the rule in
 # eso_offboard/core/observer.py gains_for_loop (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5,

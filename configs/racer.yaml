@@ -1,4 +1,4 @@
-# Vehicle-class defaults for a stiff 0.5 kg racer: sitl/profiles/racer.yaml has the numbers and their
+# Vehicle-class defaults for a stiff 0.5 kg racer: sitl/eso_offboard_sitl/profiles/racer.yaml has the numbers and their
 # sources (mass 0.5 kg, thrust-to-weight 8, motor lag 8 ms, attitude lag 0.04 s, LOCAL_POSITION_NED
 # 10 ms late). The observer gains follow the rule in eso_offboard/core/observer.py gains_for_loop
 # (docs/robustness.md): base gains 5 / 15 / 50 (kappa 5, alpha 0.8) time-scaled so that the linear

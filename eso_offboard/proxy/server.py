@@ -30,8 +30,8 @@ what is taken out of the planner's stream:
   it, nothing flies the planner's targets but the ESO controller. A GUIDED request in the air
   engages the ESO, also from a vehicle in GUIDED already. MAVSDK's offboard stop asks for LOITER
   (Hold): forwarded, our stream stops at once without a hand-back, the vehicle holds. The mock's
-  ArduPilot personality behaves alike (``sitl/ardupilot.py``: NAV_TAKEOFF only in GUIDED, armed
-  and landed; SET_ATTITUDE_TARGET flown in GUIDED whenever armed, GUID_TIMEOUT levels it).
+  ArduPilot personality behaves alike (``eso_offboard_sitl/ardupilot.py``: NAV_TAKEOFF only in
+  GUIDED, armed and landed; SET_ATTITUDE_TARGET flown in GUIDED whenever armed, GUID_TIMEOUT levels it).
 - HEARTBEAT, telemetry and acks of forwarded commands are the vehicle's own, so the planner sees
   the true mode. The supervisor's transitions, refusals and the disturbance headroom reach the
   planner as STATUSTEXT / NAMED_VALUE_FLOAT too.

@@ -1,7 +1,7 @@
 """Where the noise floor of a hover comes from: position vs velocity noise, per observer, offline.
 
 The point mass of ``pointmass.py`` with each vehicle class's motor lag, attitude lag, mean sample
-age and sensor noise (``sitl/profiles/<class>.yaml``), hovering with no disturbance, flown with
+age and sensor noise (``eso_offboard_sitl/profiles/<class>.yaml``), hovering with no disturbance, flown with
 the class config (``configs/<class>.yaml``) and four observers: none (the controller alone), the
 linear ESO, the Hölder ESO with the measured velocity, and the Hölder ESO with the velocity blend
 (``loop.velocity_blend_rad_s``, the class default). Noise cases: position only, velocity only,

@@ -51,7 +51,7 @@ def test_class_config_follows_the_gain_rule_from_its_profile(name: str) -> None:
 
 @pytest.mark.parametrize("name", CLASSES)
 def test_profile_states_its_sources(name: str) -> None:
-    text = (ROOT / "sitl" / "profiles" / f"{name}.yaml").read_text(encoding="utf-8")
+    text = (ROOT / "sitl" / "eso_offboard_sitl" / "profiles" / f"{name}.yaml").read_text(encoding="utf-8")
     assert "Sources" in text.split("\n\n")[0] or "Source" in text[:600]
 
 

@@ -19,7 +19,7 @@ def test_every_package_is_listed_and_only_ours() -> None:
         ".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "eso_offboard").rglob("__init__.py")
     }
     assert on_disk - listed == set(), f"packages missing from pyproject.toml: {sorted(on_disk - listed)}"
-    assert cfg["package-dir"]["eso_offboard_sitl"] == "sitl"
+    assert cfg["package-dir"]["eso_offboard_sitl"] == "sitl/eso_offboard_sitl"
     assert all(n.split(".")[0] in ("eso_offboard", "eso_offboard_sitl") for n in listed), listed
 
 
@@ -39,7 +39,8 @@ def _imports(path: Path) -> set[str]:
 
 
 def test_no_import_cycle_in_the_mock() -> None:
-    mods = {p.stem: _imports(p) for p in (ROOT / "sitl").glob("*.py") if p.stem != "__init__"}
+    package = ROOT / "sitl" / "eso_offboard_sitl"
+    mods = {p.stem: _imports(p) for p in package.glob("*.py") if p.stem != "__init__"}
     graph = {m: {d for d in deps if d in mods} for m, deps in mods.items()}
     assert "vehicle" not in graph["mavserver"]
     state: dict[str, int] = {}

@@ -57,7 +57,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="SPEC",
-        help="KIND[:key=value,...][@START][+DURATION], repeatable (see sitl/faults.py)",
+        help="KIND[:key=value,...][@START][+DURATION], repeatable (see sitl/eso_offboard_sitl/faults.py)",
     )
     p.add_argument("--faults-file", metavar="YAML", help="a YAML list of fault mappings")
     p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE")
