@@ -3,7 +3,8 @@
 A profile is a YAML mapping; every key is optional and defaults to the ``realistic`` values
 below. Bundled profiles live in ``profiles/`` beside this module: ``realistic`` (the 2 kg
 quad), ``ideal``, and the vehicle classes ``micro``, ``quad250``, ``racer``, ``quad2kg``,
-``hexa8kg``. Unknown keys, wrong types and out-of-range values raise :class:`ProfileError` naming the file and the dotted key.
+``hexa8kg``. Unknown keys, wrong types and out-of-range values raise :class:`ProfileError`
+naming the file and the dotted key.
 """
 
 from __future__ import annotations
