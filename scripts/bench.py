@@ -30,9 +30,9 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "s6": ("simtime.py", "S6: one 20 s flight in simulated time on one core; repeatable; vs the wall clock"),
     "replay_mem": ("replay_memory.py", "Replay peak RSS for a 44 MB tlog and .bin (subprocess, ru_maxrss)"),
     "replay_scale": ("replay_scale.py", "Replay logs/s over a 200-log archive: --jobs 1, process pool, Dask"),
-    "robustness": ("robustness.py", "Issue 9: vehicle x scenario x trajectory x variant against the mock"),
-    "pointmass": ("pointmass.py", "Issue 9: offline point mass with motor lag and sample delay (no mock)"),
-    "noise_floor": ("noise_floor.py", "Issue 9: hover noise floor per observer and noise source (no mock)"),
+    "robustness": ("robustness.py", "Q4: vehicle x scenario x trajectory x variant x mismatch, mock"),
+    "pointmass": ("pointmass.py", "Offline point mass with motor lag and sample delay (no mock)"),
+    "noise_floor": ("noise_floor.py", "Hover noise floor per observer and noise source (no mock)"),
 }
 
 
