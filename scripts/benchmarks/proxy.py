@@ -30,6 +30,8 @@ from planner_flight import PlannerFlight, fly_planner  # noqa: E402
 
 from eso_offboard.clock import run_realtime  # noqa: E402
 from eso_offboard.config import load_config  # noqa: E402
+from eso_offboard_sitl.profile import load_profile  # noqa: E402
+from eso_offboard_sitl.tuning import tuned_params  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 WIND = {"constant_n": (3.0, 0.0, 0.0), "gust_std_n": 1.0, "gust_time_constant_s": 1.0}
@@ -46,25 +48,28 @@ def _example() -> Any:
     return mod
 
 
-async def pair(
+async def flights(
     ex: Any, disturbance: Any, seed: int, hold_s: float, autopilot: str = "px4"
-) -> tuple[PlannerFlight, PlannerFlight]:
+) -> tuple[PlannerFlight, PlannerFlight, PlannerFlight]:
+    """The script straight to the mock's own controller at the autopilot's default gains, through
+    the proxy, and straight to the mock's controller tuned for the vehicle (``tuned_params``)."""
     cfg = load_config("default", {"runner.rate_hz": 100.0})
 
     async def script(url: str, on_target: Any) -> None:
         await ex.fly(url, hold_s=hold_s, on_target=on_target)
 
-    kw: dict[str, Any] = dict(
-        disturbance=disturbance, seed=seed, hold_s=hold_s, autopilot=autopilot, params=PARAMS[autopilot]
+    base = PARAMS[autopilot] or {}
+    tuned = {**base, **tuned_params(autopilot, load_profile("realistic"))}  # fly_planner's mock
+    kw: dict[str, Any] = dict(disturbance=disturbance, seed=seed, hold_s=hold_s, autopilot=autopilot)
+    direct, proxied, direct_tuned = await asyncio.gather(
+        fly_planner(script, cfg, via_proxy=False, params=base or None, **kw),
+        fly_planner(script, cfg, via_proxy=True, params=base or None, **kw),
+        fly_planner(script, cfg, via_proxy=False, params=tuned, **kw),
     )
-    direct, proxied = await asyncio.gather(
-        fly_planner(script, cfg, via_proxy=False, **kw),
-        fly_planner(script, cfg, via_proxy=True, **kw),
-    )
-    for f in (direct, proxied):
+    for f in (direct, proxied, direct_tuned):
         if f.error is not None:
             raise SystemExit(f"{autopilot} {'proxy' if f.via_proxy else 'direct'} flight failed: {f.error!r}")
-    return direct, proxied
+    return direct, proxied, direct_tuned
 
 
 def main() -> None:
@@ -78,7 +83,7 @@ def main() -> None:
     ex = _example()
     for autopilot in args.autopilot:
         results = {
-            name: [run_realtime(pair(ex, dist, seed, args.hold, autopilot)) for seed in range(args.seeds)]
+            name: [run_realtime(flights(ex, dist, seed, args.hold, autopilot)) for seed in range(args.seeds)]
             for name, dist in CASES.items()
         }
         report(ex, autopilot, results, args)
@@ -87,24 +92,22 @@ def main() -> None:
             print(f"plot: {args.plot}")
 
 
-def report(
-    ex: Any, autopilot: str, results: dict[str, list[tuple[PlannerFlight, PlannerFlight]]], args: Any
-) -> None:
+def report(ex: Any, autopilot: str, results: dict[str, list[tuple[PlannerFlight, ...]]], args: Any) -> None:
     own = "cascade" if autopilot == "px4" else "GUIDED"
     print(
         f"{autopilot}: error at each target, mean over the last 3 s of an {args.hold:g} s hold, "
-        f"{args.seeds} seeds (m); {own}: the mock's own controller"
+        f"{args.seeds} seeds (m); {own}: the mock's own controller at the autopilot's default gains, "
+        "tuned: the same tuned for the vehicle"
     )
-    print(f"{'disturbance':<12} {'target (N, E, D, yaw)':<24} {own:>8} {'ESO proxy':>10} {'ratio':>6}")
+    head = f"{'disturbance':<12} {'target (N, E, D, yaw)':<24} {own:>8} {'tuned':>8} {'ESO proxy':>10}"
+    print(f"{head} {'/default':>9} {'/tuned':>7}")
     for name, runs in results.items():
         for k, target in enumerate(ex.TARGETS):
-            d = sum(r[0].scores[k].mean_err_m for r in runs) / len(runs)
-            p = sum(r[1].scores[k].mean_err_m for r in runs) / len(runs)
+            d, p, t = (sum(r[j].scores[k].mean_err_m for r in runs) / len(runs) for j in (0, 1, 2))
             tgt = "(" + ", ".join(f"{v:g}" for v in target) + ")"
-            print(f"{name:<12} {tgt:<24} {d:8.3f} {p:10.3f} {p / d:6.2f}")
-        d = sum(r[0].mean_err_m for r in runs) / len(runs)
-        p = sum(r[1].mean_err_m for r in runs) / len(runs)
-        print(f"{name:<12} {'all targets':<24} {d:8.3f} {p:10.3f} {p / d:6.2f}")
+            print(f"{name:<12} {tgt:<24} {d:8.3f} {t:8.3f} {p:10.3f} {p / d:9.2f} {p / t:7.2f}")
+        d, p, t = (sum(r[j].mean_err_m for r in runs) / len(runs) for j in (0, 1, 2))
+        print(f"{name:<12} {'all targets':<24} {d:8.3f} {t:8.3f} {p:10.3f} {p / d:9.2f} {p / t:7.2f}")
         yd = sum(s.yaw_err_deg for r in runs for s in r[0].scores) / (len(runs) * len(ex.TARGETS))
         yp = sum(s.yaw_err_deg for r in runs for s in r[1].scores) / (len(runs) * len(ex.TARGETS))
         print(f"{name:<12} {'yaw error (deg)':<24} {yd:8.2f} {yp:10.2f}")
