@@ -367,7 +367,12 @@ class Supervisor:
         elif self.params.problems:
             missing.extend(self.params.problems)
         if self.mode is None or not self.mode.armed:
-            missing.append("vehicle disarmed: arm it (or pass --auto-arm on SITL / the mock)")
+            # the advice its requester can follow: a planner or the API arms (or takes off)
+            # itself; eso-offboard run can also arm and take off on SITL / the mock
+            if self.cfg.engage == "request":
+                missing.append("vehicle disarmed: arm it (or take off) first")
+            else:
+                missing.append("vehicle disarmed: arm it (or pass --auto-arm on SITL / the mock)")
         if not self.fresh(now_s):
             missing.append(f"no position estimate in the last {self.stale_s * 1000:.0f} ms")
         if self.state in (State.PRESTREAM, State.WAIT_PILOT) and now_s - self._since_s < self._prestream_s:
