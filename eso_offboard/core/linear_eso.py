@@ -33,7 +33,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from eso_offboard.core.observer import AppliedInput, lag_budget_s
+from eso_offboard.core.observer import AppliedInput, ModelledInput, lag_budget_s
 from eso_offboard.core.params import ParamError, bounded, check_params
 from eso_offboard.core.vec3 import ZERO3, Vec3, as_vec3
 
@@ -90,7 +90,7 @@ def linear_gains_for_loop(
     )
 
 
-class LinearESO:
+class LinearESO(ModelledInput):
     """Linear ESO with the same interface as :class:`HolderESO` (``psi`` is ``eta~`` here)."""
 
     __slots__ = ("params", "gravity_m_s2", "initialized", "_a", "_b", "_c", "_pe", "_pm", "_input")
@@ -102,17 +102,6 @@ class LinearESO:
         self.gravity_m_s2 = float(gravity_m_s2)
         self._input = AppliedInput(self.params.input_lag_s, self.params.input_delay_s)
         self.reset()
-
-    @property
-    def input_delay_s(self) -> float:
-        """The modelled age of a sample at its arrival (0: no delay modelled)."""
-        return self.params.input_delay_s
-
-    def set_input_delay(self, delay_s: float) -> None:
-        """A new ``input_delay_s`` (a measured sample age) from the next update on; the input
-        history is kept, so the window only moves."""
-        self.params = dataclasses.replace(self.params, input_delay_s=delay_s)
-        self._input.delay_s = self.params.input_delay_s
 
     def model_input(self, dt_s: float, accel_input_ned_m_s2: Sequence[float]) -> Vec3:
         """The acceleration the vehicle applied over the interval (``AppliedInput.apply``)."""

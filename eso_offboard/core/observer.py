@@ -90,6 +90,7 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from eso_offboard.core.params import ParamError, bounded, check_params
 from eso_offboard.core.vec3 import ZERO3, Vec3, as_vec3
@@ -284,7 +285,28 @@ class AppliedInput:
         return (ux, uy, uz)
 
 
-class HolderESO:
+class ModelledInput:
+    """The Observer protocol's ``input_delay_s`` / ``set_input_delay`` for an observer whose
+    ``params`` carry ``input_delay_s`` and whose input goes through an :class:`AppliedInput`
+    ``_input`` (the Hölder and the linear ESO)."""
+
+    __slots__ = ()
+    params: Any
+    _input: AppliedInput
+
+    @property
+    def input_delay_s(self) -> float:
+        """The modelled age of a sample at its arrival (0: no delay modelled)."""
+        return self.params.input_delay_s
+
+    def set_input_delay(self, delay_s: float) -> None:
+        """A new ``input_delay_s`` (a measured sample age) from the next update on; the input
+        history is kept, so the window only moves."""
+        self.params = dataclasses.replace(self.params, input_delay_s=delay_s)
+        self._input.delay_s = self.params.input_delay_s
+
+
+class HolderESO(ModelledInput):
     """Hölder-continuous finite-time ESO (8), 3-D, NED, SI units.
 
     ``update(dt_s, pos, vel, accel_input)`` takes the applied acceleration input ``tau/M``
@@ -323,17 +345,6 @@ class HolderESO:
         )  # fmt: skip
         self._input = AppliedInput(p.input_lag_s, p.input_delay_s)
         self.reset()
-
-    @property
-    def input_delay_s(self) -> float:
-        """The modelled age of a sample at its arrival (0: no delay modelled)."""
-        return self.params.input_delay_s
-
-    def set_input_delay(self, delay_s: float) -> None:
-        """A new ``input_delay_s`` (a measured sample age) from the next update on; the input
-        history is kept, so the window only moves."""
-        self.params = dataclasses.replace(self.params, input_delay_s=delay_s)
-        self._input.delay_s = self.params.input_delay_s
 
     def reset(self) -> None:
         """Back to uninitialised; the next ``initialize`` or ``update`` starts afresh."""
