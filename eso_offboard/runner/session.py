@@ -123,7 +123,6 @@ class Session:
             on_event=self._on_event,
         )
         self.clock = self.runner.clock
-        self.events: list[Event] = []
         self._waiters: list[tuple[Request, asyncio.Future[Any]]] = []
         self._watchers: list[tuple[Callable[[Session], bool], asyncio.Future[None]]] = []
         self._running = False
@@ -254,6 +253,12 @@ class Session:
         return sup.messages if sup is not None else ()
 
     @property
+    def events(self) -> Sequence[Event]:
+        """Every verdict and state change of the supervisor, in order."""
+        sup = self.runner.supervisor
+        return sup.events if sup is not None else ()
+
+    @property
     def last_stop(self) -> HandedBack | Released | None:
         """The latest event that stopped our stream."""
         for ev in reversed(self.events):
@@ -331,7 +336,6 @@ class Session:
         self._waiters = keep
 
     def _on_event(self, ev: Event) -> None:
-        self.events.append(ev)
         if isinstance(ev, Refused):
             self._resolve(ev.request, ev)
         elif isinstance(ev, Engaged):
