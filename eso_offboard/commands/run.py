@@ -3,20 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import logging
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from eso_offboard.autopilot import names as autopilot_names
 from eso_offboard.commands import CommandError, add_config_options, open_record_dir
-
-if TYPE_CHECKING:
-    from eso_offboard.config import Config
+from eso_offboard.link.budget import apply_rate_budget
 
 TRAJECTORIES = ("hover", "helix", "circle", "figure_eight", "waypoints")
 log = logging.getLogger(__name__)
+__all__ = ["add_parser", "apply_rate_budget", "link_options", "overrides_from"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -121,53 +118,6 @@ def link_options(args: argparse.Namespace) -> dict[str, object]:
             args.connect,
         )
     return out
-
-
-def apply_rate_budget(cfg: Config, connect: str, signed: bool) -> Config:
-    """The config to fly over ``connect`` after the link's rate budget (``runner.rate_budget``;
-    :mod:`eso_offboard.link.budget` decides): unchanged when the rates fit or the link is
-    unlimited, the fitted rates under ``fit``, else ``ValueError`` with the one-line refusal."""
-    from eso_offboard.link.budget import Rates, plan_rates, serial_capacity_bytes_s
-    from eso_offboard.link.endpoint import parse_endpoint
-
-    ep, rc = parse_endpoint(connect), cfg.runner
-    capacities = [serial_capacity_bytes_s(ep.baud)] if ep.scheme == "serial" else []
-    if rc.link_capacity_bytes_s is not None:
-        capacities.append(rc.link_capacity_bytes_s)
-    capacity = min(capacities) if capacities else None
-    # the refusal speaks baud when the UART is the narrower part of the link
-    baud = ep.baud if ep.scheme == "serial" and capacity == capacities[0] else None
-    rates = Rates(rc.rate_hz, rc.position_rate_hz, rc.attitude_rate_hz, rc.gcs_rate_hz, rc.send_on_sample)
-    plan = plan_rates(rates, capacity, signed=signed, policy=rc.rate_budget, baud=baud)
-    if plan.rates is None:
-        raise ValueError(plan.error)
-    if plan.capacity_bytes_s is not None:
-        log.info(
-            "rate budget: %.0f B/s to the vehicle, %.0f B/s from it, of %.0f B/s each way",
-            plan.up.total,
-            plan.down.total,
-            plan.capacity_bytes_s,
-        )
-    if not plan.fitted:
-        return cfg
-    new = plan.rates
-    log.warning(
-        "rate budget: the configured rates do not fit %s; flying runner.rate_hz=%g, position_rate_hz=%g, "
-        "attitude_rate_hz=%g, gcs_rate_hz=%g (runner.rate_budget=fit)",
-        connect,
-        new.rate_hz,
-        new.position_rate_hz,
-        new.attitude_rate_hz,
-        new.gcs_rate_hz,
-    )
-    runner = dataclasses.replace(
-        rc,
-        rate_hz=new.rate_hz,
-        position_rate_hz=new.position_rate_hz,
-        attitude_rate_hz=new.attitude_rate_hz,
-        gcs_rate_hz=new.gcs_rate_hz,
-    )
-    return dataclasses.replace(cfg, runner=runner)
 
 
 def _run(args: argparse.Namespace) -> int:

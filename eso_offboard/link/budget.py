@@ -20,13 +20,22 @@ A serial link at ``baud`` carries ``baud / 10`` bytes/s each way (8N1: a start a
 per byte). The plan accepts the rates when each direction's load is at most
 :data:`MARGIN` of that; otherwise, by policy, it refuses with the numbers and the keys to
 change, or scales every rate the runner chooses by one common factor so that both directions
-fit (:func:`plan_rates`).
+fit (:func:`plan_rates`). :func:`apply_rate_budget` applies that verdict to a config for a
+connection string (the serial baud from the URL, ``runner.link_capacity_bytes_s`` otherwise).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import logging
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from eso_offboard.config import Config
+
+log = logging.getLogger(__name__)
 
 HEADER_BYTES = 10  # MAVLink 2: magic, len, incompat, compat, seq, sysid, compid, msgid (3)
 CRC_BYTES = 2
@@ -251,3 +260,51 @@ def plan_rates(
         f"{describe_capacity(capacity_bytes_s, baud)}: {fix}"
     )
     return Plan(capacity_bytes_s, up, down, None, error=error)
+
+
+def apply_rate_budget(cfg: Config, connect: str, signed: bool) -> Config:
+    """The config to fly over ``connect`` after the link's rate budget (``runner.rate_budget``;
+    :func:`plan_rates` decides): unchanged when the rates fit or the link is unlimited, the
+    fitted rates under ``fit``, else ``ValueError`` with the one-line refusal. The one place
+    ``eso-offboard run``, ``eso-offboard proxy`` and :func:`eso_offboard.connect` decide it, before
+    the port is opened; ``signed``: the link signs every frame (13 bytes more each)."""
+    from eso_offboard.link.endpoint import parse_endpoint
+
+    ep, rc = parse_endpoint(connect), cfg.runner
+    capacities = [serial_capacity_bytes_s(ep.baud)] if ep.scheme == "serial" else []
+    if rc.link_capacity_bytes_s is not None:
+        capacities.append(rc.link_capacity_bytes_s)
+    capacity = min(capacities) if capacities else None
+    # the refusal speaks baud when the UART is the narrower part of the link
+    baud = ep.baud if ep.scheme == "serial" and capacity == capacities[0] else None
+    rates = Rates(rc.rate_hz, rc.position_rate_hz, rc.attitude_rate_hz, rc.gcs_rate_hz, rc.send_on_sample)
+    plan = plan_rates(rates, capacity, signed=signed, policy=rc.rate_budget, baud=baud)
+    if plan.rates is None:
+        raise ValueError(plan.error)
+    if plan.capacity_bytes_s is not None:
+        log.info(
+            "rate budget: %.0f B/s to the vehicle, %.0f B/s from it, of %.0f B/s each way",
+            plan.up.total,
+            plan.down.total,
+            plan.capacity_bytes_s,
+        )
+    if not plan.fitted:
+        return cfg
+    new = plan.rates
+    log.warning(
+        "rate budget: the configured rates do not fit %s; flying runner.rate_hz=%g, position_rate_hz=%g, "
+        "attitude_rate_hz=%g, gcs_rate_hz=%g (runner.rate_budget=fit)",
+        connect,
+        new.rate_hz,
+        new.position_rate_hz,
+        new.attitude_rate_hz,
+        new.gcs_rate_hz,
+    )
+    runner = dataclasses.replace(
+        rc,
+        rate_hz=new.rate_hz,
+        position_rate_hz=new.position_rate_hz,
+        attitude_rate_hz=new.attitude_rate_hz,
+        gcs_rate_hz=new.gcs_rate_hz,
+    )
+    return dataclasses.replace(cfg, runner=runner)

@@ -211,7 +211,7 @@ def _hover_over_serial(baud: int, budget: bool = False) -> tuple[int, list[str],
         url = f"serial://{mock.serial_path}:{baud}"
         flown = cfg
         if budget:
-            from eso_offboard.commands.run import apply_rate_budget
+            from eso_offboard.link.budget import apply_rate_budget
 
             flown = apply_rate_budget(cfg, url, False)
         runner = Runner(flown, build_link(flown, url))
