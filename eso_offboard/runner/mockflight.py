@@ -1,7 +1,8 @@
 """One flight of the live runner against the in-process mock vehicle, scored with its true state.
 
 This is the harness behind ``eso-offboard demo``, the benchmarks and the closed-loop tests: the
-runner talks to the mock over real UDP on 127.0.0.1 exactly as it would to PX4 SITL; only the
+runner talks to the mock over real UDP on 127.0.0.1 exactly as it would to PX4 SITL (or over the
+mock's serial port, a pseudo-terminal pair paced as a UART: ``serial_baud``); only the
 scoring reads the mock's true state (:meth:`eso_offboard_sitl.MockVehicle.snapshot`), sampled every 20 ms
 against the runner's reference for the same instant.
 
@@ -67,9 +68,16 @@ async def fly_mock(
     during: Callable[[Runner, Any], Any] | None = None,
     link_factory: Callable[[str], Any] | None = None,
     runner_kw: dict[str, Any] | None = None,
+    serial_baud: int | None = None,
 ) -> FlightResult:
     """Start a mock on the running loop, fly ``cfg`` (engage auto, auto-arm) over UDP, stop the
     mock, score it.
+
+    ``serial_baud``: over the mock's serial port instead (a pseudo-terminal pair paced as a UART
+    at that baud, ``eso_offboard_sitl.serial_link``), as ``eso-offboard run --connect
+    serial://PTY:BAUD`` flies it: ``cfg`` after the link's rate budget
+    (:func:`~eso_offboard.link.budget.apply_rate_budget`, ``runner.rate_budget`` deciding;
+    ``ValueError`` when it refuses). The runner's ``cfg`` is the one flown.
 
     ``during(runner, mock)``: an optional coroutine function run alongside (fault injection).
     ``link_factory(cfg, url)`` builds the link (default: :func:`~eso_offboard.runner.assemble.build_link`).
@@ -79,23 +87,46 @@ async def fly_mock(
 
     params = {**autopilot_for(autopilot).required_params, **(params or {})}
     tlog = record_dir / "flight.tlog" if record_dir else None
-    if link_factory is None:
-        link = build_link(cfg, "udpin://127.0.0.1:0", tlog_path=tlog)
-        await link.open()
-        port = link.transport.local_address[1]
+    loop = asyncio.get_running_loop()
+    if serial_baud is not None:
+        from eso_offboard.link.budget import apply_rate_budget
+
+        mock = MockVehicle(
+            autopilot=autopilot,
+            profile=profile,
+            serial="",
+            baud=serial_baud,
+            seed=seed,
+            params=params,
+            disturbance=disturbance,
+            faults=list(faults),
+            record_dir=record_dir,
+        ).start(loop)  # the pty's path names the link
+        url = f"serial://{mock.serial_path}:{serial_baud}"
+        try:
+            cfg = apply_rate_budget(cfg, url, signed=False)
+        except ValueError:
+            mock.stop()
+            raise
+        link = build_link(cfg, url, tlog_path=tlog) if link_factory is None else link_factory(cfg, url)
     else:
-        port = _free_udp_port()
-        link = link_factory(cfg, f"udpin://127.0.0.1:{port}")
-    mock = MockVehicle(
-        autopilot=autopilot,
-        profile=profile,
-        targets=[("127.0.0.1", port)],
-        seed=seed,
-        params=params,
-        disturbance=disturbance,
-        faults=list(faults),
-        record_dir=record_dir,  # truth.csv and mock.tlog beside the runner's records
-    )
+        if link_factory is None:
+            link = build_link(cfg, "udpin://127.0.0.1:0", tlog_path=tlog)
+            await link.open()
+            port = link.transport.local_address[1]
+        else:
+            port = _free_udp_port()
+            link = link_factory(cfg, f"udpin://127.0.0.1:{port}")
+        mock = MockVehicle(
+            autopilot=autopilot,
+            profile=profile,
+            targets=[("127.0.0.1", port)],
+            seed=seed,
+            params=params,
+            disturbance=disturbance,
+            faults=list(faults),
+            record_dir=record_dir,  # truth.csv and mock.tlog beside the runner's records
+        )
     ramp = cfg.loop.ramp_s
 
     def gate(now: float) -> bool:
@@ -130,8 +161,7 @@ async def fly_mock(
                 errors.append((now - t0, math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2), e))
                 sigma_errors.append(math.dist(snap.sigma_m_s2, runner.loop.sigma_m_s2))
 
-    loop = asyncio.get_running_loop()
-    mock.start(loop)
+    mock.start(loop)  # started already over serial (start is idempotent)
     tasks = [loop.create_task(score())]
     if during is not None:
         tasks.append(loop.create_task(during(runner, mock)))
