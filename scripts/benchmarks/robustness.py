@@ -112,6 +112,14 @@ QUICK_MISMATCH = {  # the gusts helix, every mismatch on at least one class
     "hexa8kg": ("lag_x2", "neighbour"),
 }
 QUICK_MISMATCH_VARIANTS = ("holder", "no_eso", "linear")
+# Over a serial link (issue 26): the quick matrix's 2 kg cells over the mock's serial port (a
+# pty paced as a UART) at each baud, at the rates the rate budget picks for it
+# (runner.rate_budget=fit), the Hölder ESO and no ESO. An extra set: its rows carry ``link`` and
+# are judged by :func:`serial_verdicts` only, never mixed into the UDP matrix's verdicts.
+LINKS = {"udp": None, "serial921600": 921600, "serial57600": 57600}
+SERIAL_LINKS = ("serial921600", "serial57600")
+SERIAL_VEHICLE = "quad2kg"
+SERIAL_VARIANTS = ("holder", "no_eso")
 SETTLED_M = 0.002  # the quiet-hover bar (issue 9 point 2)
 MISMATCH_RATIO = 1.5  # a mismatch cell's Hölder RMS against its matched cell's
 DURATION_S = {"hover": 12.0, "figure8": 16.0, "helix": 16.0}
@@ -125,6 +133,7 @@ class Cell:
     variant: str
     seed: int
     mismatch: str = "none"
+    link: str = "udp"  # a key of LINKS: UDP, or the mock's serial port at a baud
 
 
 def cells_for(
@@ -162,6 +171,19 @@ def quick_cells() -> list[Cell]:
         for var in QUICK_MISMATCH_VARIANTS
     ]
     return cells_for(pairs=QUICK, seeds=(1,)) + mm
+
+
+def serial_cells(seeds: tuple[int, ...] = (1,)) -> list[Cell]:
+    """The ``QUICK`` pairs of the 2 kg class over the mock's serial port at each of
+    ``SERIAL_LINKS``, the Hölder ESO and no ESO (``bench.py``'s quick run flies them after
+    :func:`quick_cells`; ``--serial`` here)."""
+    return [
+        Cell(SERIAL_VEHICLE, s, t, var, seed, "none", link)
+        for link in SERIAL_LINKS
+        for s, t in QUICK
+        for var in SERIAL_VARIANTS
+        for seed in seeds
+    ]
 
 
 def config_class(cell: Cell) -> str:
@@ -296,6 +318,9 @@ async def fly_cell(
             return out
     payload = SCENARIOS[cell.scenario].get("payload", 0.0)
     holder: dict[str, dict[str, int]] = {}
+    baud = LINKS[cell.link]
+    if baud is not None:  # flown at the rates the budget fits to the link, as `run` would with fit
+        overrides = {"runner.rate_budget": "fit", **(overrides or {})}
 
     async def during(runner: Any, mock: Any) -> None:
         holder["c"] = _sat_counter(runner)
@@ -318,6 +343,7 @@ async def fly_cell(
         setpoint="position" if cell.variant in CASCADES else "attitude",
         align_paper_phase=False,
         during=during,
+        serial_baud=baud,
     )
     c = holder.get("c", {"ticks": 0, "saturated": 0})
     sat = None if cell.variant in CASCADES or not c["ticks"] else round(c["saturated"] / c["ticks"], 4)
@@ -337,6 +363,11 @@ async def fly_cell(
         out["stalls"] = run.stalls  # the runner's own scheduling stalls (a loaded machine, wall clock)
         if run.loop.ignored:
             out["ignored"] = dict(run.loop.ignored)  # what the loop itself set aside, by reason
+    if baud is not None and run is not None:
+        rc = run.cfg.runner  # what the budget picked: setpoints / position / attitude / GCS Hz
+        out["rates_hz"] = [rc.rate_hz, rc.position_rate_hz, rc.attitude_rate_hz, rc.gcs_rate_hz]
+        counters = r.mock.link.counters
+        out["serial"] = {k: counters[k] for k in ("bytes_out", "bytes_in", "overflow_out", "overflow_in")}
     if not ok:
         out["error"] = f"exit {r.exit_code}, {len(r.errors)} scored samples: {r.messages[-3:]}"
     return out
@@ -403,6 +434,8 @@ def mean_rms(rows: list[dict[str, Any]]) -> dict[Key, float]:
     flight failed; rows without ``mismatch`` are matched cells)."""
     acc: dict[Key, list[float]] = {}
     for r in rows:
+        if r.get("link", "udp") != "udp":  # the serial set: serial_verdicts
+            continue
         key = (r["vehicle"], r["scenario"], r["trajectory"], r.get("mismatch", "none"), r["variant"])
         v = r["rms_pos_err_m"]
         acc.setdefault(key, []).append(math.nan if v is None else float(v))
@@ -609,6 +642,103 @@ def summary_md(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _link(r: dict[str, Any]) -> str:
+    return r.get("link", "udp")
+
+
+def serial_verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per serial cell (vehicle, scenario, trajectory, link), the Hölder ESO against no ESO
+    flown over the same link at the same budgeted rates, and each variant's RMS against the
+    same cell over ``serial921600`` (and over UDP, when flown in the same run). Judged: where a
+    disturbance is present (not ``quiet``), the ESO below no ESO; the quiet hover below 2 mm, as
+    over UDP. The ratios against 921600 are reported, not judged (what the slower link costs);
+    no ratio of two flights that both settled below 2 mm (noise against noise). A flight that
+    failed fails its cell."""
+    acc: dict[tuple[str, ...], list[float]] = {}
+    rates: dict[tuple[str, ...], Any] = {}
+    for r in rows:
+        key = (r["vehicle"], r["scenario"], r["trajectory"], _link(r), r["variant"])
+        v = r["rms_pos_err_m"]
+        acc.setdefault(key, []).append(math.nan if v is None else float(v))
+        if "rates_hz" in r:
+            rates[key[:4]] = r["rates_hz"]
+    m = {k: sum(v) / len(v) for k, v in acc.items()}
+    out = []
+    order = list(LINKS)
+    for (veh, sc, tr, link, var), h in sorted(m.items(), key=lambda kv: (*kv[0][:3], order.index(kv[0][3]))):
+        if var != "holder" or link == "udp":
+            continue
+        cell: dict[str, Any] = {
+            "vehicle": veh, "scenario": sc, "trajectory": tr, "link": link, "holder_rms_m": h,
+            "no_eso_rms_m": m.get((veh, sc, tr, link, "no_eso")), "rates_hz": rates.get((veh, sc, tr, link)),
+        }  # fmt: skip
+        checks = [("holder flight failed", math.isfinite(h))]
+        b = cell["no_eso_rms_m"]
+        if _finite(b) and math.isfinite(h):
+            if not _settled(h, b):
+                cell["vs_no_eso"] = h / b if b > 0 else math.inf
+            if sc != "quiet":
+                checks.append(("below no_eso", h < b))
+        elif b is not None:
+            checks.append(("no_eso flight failed", False))
+        for var2 in SERIAL_VARIANTS:
+            x = m.get((veh, sc, tr, link, var2))
+            for ref_link, name in (("serial921600", "vs_921600"), ("udp", "vs_udp")):
+                y = m.get((veh, sc, tr, ref_link, var2))
+                if ref_link != link and _finite(x) and _finite(y) and not _settled(x, y):
+                    assert x is not None and y is not None
+                    cell[f"{var2}_{name}"] = x / y if y > 0 else math.inf
+        if sc == "quiet" and tr == "hover":
+            checks.append(("quiet hover < 2 mm", h < SETTLED_M))
+        cell["failed"] = [name for name, ok in checks if not ok]
+        out.append(cell)
+    return out
+
+
+def serial_md(rows: list[dict[str, Any]]) -> str:
+    """The serial set as a markdown table: per cell and link the rates flown (setpoints /
+    position / attitude / GCS Hz), each variant's RMS (cm), the ratios, the failed checks."""
+    lines = [
+        "| cell | link | rates (Hz) | holder | no_eso | holder / no_eso | holder vs 921600 | "
+        "no_eso vs 921600 | holder vs udp | fails |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+
+    def cm(x: float | None) -> str:
+        return "-" if not _finite(x) else f"{100 * x:.2f}"  # type: ignore[operator]
+
+    def ratio(x: float | None) -> str:
+        return "-" if not _finite(x) else f"{x:.2f}"
+
+    for v in serial_verdicts(rows):
+        rates = "/".join(f"{x:g}" for x in v["rates_hz"]) if v["rates_hz"] else "-"
+        lines.append(
+            f"| {v['vehicle']} {v['scenario']} {v['trajectory']} | {v['link']} | {rates} | "
+            f"{cm(v['holder_rms_m'])} | {cm(v['no_eso_rms_m'])} | {ratio(v.get('vs_no_eso'))} | "
+            f"{ratio(v.get('holder_vs_921600'))} | {ratio(v.get('no_eso_vs_921600'))} | "
+            f"{ratio(v.get('holder_vs_udp'))} | {', '.join(v['failed']) or 'none'} |"
+        )
+    return "\n".join(lines)
+
+
+def report(rows: list[dict[str, Any]], out_dir: Path) -> Path | None:
+    """Print the UDP matrix's table and summary (the serial set's rows apart, in their own
+    table) and write its heat map; return the heat map's path."""
+    udp = [r for r in rows if _link(r) == "udp"]
+    serial = [r for r in rows if _link(r) != "udp"]
+    png = heatmap(udp, out_dir / "robustness.png") if udp else None
+    if udp:
+        print(table_md(udp), file=sys.stderr)
+        print(summary_md(udp), file=sys.stderr)
+    if serial:
+        print("\nover the mock's serial port (rates from the rate budget):", file=sys.stderr)
+        print(serial_md(rows), file=sys.stderr)
+        bad = [v for v in serial_verdicts(rows) if v["failed"]]
+        print(f"- serial cells with every check passed: {len(serial_verdicts(rows)) - len(bad)} of "
+              f"{len(serial_verdicts(rows))}", file=sys.stderr)  # fmt: skip
+    return png
+
+
 def run(quick: bool) -> dict[str, Any]:
     if getattr(sys.modules.get("benchmarks.robustness"), "run", None) is not run:
         # loaded from its file (bench.py): the worker processes need an importable module
@@ -617,14 +747,12 @@ def run(quick: bool) -> dict[str, Any]:
         import importlib
 
         return importlib.import_module("benchmarks.robustness").run(quick)
-    cells = quick_cells() if quick else full_cells()
+    cells = quick_cells() + serial_cells() if quick else full_cells()
     prov = provenance()
     t0 = time.monotonic()
     rows = stamped(fly_matrix(cells, jobs=int(os.environ.get("ESO_BENCH_JOBS", "2"))), prov)
     out_dir = Path(os.environ.get("ESO_BENCH_OUT", "bench-out"))
-    png = heatmap(rows, out_dir / "robustness.png")
-    print(table_md(rows), file=sys.stderr)
-    print(summary_md(rows), file=sys.stderr)
+    png = report(rows, out_dir)
     print(
         f"robustness: {len(rows)} flights in {time.monotonic() - t0:.0f} s at {prov['commit']}"
         f"{' (dirty)' if prov['dirty'] else ''}; heat map {png}",
@@ -633,7 +761,8 @@ def run(quick: bool) -> dict[str, Any]:
     return {"cells": rows}
 
 
-FLIGHT = ("vehicle", "scenario", "trajectory", "mismatch", "variant", "seed")
+FLIGHT = ("vehicle", "scenario", "trajectory", "mismatch", "variant", "seed", "link")
+FLIGHT_DEFAULTS = {"mismatch": "none", "link": "udp"}  # rows saved before the field existed
 
 
 def saved_rows(paths: list[Path]) -> list[dict[str, Any]]:
@@ -649,7 +778,8 @@ def saved_rows(paths: list[Path]) -> list[dict[str, Any]]:
         try:
             cells = json.loads(path.read_text())["cells"]
             flights = [
-                (tuple(c.get(k, "none") if k == "mismatch" else c[k] for k in FLIGHT), c) for c in cells
+                (tuple(c.get(k, FLIGHT_DEFAULTS[k]) if k in FLIGHT_DEFAULTS else c[k] for k in FLIGHT), c)
+                for c in cells
             ]
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ValueError(f"{path}: not a robustness.json ({{'cells': [...]}}): {exc}") from exc
@@ -687,6 +817,13 @@ def main(argv: list[str] | None = None) -> int:
         help="the whole matrix as bench.py flies it (every matched cell, every mismatch on "
         "MISMATCH_PAIRS; --seeds applies, the other selections do not)",
     )
+    ap.add_argument(
+        "--serial",
+        action="store_true",
+        help="fly the serial set instead (serial_cells: the 2 kg quiet hover and gusts helix over the "
+        "mock's serial port at 921600 and 57600, holder and no_eso) and the same cells over UDP beside it; "
+        "--seeds applies",
+    )
     ap.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
     ap.add_argument(
         "--real-time", action="store_true", help="fly on the wall clock (default: simulated time, lockstep)"
@@ -712,7 +849,9 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     else:
         seeds = tuple(int(x) for x in split(a.seeds))
-        if a.full:
+        if a.serial:
+            cells = cells_for((SERIAL_VEHICLE,), QUICK, SERIAL_VARIANTS, seeds) + serial_cells(seeds)
+        elif a.full:
             cells = full_cells(seeds)
         else:
             unknown = [x for x in split(a.mismatches) if x not in MISMATCHES]
@@ -728,9 +867,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = stamped(fly_matrix(cells, a.jobs, simulated=not a.real_time), prov)
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "robustness.json").write_text(json.dumps({"cells": rows}))
-    png = heatmap(rows, a.out / "robustness.png")
-    print(table_md(rows), file=sys.stderr)
-    print(summary_md(rows), file=sys.stderr)
+    png = report(rows, a.out)
     how = f"judged from {len(a.judge)} files" if a.judge else f"in {time.monotonic() - t0:.0f} s"
     print(f"{len(rows)} flights {how}; heat map {png}", file=sys.stderr)
     if a.json:
