@@ -538,7 +538,10 @@ class VehicleLink:
         return await self.requests.read_param(name, timeout_s, retries)
 
     async def set_message_interval(self, msg_id: int, rate_hz: float) -> CommandResult:
-        return await self.requests.command(CMD_SET_MESSAGE_INTERVAL, (float(msg_id), 1e6 / rate_hz))
+        """MAV_CMD_SET_MESSAGE_INTERVAL on this link; ``rate_hz <= 0`` stops the stream (interval
+        -1, which both autopilots take as "stop sending")."""
+        interval_us = -1.0 if rate_hz <= 0.0 else 1e6 / rate_hz
+        return await self.requests.command(CMD_SET_MESSAGE_INTERVAL, (float(msg_id), interval_us))
 
     # -- autopilot actions (the sequences come from the autopilot module) ---------------------
     async def engage(self, autopilot: Autopilot) -> CommandResult:
