@@ -639,6 +639,10 @@ class MavServer:
                 return MAV_RESULT_ACCEPTED, ""
             if msg_id not in self.defaults:
                 return MAV_RESULT_DENIED, ""
+            # 0: the default rate; a negative interval stops the stream on this link (PX4
+            # mavlink_receiver.cpp MavlinkReceiver::set_message_interval: rate 0, "stop the
+            # stream", and mavlink_main.cpp configure_stream removes it; ArduPilot GCS_Common.cpp
+            # GCS_MAVLINK::set_message_interval: -1 is "stop sending", interval 0 ms)
             if interval_us == 0:
                 self.intervals[msg_id] = self.defaults[msg_id]
             else:
