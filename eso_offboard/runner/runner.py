@@ -190,6 +190,12 @@ class Runner:
         # than the flight would have lasted: until this long after tracking began, or after the
         # fault if it never tracked, then ends with EXIT_DISENGAGED
         self.disengaged_limit_s: float | None = None
+        # Message ids the autopilot is asked to stop on this link at start-up (interval -1): the
+        # default streams nobody reads here, on a link with a rate budget
+        # (eso_offboard.link.budget.stop_streams; set by `run` and the API, never by the proxy,
+        # whose planners read the vehicle's telemetry); ``streams_stopped``: those it accepted
+        self.stop_streams: tuple[int, ...] = ()
+        self.streams_stopped: list[int] = []
         self._track_began_s: float | None = None
         self._disengaged_until_s: float | None = None
 
@@ -318,6 +324,19 @@ class Runner:
     async def _startup(self) -> None:
         link, ap, sup = self.link, self.autopilot, self.supervisor
         assert ap is not None and sup is not None
+        for msg_id in self.stop_streams:
+            result = await link.set_message_interval(msg_id, 0.0)  # interval -1: stop it
+            if result is CommandResult.ACCEPTED:
+                self.streams_stopped.append(msg_id)
+            elif result is CommandResult.NO_ANSWER:  # no autopilot answers: ask no further
+                break
+        if self.stop_streams:
+            log.info(
+                "asked the autopilot to stop %d of %d default streams we do not read on this link (%s)",
+                len(self.streams_stopped),
+                len(self.stop_streams),
+                ", ".join(map(str, self.streams_stopped)) or "none accepted",
+            )
         await link.set_message_interval(32, self.rcfg.position_rate_hz)  # LOCAL_POSITION_NED
         await link.set_message_interval(31, self.rcfg.attitude_rate_hz)  # ATTITUDE_QUATERNION
         if ap.rc_report_rate_hz > 0.0:  # the RC state the hand-back's hold mode is chosen from
