@@ -9,7 +9,7 @@ from pathlib import Path
 
 from eso_offboard.autopilot import names as autopilot_names
 from eso_offboard.commands import CommandError, add_config_options, open_record_dir
-from eso_offboard.link.budget import apply_rate_budget
+from eso_offboard.link.budget import apply_rate_budget, stop_streams
 
 TRAJECTORIES = ("hover", "helix", "circle", "figure_eight", "waypoints")
 log = logging.getLogger(__name__)
@@ -151,6 +151,8 @@ def _run(args: argparse.Namespace) -> int:
         )
     except ValueError as err:
         raise CommandError(str(err), 2) from None
+    # on a link with a budget (serial), the autopilot's default streams we do not read are stopped
+    session.runner.stop_streams = stop_streams(cfg, args.connect)
     if args.duration is not None:  # the duration bounds the process, a fault included
         session.runner.disengaged_limit_s = tracking_duration_s(cfg)
     code = run_realtime(session.run())

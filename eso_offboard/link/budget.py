@@ -78,6 +78,21 @@ DEFAULT_STREAMS: tuple[tuple[str, float], ...] = (
     ("EXTENDED_SYS_STATE", 1.0),
     ("STATUSTEXT", 1.0),
 )
+# What the autopilots stream by default that the runner does not read (the link only counts
+# them: eso_offboard.link.mavlink.COUNTED_ONLY), by MAVLink message id. On a link with a budget
+# the runner asks the autopilot to stop them (stop_streams). Not in the list: what the runner or
+# the supervisor reads (LOCAL_POSITION_NED, ATTITUDE_QUATERNION, HEARTBEAT, SYS_STATUS,
+# EXTENDED_SYS_STATE, HOME_POSITION, STATUSTEXT, ...).
+UNUSED_STREAMS: dict[str, int] = {
+    "GPS_RAW_INT": 24,
+    "ATTITUDE": 30,
+    "GLOBAL_POSITION_INT": 33,
+    "MISSION_CURRENT": 42,
+    "VFR_HUD": 74,
+    "ATTITUDE_TARGET": 83,
+    "BATTERY_STATUS": 147,
+    "EKF_STATUS_REPORT": 193,  # ArduPilot (ardupilotmega dialect)
+}
 TIMESYNC_HZ = 5.0  # the first requests' rate; 1 Hz afterwards (the worst case counts)
 RC_REPORT_HZ = 2.0  # SYS_STATUS and RC_CHANNELS, asked for on ArduPilot
 POLICIES = ("refuse", "fit")
@@ -271,12 +286,9 @@ def apply_rate_budget(cfg: Config, connect: str, signed: bool) -> Config:
     from eso_offboard.link.endpoint import parse_endpoint
 
     ep, rc = parse_endpoint(connect), cfg.runner
-    capacities = [serial_capacity_bytes_s(ep.baud)] if ep.scheme == "serial" else []
-    if rc.link_capacity_bytes_s is not None:
-        capacities.append(rc.link_capacity_bytes_s)
-    capacity = min(capacities) if capacities else None
+    capacity = link_capacity_bytes_s(cfg, connect)
     # the refusal speaks baud when the UART is the narrower part of the link
-    baud = ep.baud if ep.scheme == "serial" and capacity == capacities[0] else None
+    baud = ep.baud if ep.scheme == "serial" and capacity == serial_capacity_bytes_s(ep.baud) else None
     rates = Rates(rc.rate_hz, rc.position_rate_hz, rc.attitude_rate_hz, rc.gcs_rate_hz, rc.send_on_sample)
     plan = plan_rates(rates, capacity, signed=signed, policy=rc.rate_budget, baud=baud)
     if plan.rates is None:
@@ -308,3 +320,25 @@ def apply_rate_budget(cfg: Config, connect: str, signed: bool) -> Config:
         gcs_rate_hz=new.gcs_rate_hz,
     )
     return dataclasses.replace(cfg, runner=runner)
+
+
+def link_capacity_bytes_s(cfg: Config, connect: str) -> float | None:
+    """What the link to ``connect`` carries each way in bytes/s: the serial baud's share, or
+    ``runner.link_capacity_bytes_s``, the smaller of the two; None when neither says (unlimited)."""
+    from eso_offboard.link.endpoint import parse_endpoint
+
+    ep = parse_endpoint(connect)
+    capacities = [serial_capacity_bytes_s(ep.baud)] if ep.scheme == "serial" else []
+    if cfg.runner.link_capacity_bytes_s is not None:
+        capacities.append(cfg.runner.link_capacity_bytes_s)
+    return min(capacities) if capacities else None
+
+
+def stop_streams(cfg: Config, connect: str) -> tuple[int, ...]:
+    """The message ids the runner asks the autopilot to stop on the link to ``connect``
+    (MAV_CMD_SET_MESSAGE_INTERVAL, interval -1): :data:`UNUSED_STREAMS` on a link with a budget
+    (serial, or ``runner.link_capacity_bytes_s`` set), where every byte of the port is the
+    runner's; none on an unlimited link (a UDP port is often shared with a ground station
+    through a router, and the interval applies to the whole port). The plan keeps the allowance
+    for them (:data:`DEFAULT_STREAMS`): an autopilot may refuse, and they run until asked."""
+    return tuple(UNUSED_STREAMS.values()) if link_capacity_bytes_s(cfg, connect) is not None else ()

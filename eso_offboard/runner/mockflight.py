@@ -77,7 +77,9 @@ async def fly_mock(
     at that baud, ``eso_offboard_sitl.serial_link``), as ``eso-offboard run --connect
     serial://PTY:BAUD`` flies it: ``cfg`` after the link's rate budget
     (:func:`~eso_offboard.link.budget.apply_rate_budget`, ``runner.rate_budget`` deciding;
-    ``ValueError`` when it refuses). The runner's ``cfg`` is the one flown.
+    ``ValueError`` when it refuses), the autopilot's default streams the runner does not read
+    stopped (:func:`~eso_offboard.link.budget.stop_streams`). The runner's ``cfg`` is the one
+    flown.
 
     ``during(runner, mock)``: an optional coroutine function run alongside (fault injection).
     ``link_factory(cfg, url)`` builds the link (default: :func:`~eso_offboard.runner.assemble.build_link`).
@@ -89,7 +91,7 @@ async def fly_mock(
     tlog = record_dir / "flight.tlog" if record_dir else None
     loop = asyncio.get_running_loop()
     if serial_baud is not None:
-        from eso_offboard.link.budget import apply_rate_budget
+        from eso_offboard.link.budget import apply_rate_budget, stop_streams
 
         mock = MockVehicle(
             autopilot=autopilot,
@@ -141,6 +143,8 @@ async def fly_mock(
         track_gate=gate if align_paper_phase and disturbance == "paper" else None,
         **(runner_kw or {}),
     )
+    if serial_baud is not None:  # the default streams it does not read, stopped as `run` does
+        runner.stop_streams = stop_streams(cfg, url)
     errors: list[tuple[float, float, tuple[float, float, float]]] = []
     sigma_errors: list[float] = []
 
