@@ -27,6 +27,7 @@ from typing import Any
 
 from eso_offboard.config import Config, load_config
 from eso_offboard.core.vec3 import Vec3
+from eso_offboard.link.budget import apply_rate_budget, stop_streams
 from eso_offboard.runner.assemble import build_link
 from eso_offboard.runner.runner import Runner
 from eso_offboard.runner.session import Session
@@ -57,6 +58,8 @@ class Vehicle:
         link_factory: Callable[[Config, str], Any] | None = None,
     ) -> None:
         cfg = config if isinstance(config, Config) else load_config(config)
+        # the link's rate budget as `eso-offboard run` decides it (ValueError: refused, in one line)
+        cfg = apply_rate_budget(cfg, url, signed=False)
         self.url = url
         link = (link_factory or (lambda c, u: build_link(c, u, backend=backend)))(cfg, url)
         self.session = Session(
@@ -67,6 +70,7 @@ class Vehicle:
             exit_on_disengage=False,
             vehicle_timeout_s=vehicle_timeout_s,
         )
+        self.session.runner.stop_streams = stop_streams(cfg, url)  # on a link with a budget
         self.cfg = self.session.cfg
         assert self.session.reference is not None
         self.reference = self.session.reference
@@ -222,5 +226,9 @@ class Vehicle:
 def connect(url: str, config: Config | str | None = "default", **kw: Any) -> Vehicle:
     """``async with connect(url, config) as vehicle:`` (see the module docstring). ``config``: a
     :class:`~eso_offboard.config.Config`, a YAML path or a bundled config's name. Keyword
-    arguments go to :class:`Vehicle` (``backend``, ``autopilot``, ``vehicle_timeout_s``, ...)."""
+    arguments go to :class:`Vehicle` (``backend``, ``autopilot``, ``vehicle_timeout_s``, ...).
+    ``ValueError`` when the link's rate budget refuses the config's rates (a serial ``url`` too
+    slow for them: the message names the rates that fit; ``runner.rate_budget``), as
+    ``eso-offboard run`` does; on such a link the autopilot's default streams the runner does
+    not read are stopped (:func:`~eso_offboard.link.budget.stop_streams`)."""
     return Vehicle(url, config, **kw)

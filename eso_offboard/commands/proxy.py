@@ -9,6 +9,7 @@ from pathlib import Path
 
 from eso_offboard.autopilot import autopilot_names
 from eso_offboard.commands import CommandError, add_config_options, open_record_dir
+from eso_offboard.link.budget import apply_rate_budget
 
 log = logging.getLogger(__name__)
 # The vehicle's API port is the proxy's, the planners get one the vehicle does not send to: a
@@ -112,6 +113,11 @@ def _run(args: argparse.Namespace) -> int:
     signed = {flag for flag, key in keys.items() if key is not None}
     for warning in exposure_warnings(args.connect, serve, signed):
         log.warning("%s", warning)
+    try:  # as `run`: the link's rate budget, before the port is opened (the planners' traffic
+        # to the vehicle comes on top; the vehicle's streams are not stopped: planners read them)
+        cfg = apply_rate_budget(cfg, args.connect, keys["--signing-key"] is not None)
+    except ValueError as err:
+        raise CommandError(str(err), 2) from None
     rec = None if args.no_record or args.record_dir is None else open_record_dir(args.record_dir, "proxy")
     proxy = Proxy(
         cfg,
