@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_over_serial_at_57600_the_eso_beats_no_eso_at_the_rates_the_budget_picks() -> None:
     """The 2 kg gusts helix over the pty at 57600: both variants fly the rates the budget fits
     (the class config's 250 / 100 / 100 Hz do not fit 5.76 kB/s), nothing overflows, and the
-    ESO's RMS is below no ESO's (measured at seed 1: 7.1 cm against 9.0 cm)."""
+    ESO's RMS is below no ESO's (measured at seed 1, b3cf1aa: 6.8 cm against 10.7 cm)."""
     rc = load_config(ROOT / "configs" / "quad2kg.yaml").runner
     configured = Rates(
         rc.rate_hz, rc.position_rate_hz, rc.attitude_rate_hz, rc.gcs_rate_hz, rc.send_on_sample
