@@ -35,7 +35,10 @@ tree it was flown from (:func:`provenance`, taken once per run).
 ``clock``) and writes a heat map of the Hölder ESO's RMS over each baseline's
 (``bench-out/robustness.png``, or the folder in ``ESO_BENCH_OUT``); ``run(False)`` flies
 :func:`full_cells`. ``--quick``: every vehicle, the ``quiet`` hover and the ``gusts`` helix, one
-seed, every variant, and two mismatches per class on the gusts helix (``QUICK_MISMATCH``). Run
+seed, every variant, and two mismatches per class on the gusts helix (``QUICK_MISMATCH``), then
+the serial set (:func:`serial_cells`: the 2 kg ``QUICK`` pairs over the mock's serial port at
+921600 and 57600 at the rates the rate budget fits, the Hölder ESO and no ESO; rows with
+``link``, judged apart by :func:`serial_verdicts`; ``--serial`` flies it alone). Run
 directly for a chosen sub-matrix (``--help``), or with ``--judge`` to judge the saved rows of
 several runs of one commit together without flying (other seeds); rows of different commits and
 a flight present twice are refused.
