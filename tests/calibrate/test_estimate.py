@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from eso_offboard.calibrate.estimate import _first_order, calibrate, fit_lag_position, hover_thrust, noise
+from eso_offboard.calibrate.estimate import calibrate, hover_thrust, noise
+from eso_offboard.calibrate.lag import _first_order, fit_lag_position
 from eso_offboard.calibrate.series import FlightSeries
 
 RATE = 50.0
