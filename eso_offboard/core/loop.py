@@ -59,9 +59,15 @@ alike): the quantity the class rule sets from the nominal latency
 (:func:`eso_offboard.core.observer.gains_for_loop`), now the vehicle's own. The
 clock is known to within ``clock_offset_error_s`` (half the round trip it was measured over) and
 ``time_boot_ms`` to its millisecond, so a sample of next to no latency can measure a slightly
-negative age: within that it is dated at its arrival (age 0). An age below that or above
-``stale_s / 2`` says the clock is wrong, not the link: that sample is dated as without a clock
-(counted in ``ignored``).
+negative age: within that it is dated at its arrival (age 0). An age above ``stale_s / 2``
+says the clock is wrong, not the link: that sample is dated as without a clock (counted in
+``ignored``). An age below that error says more: the sample arrived before it was stamped on
+that clock, so the TIMESYNC clock is not the one ``time_boot_ms`` counts (ArduPilot SITL: its
+TIMESYNC answer reads the port's receive-time constraint, several ms before the moment,
+``GCS_Common.cpp`` ``timesync_receive_timestamp_ns``). From that sample on, until :meth:`reset`,
+every sample is dated as without a clock and the observer keeps its configured input delay:
+dated sample by sample instead, the two datings are ``sample_latency_s`` apart and the estimate
+jumps between them (counted in ``ignored["clock_contradicted"]``).
 """
 
 from __future__ import annotations
@@ -308,6 +314,7 @@ class ControlLoop:
         self.sample: PositionSample | None = None
         self.sample_t_s = -math.inf  # when the sample was measured, on the caller's clock
         self._boot_offset_s: float | None = None
+        self._clock_contradicted = False  # a sample arrived before its stamp on the TIMESYNC clock
         self.sample_age_s: float | None = None  # measured mean age at arrival (module docstring)
         self.attitude_q: Quat | None = None
         self.attitude_t_s = -math.inf
@@ -442,16 +449,24 @@ class ControlLoop:
 
     def _measured_at(self, sample: PositionSample, now_s: float, bound_s: float) -> float:
         """When the sample was measured, on our clock (module docstring): by the vehicle's
-        clock if it is known and the age plausible, else by the least-delayed arrival less
-        ``sample_latency_s``."""
+        clock if it is known, not contradicted and the age plausible, else by the least-delayed
+        arrival less ``sample_latency_s``."""
         cfg, offset = self._config, self.clock_offset_s
         tb = sample.time_boot_ms * 1e-3
         if not cfg.measure_latency or offset is None:
             return tb + bound_s - cfg.sample_latency_s
+        if self._clock_contradicted:
+            self.ignored["clock_contradicted"] += 1
+            return tb + bound_s - cfg.sample_latency_s
         age = now_s - (tb + offset)
-        if -(self.clock_offset_error_s + _BOOT_MS_S) <= age < 0.0:
+        if age < 0.0:
+            if age < -(self.clock_offset_error_s + _BOOT_MS_S):
+                # arrived before it was stamped on that clock: not the samples' clock
+                self._clock_contradicted = True
+                self.ignored["clock_contradicted"] += 1
+                return tb + bound_s - cfg.sample_latency_s
             age = 0.0  # within what the clock can tell: it arrived as it was measured
-        if not 0.0 <= age <= 0.5 * cfg.stale_s:
+        if age > 0.5 * cfg.stale_s:
             self.ignored["age_implausible"] += 1
             return tb + bound_s - cfg.sample_latency_s
         prev = self.sample_age_s

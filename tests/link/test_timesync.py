@@ -2,6 +2,8 @@
 age, and the link measuring the mock's clock over real UDP (a flight in simulated time: the mock
 and the runner step together on one event loop)."""
 
+import itertools
+
 import pytest
 
 from eso_offboard.clock import run_simulated
@@ -103,10 +105,75 @@ def test_a_slightly_negative_age_within_the_clocks_error_is_dated_at_arrival():
     assert loop.ignored["age_implausible"] == 0
     assert loop.sample_t_s == pytest.approx(last_arrival)
     assert loop.sample_age_s == pytest.approx(0.0)
-    loop.clock_offset_s = OFFSET_S + 0.005  # 5 ms off against a 2 ms error: below the slack
+
+
+def test_a_clock_the_samples_contradict_is_not_used_until_the_loop_restarts():
+    """A sample that arrives before its time_boot_ms on the TIMESYNC clock, by more than that
+    clock's error and the stamp's millisecond, says the clock is not the one the samples are
+    stamped on (ArduPilot SITL: tests below). Every sample from then on is dated without it (the
+    least-delayed arrival less the configured latency), not only those that happen to read
+    negative: dated sample by sample, the two datings are the configured latency apart."""
+    loop = loop_for(sample_latency_s=0.025)
+    loop.clock_offset_s, loop.clock_offset_error_s = OFFSET_S + 0.005, 0.002  # 5 ms off, 2 ms error
     feed(loop, 0.0, n=3, t0_ms=3000)
-    assert loop.ignored["age_implausible"] == 3
+    assert loop.ignored["clock_contradicted"] == 3 and loop.sample_age_s is None
     assert loop.sample_t_s == pytest.approx((3000 + 40) * 1e-3 + OFFSET_S - 0.025, abs=1e-6)
+    feed(loop, 0.008, n=3, t0_ms=4000)  # ages 3 ms on that clock: plausible, still not taken
+    assert loop.ignored["clock_contradicted"] == 6 and loop.sample_age_s is None
+    assert loop.sample_t_s - 4.040 == pytest.approx(OFFSET_S - 0.025, abs=1e-4)  # the same dating
+    assert loop.observer.input_delay_s == pytest.approx(0.025)
+    loop.reset()  # a gap or a reboot: the clock is tried again
+    loop.clock_offset_s = OFFSET_S
+    feed(loop, 0.004, n=3, t0_ms=5000)
+    assert loop.ignored["clock_contradicted"] == 6
+    assert loop.sample_age_s == pytest.approx(0.004, abs=1e-6)
+
+
+def _recorded_arducopter_timing(loop: ControlLoop) -> list[tuple[float, float]]:
+    """Feed the recorded link timing of ArduCopter SITL (tests/data/ardusitl_timing.json) to
+    ``loop`` and a ClockSync as the runner does; (arrival, dating offset sample_t - time_boot)
+    of each sample once the clock is measured."""
+    import json
+    from pathlib import Path
+
+    data = json.loads((Path(__file__).parents[1] / "data" / "ardusitl_timing.json").read_text())
+    events = [(s * 1e-6, 0, (s, r, tc1)) for s, r, tc1 in data["timesync"]]
+    events += [(r * 1e-6, 1, (s, r, tc1)) for s, r, tc1 in data["timesync"]]
+    events += [(a * 1e-6, 2, tb) for a, tb in data["position"]]
+    events.sort(key=lambda e: (e[0], e[1]))
+    sync, ts1, out = ClockSync(), {}, []
+    for t, kind, what in events:
+        if kind == 0:
+            ts1[what] = sync.request(t)
+        elif kind == 1:
+            sync.on_reply(what[2], ts1.pop(what), t)
+        else:
+            best = sync.best
+            loop.set_clock_offset(sync.offset_s, None if best is None else 0.5 * best[0])
+            loop.on_sample(PositionSample(what, (0.0, 0.0, -10.0), (0.0, 0.0, 0.0)), t)
+            if sync.offset_s is not None:
+                out.append((t, loop.sample_t_s - what * 1e-3))
+    return out
+
+
+def test_on_the_recorded_arducopter_sitl_link_every_sample_is_dated_on_one_clock():
+    """ArduCopter SITL (eso_circle_calm, ../shared/data/logs/ardupilot_sitl): its TIMESYNC answer
+    reads its clock before the moment it names (GCS_Common.cpp timesync_receive_timestamp_ns: the
+    port's receive-time constraint, which SITL's UARTDriver.cpp puts 86 us a byte, SERIAL0_BAUD
+    115200, before the read), so on the clock eso-offboard measures most samples arrive before
+    their time_boot_ms (ages -7 to +2.5 ms). The loop that flew that log dated the samples that read
+    within the clock's error by it and the others without it, the configured 25 ms apart: the
+    dating jumped by 28 ms between more than half of the consecutive samples and the ESO's input
+    delay followed the first kind down to 1 ms. Now: one dating, no jump above 1 ms (the
+    least-delayed arrival's own creep), the configured delay kept."""
+    loop = loop_for(sample_latency_s=0.025)
+    dated = _recorded_arducopter_timing(loop)
+    assert len(dated) > 1000
+    jumps = [abs(b[1] - a[1]) for a, b in itertools.pairwise(dated)]
+    assert max(jumps) < 0.001, max(jumps)
+    assert loop.ignored["clock_contradicted"] == len(dated)
+    assert loop.observer.input_delay_s == pytest.approx(0.025)
+    assert loop.sample_age_s is None
 
 
 def test_measure_latency_off_keeps_the_configured_latency():
