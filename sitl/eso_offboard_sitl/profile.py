@@ -43,9 +43,18 @@ class SensorProfile:
     # which includes it (the MAVLink stream and the link come on top).
     estimator_rate_hz: float = 0.0
     estimator_delay_s: float = 0.004
+    # When time_boot_ms is read. False: at the data's moment (PX4: LOCAL_POSITION_NED.hpp sends
+    # the estimate's own timestamp). True: at the send (ArduPilot, GCS_Common.cpp
+    # send_local_position(): AP_HAL::millis() and the estimate the EKF has then, ``latency_s``
+    # old: not in the stamp); the frame then reaches the companion up to ``send_jitter_s`` later
+    # (seeded, order kept: SITL's scheduling, which the stamps do not show either).
+    stamp_at_send: bool = False
+    send_jitter_s: float = 0.0
     # TIMESYNC's answer (tc1) reads the boot clock this much behind the clock the samples'
-    # time_boot_ms are stamped on (0: one clock, as PX4 and ArduPilot on hardware)
+    # time_boot_ms are stamped on (0: one clock, as PX4 and ArduPilot on hardware), plus a seeded
+    # uniform [0, jitter] per answer
     timesync_behind_s: float = 0.0
+    timesync_behind_jitter_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -164,6 +173,8 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "estimator_rate_hz": (0.0, 1000.0),
     "estimator_delay_s": (0.0, 1.0),
     "timesync_behind_s": (-1.0, 1.0),
+    "timesync_behind_jitter_s": (0.0, 1.0),
+    "send_jitter_s": (0.0, 1.0),
     "wind_gust_std_m_s": (0.0, None),
     "wind_gust_time_constant_s": (1e-3, None),
     "payload_step_frac": (-0.5, 5.0),

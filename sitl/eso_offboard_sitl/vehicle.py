@@ -143,6 +143,7 @@ class MockVehicle:
         self.ap.home_lat_deg, self.ap.home_lon_deg = prof.home_lat_deg, prof.home_lon_deg
         self.faults: list[Fault] = [self._checked(as_fault(f)) for f in faults]
         self._rng = random.Random(seed)
+        self._ts_rng = random.Random(seed + 7919)  # link timing (send_jitter_s, timesync_behind_jitter_s)
         self._lock = threading.RLock()
         self._stop_evt = threading.Event()
         self._thread: threading.Thread | None = None
@@ -344,7 +345,10 @@ class MockVehicle:
     def time_boot_ns(self) -> int:
         """The boot clock now, as read on receiving a message (PX4's ``hrt_absolute_time()``), at
         least 1."""
-        t = self.sim_time() - self._boot_s - self.profile.sensor.timesync_behind_s
+        sensor = self.profile.sensor
+        t = self.sim_time() - self._boot_s - sensor.timesync_behind_s
+        if sensor.timesync_behind_jitter_s > 0.0:  # its own generator: the sensor's stays as it was
+            t -= self._ts_rng.uniform(0.0, sensor.timesync_behind_jitter_s)
         return max(1, int(t * self._clock_rate * 1e9))
 
     def link_send(self, frame: bytes) -> None:
@@ -615,6 +619,11 @@ class MockVehicle:
         self._last_pos_emit_s = now_s
         if not stuck:
             self._last_pos_emit = (pos, vel)
+        sensor = self.profile.sensor
+        if sensor.stamp_at_send:  # SensorProfile.stamp_at_send (ArduPilot)
+            t = self._steps * self._dt
+            if sensor.send_jitter_s > 0.0:
+                delay += self._ts_rng.uniform(0.0, sensor.send_jitter_s)
         self._pos_out.append((now_s + delay, self._tb_at(t), pos, vel))
 
     def _tb_at(self, t: float) -> int:

@@ -21,22 +21,31 @@
 #   overshoots by 3.5 deg on a 30 deg step (ATC_RAT_YAW_P 0.3, refRotRate 120 deg/s): a yaw rate
 #   time constant of 0.15 s gives 3.7 deg;
 # - tilt: ANGLE_MAX 3000 (30 deg) in the PARM records;
-# - sensor: LOCAL_POSITION_NED at the rate eso-offboard asked (100 Hz); in the loiter_handback
-#   hover 2.4 / 6.7 / 11.5 mm and 2.7 / 3.2 / 0.6 mm/s (N / E / D std) from SIM2's truth, RMS over
-#   the axes 8 mm and 2.5 mm/s (slow EKF errors, not white noise); on the circle the velocity
-#   matches the truth best 10 ms and the position 20 ms late: 15 ms on average; the samples,
-#   stamped every 10 ms, arrive 0.8-10.3 ms apart from that (1st-99th percentile of arrival
-#   minus time_boot_ms, eso_circle_calm.eso-offboard.tlog; SITL's scheduling): 10 ms + up to 10;
+# - sensor: ArduCopter's EKF runs at its 400 Hz loop and LOCAL_POSITION_NED goes out at the rate
+#   eso-offboard asked (100 Hz), each stamped at its send (GCS_Common.cpp send_local_position():
+#   AP_HAL::millis()): the stamps are 10 ms apart (4135 of 4178 in eso_circle_calm). In the
+#   loiter_handback hover 2.4 / 6.7 / 11.5 mm and 2.7 / 3.2 / 0.6 mm/s (N / E / D std) from
+#   SIM2's truth, RMS over the axes 8 mm and 2.5 mm/s (slow EKF errors, not white noise); on the
+#   circle the velocity matches the truth best 10 ms and the position 20 ms before the stamp:
+#   latency_s 15 ms, not in the stamp (stamp_at_send). After the stamp the frames reach the
+#   companion 0.4 / 1.2 / 3.6 / 6.0 / 7.6 ms (1st / 10th / 50th / 90th / 99th percentile) above
+#   the lower envelope of arrival minus time_boot_ms (eso_circle_calm.eso-offboard.tlog; SITL's
+#   scheduling): send_jitter_s 7 ms (the mock: 0.4 / 1.2 / 3.9 / 6.7 / 7.6 ms);
 # - clock: SITL's boot clock ran 156 ppm slow against the companion's (the drift of the TIMESYNC
-#   offsets, make_ardusitl_data.py sample_ages; SIM2.ASpdU, the achieved speed-up, is not 1);
-# - TIMESYNC: with the vehicle's clock from TIMESYNC (shortest round trip of the latest 16, as
-#   eso-offboard measures it) the samples arrive *before* their time_boot_ms: ages -7.2 / -2.0 /
-#   +2.5 ms (1st / 50th / 99th percentile, eso_circle_calm). Physically a sample cannot, so SITL's
-#   TIMESYNC answer (GCS_Common.cpp timesync_receive_timestamp_ns: the receive time the port
-#   reports, else micros64() when handled) reads its clock behind the one LOCAL_POSITION_NED is
-#   stamped with (AP_HAL::millis() at the send). timesync_behind_s puts the mock's median age at
-#   the log's (-1.9 ms); its spread is narrower (-2.9 to +8.3 ms) and whole-millisecond. Without
-#   it the mock's ages are +4 to +15 ms and never implausible to the companion;
+#   offsets, make_ardusitl_data.py sample_ages; the envelope above drifts 183 ppm; SIM2.ASpdU,
+#   the achieved speed-up, is not 1);
+# - TIMESYNC: ArduCopter answers with the port's receive-time constraint (GCS_Common.cpp
+#   timesync_receive_timestamp_ns), which SITL's UARTDriver.cpp receive_time_constraint_us puts
+#   86 us a byte (10 bits at SERIAL0_BAUD 115200) before its read of the bytes, for the
+#   TIMESYNC's 30 and all behind it: 2.6 ms, plus 4.4 ms for each 51-byte SET_ATTITUDE_TARGET.
+#   On the samples' clock (their envelope) the log's tc1 reads 0.9-9.2 ms (median 5.0) before
+#   eso-offboard sent the request, and the replies of the shortest round trips (0.7-1.3 ms),
+#   whose offsets eso-offboard keeps, arrive 5.6-7.0 ms after the moment tc1 names. So on the
+#   clock eso-offboard measures the samples arrive *before* their time_boot_ms: ages -7.2 / -4.7
+#   / -2.0 / +0.6 / +2.5 ms (percentiles as above). In simulated time every round trip of the
+#   mock is as short, and with the slow clock eso-offboard keeps the oldest of its 16 exchanges:
+#   timesync_behind_s 6.6 ms plus up to 1.5 puts the mock's ages at -5.8 / -4.8 / -2.0 / +0.9 /
+#   +1.9 ms;
 # - home: the SITL command line's -35.363261, 149.165230, 584 m.
 name: ardusitl3kg
 mass_kg: 3.0
@@ -59,7 +68,10 @@ sensor:
   rate_hz: 100.0
   pos_noise_m: 0.008
   vel_noise_m_s: 0.0025
-  latency_s: 0.010
-  latency_jitter_s: 0.010
-  timesync_behind_s: 0.0237
+  latency_s: 0.015
+  latency_jitter_s: 0.0
+  stamp_at_send: true
+  send_jitter_s: 0.007
+  timesync_behind_s: 0.0066
+  timesync_behind_jitter_s: 0.0015
 disturbance: none
