@@ -639,6 +639,10 @@ class MavServer:
                 return MAV_RESULT_ACCEPTED, ""
             if msg_id not in self.defaults:
                 return MAV_RESULT_DENIED, ""
+            if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and self.ap.autopilot_id == MAV_AUTOPILOT_PX4:
+                # PX4 mavlink_receiver.cpp MavlinkReceiver::set_message_interval: the heartbeat's
+                # rate is not settable (PX4_ERROR, answered MAV_RESULT_FAILED)
+                return MAV_RESULT_FAILED, ""
             # 0: the default rate; a negative interval stops the stream on this link (PX4
             # mavlink_receiver.cpp MavlinkReceiver::set_message_interval: rate 0, "stop the
             # stream", and mavlink_main.cpp configure_stream removes it; ArduPilot GCS_Common.cpp

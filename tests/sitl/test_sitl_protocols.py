@@ -83,6 +83,15 @@ def test_ardupilot_request_data_stream_sets_the_group_rate(ardu) -> None:
     assert "ATTITUDE" not in types and "GPS_RAW_INT" not in types and "HEARTBEAT" in types
 
 
+def test_px4_refuses_to_stop_its_heartbeat_but_stops_other_streams(px4) -> None:
+    _mv, cli = px4
+    assert cli.command(511, 0, -1.0).result == 4  # HEARTBEAT: MAV_RESULT_FAILED, as PX4 answers
+    assert cli.command(511, 24, -1.0).result == 0  # GPS_RAW_INT: stopped
+    cli.pump(0.3)
+    types = [m.get_type() for m in cli.pump(2.2)]
+    assert types.count("HEARTBEAT") >= 2 and "GPS_RAW_INT" not in types
+
+
 def _px4_takeoff(mv: MockVehicle, cli: MiniClient, alt_m: float = 3.0) -> None:
     mv.set_param("MIS_TAKEOFF_ALT", alt_m)
     assert cli.command(400, 1.0).result == 0
