@@ -34,6 +34,17 @@ _SAT_PAYLOAD = struct.Struct(_SAT.unpacker.format)  # wire order: time, q[4], ra
 _SPT = mavlink2.MAVLink_set_position_target_local_ned_message
 _SPT_PAYLOAD = struct.Struct(_SPT.unpacker.format)  # time, pos, vel, acc, yaw, yaw rate, mask, ids, frame
 _V2_HEADER = struct.Struct("<BBBBBBBHB")
+_MCRF4XX = mavlink2.mcrf4xx  # pymavlink's CRC-16/MCRF4XX in C (fastcrc); None without fastcrc
+
+
+def frame_crc(data: bytes, crc_extra: int) -> int:
+    """MAVLink's X.25 checksum (CRC-16/MCRF4XX) of a frame's ``data`` (the bytes after the magic
+    byte) and the message's CRC extra byte, as pymavlink's ``x25crc`` computes it."""
+    if _MCRF4XX is None:
+        crc = mavlink2.x25crc(data)
+        crc.accumulate(bytes((crc_extra,)))
+        return int(crc.crc)
+    return int(_MCRF4XX(bytes((crc_extra,)), _MCRF4XX(data, 0xFFFF)))
 _UNKNOWN = mavlink2.MAVLink_unknown
 # message id -> payload layout of the frames decoded without pymavlink: LOCAL_POSITION_NED
 # (time_boot_ms, x, y, z, vx, vy, vz), ATTITUDE_QUATERNION (time_boot_ms, q1..q4, rates, repr_offset_q)
@@ -124,9 +135,7 @@ class Codec:
         plen = data[1]
         if n != plen + 12 or plen > kind.unpacker.size or self.mav.buf_len():
             return None
-        crc = mavlink2.x25crc(data[1 : 10 + plen])
-        crc.accumulate(bytes((kind.crc_extra,)))
-        if crc.crc != data[10 + plen] | data[11 + plen] << 8:
+        if frame_crc(data[1 : 10 + plen], kind.crc_extra) != data[10 + plen] | data[11 + plen] << 8:
             return None
         if layout is None:
             return msg_id, None
@@ -168,9 +177,7 @@ class Codec:
         head = (0xFD, n, 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF, mid >> 16)
         frame = _V2_HEADER.pack(*head)
         frame += payload[:n]
-        crc = mavlink2.x25crc(frame[1:])
-        crc.accumulate(bytes((kind.crc_extra,)))
-        frame += struct.pack("<H", crc.crc)
+        frame += struct.pack("<H", frame_crc(frame[1:], kind.crc_extra))
         mav.seq = (mav.seq + 1) % 256
         mav.total_packets_sent += 1
         mav.total_bytes_sent += len(frame)

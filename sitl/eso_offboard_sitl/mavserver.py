@@ -143,6 +143,7 @@ _SPT = mavlink.MAVLink_set_position_target_local_ned_message
 _SETPOINTS = {m.id: (struct.Struct(m.unpacker.format), bytes((m.crc_extra,))) for m in (_SAT, _SPT)}
 _SPT_VALUES = ("x", "y", "z", "vx", "vy", "vz", "afx", "afy", "afz", "yaw")
 _V2_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, msgid 24 bit
+_MCRF4XX = mavlink.mcrf4xx  # X.25 (CRC-16/MCRF4XX) in C (pymavlink's fastcrc); None without it
 _LAYOUTS: dict[type, tuple[tuple[tuple[str, bool], ...], bytes]] = {}  # message class -> fields, crc extra
 
 
@@ -180,9 +181,13 @@ def frame_v2(msg: Any, seq: int, system: int, component: int) -> bytes:
     msg_id = cls.id  # type: ignore[attr-defined]
     head = _V2_HEADER.pack(0xFD, n, 0, 0, seq, system, component, msg_id & 0xFFFF, msg_id >> 16)
     body = head[1:] + payload[:n]
-    crc = mavlink.x25crc(body)
-    crc.accumulate(crc_extra)
-    return b"\xfd" + body + struct.pack("<H", crc.crc)
+    if _MCRF4XX is None:
+        c = mavlink.x25crc(body)
+        c.accumulate(crc_extra)
+        crc = c.crc
+    else:
+        crc = _MCRF4XX(crc_extra, _MCRF4XX(body, 0xFFFF))
+    return b"\xfd" + body + struct.pack("<H", crc)
 
 
 class MavServer:
@@ -204,6 +209,7 @@ class MavServer:
         )
         self.position_interval_s: float | None = None  # None = every sensor sample
         self.next_due: dict[int, float] = dict.fromkeys(self.intervals, 0.0)
+        self._streams_at = 0.0  # no stream is due before this (streams_due's last answer)
         self.stats = {"rx_msgs": 0, "rx_bad": 0, "rx_rejected_signature": 0}
         self.signing_key: bytes | None = None
         self._signing_timestamp = 0
@@ -350,25 +356,37 @@ class MavServer:
             )
         )
 
+    def _stream_changed(self, msg_id: int, now_s: float) -> None:
+        """A stream's interval was set: it is due now, at its new rate."""
+        self.next_due[msg_id] = now_s
+        self._streams_at = min(self._streams_at, now_s)
+
     def streams_due(self, now_s: float) -> float:
         """Send every stream that is due; return the next due time."""
+        if now_s >= self._streams_at:
+            self._streams_at = self._send_due(now_s)
+        while self.ap.statustext:
+            self.statustext(*self.ap.statustext.pop(0))
+        self.mission.send_events()
+        return self._streams_at
+
+    def _send_due(self, now_s: float) -> float:
         nxt = math.inf
         state: Snapshot | None = None  # one for every message sent now
+        next_due = self.next_due
         for msg_id, interval in self.intervals.items():
             if interval <= 0:
                 continue
-            due = self.next_due.get(msg_id, 0.0)
+            due = next_due.get(msg_id, 0.0)
             if now_s >= due:
                 if not (msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and self.v.heartbeat_suppressed(now_s)):
                     if state is None:
                         state = self.v.state()
                     self.send_stream(msg_id, state)
                 due = due + interval if 0.0 < due and now_s - due < interval else now_s + interval
-                self.next_due[msg_id] = due
-            nxt = min(nxt, due)
-        while self.ap.statustext:
-            self.statustext(*self.ap.statustext.pop(0))
-        self.mission.send_events()
+                next_due[msg_id] = due
+            if due < nxt:
+                nxt = due
         return nxt
 
     # ---- parameters --------------------------------------------------------------------
@@ -591,7 +609,7 @@ class MavServer:
             for msg_id in ids:
                 if msg_id in self.intervals:
                     self.intervals[msg_id] = 1.0 / rate_hz if start and rate_hz > 0 else -1.0
-                    self.next_due[msg_id] = now_s
+                    self._stream_changed(msg_id, now_s)
 
     # ---- signing -----------------------------------------------------------------------
     def _setup_signing(self, key: bytes, initial_timestamp: int) -> None:
@@ -651,7 +669,7 @@ class MavServer:
                 self.intervals[msg_id] = self.defaults[msg_id]
             else:
                 self.intervals[msg_id] = -1.0 if interval_us < 0 else max(interval_us / 1e6, 0.001)
-            self.next_due[msg_id] = now_s
+            self._stream_changed(msg_id, now_s)
             return MAV_RESULT_ACCEPTED, ""
         if cmd == MAV_CMD_REQUEST_MESSAGE:
             msg_id = as_int(p[0], -1)

@@ -18,6 +18,7 @@ from . import rotation as rot
 from .profile import Profile
 
 Vec3 = tuple[float, float, float]
+_ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -152,7 +153,7 @@ class Plant:
                 self._q_sp_in, self._q_sp_limited = q_sp, rot.limit_tilt(q_sp, self._max_tilt)
             q_sp = self._q_sp_limited
             if p.attitude_time_constant_s <= 0.0:
-                q, w = q_sp, (0.0, 0.0, 0.0)
+                q, w = q_sp, _ZERO3
             else:
                 e = rot.rotvec_between(q, q_sp)
                 k = 1.0 / p.attitude_time_constant_s
@@ -166,12 +167,14 @@ class Plant:
                 ky = 1.0 if ty <= 0.0 else min(1.0, dt_s / ty)
                 w = (w0[0] + (w[0] - w0[0]) * kr, w0[1] + (w[1] - w0[1]) * kr, w0[2] + (w[2] - w0[2]) * ky)
         else:
-            w = (0.0, 0.0, 0.0)
-        if self._rate_max > 0.0:
-            n = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-            if n > self._rate_max:
-                w = (w[0] * self._rate_max / n, w[1] * self._rate_max / n, w[2] * self._rate_max / n)
-        if w != (0.0, 0.0, 0.0):
+            w = _ZERO3
+        wx_, wy_, wz_ = w
+        rate_max = self._rate_max
+        if rate_max > 0.0:
+            n = math.sqrt(wx_ * wx_ + wy_ * wy_ + wz_ * wz_)
+            if n > rate_max:
+                w = (wx_ * rate_max / n, wy_ * rate_max / n, wz_ * rate_max / n)
+        if w != _ZERO3:
             q = rot.integrate(q, w, dt_s)
             if q_sp is None and rot.tilt_of(q) > self._max_tilt:
                 q = rot.limit_tilt(q, self._max_tilt)
@@ -182,11 +185,14 @@ class Plant:
         target_n = self._motor_force_n
         tau_t = p.thrust_time_constant_s
         if tau_t <= 0.0:
-            s.thrust_n = target_n
+            thrust = target_n
         else:
-            s.thrust_n += (target_n - s.thrust_n) * min(1.0, dt_s / tau_t)
-        bz = rot.body_z_ned(q)
-        tx, ty, tz = -s.thrust_n * bz[0], -s.thrust_n * bz[1], -s.thrust_n * bz[2]
+            thrust = s.thrust_n + (target_n - s.thrust_n) * min(1.0, dt_s / tau_t)
+        s.thrust_n = thrust
+        qw, qx, qy, qz = q  # body z in NED (rot.body_z_ned), inline: this runs at every step
+        tx = -thrust * (2.0 * (qx * qz + qw * qy))
+        ty = -thrust * (2.0 * (qy * qz - qw * qx))
+        tz = -thrust * (1.0 - 2.0 * (qx * qx + qy * qy))
         # --- aerodynamic drag relative to the air, and the external disturbance ---
         vx, vy, vz = s.vel_ned_m_s
         dist = self.disturbance
@@ -194,12 +200,10 @@ class Plant:
         ax_, ay_, az_ = vx - wx, vy - wy, vz - wz
         cl, cq = p.drag_linear_n_s_m, p.drag_quadratic_n_s2_m2
         air = math.sqrt(ax_ * ax_ + ay_ * ay_ + az_ * az_)
-        drag = (
-            -cl[0] * ax_ - cq[0] * air * ax_,
-            -cl[1] * ay_ - cq[1] * air * ay_,
-            -cl[2] * az_ - cq[2] * air * az_,
-        )
-        fd = self.disturbance.force_ned_n(dist_t_s, dt_s)
+        dx = -cl[0] * ax_ - cq[0] * air * ax_
+        dy = -cl[1] * ay_ - cq[1] * air * ay_
+        dz = -cl[2] * az_ - cq[2] * air * az_
+        fd = dist.force_ned_n(dist_t_s, dt_s)
         s.dist_t_s = dist_t_s
         m, g = p.mass_kg, p.gravity_m_s2
         km, kt = dist.mass_scale(dist_t_s), dist.thrust_scale(dist_t_s)
@@ -207,27 +211,25 @@ class Plant:
         # the profile's mass (a payload or a thrust scale shows in it as the model error it is);
         # tau_d := M sigma + C mu so that sigma = (tau_d - C mu) / M exactly (paper (7)).
         mt = m * km
-        acc = [
-            (drag[0] + fd[0] + kt * tx) / mt,
-            (drag[1] + fd[1] + kt * ty) / mt,
-            g + (drag[2] + fd[2] + kt * tz) / mt,
-        ]
-        sig = (acc[0] - tx / m, acc[1] - ty / m, acc[2] - g - tz / m)
-        s.sigma_ned_m_s2 = sig
-        s.dist_force_ned_n = (m * sig[0] + cl[0] * vx, m * sig[1] + cl[1] * vy, m * sig[2] + cl[2] * vz)
+        acc0 = (dx + fd[0] + kt * tx) / mt
+        acc1 = (dy + fd[1] + kt * ty) / mt
+        acc2 = g + (dz + fd[2] + kt * tz) / mt
+        sig0, sig1, sig2 = acc0 - tx / m, acc1 - ty / m, acc2 - g - tz / m
+        s.sigma_ned_m_s2 = (sig0, sig1, sig2)
+        s.dist_force_ned_n = (m * sig0 + cl[0] * vx, m * sig1 + cl[1] * vy, m * sig2 + cl[2] * vz)
         # --- ground contact (z = 0 is the ground; NED z down) ---
         px, py, pz = s.pos_ned_m
         if s.on_ground:
-            if acc[2] < 0.0:  # net force upwards: lift off
+            if acc2 < 0.0:  # net force upwards: lift off
                 s.on_ground = False
             else:
                 s.vel_ned_m_s = (0.0, 0.0, 0.0)
                 s.acc_ned_m_s2 = (0.0, 0.0, 0.0)
                 s.pos_ned_m = (px, py, 0.0)
                 return
-        vx, vy, vz = vx + acc[0] * dt_s, vy + acc[1] * dt_s, vz + acc[2] * dt_s
+        vx, vy, vz = vx + acc0 * dt_s, vy + acc1 * dt_s, vz + acc2 * dt_s
         px, py, pz = px + vx * dt_s, py + vy * dt_s, pz + vz * dt_s
         if pz >= 0.0:
             pz, s.on_ground = 0.0, True
             vx = vy = vz = 0.0
-        s.pos_ned_m, s.vel_ned_m_s, s.acc_ned_m_s2 = (px, py, pz), (vx, vy, vz), (acc[0], acc[1], acc[2])
+        s.pos_ned_m, s.vel_ned_m_s, s.acc_ned_m_s2 = (px, py, pz), (vx, vy, vz), (acc0, acc1, acc2)

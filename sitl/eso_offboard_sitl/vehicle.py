@@ -114,6 +114,8 @@ class MockVehicle:
         if disturbance is not None:
             prof = prof.with_disturbance(disturbance)
         self.profile = prof
+        # the estimate's rate and delay (Profile properties), read at every wake
+        self._est_rate_hz, self._est_delay_s = prof.estimator_rate_hz, prof.estimator_delay_s
         self.seed = seed
         self._targets = [_checked_addr("target", a, 1) for a in targets]
         bind = _checked_addr("bind", bind, 0)
@@ -422,9 +424,9 @@ class MockVehicle:
         dt, plant, ap, prof = self._dt, self.plant, self.ap, self.profile
         sensor = prof.sensor
         sample_dt = 1.0 / sensor.rate_hz
-        est_dt = 1.0 / prof.estimator_rate_hz
+        est_dt = 1.0 / self._est_rate_hz
         shared = abs(est_dt - sample_dt) < 1e-12  # one sample feeds both paths
-        est_delay = prof.estimator_delay_s
+        est_delay = self._est_delay_s
         stream_pass = ap.stream_pass_s
         truth_dt = 1.0 / prof.truth_rate_hz
         # the autopilot's outputs hold between its updates, which come between these calls
@@ -443,27 +445,30 @@ class MockVehicle:
             att.reset(None)
             att = None
         att_dt = 1.0 / ATT_LOOP_HZ
+        step = plant.step
+        rec = self.recorder
+        steps = self._steps
+        next_sample, next_est, next_truth = self._next_sample_s, self._next_est_s, self._next_truth_s
         for _ in range(n):
-            dist_t = None if arm_s is None else self._steps * dt - arm_s
+            dist_t = None if arm_s is None else steps * dt - arm_s
             if boost:
                 motor = self._motor_cmd()
             if att is not None:
-                t_now = self._steps * dt
+                t_now = steps * dt
                 if t_now + STEP_TOLERANCE * dt >= self._next_att_s or self._att_cmd is None:
                     self._next_att_s = max(self._next_att_s + att_dt, t_now)
                     self._att_cmd = att.update(
                         att_dt, plant.state.q_wxyz, q_set, None if q_set is not None else rates
                     )
-                plant.step(dt, None, self._att_cmd, motor, dist_t)
-                self._steps += 1
+                step(dt, None, self._att_cmd, motor, dist_t)
             else:
                 self._att_cmd = None
                 q_sp = rot.from_euler(0.0, 0.0, rot.yaw_of(plant.state.q_wxyz)) if level else q_set
-                plant.step(dt, q_sp, rates, motor, dist_t)
-                self._steps += 1
-            t = self._steps * dt
-            if t >= self._next_sample_s:
-                self._next_sample_s += sample_dt
+                step(dt, q_sp, rates, motor, dist_t)
+            steps += 1
+            t = steps * dt
+            if t >= next_sample:
+                next_sample += sample_dt
                 s = plant.state
                 g = self._rng.gauss
                 pn, vn = sensor.pos_noise_m, sensor.vel_noise_m_s
@@ -479,17 +484,20 @@ class MockVehicle:
                 self._pending.append((pub, t, pos, vel))  # type: ignore[arg-type]
                 if shared:
                     self._est_pending.append((t + est_delay, t, pos, vel, s.acc_ned_m_s2))  # type: ignore[arg-type]
-            if not shared and t >= self._next_est_s:
-                self._next_est_s += est_dt
+            if not shared and t >= next_est:
+                next_est += est_dt
                 s = plant.state
                 g = self._rng.gauss
                 pn, vn = sensor.pos_noise_m, sensor.vel_noise_m_s
                 pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
                 vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
                 self._est_pending.append((t + est_delay, t, pos, vel, s.acc_ned_m_s2))  # type: ignore[arg-type]
-            if self.recorder is not None and t >= self._next_truth_s:
-                self._next_truth_s += truth_dt
+            if rec is not None and t >= next_truth:
+                next_truth += truth_dt
+                self._steps = steps
                 self._truth_row(t)
+        self._steps = steps
+        self._next_sample_s, self._next_est_s, self._next_truth_s = next_sample, next_est, next_truth
 
     def _truth_row(self, t: float) -> None:
         s, ap = self.plant.state, self.ap
@@ -537,7 +545,7 @@ class MockVehicle:
         while self._est_pending and self._est_pending[0][0] <= now_s:
             _, t, pos, vel, acc = self._est_pending.popleft()
             last = self._last_est_t
-            dt = t - last if last is not None else 1.0 / self.profile.estimator_rate_hz
+            dt = t - last if last is not None else 1.0 / self._est_rate_hz
             self._last_est_t = t
             ap.on_ground = self.plant.state.on_ground
             ap.on_estimate(Estimate(t, pos, vel, acc), dt, now_s)
@@ -561,17 +569,18 @@ class MockVehicle:
             _, tb, pos, vel = self._pos_out.popleft()
             self.last_published = (tb, pos, vel)
             server.send_local_position(tb, pos, vel)
-        prof = self.profile
-        shared = prof.estimator_rate_hz == prof.sensor.rate_hz
+        sensor = self.profile.sensor
+        shared = self._est_rate_hz == sensor.rate_hz
         for cand in (
-            self._pending[0][0] if self._pending else self._next_sample_s + self._dt + prof.sensor.latency_s,
+            self._pending[0][0] if self._pending else self._next_sample_s + self._dt + sensor.latency_s,
             self._est_pending[0][0]
             if self._est_pending
-            else (self._next_sample_s if shared else self._next_est_s) + self._dt + prof.estimator_delay_s,
+            else (self._next_sample_s if shared else self._next_est_s) + self._dt + self._est_delay_s,
             self._pos_out[0][0] if self._pos_out else math.inf,
             link.next_deadline() or math.inf,
         ):
-            nxt = min(nxt, cand)
+            if cand < nxt:
+                nxt = cand
         return nxt
 
     def _position_on_update(self, now_s: float, interval_s: float) -> float:
