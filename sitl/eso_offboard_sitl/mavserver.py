@@ -162,6 +162,16 @@ def _layout(cls: type) -> tuple[tuple[tuple[str, bool], ...], bytes]:
     return found
 
 
+def x25(body: bytes, crc_extra: bytes) -> int:
+    """MAVLink's X.25 checksum (CRC-16/MCRF4XX) of a frame's bytes after the magic byte and the
+    message's CRC extra byte, as pymavlink's ``x25crc`` computes it."""
+    if _MCRF4XX is None:
+        c = mavlink.x25crc(body)
+        c.accumulate(crc_extra)
+        return int(c.crc)
+    return int(_MCRF4XX(crc_extra, _MCRF4XX(body, 0xFFFF)))
+
+
 def frame_v2(msg: Any, seq: int, system: int, component: int) -> bytes:
     """``msg`` as an unsigned MAVLink 2 frame: the bytes of pymavlink's ``msg.pack(mav)`` (a test
     compares them), without the header object and the bookkeeping pack() also does (the mock
@@ -181,13 +191,7 @@ def frame_v2(msg: Any, seq: int, system: int, component: int) -> bytes:
     msg_id = cls.id  # type: ignore[attr-defined]
     head = _V2_HEADER.pack(0xFD, n, 0, 0, seq, system, component, msg_id & 0xFFFF, msg_id >> 16)
     body = head[1:] + payload[:n]
-    if _MCRF4XX is None:
-        c = mavlink.x25crc(body)
-        c.accumulate(crc_extra)
-        crc = c.crc
-    else:
-        crc = _MCRF4XX(crc_extra, _MCRF4XX(body, 0xFFFF))
-    return b"\xfd" + body + struct.pack("<H", crc)
+    return b"\xfd" + body + struct.pack("<H", x25(body, crc_extra))
 
 
 class MavServer:
@@ -472,9 +476,7 @@ class MavServer:
         plen = data[1]
         if n != plen + 12 or plen > payload_struct.size or parser.buf_len():
             return None
-        crc = mavlink.x25crc(data[1 : 10 + plen])
-        crc.accumulate(crc_extra)
-        if crc.crc != data[10 + plen] | data[11 + plen] << 8:
+        if x25(data[1 : 10 + plen], crc_extra) != data[10 + plen] | data[11 + plen] << 8:
             return None
         payload = data[10 : 10 + plen] + bytes(payload_struct.size - plen)  # MAVLink 2 zero truncation
         return data[7], payload_struct.unpack(payload)
