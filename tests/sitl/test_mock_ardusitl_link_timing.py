@@ -88,7 +88,8 @@ def test_the_mocks_arducopter_link_times_its_samples_and_timesync_as_the_recorde
     )
     assert r.exit_code == 0
     mock = signature(timing(next(tmp_path.rglob("flight.tlog"))))
-    # the log (its first 12 s): 0.99, 3.0 / 5.3 ms, -2.0 ms, 0.62; the mock before it stamped at the
+    # the log (its first 12 s): 0.99, 3.0 / 5.3 ms, -2.0 ms, 0.62 (the mock: 1.00, 2.9 / 5.4, -2.2,
+    # 0.68 on the first 12 s of a 30 s circle); the mock before it stamped at the
     # send: 0.93, 0.0 / 1.0 ms, -1.9 ms, 0.94 (a 30 s circle)
     assert log["stamps_10ms"] > 0.95 and mock["stamps_10ms"] > 0.95, (log, mock)
     assert mock["above_p50_ms"] == pytest.approx(log["above_p50_ms"], abs=1.0), (log, mock)

@@ -30,7 +30,8 @@
 #   latency_s 15 ms, not in the stamp (stamp_at_send). After the stamp the frames reach the
 #   companion 0.4 / 1.2 / 3.6 / 6.0 / 7.6 ms (1st / 10th / 50th / 90th / 99th percentile) above
 #   the lower envelope of arrival minus time_boot_ms (eso_circle_calm.eso-offboard.tlog; SITL's
-#   scheduling): send_jitter_s 7 ms (the mock: 0.4 / 1.2 / 3.9 / 6.7 / 7.6 ms);
+#   scheduling; over the whole flight median 3.1, 90th 5.4): send_jitter_s 6 ms (the mock's 30 s
+#   circle: median 2.9, 90th 5.4);
 # - clock: SITL's boot clock ran 156 ppm slow against the companion's (the drift of the TIMESYNC
 #   offsets, make_ardusitl_data.py sample_ages; the envelope above drifts 183 ppm; SIM2.ASpdU,
 #   the achieved speed-up, is not 1);
@@ -44,8 +45,9 @@
 #   clock eso-offboard measures the samples arrive *before* their time_boot_ms: ages -7.2 / -4.7
 #   / -2.0 / +0.6 / +2.5 ms (percentiles as above). In simulated time every round trip of the
 #   mock is as short, and with the slow clock eso-offboard keeps the oldest of its 16 exchanges:
-#   timesync_behind_s 6.6 ms plus up to 1.5 puts the mock's ages at -5.8 / -4.8 / -2.0 / +0.9 /
-#   +1.9 ms;
+#   timesync_behind_s 6.1 ms plus up to 1.5 puts the mock's median age at the log's (-2.0 ms);
+#   55 % of the log's samples and 65 % of the mock's arrive before their stamp by more than the
+#   clock's error (half the kept round trip + 1 ms: the mock's round trips take no time);
 # - home: the SITL command line's -35.363261, 149.165230, 584 m.
 name: ardusitl3kg
 mass_kg: 3.0
@@ -71,7 +73,7 @@ sensor:
   latency_s: 0.015
   latency_jitter_s: 0.0
   stamp_at_send: true
-  send_jitter_s: 0.007
-  timesync_behind_s: 0.0066
+  send_jitter_s: 0.006
+  timesync_behind_s: 0.0061
   timesync_behind_jitter_s: 0.0015
 disturbance: none
