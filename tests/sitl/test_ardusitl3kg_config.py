@@ -17,7 +17,8 @@ def test_ardusitl3kg_config_follows_the_gain_rule_from_its_profile() -> None:
     prof = load_profile("ardusitl3kg")
     cfg = load_config("ardusitl3kg")
     h = cfg.observer.holder
-    latency = prof.sensor.latency_s + 0.5 * prof.sensor.latency_jitter_s
+    # the mean age at the companion: before the stamp and, stamped at the send, after it
+    latency = prof.sensor.latency_s + 0.5 * (prof.sensor.latency_jitter_s + prof.sensor.send_jitter_s)
     rule = gains_for_loop(
         prof.thrust_time_constant_s,
         latency,
