@@ -49,6 +49,14 @@ def _hold(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> tuple[np.ndar
     return values[np.clip(k, 0, None)], ok
 
 
+def _interp(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``values`` (n x k) linearly interpolated at each ``t`` (held beyond the ends) and whether
+    ``t`` is at or after the first sample. For a measured response, not a command: a hold of a
+    50 Hz attitude delays it by half its period on average."""
+    out = np.column_stack([np.interp(t, t_src, values[:, j]) for j in range(values.shape[1])])
+    return out, t >= t_src[0]
+
+
 def _grid(t0: float, t1: float) -> np.ndarray:
     return np.arange(t0, t1, 1.0 / GRID_HZ)
 

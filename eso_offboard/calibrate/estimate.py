@@ -5,7 +5,7 @@ halves of the evidence where that is larger) and a sentence saying what it was t
 estimate the flight cannot support is *refused* with the reason (no thrust in the log, too
 short a hover, no attitude, no clock exchange), never guessed.
 
-- **Hover thrust**: in each hover (armed, above the lowest height of the log by
+- **Hover thrust**: in each hover (armed, the command flown, above the lowest height of the log by
   ``min_height_m``, speed averaged over 0.5 s below ``hover_speed_m_s`` for at least
   ``min_hover_s``), the
   commanded thrust that balances gravity: ``h = T cos(tilt) / (1 + a_up / g)`` per position
@@ -63,8 +63,9 @@ def _accel(s: FlightSeries) -> np.ndarray:
     return out
 
 
-def hover_mask(s: FlightSeries, cfg: HoverSettings) -> np.ndarray:
-    """Position samples inside a hover (module docstring)."""
+def hover_mask(s: FlightSeries, cfg: HoverSettings, commanded: bool = False) -> np.ndarray:
+    """Position samples inside a hover (module docstring); ``commanded``: only where the logged
+    command drove the vehicle (:meth:`~.series.FlightSeries.commanded_at`)."""
     t = s.pos_t
     if t.size == 0:
         return np.zeros(0, dtype=bool)
@@ -73,7 +74,9 @@ def hover_mask(s: FlightSeries, cfg: HoverSettings) -> np.ndarray:
     c = np.vstack([np.zeros((1, 3)), np.cumsum(s.vel, axis=0)])
     lo, hi = np.searchsorted(t, t - 0.25), np.searchsorted(t, t + 0.25, side="right")
     mean_v = (c[hi] - c[lo]) / (hi - lo)[:, None]
-    calm = (np.linalg.norm(mean_v, axis=1) < cfg.hover_speed_m_s) & s.armed_at(t)
+    calm = (np.linalg.norm(mean_v, axis=1) < cfg.hover_speed_m_s) & (
+        s.commanded_at(t) if commanded else s.armed_at(t)
+    )
     calm &= height > np.min(height) + cfg.min_height_m
     mask = np.zeros(t.size, dtype=bool)
     start = None
@@ -101,13 +104,13 @@ def hover_thrust(s: FlightSeries, cfg: HoverSettings = HoverSettings()) -> tuple
     if s.cmd_t.size == 0:
         why = "no thrust in the log (no attitude target, no logged throttle)"
         return Estimate.refuse("hover_thrust", unit, why), Estimate.refuse("hover_thrust_drift", dunit, why)
-    mask = hover_mask(s, cfg)
+    mask = hover_mask(s, cfg, commanded=True)
     secs = hover_seconds(s, mask)
     if secs < cfg.min_hover_s:
         why = (
-            f"too short a hover: {secs:.1f} s of armed hover (mean speed < {cfg.hover_speed_m_s} m/s, "
-            f"> {cfg.min_height_m} m above the lowest point, {cfg.min_hover_s} s at a time), "
-            f"needs {cfg.min_hover_s} s"
+            f"too short a hover: {secs:.1f} s of armed hover, the command flown (mean speed "
+            f"< {cfg.hover_speed_m_s} m/s, > {cfg.min_height_m} m above the lowest point, "
+            f"{cfg.min_hover_s} s at a time), needs {cfg.min_hover_s} s"
         )
         return Estimate.refuse("hover_thrust", unit, why), Estimate.refuse("hover_thrust_drift", dunit, why)
     t = s.pos_t

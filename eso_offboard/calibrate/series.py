@@ -19,7 +19,11 @@ class FlightSeries:
     the command has no attitude); ``armed_t`` / ``armed`` (the mode changes); ``latency_s``
     (the age of each position at its arrival, empty where the log cannot tell);
     ``arrival_only`` the ages above the least-delayed sample where the log has no clock
-    exchange (empty otherwise)."""
+    exchange (empty otherwise); ``engaged_t`` / ``engaged`` whether the vehicle was in the mode
+    that flies the companion's setpoints (OFFBOARD, GUIDED) at each mode change, and
+    ``cmd_engaged_only`` that the commands are such setpoints (``SET_ATTITUDE_TARGET`` sent to
+    the vehicle: before the switch, a prestream the autopilot does not fly), not the
+    autopilot's own output."""
 
     name: str
     fmt: str
@@ -33,6 +37,9 @@ class FlightSeries:
     cmd_q: np.ndarray
     armed_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     armed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    engaged_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    engaged: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    cmd_engaged_only: bool = False
     latency_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     arrival_excess_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     volt_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # battery voltage (V) and its times
@@ -46,10 +53,24 @@ class FlightSeries:
 
     def armed_at(self, t: np.ndarray) -> np.ndarray:
         """Whether the vehicle was armed at each time (True where the log has no mode)."""
-        if self.armed_t.size == 0:
-            return np.ones(t.shape, dtype=bool)
-        k = np.searchsorted(self.armed_t, t, side="right") - 1
-        out = np.zeros(t.shape, dtype=bool)
-        ok = k >= 0
-        out[ok] = self.armed[k[ok]]
+        return _state_at(self.armed_t, self.armed, t)
+
+    def commanded_at(self, t: np.ndarray) -> np.ndarray:
+        """Whether the logged command drove the vehicle at each time: armed, and engaged where
+        the commands are the companion's setpoints (True where the log has no mode)."""
+        out = self.armed_at(t)
+        if self.cmd_engaged_only:
+            out &= _state_at(self.engaged_t, self.engaged, t)
         return out
+
+
+def _state_at(times: np.ndarray, states: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """A state logged at its changes, at each ``t``: False before the first, True everywhere
+    where nothing was logged."""
+    if times.size == 0:
+        return np.ones(t.shape, dtype=bool)
+    k = np.searchsorted(times, t, side="right") - 1
+    out = np.zeros(t.shape, dtype=bool)
+    ok = k >= 0
+    out[ok] = states[k[ok]]
+    return out

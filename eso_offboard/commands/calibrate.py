@@ -52,6 +52,7 @@ def load_series(path: Path, sysid: int | None = None) -> Any:
     the replay gates a recorded flight). ``LogError`` when it cannot be read."""
     import numpy as np
 
+    from eso_offboard.autopilot import lookup
     from eso_offboard.calibrate.series import FlightSeries
     from eso_offboard.config import load_config
     from eso_offboard.replay.engine import mass_for
@@ -65,7 +66,7 @@ def load_series(path: Path, sysid: int | None = None) -> Any:
     kept: list[int] = []  # index of each kept position among the log's positions
     att: list[tuple[int, tuple[float, ...]]] = []
     thr: list[tuple[int, float, tuple[float, ...]]] = []
-    modes: list[tuple[int, bool]] = []
+    modes: list[tuple[int, bool, bool]] = []  # (time, armed, engaged: our setpoints are flown)
     n_pos = 0
     for s in data.samples:
         if isinstance(s, PositionSample):
@@ -79,7 +80,8 @@ def load_series(path: Path, sysid: int | None = None) -> Any:
             if math.isfinite(s.thrust):
                 thr.append((s.time_boot_ms, s.thrust, s.q_wxyz or (math.nan,) * 4))
         elif isinstance(s, ModeSample):
-            modes.append((s.time_boot_ms, s.armed))
+            module = lookup(s.autopilot)
+            modes.append((s.time_boot_ms, s.armed, module is None or module.is_engaged(s)))
     info = data.info
     mass, mass_src = mass_for(info, cfg)
     series = FlightSeries(
@@ -93,8 +95,11 @@ def load_series(path: Path, sysid: int | None = None) -> Any:
         cmd_t=np.array([t for t, _, _ in thr], dtype=float) * 1e-3,
         cmd_thrust=np.array([x for _, x, _ in thr], dtype=float),
         cmd_q=np.array([q for _, _, q in thr], dtype=float).reshape(-1, 4),
-        armed_t=np.array([t for t, _ in modes], dtype=float) * 1e-3,
-        armed=np.array([a for _, a in modes], dtype=bool),
+        armed_t=np.array([t for t, _, _ in modes], dtype=float) * 1e-3,
+        armed=np.array([a for _, a, _ in modes], dtype=bool),
+        engaged_t=np.array([t for t, _, _ in modes], dtype=float) * 1e-3,
+        engaged=np.array([e for _, _, e in modes], dtype=bool),
+        cmd_engaged_only=info.thrust_source.startswith("SET_ATTITUDE_TARGET"),
         thrust_source=info.thrust_source,
         thrust_meaning=info.thrust_meaning,
         mass_kg=mass if mass_src.startswith("log") else None,
@@ -189,6 +194,7 @@ def _tlog_timing(path: Path, source: tuple[int, int], s: Any, kept: Any) -> None
         s.cmd_thrust = np.array([x for _, x, _ in setpoints])
         s.cmd_q = np.array([q for _, _, q in setpoints], dtype=float).reshape(-1, 4)
         s.thrust_source = "SET_ATTITUDE_TARGET (companion, send times)"
+        s.cmd_engaged_only = True  # flown only in OFFBOARD / GUIDED
 
 
 # ---------------------------------------------------------------------------------------------

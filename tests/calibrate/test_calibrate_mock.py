@@ -1,13 +1,11 @@
-"""``eso-offboard calibrate`` where the truth is known: a flight recorded on the mock in
-simulated time with a profile whose every number differs from its class (2.6 kg on the 2 kg
-motors, 100 ms motor lag, 0.15 s attitude lag, 40 ms + 0-10 ms latency, 1.5 cm / 8 cm/s
-noise), a hover, up, down and three steps, calibrated: each estimate within its tolerance (hover thrust
-2 %, lag and latency 20 %, noise 25 %), and the helix flown on that profile with the
-calibrated config within 10 % of the config the rule makes from the profile itself.
-
-Measured when written (``scripts/benchmarks/calibrate_real_logs.py --mock``): hover thrust
-0.6573 (true 0.65), thrust lag 97.5 ms (100), attitude lag 155 ms (150), latency 45.7 ms
-(45), noise 1.42 cm (1.5) / 8.4 cm/s (8); helix 7.28 cm against 7.23 cm.
+"""``eso-offboard calibrate`` where the truth is known: flights recorded on the mock in
+simulated time (a hover, up, down and three steps) with profiles whose numbers are known, the
+classes (quad2kg, hexa8kg, quad250, micro: 25 to 90 ms motors) and one whose every number
+differs from its class (2.6 kg on the 2 kg motors, 100 ms motor lag, 0.15 s attitude lag,
+40 ms + 0-10 ms latency, 1.5 cm / 8 cm/s noise), calibrated: each estimate within its
+tolerance (hover thrust 2 %, lag and latency 20 %, noise 25 %), and the helix flown on that
+profile with the calibrated config within 10 % of the config the rule makes from the profile
+itself. Measured (``scripts/benchmarks/calibrate_real_logs.py --mock``): docs/calibrate.md.
 """
 
 from __future__ import annotations
@@ -17,6 +15,7 @@ from pathlib import Path
 
 import pytest
 from benchmarks.calibrate_real_logs import (
+    PROFILES,
     TOLERANCE,
     _config,
     _profiles,
@@ -36,15 +35,28 @@ pytestmark = pytest.mark.flight  # flies the mock (pytest -m flight)
 
 
 @pytest.fixture(scope="module")
-def odd_flight(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, object, Path]:
-    class_name, prof = _profiles()["quad2kg_odd"]
-    tlog = record(truth_config(class_name, prof), prof, tmp_path_factory.mktemp("odd"))
-    return class_name, prof, tlog
+def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[str, object, Path]]:
+    """Each profile's recorded flight, recorded once for the module (on first use)."""
+
+    class Flights(dict):  # type: ignore[type-arg]
+        def __missing__(self, name: str) -> tuple[str, object, Path]:
+            class_name, prof = _profiles()[name]
+            tlog = record(truth_config(class_name, prof), prof, tmp_path_factory.mktemp(name))
+            self[name] = (class_name, prof, tlog)
+            return self[name]
+
+    return Flights()
+
+
+@pytest.fixture(scope="module")
+def odd_flight(flights) -> tuple[str, object, Path]:
+    return flights["quad2kg_odd"]
 
 
 @pytest.mark.timeout(120)
-def test_the_estimates_land_within_their_tolerances_and_the_config_flies_as_the_truth(odd_flight) -> None:
-    class_name, prof, tlog = odd_flight
+@pytest.mark.parametrize("name", PROFILES)
+def test_the_estimates_land_within_their_tolerances_and_the_config_flies_as_the_truth(flights, name) -> None:
+    class_name, prof, tlog = flights[name]
     cal = calibrate(load_series(tlog))
     t = truth(prof)
     for key, tol in TOLERANCE.items():
