@@ -9,8 +9,8 @@ take-off and loiter are not a response to it).
 
 - **Thrust lag**: the first-order time constant ``tau`` of the motors that best explains the
   measured vertical velocity from the commanded thrust ``T`` (:func:`fit_lag_velocity`):
-  ``v_up ~ k int cos(tilt) lag(T) dt - beta int v_up dt + c_w + d_w t (+ e_w t^2)``, the tilt
-  measured, with a gain ``k`` (``g / h``) and a linear drag ``beta`` for the whole flight, a
+  ``v_up ~ k int cos(tilt) lag(T) dt - int (beta + gamma |v|) v_up dt + c_w + d_w t (+ e_w t^2)``,
+  the tilt measured, with a gain ``k`` (``g / h``) and a drag ``beta``, ``gamma`` for the whole flight, a
   velocity ``c_w`` and an acceleration offset ``d_w`` (gravity, a hover-thrust error, a steady
   disturbance) per ``WINDOW_S`` window, and the offset's drift ``e_w`` where an F test says a
   disturbance varies within the windows; least squares over a grid of ``tau``. The drag is a
@@ -46,6 +46,7 @@ HALVES_S = 0.075
 HALF_BLOCK_S = 1.5  # the interleaved blocks of the attitude fit's two halves
 WINDOW_S = 3.0  # the thrust-lag fit's windows
 MIN_RUN_S = 2.0  # a shorter stretch of commanded flight is left out of the lag fits
+MAX_TAU_S = 0.4  # the lag fits' range: a best lag at its end is not determined by the flight
 DRIFT_F = 3.0  # the F statistic above which the disturbance drift is fitted (about p = 0.001)
 
 
@@ -130,7 +131,7 @@ def _search(
 def fit_lag(
     u: np.ndarray,
     y: np.ndarray,
-    max_tau_s: float = 0.4,
+    max_tau_s: float = MAX_TAU_S,
     step_s: float = 0.0025,
     mask: np.ndarray | None = None,
 ) -> tuple[float, float, float]:
@@ -174,6 +175,15 @@ def _halves_disagree(name: str, tau: float, h1: float, h2: float) -> Estimate | 
     return None
 
 
+def _at_the_edge(name: str, tau: float) -> Estimate | None:
+    """A refusal where the best lag is the largest the fit tries: the flight does not bound it."""
+    if tau >= MAX_TAU_S - FINE_S / 2:
+        return Estimate.refuse(
+            name, "s", f"the best lag is the fit's largest ({MAX_TAU_S} s): the flight does not determine it"
+        )
+    return None
+
+
 def _runs(ok: np.ndarray, settle: int, min_len: int) -> list[slice]:
     """The stretches of ``ok`` on the grid, each less its first ``settle`` samples unless it
     starts the grid (the response still follows what drove it before), at least ``min_len``
@@ -210,6 +220,8 @@ def _lag_estimate(
         )
     u = np.where(ok[:, None], u, np.nan_to_num(y))
     tau, _, explained = fit_lag(u, y, mask=use)
+    if (edge := _at_the_edge(name, tau)) is not None:
+        return edge
     even = (np.floor((t - t[0]) / HALF_BLOCK_S) % 2) == 0
     halves = [fit_lag(u, y, mask=use & even)[0], fit_lag(u, y, mask=use & ~even)[0]]
     if (bad := _halves_disagree(name, tau, *halves)) is not None:
@@ -228,8 +240,8 @@ class LagSegment:
     """One stretch of flight for :func:`fit_lag_velocity`: the motors' command ``u`` (the
     thrust) and ``scale`` the share of it that is vertical (``cos(tilt)``, measured) over each
     interval of the grid's points ``t`` (one more than ``u``), the measured vertical velocity
-    ``vs`` at the measurement times ``ts`` inside it, and ``drag`` the measured vertical
-    velocity integrated, at ``ts`` (the drag's regressor)."""
+    ``vs`` at the measurement times ``ts`` inside it, and ``drag`` the drag's regressors there
+    (n x 2: the measured vertical velocity and its product with the speed, integrated)."""
 
     t: np.ndarray
     u: np.ndarray
@@ -239,14 +251,19 @@ class LagSegment:
     drag: np.ndarray
 
     @staticmethod
-    def make(t: np.ndarray, u: np.ndarray, scale: np.ndarray, ts: np.ndarray, vs: np.ndarray) -> LagSegment:
-        """With the drag's regressor from the measured velocities themselves, each velocity's
-        own noise left out of its own regressor (the trapezoid rule up to the sample before,
-        that sample's velocity held to this one): with it, the noise is in both sides of the
-        fit and biases the drag and the lag short."""
-        trap = np.concatenate([[0.0], np.cumsum(0.5 * (vs[1:] + vs[:-1]) * np.diff(ts))])
-        drag = np.concatenate([[0.0], trap[:-1] + vs[:-1] * np.diff(ts)])
-        return LagSegment(t, u, scale, ts, vs, drag)
+    def make(
+        t: np.ndarray, u: np.ndarray, scale: np.ndarray, ts: np.ndarray, vs: np.ndarray, speed: np.ndarray
+    ) -> LagSegment:
+        """With the drag's regressors from the measured velocities themselves (``v_up`` and
+        ``|v| v_up``, ``speed`` the measured speed), each velocity's own noise left out of its
+        own regressor (the trapezoid rule up to the sample before, that sample's velocity held
+        to this one): with it, the noise is in both sides of the fit and biases the drag and
+        the lag short."""
+        cols = []
+        for x in (vs, speed * vs):
+            trap = np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * np.diff(ts))])
+            cols.append(np.concatenate([[0.0], trap[:-1] + x[:-1] * np.diff(ts)]))
+        return LagSegment(t, u, scale, ts, vs, np.stack(cols, axis=1))
 
 
 def _window_groups(
@@ -272,7 +289,7 @@ def _window_groups(
 def fit_lag_velocity(
     segments: list[LagSegment],
     window_s: float = WINDOW_S,
-    max_tau_s: float = 0.4,
+    max_tau_s: float = MAX_TAU_S,
     step_s: float = 0.0025,
     parity: int | None = None,
     drift: bool = False,
@@ -291,12 +308,12 @@ def fit_lag_velocity(
         return np.concatenate([cols[k][i] - q @ (q.T @ cols[k][i]) for k, i, q in groups])
 
     yr = residual([seg.vs for seg in segments])
-    dr = residual([seg.drag for seg in segments])
+    dr = np.stack([residual([seg.drag[:, j] for seg in segments]) for j in range(2)], axis=1)
     total = sum(float(np.sum((segments[k].vs[i] - np.mean(segments[k].vs[i])) ** 2)) for k, i, _ in groups)
 
     def sse_of(tau: float) -> tuple[float, float]:
         regs = [np.interp(seg.ts, seg.t, _lag_integral(seg.u, tau, seg.scale)) for seg in segments]
-        a = np.stack([residual(regs), dr], axis=1)
+        a = np.column_stack([residual(regs), dr])
         coef = np.linalg.lstsq(a, yr, rcond=None)[0]
         r = yr - a @ coef
         return float(np.dot(r, r)), float(-coef[1])
@@ -361,8 +378,15 @@ def thrust_lag(s: FlightSeries, hover: Estimate) -> Estimate:
         tr = t[pts]
         inside = (s.pos_t >= tr[0]) & (s.pos_t <= tr[-1])
         if inside.sum() >= 8:
-            segments.append(LagSegment.make(tr, thrust[r], cos_t[r], s.pos_t[inside], -s.vel[inside, 2]))
+            vel = s.vel[inside]
+            segments.append(
+                LagSegment.make(
+                    tr, thrust[r], cos_t[r], s.pos_t[inside], -vel[:, 2], np.linalg.norm(vel, axis=1)
+                )
+            )
     drift, tau, explained, beta = _choose_drift(segments)
+    if (edge := _at_the_edge(name, tau)) is not None:
+        return edge
     h1 = fit_lag_velocity(segments, parity=0, drift=drift)[0]
     h2 = fit_lag_velocity(segments, parity=1, drift=drift)[0]
     if not (math.isfinite(h1) and math.isfinite(h2)):

@@ -109,9 +109,11 @@ def test_the_prestream_before_the_switch_is_not_taken_for_the_response() -> None
     hover = Estimate("hover_thrust", 0.5, 0.001, "", "given")
     e = thrust_lag(s, hover)
     assert e.value == pytest.approx(0.025, rel=0.15), e.evidence
+    assert "over 14.0 s of commanded flight" in e.evidence  # from 1 s after the switch at 8 s
     s.cmd_engaged_only = False  # as if the log's commands were the autopilot's own
     wrong = thrust_lag(s, hover)
-    assert not wrong.ok or abs(wrong.value - 0.025) > 0.005, wrong
+    assert "over 21.5 s of commanded flight" in wrong.evidence
+    assert abs(wrong.value - 0.025) > 5 * abs(e.value - 0.025), (wrong.value, e.value)
 
 
 def test_the_lag_integral_is_exact_for_a_held_command_and_nearly_so_between_points() -> None:
