@@ -257,8 +257,7 @@ class LagSegment:
         """With the drag's regressors from the measured velocities themselves (``v_up`` and
         ``|v| v_up``, ``speed`` the measured speed), each velocity's own noise left out of its
         own regressor (the trapezoid rule up to the sample before, that sample's velocity held
-        to this one): with it, the noise is in both sides of the fit and biases the drag and
-        the lag short."""
+        to this one), so that a sample's noise is not on both sides of the fit."""
         cols = []
         for x in (vs, speed * vs):
             trap = np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * np.diff(ts))])
