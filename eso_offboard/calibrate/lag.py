@@ -175,11 +175,16 @@ def _halves_disagree(name: str, tau: float, h1: float, h2: float) -> Estimate | 
     return None
 
 
-def _at_the_edge(name: str, tau: float) -> Estimate | None:
-    """A refusal where the best lag is the largest the fit tries: the flight does not bound it."""
-    if tau >= MAX_TAU_S - FINE_S / 2:
+def _at_the_edge(name: str, tau: float, *halves: float) -> Estimate | None:
+    """A refusal where the best lag, or either half's, is the largest the fit tries: the flight
+    does not bound it (under a disturbance the fit cannot tell from the command, both halves
+    of a 2 kg quad's flight with 50 ms motors went there while the whole read 104 ms)."""
+    if max(tau, *halves) >= MAX_TAU_S - FINE_S / 2:
         return Estimate.refuse(
-            name, "s", f"the best lag is the fit's largest ({MAX_TAU_S} s): the flight does not determine it"
+            name,
+            "s",
+            f"the best lag (whole {tau:.3f} s, halves {', '.join(f'{h:.3f}' for h in halves)} s) reaches "
+            f"the fit's largest ({MAX_TAU_S} s): the flight does not determine it",
         )
     return None
 
@@ -220,10 +225,10 @@ def _lag_estimate(
         )
     u = np.where(ok[:, None], u, np.nan_to_num(y))
     tau, _, explained = fit_lag(u, y, mask=use)
-    if (edge := _at_the_edge(name, tau)) is not None:
-        return edge
     even = (np.floor((t - t[0]) / HALF_BLOCK_S) % 2) == 0
     halves = [fit_lag(u, y, mask=use & even)[0], fit_lag(u, y, mask=use & ~even)[0]]
+    if (edge := _at_the_edge(name, tau, *halves)) is not None:
+        return edge
     if (bad := _halves_disagree(name, tau, *halves)) is not None:
         return bad
     unc = max(abs(halves[0] - halves[1]) / 2.0, 0.0025)
@@ -384,12 +389,12 @@ def thrust_lag(s: FlightSeries, hover: Estimate) -> Estimate:
                 )
             )
     drift, tau, explained, beta = _choose_drift(segments)
-    if (edge := _at_the_edge(name, tau)) is not None:
-        return edge
     h1 = fit_lag_velocity(segments, parity=0, drift=drift)[0]
     h2 = fit_lag_velocity(segments, parity=1, drift=drift)[0]
     if not (math.isfinite(h1) and math.isfinite(h2)):
         return Estimate.refuse(name, "s", "too few velocities in the commanded flight for two halves")
+    if (edge := _at_the_edge(name, tau, h1, h2)) is not None:
+        return edge
     if (bad := _halves_disagree(name, tau, h1, h2)) is not None:
         return bad
     unc = max(abs(h1 - h2) / 2.0, 0.0025)

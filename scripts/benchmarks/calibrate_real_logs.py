@@ -131,13 +131,21 @@ def calibrated_config(class_name: str, cal: Calibration, mass_kg: float) -> dict
     return vehicle_mapping(_class_yaml(class_name), base, inputs, class_name)
 
 
-def record(cfg: dict[str, Any], prof: Any, out: Path, seed: int = 1, duration_s: float = 22.0) -> Path:
-    """A hover and a few steps flown on the mock in simulated time; the runner's flight.tlog."""
+def record(
+    cfg: dict[str, Any],
+    prof: Any,
+    out: Path,
+    seed: int = 1,
+    duration_s: float = 22.0,
+    disturbance: Any = "none",
+) -> Path:
+    """A hover and a few steps flown on the mock in simulated time (in still air unless
+    ``disturbance`` says otherwise, as ``fly_mock`` takes it); the runner's flight.tlog."""
     from eso_offboard.clock import run_simulated
     from eso_offboard.runner.mockflight import fly_mock
 
     c = _config(cfg, {**STEPS, **FLY, "supervisor.duration_s": duration_s})
-    r = run_simulated(fly_mock(c, profile=prof, disturbance="none", record_dir=out, seed=seed,
+    r = run_simulated(fly_mock(c, profile=prof, disturbance=disturbance, record_dir=out, seed=seed,
                                align_paper_phase=False))  # fmt: skip
     if r.exit_code != 0:
         raise RuntimeError(f"recording flight on {prof.name} ended with {r.exit_code}: {r.messages[-3:]}")

@@ -70,6 +70,18 @@ def test_the_estimates_land_within_their_tolerances_and_the_config_flies_as_the_
     assert calibrated <= 1.10 * made, (calibrated, made)
 
 
+@pytest.mark.timeout(120)
+def test_under_the_paper_disturbance_the_thrust_lag_is_refused_not_guessed(tmp_path: Path) -> None:
+    """The paper's disturbance varies as fast as the steps excite the thrust: the fit cannot
+    tell it from the command (both halves go to the end of its range), and says so."""
+    class_name, prof = _profiles()["quad2kg"]
+    tlog = record(truth_config(class_name, prof), prof, tmp_path, disturbance="paper")
+    e = calibrate(load_series(tlog)).thrust_lag
+    assert not e.ok or abs(e.value - 0.05) <= 0.2 * 0.05, e
+    if not e.ok:
+        assert "does not determine" in e.refused
+
+
 def test_the_command_writes_a_config_the_runner_loads(odd_flight, tmp_path: Path) -> None:
     class_name, _, tlog = odd_flight
     out, report = tmp_path / "vehicle.yaml", tmp_path / "report.txt"
