@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+STALE_S = 0.5  # a setpoint stream paused this long no longer drives the vehicle
+
 
 @dataclass
 class FlightSeries:
@@ -56,11 +58,17 @@ class FlightSeries:
         return _state_at(self.armed_t, self.armed, t)
 
     def commanded_at(self, t: np.ndarray) -> np.ndarray:
-        """Whether the logged command drove the vehicle at each time: armed, and engaged where
-        the commands are the companion's setpoints (True where the log has no mode)."""
+        """Whether the logged command drove the vehicle at each time: armed, and where the
+        commands are the companion's setpoints, engaged (True where the log has no mode) with a
+        setpoint younger than ``STALE_S`` (a paused stream: the vehicle flies something else,
+        a position target, or its own timeout)."""
         out = self.armed_at(t)
         if self.cmd_engaged_only:
             out &= _state_at(self.engaged_t, self.engaged, t)
+            k = np.searchsorted(self.cmd_t, t, side="right") - 1
+            fresh = k >= 0
+            fresh[fresh] = t[fresh] - self.cmd_t[k[fresh]] <= STALE_S
+            out &= fresh
         return out
 
 
