@@ -189,6 +189,12 @@ def _at_the_edge(name: str, tau: float, *halves: float) -> Estimate | None:
     return None
 
 
+def _uncertainty(tau: float, h1: float, h2: float) -> float:
+    """Half the halves' spread, or the whole's distance from their mean where that is larger (a
+    flat fit's whole can lie outside both halves), and at least the 2.5 ms step of the grid."""
+    return max(abs(h1 - h2) / 2.0, abs(tau - 0.5 * (h1 + h2)), 0.0025)
+
+
 def _runs(ok: np.ndarray, settle: int, min_len: int) -> list[slice]:
     """The stretches of ``ok`` on the grid, each less its first ``settle`` samples unless it
     starts the grid (the response still follows what drove it before), at least ``min_len``
@@ -231,7 +237,7 @@ def _lag_estimate(
         return edge
     if (bad := _halves_disagree(name, tau, *halves)) is not None:
         return bad
-    unc = max(abs(halves[0] - halves[1]) / 2.0, 0.0025)
+    unc = _uncertainty(tau, *halves)
     return Estimate(
         name, tau, unc, "s",
         f"first-order fit of {use.sum() / GRID_HZ:.1f} s of commanded vs measured {what}, "
@@ -397,7 +403,7 @@ def thrust_lag(s: FlightSeries, hover: Estimate) -> Estimate:
         return edge
     if (bad := _halves_disagree(name, tau, h1, h2)) is not None:
         return bad
-    unc = max(abs(h1 - h2) / 2.0, 0.0025)
+    unc = _uncertainty(tau, h1, h2)
     nv = sum(seg.ts.size for seg in segments)
     return Estimate(
         name, tau, unc, "s",
