@@ -7,6 +7,10 @@ Per target: the mean distance of the true position from it over the second half 
 (cm) and the time to first come within 25 cm (s). PX4 flies the flow as written (OFFBOARD on the
 ground); ArduPilot takes off first (GUIDED, arm, NAV_TAKEOFF 5 m), since ArduCopter does not fly
 position targets while landed. Run: ``.venv/bin/python scripts/benchmarks/stock_flow.py --seeds 2``.
+
+``--wind const`` (the 3 N without gusts) and ``--wind none`` (calm) take the disturbance apart:
+what is left in calm air is the sensor noise the loop flies (the mock's 1 cm / 5 cm/s estimate).
+``--autopilot`` flies one personality only.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import subprocess
 import sys
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from planner_flight import PlannerFlight, fly_planner  # noqa: E402
@@ -28,7 +33,11 @@ from eso_offboard.config import load_config  # noqa: E402
 from eso_offboard_sitl.profile import load_profile  # noqa: E402
 from eso_offboard_sitl.tuning import tuned_params  # noqa: E402
 
-WIND = {"constant_n": (3.0, 0.0, 0.0), "gust_std_n": 1.0, "gust_time_constant_s": 1.0}
+WINDS: dict[str, Any] = {
+    "gust": {"constant_n": (3.0, 0.0, 0.0), "gust_std_n": 1.0, "gust_time_constant_s": 1.0},
+    "const": {"constant_n": (3.0, 0.0, 0.0), "gust_std_n": 0.0, "gust_time_constant_s": 1.0},
+    "none": "none",
+}
 BASE = {"px4": {}, "ardupilot": {"GUID_OPTIONS": 8.0}}
 REACHED_M = 0.25
 
@@ -41,12 +50,14 @@ def reach_times(f: PlannerFlight) -> list[float]:
     return out
 
 
-async def flights(autopilot: str, seed: int) -> dict[str, PlannerFlight]:
+async def flights(autopilot: str, seed: int, wind: str = "gust") -> dict[str, PlannerFlight]:
     cfg = load_config("default", {"runner.rate_hz": 100.0})
     takeoff = 5.0 if autopilot == "ardupilot" else None
     script = partial(pymavlink_offboard, takeoff_alt_m=takeoff)
     tuned = {**BASE[autopilot], **tuned_params(autopilot, load_profile("realistic"))}
-    kw = dict(disturbance=WIND, seed=seed, autopilot=autopilot, hold_s=max(STOCK_HOLDS_S), timeout_s=200.0)
+    kw = dict(
+        disturbance=WINDS[wind], seed=seed, autopilot=autopilot, hold_s=max(STOCK_HOLDS_S), timeout_s=200.0
+    )
     proxy, default, tuned_f = await asyncio.gather(
         fly_planner(script, cfg, via_proxy=True, params=BASE[autopilot] or None, **kw),
         fly_planner(script, cfg, via_proxy=False, params=BASE[autopilot] or None, **kw),
@@ -58,14 +69,19 @@ async def flights(autopilot: str, seed: int) -> dict[str, PlannerFlight]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=1)
+    ap.add_argument("--wind", choices=tuple(WINDS), default="gust", help="3 N + gusts (default), 3 N, calm")
+    ap.add_argument("--autopilot", choices=("px4", "ardupilot"), action="append", help="default: both")
     args = ap.parse_args()
     git = partial(subprocess.run, capture_output=True, text=True)
     commit = git(["git", "rev-parse", "--short", "HEAD"]).stdout.strip()
     dirty = bool(git(["git", "status", "--porcelain", "-uno"]).stdout)
-    print(f"commit {commit}{' (dirty)' if dirty else ''}; targets {STOCK_TARGETS}, holds {STOCK_HOLDS_S} s")
-    for autopilot in ("px4", "ardupilot"):
+    print(
+        f"commit {commit}{' (dirty)' if dirty else ''}; wind {args.wind}; "
+        f"targets {STOCK_TARGETS}, holds {STOCK_HOLDS_S} s"
+    )
+    for autopilot in args.autopilot or ("px4", "ardupilot"):
         for seed in range(1, args.seeds + 1):
-            for name, f in run_simulated(flights(autopilot, seed)).items():
+            for name, f in run_simulated(flights(autopilot, seed, args.wind)).items():
                 if f.error is not None:
                     print(f"{autopilot} seed {seed} {name}: failed: {f.error!r}")
                     continue
