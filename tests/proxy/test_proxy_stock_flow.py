@@ -111,7 +111,13 @@ APM_HALF = (
     "a cell the ESO loses: on the mock's ArduPilot with AC_AttitudeControl's input shaping fitted "
     "to the recorded ArduCopter SITL (tests/sitl/test_mock_fitted_to_ardupilot_logs.py), the "
     "default config holds 3.6 / 3.2 / 2.9 cm against the tuned AC_PosControl's 5.5 / 5.8 / 5.0 "
-    "(0.57-0.65x, not 0.5x); the gain rule does not yet model the autopilot's attitude shaping"
+    "(0.57-0.65x, not 0.5x). The excess is the sensor noise flown, not the wind: in calm air the "
+    "ESO holds 1.8-2.2 cm (PX4 1.1, the tuned cascade 1.2-1.6), a 1.2-1.5 Hz oscillation; with "
+    "noise-free estimates 1.6 cm in the wind (0.29x). ArduPilot's attitude follows the command "
+    "130 ms behind (PX4 60 ms) and its input shaping slews the rate target at ATC_ACCEL_R/P_MAX: "
+    "with 5x those the same config holds 2.2 cm (0.41x, the cascade unchanged). Budgeting "
+    "ATC_INPUT_TC in the ESO's lag budget gives 3.4 / 2.7 / 3.0 cm; controller lambda 0.8 with "
+    "P 10 gives 2.7 / 2.8 / 2.4 (0.48-0.49x), a narrow optimum (P 12: 3.4 at the second target)"
 )
 
 
