@@ -117,7 +117,8 @@ APM_HALF = (
     "130 ms behind (PX4 60 ms) and its input shaping slews the rate target at ATC_ACCEL_R/P_MAX: "
     "with 5x those the same config holds 2.2 cm (0.41x, the cascade unchanged). Budgeting "
     "ATC_INPUT_TC in the ESO's lag budget gives 3.4 / 2.7 / 3.0 cm; controller lambda 0.8 with "
-    "P 10 gives 2.7 / 2.8 / 2.4 (0.48-0.49x), a narrow optimum (P 12: 3.4 at the second target)"
+    "P 10 gives 2.7 / 2.8 / 2.4 (0.48-0.49x), a narrow optimum (P 12: 3.4 at the second target) "
+    "that seeds 4-6 still miss (0.50-0.56x at the worst target)"
 )
 
 
