@@ -8,6 +8,9 @@ simulated time it covered and their ratio; then flies it twice more recording ``
 ``truth.csv`` and both tlogs, prints that wall time and whether the two runs' CSVs came out
 byte for byte the same. Without ``--quick`` it also flies the same flight on the wall clock and
 prints both RMS errors: the plant and the controller are the same, so they agree within noise.
+``--matrix`` instead times the quick robustness matrix as it was when simulated time came
+(4f47f9f: four classes, the quiet hover and the gust helix, four variants, seed 1; 32 flights in
+two processes), which took 108-109 s on the wall clock then.
 """
 
 from __future__ import annotations
@@ -75,5 +78,27 @@ def run(quick: bool) -> dict[str, float]:
     return out
 
 
+def matrix_of_4f47f9f() -> dict[str, float]:
+    """Wall time of the 32 flights of 4f47f9f's quick matrix (module docstring), two processes."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import robustness as rb
+
+    cells = [
+        rb.Cell(v, sc, tr, var, 1)
+        for v in ("micro", "quad250", "quad2kg", "hexa8kg")
+        for sc, tr in rb.QUICK
+        for var in ("holder", "no_eso", "linear", "cascade")
+    ]
+    t0 = time.perf_counter()
+    rows = rb.fly_matrix(cells, jobs=2)
+    wall = time.perf_counter() - t0
+    failed = sum(r.get("rms_pos_err_m") is None for r in rows)
+    return {
+        "s6_matrix_flights": float(len(rows)),
+        "s6_matrix_wall_s": round(wall, 1),
+        "s6_matrix_failed": float(failed),
+    }
+
+
 if __name__ == "__main__":
-    print(run("--quick" in sys.argv))
+    print(matrix_of_4f47f9f() if "--matrix" in sys.argv else run("--quick" in sys.argv))
