@@ -1,4 +1,6 @@
-"""The class configs are what the gain rule gives for their vehicle profile; the profiles load."""
+"""The class configs are what the gain rule gives for their vehicle profile; the profiles load.
+``ardusitl3kg`` (the recorded ArduCopter SITL vehicle) follows the same rule; its linear ESO takes
+the 2 kg class's factor, having no sweep of its own."""
 
 from __future__ import annotations
 
@@ -14,18 +16,20 @@ from eso_offboard_sitl.profile import load_profile
 
 ROOT = Path(__file__).resolve().parents[2]
 CLASSES = ("micro", "quad250", "racer", "quad2kg", "hexa8kg")
+RECORDED = {"ardusitl3kg": "quad2kg"}  # a config made from a recorded vehicle -> its linear factor's class
 
 
 def test_default_is_the_2kg_class() -> None:
     assert load_config("default") == load_config("quad2kg")
 
 
-@pytest.mark.parametrize("name", CLASSES)
+@pytest.mark.parametrize("name", CLASSES + tuple(RECORDED))
 def test_class_config_follows_the_gain_rule_from_its_profile(name: str) -> None:
     prof = load_profile(name)
     cfg = load_config(name)
     h = cfg.observer.holder
-    latency = prof.sensor.latency_s + 0.5 * prof.sensor.latency_jitter_s  # the mean age at arrival
+    # the mean age at arrival: before the stamp and, stamped at the send, after it
+    latency = prof.sensor.latency_s + 0.5 * (prof.sensor.latency_jitter_s + prof.sensor.send_jitter_s)
     rule = gains_for_loop(
         prof.thrust_time_constant_s,
         latency,
@@ -37,7 +41,7 @@ def test_class_config_follows_the_gain_rule_from_its_profile(name: str) -> None:
         assert getattr(h, key) == pytest.approx(getattr(rule, key), rel=1e-3), key
     # the linear ESO: its swept factor on the same lag budget, the same input model
     lin = linear_gains_for_loop(
-        prof.thrust_time_constant_s, latency, 1.0 / prof.sensor.rate_hz, LINEAR_BETA[name]
+        prof.thrust_time_constant_s, latency, 1.0 / prof.sensor.rate_hz, LINEAR_BETA[RECORDED.get(name, name)]
     )
     for key in ("bandwidth_rad_s", "input_lag_s", "input_delay_s"):
         assert getattr(cfg.observer.linear, key) == pytest.approx(getattr(lin, key), rel=1e-3), key
@@ -49,7 +53,7 @@ def test_class_config_follows_the_gain_rule_from_its_profile(name: str) -> None:
     assert cfg.limits.max_tilt_deg <= prof.tilt_limit_deg
 
 
-@pytest.mark.parametrize("name", CLASSES)
+@pytest.mark.parametrize("name", CLASSES + tuple(RECORDED))
 def test_profile_states_its_sources(name: str) -> None:
     text = (ROOT / "sitl" / "eso_offboard_sitl" / "profiles" / f"{name}.yaml").read_text(encoding="utf-8")
     assert "Sources" in text.split("\n\n")[0] or "Source" in text[:600]
