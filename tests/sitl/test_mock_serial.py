@@ -4,11 +4,13 @@ UART (10 bits a byte at the baud rate, a bounded transmit buffer), on the event 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import os
 import subprocess
 import sys
 import tty
+from collections.abc import Iterator
 
 import pytest
 
@@ -157,22 +159,26 @@ def test_the_mock_over_a_slow_port_fills_its_buffer_and_drops(sim_loop: Simulate
     assert got[0] == 0xFD  # MAVLink 2 frames, from the first byte
 
 
-def test_cli_prints_the_pty_it_serves(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "eso_offboard_sitl", "--serial", "--baud", "57600", "--profile", "ideal"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+@contextlib.contextmanager
+def _mock_process(cmd: list[str], baud: int) -> Iterator[str]:
+    """The mock started as a process (``cmd``): the pty its first line names (checked: serial
+    on /dev/..., at ``baud``); terminated afterwards, and it must exit 0."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert proc.stdout is not None
         line = proc.stdout.readline()
-        assert line.startswith("mock: serial on /dev/") and " at 57600 baud" in line, line
-        assert os.path.exists(line.split()[3])
+        assert line.startswith("mock: serial on /dev/") and f" at {baud} baud" in line, line
+        yield line.split()[3]
     finally:
         proc.terminate()
         proc.wait(timeout=10)
     assert proc.returncode == 0
+
+
+def test_cli_prints_the_pty_it_serves() -> None:
+    cmd = [sys.executable, "-m", "eso_offboard_sitl", "--serial", "--baud", "57600", "--profile", "ideal"]
+    with _mock_process(cmd, 57600) as pty:
+        assert os.path.exists(pty)
 
 
 def _hover_over_serial(baud: int, budget: bool = False) -> tuple[int, list[str], dict[str, int], float]:
@@ -255,22 +261,13 @@ def test_eso_offboard_run_flies_the_cli_mock_over_its_pty_on_the_wall_clock() ->
     """The documented pair of commands, as processes on the wall clock: ``eso-offboard mock
     --serial`` prints its pty, ``eso-offboard run --connect serial://PTY:921600`` flies it (exit 0)."""
     exe = os.path.join(os.path.dirname(sys.executable), "eso-offboard")
-    mock = subprocess.Popen(
-        [exe, "mock", "--serial", "--profile", "ideal"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert mock.stdout is not None
-        line = mock.stdout.readline()
-        assert line.startswith("mock: serial on /dev/") and " at 921600 baud" in line, line
+    with _mock_process([exe, "mock", "--serial", "--profile", "ideal"], 921600) as pty:
         run = subprocess.run(
             [
                 exe,
                 "run",
                 "--connect",
-                f"serial://{line.split()[3]}:921600",
+                f"serial://{pty}:921600",
                 "--auto-arm",
                 "--trajectory",
                 "hover",
@@ -283,10 +280,6 @@ def test_eso_offboard_run_flies_the_cli_mock_over_its_pty_on_the_wall_clock() ->
             timeout=60,
         )
         assert run.returncode == 0, run.stdout + run.stderr
-    finally:
-        mock.terminate()
-        mock.wait(timeout=10)
-    assert mock.returncode == 0
 
 
 def test_the_runner_flies_a_hover_over_the_pty_at_57600_at_the_rates_its_budget_picks() -> None:
