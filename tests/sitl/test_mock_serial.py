@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import math
 import os
 import subprocess
 import sys
@@ -183,15 +182,14 @@ def test_cli_prints_the_pty_it_serves() -> None:
 
 def _hover_over_serial(baud: int, budget: bool = False) -> tuple[int, list[str], dict[str, int], float]:
     """``eso-offboard run``'s runner flies a 3 s hover (auto-arm, engage auto) over the mock's pty
-    at ``baud``, mock and runner on one simulated-time loop: exit code, messages, the mock's
-    link counters, the RMS of the true position's error over the second half of the hover.
-    ``budget``: at the rates ``eso-offboard run``'s rate budget picks for the link
+    at ``baud`` (``fly_mock(serial_baud=...)``: the link's rate budget and stopped streams as
+    ``eso-offboard run`` applies them), mock and runner on one simulated-time loop: exit code,
+    messages, the mock's link counters, the RMS of the true position's error over the second half
+    of the hover. ``budget``: at the rates the rate budget picks for the link
     (``runner.rate_budget=fit``)."""
-    from eso_offboard.autopilot import autopilot_for
     from eso_offboard.clock import run_simulated
     from eso_offboard.config import load_config
-    from eso_offboard.runner.assemble import build_link
-    from eso_offboard.runner.runner import Runner
+    from eso_offboard.runner.mockflight import fly_mock
 
     over = {
         "supervisor.engage": "auto",
@@ -201,49 +199,10 @@ def _hover_over_serial(baud: int, budget: bool = False) -> tuple[int, list[str],
     }
     if budget:
         over["runner.rate_budget"] = "fit"
-    cfg = load_config("default", over)
-
-    async def fly() -> tuple[int, list[str], dict[str, int], float]:
-        loop = asyncio.get_running_loop()
-        mock = MockVehicle(
-            "px4",
-            profile="realistic",
-            serial="",
-            baud=baud,
-            params=dict(autopilot_for("px4").required_params),
-            disturbance="none",
-        ).start(loop)
-        errors: list[float] = []
-        url = f"serial://{mock.serial_path}:{baud}"
-        flown = cfg
-        if budget:
-            from eso_offboard.link.budget import apply_rate_budget
-
-            flown = apply_rate_budget(cfg, url, False)
-        runner = Runner(flown, build_link(flown, url))
-
-        async def score() -> None:
-            while True:
-                await asyncio.sleep(0.02)
-                sup = runner.supervisor
-                if sup is None or not sup.tracking or sup.track_start_s is None:
-                    continue
-                snap = mock.snapshot()
-                ref = runner.reference_at(snap.clock_s)
-                if ref is not None and snap.clock_s - sup.track_start_s >= 1.5:
-                    errors.append(math.dist(snap.pos_ned_m, ref))
-
-        task = loop.create_task(score())
-        try:
-            code = await runner.run()
-        finally:
-            task.cancel()
-            mock.stop()
-        sup = runner.supervisor
-        rms = math.sqrt(sum(e * e for e in errors) / len(errors)) if errors else math.nan
-        return code, list(sup.messages) if sup else [], dict(mock.link.counters), rms
-
-    return run_simulated(fly())
+    r = run_simulated(
+        fly_mock(load_config("default", over), disturbance="none", align_paper_phase=False, serial_baud=baud)
+    )
+    return r.exit_code, r.messages, dict(r.mock.link.counters), r.rms_pos_err_m
 
 
 def test_the_runner_flies_a_hover_over_the_pty_at_921600_in_simulated_time() -> None:
@@ -285,7 +244,7 @@ def test_eso_offboard_run_flies_the_cli_mock_over_its_pty_on_the_wall_clock() ->
 def test_the_runner_flies_a_hover_over_the_pty_at_57600_at_the_rates_its_budget_picks() -> None:
     """At 57600 the default 250 Hz does not fit (the mock's own streams overflow and the take-off
     fails); at the rates the budget fits (50 Hz setpoints, position and attitude streams at 20 Hz)
-    the hover flies: exit 0, nothing dropped, 2.2 cm RMS (1.5 cm at 921600 and 250 Hz)."""
+    the hover flies: exit 0, nothing dropped, 2.3 cm RMS (1.5 cm at 921600 and 250 Hz)."""
     code, messages, counters, rms = _hover_over_serial(57600, budget=True)
     assert code == 0, messages
     assert counters["overflow_out"] == counters["overflow_in"] == counters["pty_full"] == 0
