@@ -55,6 +55,20 @@ class SensorProfile:
     # uniform [0, jitter] per answer
     timesync_behind_s: float = 0.0
     timesync_behind_jitter_s: float = 0.0
+    # The estimator's own slow error on top of (or instead of) the white noise above: per axis
+    # (NED) a first-order Gauss-Markov process of time constant ``*_error_time_constant_s``
+    # through a first-order smoothing of ``*_error_smoothing_s``, scaled so that the sample's
+    # standard deviation is ``pos_error_m`` / ``vel_error_m_s``. ArduPilot's EKF3 output
+    # (AP_NavEKF3_core.cpp, its output predictor) drifts slowly against the truth and has next to
+    # no sample-to-sample noise; 0 = none. Where it is given, the white noise is not drawn and
+    # ``pos_noise_m`` / ``vel_noise_m_s`` only state the estimate's noise level (what the class
+    # rule is given: eso_offboard/calibrate/rule.py).
+    pos_error_m: Vec3 = (0.0, 0.0, 0.0)
+    vel_error_m_s: Vec3 = (0.0, 0.0, 0.0)
+    pos_error_time_constant_s: float = 1.0
+    vel_error_time_constant_s: float = 1.0
+    pos_error_smoothing_s: float = 0.0
+    vel_error_smoothing_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -175,6 +189,10 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "timesync_behind_s": (-1.0, 1.0),
     "timesync_behind_jitter_s": (0.0, 1.0),
     "send_jitter_s": (0.0, 1.0),
+    "pos_error_time_constant_s": (1e-3, 1000.0),
+    "vel_error_time_constant_s": (1e-3, 1000.0),
+    "pos_error_smoothing_s": (0.0, 100.0),
+    "vel_error_smoothing_s": (0.0, 100.0),
     "wind_gust_std_m_s": (0.0, None),
     "wind_gust_time_constant_s": (1e-3, None),
     "payload_step_frac": (-0.5, 5.0),
@@ -219,6 +237,9 @@ def _check_fields(cls: type, data: Any, source: str, prefix: str) -> dict[str, A
                 raise ProfileError(f"{source}: {dotted}: values must be finite")
             if key.startswith("drag") and min(vec) < 0.0:
                 raise ProfileError(f"{source}: {dotted}: drag coefficients must be >= 0")
+            if key.endswith("_error_m") or key.endswith("_error_m_s"):
+                if min(vec) < 0.0:
+                    raise ProfileError(f"{source}: {dotted}: standard deviations must be >= 0")
             out[key] = vec
         else:
             if not isinstance(value, int | float) or isinstance(value, bool):

@@ -146,6 +146,7 @@ class MockVehicle:
         self.faults: list[Fault] = [self._checked(as_fault(f)) for f in faults]
         self._rng = random.Random(seed)
         self._ts_rng = random.Random(seed + 7919)  # link timing (send_jitter_s, timesync_behind_jitter_s)
+        self._est_error = EstimatorError(prof.sensor, seed + 104729)  # SensorProfile.pos_error_m & co.
         self._lock = threading.RLock()
         self._stop_evt = threading.Event()
         self._thread: threading.Thread | None = None
@@ -449,6 +450,7 @@ class MockVehicle:
         rec = self.recorder
         steps = self._steps
         next_sample, next_est, next_truth = self._next_sample_s, self._next_est_s, self._next_truth_s
+        est_error = self._est_error
         for _ in range(n):
             dist_t = None if arm_s is None else steps * dt - arm_s
             if boost:
@@ -472,8 +474,11 @@ class MockVehicle:
                 s = plant.state
                 g = self._rng.gauss
                 pn, vn = sensor.pos_noise_m, sensor.vel_noise_m_s
-                pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
-                vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
+                if est_error.on:  # the estimator's slow error instead of white noise
+                    pos, vel = est_error.apply(t, s.pos_ned_m, s.vel_ned_m_s)
+                else:
+                    pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
+                    vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
                 pub = t + sensor.latency_s
                 if sensor.latency_jitter_s > 0.0:  # seeded extra age, never overtaking the previous
                     pub += self._rng.uniform(0.0, sensor.latency_jitter_s)
@@ -489,8 +494,11 @@ class MockVehicle:
                 s = plant.state
                 g = self._rng.gauss
                 pn, vn = sensor.pos_noise_m, sensor.vel_noise_m_s
-                pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
-                vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
+                if est_error.on:  # the estimator's slow error instead of white noise
+                    pos, vel = est_error.apply(t, s.pos_ned_m, s.vel_ned_m_s)
+                else:
+                    pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
+                    vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
                 self._est_pending.append((t + est_delay, t, pos, vel, s.acc_ned_m_s2))  # type: ignore[arg-type]
             if rec is not None and t >= next_truth:
                 next_truth += truth_dt
@@ -731,6 +739,59 @@ class _Server(MavServer):
                 self.ap.on_manual_control(msg.x, msg.y, msg.z, msg.r, now_s)
             return
         super().handle(msg, now_s)
+
+
+class EstimatorError:
+    """The autopilot's estimator error on its published position and velocity (SensorProfile
+    ``pos_error_m`` & co.): per axis a first-order Gauss-Markov process ``x`` of time constant
+    ``tau`` seen through a first-order smoothing ``y`` of time constant ``ts``, advanced exactly
+    over the time since its last sample (``x <- a x + sqrt(1 - a^2) s w``, ``a = exp(-dt/tau)``;
+    ``y <- b y + (1 - b) x``, ``b = exp(-dt/ts)``), with ``s = std sqrt((tau + ts) / tau)`` so that
+    ``y``'s standard deviation is the profile's. ArduCopter's EKF3 (AP_NavEKF3_core.cpp, the output
+    predictor that ``LOCAL_POSITION_NED`` reports) drifts slowly against SITL's truth: fitted in
+    tests/data/make_ardusitl_data.py (``ekf_error``) to the recorded hover's standard deviation,
+    1/e correlation time and sample-to-sample difference. Its own seeded generator, so the other
+    draws of a flight stay as they were."""
+
+    def __init__(self, sensor: Any, seed: int) -> None:
+        self.pos_std, self.vel_std = tuple(sensor.pos_error_m), tuple(sensor.vel_error_m_s)
+        self.on = max(self.pos_std) > 0.0 or max(self.vel_std) > 0.0
+        self._tau = (sensor.pos_error_time_constant_s, sensor.vel_error_time_constant_s)
+        self._ts = (sensor.pos_error_smoothing_s, sensor.vel_error_smoothing_s)
+        self._rng = random.Random(seed)
+        self._x = [[0.0] * 3, [0.0] * 3]
+        self._y = [[0.0] * 3, [0.0] * 3]
+        self._t: float | None = None
+        self._out: tuple[Vec3, Vec3] = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    def _advance(self, t: float) -> None:
+        if self._t is None:  # start in the process's steady state
+            for k, std in enumerate((self.pos_std, self.vel_std)):
+                for i in range(3):
+                    self._x[k][i] = self._y[k][i] = self._rng.gauss(0.0, std[i])
+            self._t = t
+        dt = t - self._t
+        if dt > 0.0:
+            self._t = t
+            for k, std in enumerate((self.pos_std, self.vel_std)):
+                tau, ts = self._tau[k], self._ts[k]
+                a = math.exp(-dt / tau)
+                b = math.exp(-dt / ts) if ts > 0.0 else 0.0
+                scale = math.sqrt((tau + ts) / tau * (1.0 - a * a))
+                x, y = self._x[k], self._y[k]
+                for i in range(3):
+                    x[i] = a * x[i] + scale * std[i] * self._rng.gauss(0.0, 1.0)
+                    y[i] = b * y[i] + (1.0 - b) * x[i]
+        self._out = (tuple(self._y[0]), tuple(self._y[1]))  # type: ignore[assignment]
+
+    def apply(self, t: float, pos: Sequence[float], vel: Sequence[float]) -> tuple[Vec3, Vec3]:
+        """``pos`` and ``vel`` at sim time ``t`` with the error of then added."""
+        self._advance(t)
+        ep, ev = self._out
+        return (
+            (pos[0] + ep[0], pos[1] + ep[1], pos[2] + ep[2]),
+            (vel[0] + ev[0], vel[1] + ev[1], vel[2] + ev[2]),
+        )
 
 
 def _checked_addr(what: str, addr: tuple[str, int], min_port: int) -> tuple[str, int]:

@@ -13,6 +13,9 @@ state ``SIM`` / ``SIM2``, the targets GUIDED received ``GUIA``, the events ``EV`
   thrust step);
 - ``loiter_handback``: the hand-back to LOITER, the descent (SIM2, 10 Hz), "SIM Hit ground", the
   land-complete event (EV 18) and the disarm, with the steady descent rate;
+- ``loiter_handback.ekf_error``: EKF3's LOCAL_POSITION_NED against SITL's truth in the ESO hover
+  before the hand-back (:func:`ekf_error`: per axis standard deviation, sample-to-sample
+  difference, correlation time), what the profile's estimator error is fitted to;
 - ``eso_circle_calm``: the tracking error of the recorded ESO circle (eso-offboard's own figure
   from its states.csv, and LOCAL_POSITION_NED of the recorder's link against the reference).
 
@@ -213,6 +216,71 @@ def sample_ages(own_tlog: Path) -> dict:
     }
 
 
+EKF_WINDOW_S = 8.0  # the hover's last seconds before the hand-back
+EKF_LATENCY_S = 0.015  # the estimate's age at its stamp (profile ardusitl3kg, fitted on the circle)
+
+
+def error_stats(
+    t: list[float], est: list[list[float]], truth_t: list[float], truth: list[list[float]]
+) -> dict:
+    """The estimator's error (estimate minus the truth ``EKF_LATENCY_S`` before its stamp, the
+    window's mean removed) per axis of position (m) and velocity (m/s), columns n, e, d, vn, ve,
+    vd: standard deviation, sample-to-sample difference's standard deviation, and the lag (s)
+    where its autocorrelation falls below 1/e. ``est`` rows are ``[n, e, d, vn, ve, vd]`` at the
+    times ``t`` (stamps, one per sample, in order); ``truth`` alike, denser."""
+    from ardusitl_fit import interp
+
+    cols = list(zip(*truth, strict=True))
+    err = [
+        [e[k] - interp(truth_t, list(cols[k]), ti - EKF_LATENCY_S) for k in range(6)]
+        for ti, e in zip(t, est, strict=True)
+    ]
+    out: dict[str, list[float]] = {"std": [], "diff_std": [], "corr_time_s": []}
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    for k in range(6):
+        x = [e[k] for e in err]
+        m = sum(x) / len(x)
+        x = [v - m for v in x]
+        var = sum(v * v for v in x) / len(x)
+        d = [b - a for a, b in zip(x, x[1:], strict=False)]
+        md = sum(d) / len(d)
+        out["std"].append(math.sqrt(var))
+        out["diff_std"].append(math.sqrt(sum((v - md) ** 2 for v in d) / len(d)))
+        lag = next(
+            (
+                n
+                for n in range(1, len(x) // 2)
+                if sum(a * b for a, b in zip(x, x[n:], strict=False)) / len(x) < var / math.e
+            ),
+            len(x) // 2,
+        )
+        out["corr_time_s"].append(lag * dt)
+    return {k: [round(v, 6) for v in vs] for k, vs in out.items()}
+
+
+def ekf_error(bin_path: Path, own_tlog: Path) -> dict:
+    """EKF3's LOCAL_POSITION_NED (the companion's own tlog, 100 Hz, its time_boot_ms) against
+    SITL's truth (SIM2, 400 Hz, the same boot clock) over the ESO hover's last ``EKF_WINDOW_S``
+    before the hand-back to LOITER: :func:`error_stats`."""
+    r = _records(bin_path, ["SIM2", "MODE"])
+    handback = next(m["TimeUS"] for m in r["MODE"] if m["Mode"] == 5) * 1e-6
+    lo, hi = handback - EKF_WINDOW_S, handback
+    sim2 = [s for s in r["SIM2"] if lo - 1.0 <= s["TimeUS"] * 1e-6 <= hi + 0.1]
+    tt = [s["TimeUS"] * 1e-6 for s in sim2]
+    truth = [[s["PN"], s["PE"], s["PD"], s["VN"], s["VE"], s["VD"]] for s in sim2]
+    m = mavutil.mavlink_connection(str(own_tlog))
+    seen: dict[int, list[float]] = {}
+    while True:
+        msg = m.recv_match(type="LOCAL_POSITION_NED")
+        if msg is None:
+            break
+        if msg.get_srcSystem() == 1 and lo <= msg.time_boot_ms * 1e-3 <= hi:
+            seen.setdefault(msg.time_boot_ms, [msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz])
+    stamps = sorted(seen)
+    stats = error_stats([s * 1e-3 for s in stamps], [seen[s] for s in stamps], tt, truth)
+    return {"window_s": [round(lo, 3), round(hi, 3)], "samples": len(stamps), **stats}
+
+
 def main(logs: Path) -> None:
     data = {
         "source": "ArduCopter SITL (ArduPilot master 90700977c553, frame +), GPL v3 output; see NOTICE",
@@ -225,6 +293,9 @@ def main(logs: Path) -> None:
         ),
     }
     data["eso_circle_calm"]["sample_ages"] = sample_ages(logs / "eso_circle_calm.eso-offboard.tlog")
+    data["loiter_handback"]["ekf_error"] = ekf_error(
+        logs / "loiter_handback.BIN", logs / "loiter_handback.eso-offboard.tlog"
+    )
     (HERE / "ardusitl_logs.json").write_text(json.dumps(data, separators=(",", ":")) + "\n")
 
 

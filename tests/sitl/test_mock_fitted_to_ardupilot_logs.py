@@ -201,3 +201,54 @@ def test_loiter_holds_with_the_throttle_stick_at_mid(ardu3kg) -> None:
     assert abs(mv.snapshot().pos_ned_m[2] - z0) < 0.3
     cli.pump(6.0)
     assert mv.snapshot().pos_ned_m[2] - z0 > 3.0  # descending at the stick-down rate
+
+
+def test_the_estimate_drifts_against_the_truth_as_the_recorded_ekf(ardu3kg) -> None:
+    """LOCAL_POSITION_NED against the true state in a position hold at 10 m, measured as
+    make_ardusitl_data.py ``ekf_error`` measured EKF3's against SITL's truth in the recorded ESO
+    hover (``loiter_handback``, its last 8 s; the mock in three 8 s windows of a 24 s hold).
+    The recorded error is slow: a few mm, changing by ~0.1 mm between 10 ms
+    samples; the profile's white noise before (8 mm / 2.5 mm/s) changed by ~11 mm and 3.5 mm/s.
+    Tolerances: the horizontal standard deviations (RMS over N and E), differences and
+    position's correlation time within 35 %, the vertical position's standard deviation within 35 %.
+    Not held (a miss): the velocity error's correlation time, 0.73 s on the mock's 8 s windows
+    against the log's 1.71 s, and the vertical differences (one smoothing for all axes)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "data"))
+    from make_ardusitl_data import EKF_LATENCY_S, error_stats
+
+    mv, cli = ardu3kg
+    _take_off(mv, cli)
+    assert cli.command(511, 32, 10_000).result == 0  # LOCAL_POSITION_NED at 100 Hz, as the log's
+    _hold(mv, cli, 3.0)
+    yaw = rot.yaw_of(mv.snapshot().q_wxyz)
+    est: dict[int, list[float]] = {}
+    tt: list[float] = []
+    truth: list[list[float]] = []
+    end = cli.now() + 24.0
+    while cli.now() < end:
+        cli.position_target((0.0, 0.0, -10.0), yaw=yaw, type_mask=0b0000_1111_1111_1000)
+        for m in cli.pump(0.01):
+            if m.get_type() == "LOCAL_POSITION_NED":
+                est.setdefault(m.time_boot_ms, [m.x, m.y, m.z, m.vx, m.vy, m.vz])
+        s = mv.snapshot()
+        tt.append(s.time_boot_ms * 1e-3)
+        truth.append([*s.pos_ned_m, *s.vel_ned_m_s])
+    stamps = [t for t in sorted(est) if tt[0] + EKF_LATENCY_S + 0.05 <= t * 1e-3 <= tt[-1]]
+    windows = [[t for t in stamps if t0 <= t * 1e-3 - stamps[0] * 1e-3 < t0 + 8.0] for t0 in (0.0, 8.0, 16.0)]
+    each = [error_stats([t * 1e-3 for t in w], [est[t] for t in w], tt, truth) for w in windows]
+    mock = {  # the RMS over the three 8 s windows, each measured as the log's one
+        key: [math.sqrt(sum(e[key][k] ** 2 for e in each) / len(each)) for k in range(6)]
+        for key in ("std", "diff_std", "corr_time_s")
+    }
+    log = DATA["loiter_handback"]["ekf_error"]
+
+    def horiz(stats: dict, key: str, k: int) -> float:  # RMS over N and E of column k (0 pos, 3 vel)
+        return math.sqrt(0.5 * (stats[key][k] ** 2 + stats[key][k + 1] ** 2))
+
+    # log: std 2.4 / 6.4 / 11.2 mm, 3.2 / 3.2 / 0.9 mm/s; differences 0.12 / 0.11 / 0.05 mm,
+    # 0.08 / 0.08 / 0.06 mm/s; correlation 1.0 / 1.6 / 1.6 s, 1.8 / 1.6 / 1.2 s
+    for key, k in (("std", 0), ("diff_std", 0), ("corr_time_s", 0), ("std", 3), ("diff_std", 3)):
+        assert horiz(mock, key, k) == pytest.approx(horiz(log, key, k), rel=0.35), (key, k, mock, log)
+    assert mock["std"][2] == pytest.approx(log["std"][2], rel=0.35), (mock, log)

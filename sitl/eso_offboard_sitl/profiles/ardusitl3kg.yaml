@@ -25,7 +25,16 @@
 #   eso-offboard asked (100 Hz), each stamped at its send (GCS_Common.cpp send_local_position():
 #   AP_HAL::millis()): the stamps are 10 ms apart (4135 of 4178 in eso_circle_calm). In the
 #   loiter_handback hover 2.4 / 6.7 / 11.5 mm and 2.7 / 3.2 / 0.6 mm/s (N / E / D std) from
-#   SIM2's truth, RMS over the axes 8 mm and 2.5 mm/s (slow EKF errors, not white noise); on the
+#   SIM2's truth, RMS over the axes 8 mm and 2.5 mm/s (slow EKF errors, not white noise: the
+#   error changes by 0.05-0.12 mm and 0.06-0.08 mm/s from one 10 ms sample to the next, where white
+#   noise of that size changes by 11 mm; make_ardusitl_data.py ekf_error, the hover's last 8 s:
+#   std 2.4 / 6.4 / 11.2 mm and 3.2 / 3.2 / 0.9 mm/s, 1/e correlation 1.0-1.8 s): the estimator
+#   error is a Gauss-Markov process through a smoothing (vehicle.py EstimatorError) instead of
+#   white noise (it was 8 mm / 2.5 mm/s white; those stay the level the class rule is given). An 8 s window cannot show a
+#   correlation time above a second or so (the window's mean removed, a 9 s process reads 1.2 s): 6 s through 0.12 s fits
+#   the pooled N / E 1/e time and difference over std as an 8 s window measures them, and the
+#   process's std is the window's / 0.57 (the part of a 6 s process's variance an 8 s window
+#   keeps); tests/sitl/test_mock_fitted_to_ardupilot_logs.py measures the mock in 8 s windows; on the
 #   circle the velocity matches the truth best 10 ms and the position 20 ms before the stamp:
 #   latency_s 15 ms, not in the stamp (stamp_at_send). After the stamp the frames reach the
 #   companion 0.4 / 1.2 / 3.6 / 6.0 / 7.6 ms (1st / 10th / 50th / 90th / 99th percentile) above
@@ -68,8 +77,14 @@ home_lon_deg: 149.16523
 home_alt_m: 584.0
 sensor:
   rate_hz: 100.0
-  pos_noise_m: 0.008
+  pos_noise_m: 0.008  # the noise level stated (the class rule's input); not drawn: pos_error_m below
   vel_noise_m_s: 0.0025
+  pos_error_m: [0.0042, 0.0112, 0.0196]
+  vel_error_m_s: [0.0056, 0.0056, 0.0016]
+  pos_error_time_constant_s: 6.0
+  pos_error_smoothing_s: 0.12
+  vel_error_time_constant_s: 6.0
+  vel_error_smoothing_s: 0.12
   latency_s: 0.015
   latency_jitter_s: 0.0
   stamp_at_send: true
