@@ -235,6 +235,10 @@ def _replay(args: argparse.Namespace) -> int:
         for note in s.get("notes", []):
             print(f"eso-offboard replay: {s['file']}: note: {note}", file=sys.stderr)
     print(_table(summaries))
+    for s in summaries:  # what each flight did: its modes, take-offs, touchdowns, armed time
+        flight = s.get("flight")
+        if flight is not None:
+            print(f"{Path(s['file']).name}: {flight['text']}")
     if batch.summary_error:
         print(f"eso-offboard replay: {batch.summary_error}; summary.json not written (the table above "
               "is the summary)", file=sys.stderr)  # fmt: skip

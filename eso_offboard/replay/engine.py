@@ -247,6 +247,7 @@ def replay(
                 armed = int(mode.armed)
                 if not spans or spans[-1][1] != mode_label:
                     spans.append((clock.elapsed_s(t_ms), mode_label))
+                tally.flight.mode(clock.elapsed_s(t_ms), mode, mode_label, vehicle)
                 continue
             verdict = gate.check(s)  # type: ignore[arg-type]
             if not verdict.accepted:
@@ -286,6 +287,7 @@ def replay(
             row.append(thr.thrust if thr is not None else math.nan)
             out.add(row)
             tally.row(t_ms, elapsed_s)
+            tally.flight.position(-s.pos_ned_m[2])  # type: ignore[union-attr]
             if (t_ms - seg_start_ms) * 1e-3 >= warmup_s:
                 tally.stats.add(mode_label, mode is not None and mode.armed, sig)
     except BaseException:
@@ -303,11 +305,11 @@ def replay(
         "input_time_s": {k: round(v, 6) for k, v in sorted(inp.time_s.items())},
         "no_thrust_in_log": not info.thrust_source,
     }
+    end_s = clock.elapsed_s(clock.max_ms) if clock.max_ms is not None else 0.0
     summary = build_summary(
         info, tally, rejected, clock=clock, observer_errors=step.observer_errors, thrust=thrust, mass=mass,
-        warmup_s=warmup_s, position_messages=position_messages(),
+        warmup_s=warmup_s, position_messages=position_messages(), end_s=end_s,
     )  # fmt: skip
-    end_s = clock.elapsed_s(clock.max_ms) if clock.max_ms is not None else 0.0
     mode_spans = [(t, spans[k + 1][0] if k + 1 < len(spans) else end_s, m) for k, (t, m) in enumerate(spans)]
     return ReplayResult(
         info,

@@ -15,8 +15,14 @@ from eso_offboard.autopilot import lookup
 from eso_offboard.replay.clock import BootClock
 from eso_offboard.replay.readers.base import LogInfo
 from eso_offboard.replay.stats import DisturbanceStats
+from eso_offboard.replay.timeline import FlightTimeline
 
 MAX_LISTED_GAPS = 20
+# where a log's landed state comes from (eso_offboard.replay.timeline), by format
+LANDED_SOURCE = {
+    "tlog": "HEARTBEAT system_status",
+    "dataflash": "EV LAND_COMPLETE / NOT_LANDED",
+}
 
 
 @dataclass(slots=True)
@@ -34,6 +40,7 @@ class Tally:
     gap_max_s: float = 0.0
     time_jumps: Counter[str] = field(default_factory=Counter)
     stats: DisturbanceStats = field(default_factory=DisturbanceStats)
+    flight: FlightTimeline = field(default_factory=FlightTimeline)
 
     def row(self, t_ms: int, elapsed_s: float) -> None:
         if self.used == 0:
@@ -76,6 +83,7 @@ def build_summary(
     mass: tuple[float, str],
     warmup_s: float,
     position_messages: tuple[str, ...],
+    end_s: float,
 ) -> dict[str, Any]:
     used = tally.used
     rejected = dict(rejected_by_gate)
@@ -142,4 +150,5 @@ def build_summary(
             "first": [{"at_elapsed_s": a, "length_s": g} for a, g in tally.gaps],
         },
         "disturbance": tally.stats.summary(mass[0], warmup_s),
+        "flight": tally.flight.summary(end_s, LANDED_SOURCE.get(info.format)),
     }

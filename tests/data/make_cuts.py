@@ -36,6 +36,23 @@ def _tlog_ranges(src: Path, dst: Path, ranges_s: list[tuple[float, float | None]
     dst.write_bytes(bytes(out))
 
 
+def _tlog_filter(src: Path, dst: Path, names: set[str], ranges_s: tuple[float, float]) -> None:
+    """Keep the records of the message types ``names`` whose host timestamp lies in
+    ``ranges_s`` (s from the first record), whole, in order."""
+    from eso_offboard.replay.readers.tlog_framing import NAME_TO_ID
+
+    ids = {NAME_TO_ID[n] for n in names}
+    buf = src.read_bytes()
+    records, _ = frame_tlog(buf)
+    t0 = int.from_bytes(buf[0:8], "big")
+    out = bytearray()
+    for start, _, end, msgid, _, _ in records:
+        t = (int.from_bytes(buf[start : start + 8], "big") - t0) * 1e-6
+        if msgid in ids and ranges_s[0] <= t < ranges_s[1]:
+            out += buf[start:end]
+    dst.write_bytes(bytes(out))
+
+
 def _tlog_head(src: Path, dst: Path, max_bytes: int) -> None:
     """The records that start before ``max_bytes`` (cut at a record boundary)."""
     buf = src.read_bytes()
@@ -69,6 +86,14 @@ def _dataflash_filter(src: Path, dst: Path, keep: set[str]) -> None:
 
 
 def main(shared: Path) -> None:
+    sitl = shared / "ardupilot_sitl"
+    _dataflash_filter(
+        sitl / "loiter_handback.BIN", HERE / "loiter_handback_cut.BIN", {"XKF1", "MODE", "ARM", "EV", "MSG"}
+    )
+    _tlog_filter(
+        sitl / "loiter_handback.tlog", HERE / "loiter_handback_cut.tlog", {"HEARTBEAT", "LOCAL_POSITION_NED"},
+        (60.0, 84.0),
+    )
     _tlog_ranges(
         shared / "dronekit-python__flight.tlog",
         HERE / "dronekit_flight_cut.tlog",

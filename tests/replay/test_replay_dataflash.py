@@ -76,7 +76,7 @@ def _reference_samples(msgs: list[tuple[str, dict]]) -> tuple[list[object], dict
         m["Name"]: float(m["Value"]) for name, m in msgs if name == "PARM" and m["Name"] in PARAMS_OF_INTEREST
     }
     out: list[object] = []
-    mode, armed = None, False
+    mode, armed, status = None, False, 0
     for name, m in msgs:
         t = m["TimeUS"] // 1000
         if name == "XKF1" and m["C"] == core:
@@ -96,12 +96,14 @@ def _reference_samples(msgs: list[tuple[str, dict]]) -> tuple[list[object], dict
                 armed = bool(m["ArmState"])
             elif name == "EV" and m["Id"] in (10, 11):
                 armed = m["Id"] == 10
+            elif name == "EV" and m["Id"] in (18, 28):  # LAND_COMPLETE / NOT_LANDED: STANDBY / ACTIVE
+                status = 3 if m["Id"] == 18 else 4
             elif name == "MSG" and m["Message"] in ("Arming motors", "Disarming motors"):
                 armed = m["Message"] == "Arming motors"
             else:
                 continue
             if mode is not None:
-                out.append(ModeSample(t, AUTOPILOT_ARDUPILOT, 1 | (128 if armed else 0), mode, 0))
+                out.append(ModeSample(t, AUTOPILOT_ARDUPILOT, 1 | (128 if armed else 0), mode, status))
     return out, params
 
 

@@ -9,7 +9,11 @@ Samples (times are ``TimeUS`` since boot, converted to ``time_boot_ms``):
 - ``CTUN.ThO`` (throttle output to the motors, 0..1) -> :class:`ThrustSample`;
 - ``MODE.Mode`` and the armed state (``ARM.ArmState``, ``EV`` 10/11, the ``MSG`` texts
   "Arming motors" / "Disarming motors": logs usually start at arming with only that text)
-  -> :class:`ModeSample`;
+  -> :class:`ModeSample`; its ``system_status`` is what ArduCopter's HEARTBEAT would carry from
+  the landed flag, whose changes are the ``EV`` events 18 ``LAND_COMPLETE`` and 28
+  ``NOT_LANDED`` (``libraries/AP_Logger/AP_Logger.h`` ``LogEvent``): ``MAV_STATE_STANDBY``
+  landed, ``MAV_STATE_ACTIVE`` not (``GCS_MAVLink_Copter.cpp`` ``vehicle_system_status``), 0
+  before the first such event;
 - ``PARM`` for the parameters the replay uses (hover throttle ``MOT_THST_HOVER``, ...).
 
 The framing, the FMT table and the damage reports are :mod:`.dataflash_framing`'s. The first
@@ -47,6 +51,8 @@ _CORE_TYPES = ("XKF1", "NKF1", "XKQ", "NKQ")  # messages with an EKF core column
 _FIRST_PASS = frozenset((*_CORE_TYPES, "PARM", "MSG"))
 _SECOND_PASS = frozenset(t for t in _TYPES if t != "PARM")
 _EV_ARMED, _EV_DISARMED = 10, 11
+# LogEvent LAND_COMPLETE / NOT_LANDED -> the HEARTBEAT system_status (module docstring)
+_EV_LANDED = {18: 3, 28: 4}
 # ArduPilot logs usually start at arming with only this text (no ARM message) to say so
 _ARM_TEXT = {"Arming motors": True, "Disarming motors": False}
 
@@ -67,6 +73,7 @@ class _State:
         self.params: dict[str, float] = {}
         self.mode: int | None = None
         self.armed = False
+        self.status = 0  # HEARTBEAT system_status from the landed flag (module docstring)
 
     def take(self, name: str, m: dict[str, Any], info: LogInfo) -> None:
         t = int(m["TimeUS"]) // 1000 if "TimeUS" in m else -1
@@ -89,14 +96,18 @@ class _State:
             elif name == "ARM":
                 self.armed = bool(m["ArmState"])
             elif name == "EV":
-                if int(m["Id"]) not in (_EV_ARMED, _EV_DISARMED):
+                ev = int(m["Id"])
+                if ev in _EV_LANDED:
+                    self.status = _EV_LANDED[ev]
+                elif ev in (_EV_ARMED, _EV_DISARMED):
+                    self.armed = ev == _EV_ARMED
+                else:
                     return
-                self.armed = int(m["Id"]) == _EV_ARMED
             else:
                 self.armed = _ARM_TEXT[str(m["Message"])]
             if self.mode is not None:
                 base = 1 | (128 if self.armed else 0)
-                out.append(ModeSample(t, AUTOPILOT_ARDUPILOT, base, self.mode, 0))
+                out.append(ModeSample(t, AUTOPILOT_ARDUPILOT, base, self.mode, self.status))
         elif name == "PARM" and m["Name"] in PARAMS_OF_INTEREST:
             self.params[m["Name"]] = float(m["Value"])
         elif name == "MSG" and not info.vehicle_name:
