@@ -28,8 +28,10 @@ def test_class_config_follows_the_gain_rule_from_its_profile(name: str) -> None:
     prof = load_profile(name)
     cfg = load_config(name)
     h = cfg.observer.holder
-    # the mean age at arrival: before the stamp and, stamped at the send, after it
-    latency = prof.sensor.latency_s + 0.5 * (prof.sensor.latency_jitter_s + prof.sensor.send_jitter_s)
+    # the mean age at arrival: before the stamp and, stamped at the send, after it (the send
+    # jitter's or the io runs' mean wait: half of either)
+    sensor = prof.sensor
+    latency = sensor.latency_s + 0.5 * (sensor.latency_jitter_s + sensor.send_jitter_s + sensor.io_period_s)
     rule = gains_for_loop(
         prof.thrust_time_constant_s,
         latency,
