@@ -55,6 +55,19 @@ class SensorProfile:
     # uniform [0, jitter] per answer
     timesync_behind_s: float = 0.0
     timesync_behind_jitter_s: float = 0.0
+    # ArduPilot SITL's serial ports (HAL_SITL Scheduler.cpp ``_run_io_procs``, which runs each
+    # UARTDriver's ``_timer_tick``: the bytes written since go to the socket then): every frame
+    # leaves at the next run of the io procs, ``io_period_s`` apart on the vehicle's clock, each
+    # run off that grid by a seeded uniform +-``io_jitter_s`` (0: frames leave at once). A
+    # TIMESYNC is read at the next tick of the main loop of period ``receive_loop_s``
+    # (ArduCopter's 400 Hz GCS update_receive), its tc1 read then (less timesync_behind_s) and its
+    # answer leaves at the next io run at least ``reply_delay_s`` after that (the processing of
+    # the exchange on both sides, which simulated time does not have: the recorded round trips
+    # are never shorter than 0.66 ms).
+    io_period_s: float = 0.0
+    io_jitter_s: float = 0.0
+    receive_loop_s: float = 0.0
+    reply_delay_s: float = 0.0
     # The estimator's own slow error on top of (or instead of) the white noise above: per axis
     # (NED) a first-order Gauss-Markov process of time constant ``*_error_time_constant_s``
     # through a first-order smoothing of ``*_error_smoothing_s``, scaled so that the sample's
@@ -189,6 +202,10 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "timesync_behind_s": (-1.0, 1.0),
     "timesync_behind_jitter_s": (0.0, 1.0),
     "send_jitter_s": (0.0, 1.0),
+    "io_period_s": (0.0, 1.0),
+    "io_jitter_s": (0.0, 1.0),
+    "receive_loop_s": (0.0, 1.0),
+    "reply_delay_s": (0.0, 1.0),
     "pos_error_time_constant_s": (1e-3, 1000.0),
     "vel_error_time_constant_s": (1e-3, 1000.0),
     "pos_error_smoothing_s": (0.0, 100.0),

@@ -34,7 +34,9 @@ sampled. Two paths, as on a real autopilot:
 from __future__ import annotations
 
 import asyncio
+import bisect
 import contextlib
+import heapq
 import logging
 import math
 import random
@@ -147,6 +149,10 @@ class MockVehicle:
         self._rng = random.Random(seed)
         self._ts_rng = random.Random(seed + 7919)  # link timing (send_jitter_s, timesync_behind_jitter_s)
         self._est_error = EstimatorError(prof.sensor, seed + 104729)  # SensorProfile.pos_error_m & co.
+        self._io = IoRuns(prof.sensor, seed + 15485863)  # SensorProfile.io_period_s & co.
+        self._out_held: list[tuple[float, int, bytes]] = []  # frames waiting for their io run
+        self._out_seq = 0
+        self._ts_read_s: float | None = None  # when the TIMESYNC being answered was read
         self._lock = threading.RLock()
         self._stop_evt = threading.Event()
         self._thread: threading.Thread | None = None
@@ -349,14 +355,38 @@ class MockVehicle:
         """The boot clock now, as read on receiving a message (PX4's ``hrt_absolute_time()``), at
         least 1."""
         sensor = self.profile.sensor
-        t = self.sim_time() - self._boot_s - sensor.timesync_behind_s
+        now = self.sim_time()
+        if sensor.receive_loop_s > 0.0:  # read at the main loop's next tick (SensorProfile)
+            loop = sensor.receive_loop_s
+            now = self._ts_read_s = math.ceil(now / loop - 1e-9) * loop
+        t = now - self._boot_s - sensor.timesync_behind_s
         if sensor.timesync_behind_jitter_s > 0.0:  # its own generator: the sensor's stays as it was
             t -= self._ts_rng.uniform(0.0, sensor.timesync_behind_jitter_s)
         return max(1, int(t * self._clock_rate * 1e9))
 
     def link_send(self, frame: bytes) -> None:
-        if self.link is not None and not self._rebooting():
-            self.link.send(frame, self._steps * self._dt)
+        """Send a frame now, or at the next io run where the profile has them (SensorProfile
+        ``io_period_s``: ArduPilot SITL's serial ports; a TIMESYNC answer at the next run after
+        the main-loop tick it was read at)."""
+        if self.link is None or self._rebooting():
+            return
+        t = self._steps * self._dt
+        if not self._io.on:
+            self.link.send(frame, t)
+            return
+        if self._ts_read_s is not None and _msgid(frame) == TIMESYNC_MSGID:
+            t, self._ts_read_s = max(t, self._ts_read_s + self.profile.sensor.reply_delay_s), None
+        self._out_seq += 1
+        heapq.heappush(self._out_held, (self._io.next_run(t), self._out_seq, frame))
+
+    def _flush_held(self, now_s: float) -> None:
+        """The held frames whose io run has come."""
+        held, link = self._out_held, self.link
+        assert link is not None
+        while held and held[0][0] <= now_s:
+            _, _, frame = heapq.heappop(held)
+            if not self._rebooting():
+                link.send(frame, now_s)
 
     def apply_param(self, name: str, value: float) -> None:
         self.ap.set_param(name, value)
@@ -550,6 +580,8 @@ class MockVehicle:
             self._boot_s = self._steps * self._dt  # time_boot_ms restarts
         link.due(now_s)
         link.expire(now_s)
+        if self._out_held:
+            self._flush_held(now_s)
         while self._est_pending and self._est_pending[0][0] <= now_s:
             _, t, pos, vel, acc = self._est_pending.popleft()
             last = self._last_est_t
@@ -586,6 +618,7 @@ class MockVehicle:
             else (self._next_sample_s if shared else self._next_est_s) + self._dt + self._est_delay_s,
             self._pos_out[0][0] if self._pos_out else math.inf,
             link.next_deadline() or math.inf,
+            self._out_held[0][0] if self._out_held else math.inf,
         ):
             if cand < nxt:
                 nxt = cand
@@ -739,6 +772,54 @@ class _Server(MavServer):
                 self.ap.on_manual_control(msg.x, msg.y, msg.z, msg.r, now_s)
             return
         super().handle(msg, now_s)
+
+
+TIMESYNC_MSGID = 111
+
+
+def _msgid(frame: bytes) -> int:
+    """The message id of a MAVLink 1 or 2 frame (-1 if it is neither)."""
+    if len(frame) >= 10 and frame[0] == 0xFD:
+        return frame[7] | frame[8] << 8 | frame[9] << 16
+    if len(frame) >= 6 and frame[0] == 0xFE:
+        return frame[5]
+    return -1
+
+
+class IoRuns:
+    """The runs of ArduPilot SITL's io procs (SensorProfile ``io_period_s``, ``io_jitter_s``):
+    run ``k`` at ``k period + J_k`` on the vehicle's clock, ``J_k`` a seeded uniform within
+    +-``io_jitter_s`` (at most half a period), never before the previous run. HAL_SITL
+    Scheduler.cpp ``_run_io_procs`` calls each UARTDriver's ``_timer_tick``, which writes the
+    bytes the port's buffer gathered to the socket: frames leave in bursts at these runs, not when
+    written, on average half a period after. Fitted to eso_circle_calm: the companion's arrivals
+    come in bursts 6.04 +- 0.52 ms apart (make_ardusitl_data.py ``link_timing``)."""
+
+    def __init__(self, sensor: Any, seed: int) -> None:
+        self.period = sensor.io_period_s
+        self.jitter = min(sensor.io_jitter_s, 0.5 * self.period)
+        self.on = self.period > 0.0
+        self._rng = random.Random(seed)
+        self._runs: deque[float] = deque(maxlen=64)
+        self._k = -1
+
+    def _next(self) -> float:
+        self._k += 1
+        t = self._k * self.period
+        if self.jitter > 0.0:
+            t += self._rng.uniform(-self.jitter, self.jitter)
+        if self._runs and t < self._runs[-1]:
+            t = self._runs[-1]
+        self._runs.append(t)
+        return t
+
+    def next_run(self, t: float) -> float:
+        """The first run at or after ``t``."""
+        runs = self._runs
+        while not runs or runs[-1] < t:
+            self._next()
+        i = bisect.bisect_left(runs, t)
+        return runs[i]
 
 
 class EstimatorError:

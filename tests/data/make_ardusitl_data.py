@@ -13,6 +13,8 @@ state ``SIM`` / ``SIM2``, the targets GUIDED received ``GUIA``, the events ``EV`
   thrust step);
 - ``loiter_handback``: the hand-back to LOITER, the descent (SIM2, 10 Hz), "SIM Hit ground", the
   land-complete event (EV 18) and the disarm, with the steady descent rate;
+- ``eso_circle_calm.link_timing``: the TIMESYNC round trips and the arrival gaps and bursts of
+  the companion's link (:func:`link_timing`), what the profile's io runs are fitted to;
 - ``loiter_handback.ekf_error``: EKF3's LOCAL_POSITION_NED against SITL's truth in the ESO hover
   before the hand-back (:func:`ekf_error`: per axis standard deviation, sample-to-sample
   difference, correlation time), what the profile's estimator error is fitted to;
@@ -216,6 +218,48 @@ def sample_ages(own_tlog: Path) -> dict:
     }
 
 
+def link_timing(own_tlog: Path) -> dict:
+    """When the companion received what ArduCopter SITL sent, over the whole flight: the TIMESYNC
+    round trips (eso-offboard's requests and the answers, ms), the gaps between consecutive
+    LOCAL_POSITION_NED arrivals (ms) and between the bursts of frames (any frame after a gap
+    above 1 ms; the intervals of 4.5-7.5 ms: mean and standard deviation), what the profile's io
+    runs (sitl/eso_offboard_sitl/vehicle.py IoRuns) are fitted to."""
+    sys.path.insert(0, str(HERE))
+    import make_ardusitl_timing as mt
+
+    seconds, mt.SECONDS = mt.SECONDS, math.inf
+    try:
+        data = mt.timing(own_tlog)
+    finally:
+        mt.SECONDS = seconds
+    rtts = sorted((r - s) * 1e-3 for s, r, _ in data["timesync"])
+    pos = data["position"]
+    gaps = sorted((b[0] - a[0]) * 1e-3 for a, b in zip(pos, pos[1:], strict=False))
+    m = mavutil.mavlink_connection(str(own_tlog))
+    arrivals = []
+    while True:
+        msg = m.recv_match()
+        if msg is None:
+            break
+        if (msg.get_srcSystem(), msg.get_srcComponent()) == mt.VEHICLE:
+            arrivals.append(m.timestamp * 1e3)
+    bursts = [b - a for a, b in zip(arrivals, arrivals[1:], strict=False) if 4.5 <= b - a <= 7.5]
+    mean = sum(bursts) / len(bursts)
+
+    def pct(v: list[float], qs: tuple[float, ...]) -> list[float]:
+        return [round(v[int(q * (len(v) - 1))], 3) for q in qs]
+
+    return {
+        "timesync_exchanges": len(rtts),
+        "rtt_ms_min_p10_p50_p90": [round(rtts[0], 3), *pct(rtts, (0.1, 0.5, 0.9))],
+        "arrival_gap_ms_p10_p50_p90": pct(gaps, (0.1, 0.5, 0.9)),
+        "burst_interval_ms_mean_std": [
+            round(mean, 3),
+            round(math.sqrt(sum((b - mean) ** 2 for b in bursts) / len(bursts)), 3),
+        ],
+    }
+
+
 EKF_WINDOW_S = 8.0  # the hover's last seconds before the hand-back
 EKF_LATENCY_S = 0.015  # the estimate's age at its stamp (profile ardusitl3kg, fitted on the circle)
 
@@ -293,6 +337,7 @@ def main(logs: Path) -> None:
         ),
     }
     data["eso_circle_calm"]["sample_ages"] = sample_ages(logs / "eso_circle_calm.eso-offboard.tlog")
+    data["eso_circle_calm"]["link_timing"] = link_timing(logs / "eso_circle_calm.eso-offboard.tlog")
     data["loiter_handback"]["ekf_error"] = ekf_error(
         logs / "loiter_handback.BIN", logs / "loiter_handback.eso-offboard.tlog"
     )

@@ -20,6 +20,7 @@ from eso_offboard.runner.mockflight import fly_mock
 from eso_offboard.timesync import ClockSync
 
 DATA = Path(__file__).parents[1] / "data"
+RTT_TOL_MS = (0.4, 0.75, 1.2, 0.75)  # shortest, 10th, 50th, 90th percentile (the test's comment)
 
 
 def signature(data: dict) -> dict[str, float]:
@@ -67,6 +68,7 @@ def test_the_mocks_arducopter_link_times_its_samples_and_timesync_as_the_recorde
     tmp_path: Path,
 ) -> None:
     sys.path.insert(0, str(DATA))
+    from make_ardusitl_data import link_timing
     from make_ardusitl_timing import timing
 
     log = signature(json.loads((DATA / "ardusitl_timing.json").read_text()))
@@ -75,7 +77,7 @@ def test_the_mocks_arducopter_link_times_its_samples_and_timesync_as_the_recorde
         {
             "supervisor.engage": "auto",
             "supervisor.auto_arm": True,
-            "supervisor.duration_s": 4.0,
+            "supervisor.duration_s": 30.0,  # ~45 TIMESYNC exchanges, as the log's circle
             "trajectory.kind": "hover",
             "vehicle.mass_kg": 3.0,
             "vehicle.hover_thrust": 0.39,
@@ -87,12 +89,38 @@ def test_the_mocks_arducopter_link_times_its_samples_and_timesync_as_the_recorde
         )
     )
     assert r.exit_code == 0
-    mock = signature(timing(next(tmp_path.rglob("flight.tlog"))))
-    # the log (its first 12 s): 0.99, 3.0 / 5.3 ms, -2.0 ms, 0.62 (the mock: 1.00, 2.9 / 5.4, -2.2,
-    # 0.68 on the first 12 s of a 30 s circle); the mock before it stamped at the
-    # send: 0.93, 0.0 / 1.0 ms, -1.9 ms, 0.94 (a 30 s circle)
+    tlog = next(tmp_path.rglob("flight.tlog"))
+    mock = signature(timing(tlog))
+    # the log (its first 12 s): 0.99, 3.0 / 5.3 ms, -2.0 ms, 0.62 (the mock's hover: 1.00, 2.2 /
+    # 5.3, -2.5, 0.66; with the profile before the io runs 1.00, 2.9 / 5.4, -2.1, 0.66); the mock
+    # before it stamped at the send: 0.93, 0.0 / 1.0 ms, -1.9 ms, 0.94 (a 30 s circle)
     assert log["stamps_10ms"] > 0.95 and mock["stamps_10ms"] > 0.95, (log, mock)
     assert mock["above_p50_ms"] == pytest.approx(log["above_p50_ms"], abs=1.0), (log, mock)
     assert mock["above_p90_ms"] == pytest.approx(log["above_p90_ms"], abs=1.5), (log, mock)
     assert mock["age_p50_ms"] == pytest.approx(log["age_p50_ms"], abs=1.0), (log, mock)
     assert mock["early"] == pytest.approx(log["early"], abs=0.15), (log, mock)
+    # SITL's io runs (vehicle.py IoRuns), over the whole flight as make_ardusitl_data.py
+    # link_timing measured the log: round trips shortest / 10th / 50th / 90th percentile 0.66 /
+    # 1.07 / 4.16 / 5.79 ms (the mock's hover 0.56 / 1.61 / 3.68 / 6.23); arrival gaps 5.9 / 11.5
+    # / 12.5 ms (6.0 / 11.5 / 12.5); bursts 6.04 +- 0.52 ms apart (6.19 +- 0.51). The profile
+    # before (every frame at once, 0-6 ms of iid jitter on LOCAL_POSITION_NED only): round trips
+    # all 0 ms, gaps 6.7 / 10.0 / 13.3 ms, bursts 5.76 +- 0.83 ms
+    # tolerances: twice the sampling error of each of two ~40-exchange percentiles (round trips
+    # spread over ~5.5 ms: 0.25 ms at the 10th / 90th, 0.41 ms at the median; the shortest by
+    # about their spacing)
+    rec = json.loads((DATA / "ardusitl_logs.json").read_text())["eso_circle_calm"]["link_timing"]
+    got = link_timing(tlog)
+    for got_ms, log_ms, tol_ms in zip(
+        got["rtt_ms_min_p10_p50_p90"], rec["rtt_ms_min_p10_p50_p90"], RTT_TOL_MS, strict=True
+    ):
+        assert got_ms == pytest.approx(log_ms, abs=tol_ms), (got, rec)
+    for got_ms, log_ms in zip(
+        got["arrival_gap_ms_p10_p50_p90"], rec["arrival_gap_ms_p10_p50_p90"], strict=True
+    ):
+        assert got_ms == pytest.approx(log_ms, abs=1.0), (got, rec)
+    assert got["burst_interval_ms_mean_std"][0] == pytest.approx(
+        rec["burst_interval_ms_mean_std"][0], abs=0.3
+    ), (got, rec)
+    assert got["burst_interval_ms_mean_std"][1] == pytest.approx(
+        rec["burst_interval_ms_mean_std"][1], rel=0.3
+    ), (got, rec)

@@ -38,9 +38,21 @@
 #   circle the velocity matches the truth best 10 ms and the position 20 ms before the stamp:
 #   latency_s 15 ms, not in the stamp (stamp_at_send). After the stamp the frames reach the
 #   companion 0.4 / 1.2 / 3.6 / 6.0 / 7.6 ms (1st / 10th / 50th / 90th / 99th percentile) above
-#   the lower envelope of arrival minus time_boot_ms (eso_circle_calm.eso-offboard.tlog; SITL's
-#   scheduling; over the whole flight median 3.1, 90th 5.4): send_jitter_s 6 ms (the mock's 30 s
-#   circle: median 2.9, 90th 5.4);
+#   the lower envelope of arrival minus time_boot_ms (eso_circle_calm.eso-offboard.tlog; over the
+#   whole flight median 3.1, 90th 5.4). They come in bursts (frames less than 1 ms apart) on a
+#   ~6 ms grid, on both SITL links (the recorder's 50 Hz LOCAL_POSITION_NED arrive 17.6 or 23.3 ms
+#   apart, 3 or 4 periods; the companion's 100 Hz ones 5.9 / 11.5 / 12.5 ms, 10th / 50th / 90th
+#   percentile, a period-3 sawtooth in their delay): HAL_SITL's Scheduler.cpp _run_io_procs
+#   runs each UARTDriver's _timer_tick, which writes the port's bytes to the socket, so every
+#   frame waits for the next run, on average half a period (io_period_s 6.0 ms: the companion
+#   link's burst intervals 6.04 ms on average, the recorder's 5.88; io_jitter_s 0.64 ms: a uniform
+#   +-0.64 ms per run gives their 0.52 ms standard deviation, make_ardusitl_data.py
+#   link_timing). The TIMESYNC round trips (45: 0.66 ms
+#   shortest, 1.07 / 4.16 / 5.79 ms) are that wait plus ArduCopter's main loop (receive_loop_s
+#   2.5 ms, 400 Hz: GCS update_receive reads and answers it) plus the processing on both sides
+#   (reply_delay_s 0.5 ms: the shortest round trip). Before: every frame at once and 0-6 ms of iid
+#   send jitter on LOCAL_POSITION_NED only, round trips 0 ms (the mock's 30 s circle: median 2.9,
+#   90th 5.4 above the envelope);
 # - clock: SITL's boot clock ran 156 ppm slow against the companion's (the drift of the TIMESYNC
 #   offsets, make_ardusitl_data.py sample_ages; the envelope above drifts 183 ppm; SIM2.ASpdU,
 #   the achieved speed-up, is not 1);
@@ -52,11 +64,12 @@
 #   eso-offboard sent the request, and the replies of the shortest round trips (0.7-1.3 ms),
 #   whose offsets eso-offboard keeps, arrive 5.6-7.0 ms after the moment tc1 names. So on the
 #   clock eso-offboard measures the samples arrive *before* their time_boot_ms: ages -7.2 / -4.7
-#   / -2.0 / +0.6 / +2.5 ms (percentiles as above). In simulated time every round trip of the
-#   mock is as short, and with the slow clock eso-offboard keeps the oldest of its 16 exchanges:
-#   timesync_behind_s 6.1 ms plus up to 1.5 puts the mock's median age at the log's (-2.0 ms);
-#   55 % of the log's samples and 65 % of the mock's arrive before their stamp by more than the
-#   clock's error (half the kept round trip + 1 ms: the mock's round trips take no time);
+#   / -2.0 / +0.6 / +2.5 ms (percentiles as above). timesync_behind_s 5.1 ms plus up to 1.5 (6.1
+#   before the io runs, whose round trips shift the offset) puts the mock's median age at the
+#   log's (-2.0 ms) on the log code's circle, seed 1; 55 % of the log's samples and 59-67 % of the
+#   mock's (seeds 1-4; 65 % before) arrive before their stamp by more than the clock's error
+#   (half the kept round trip + 1 ms; kept round trip 1.07 ms in the log, 0.6-1.0 on the mock,
+#   0 before);
 # - home: the SITL command line's -35.363261, 149.165230, 584 m.
 name: ardusitl3kg
 mass_kg: 3.0
@@ -88,7 +101,11 @@ sensor:
   latency_s: 0.015
   latency_jitter_s: 0.0
   stamp_at_send: true
-  send_jitter_s: 0.006
-  timesync_behind_s: 0.0061
+  send_jitter_s: 0.0
+  io_period_s: 0.006
+  io_jitter_s: 0.00064
+  receive_loop_s: 0.0025
+  reply_delay_s: 0.0005
+  timesync_behind_s: 0.0051
   timesync_behind_jitter_s: 0.0015
 disturbance: none
