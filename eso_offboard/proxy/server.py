@@ -88,7 +88,6 @@ MAV_LANDED_STATE_ON_GROUND = 1
 GROUND_HEIGHT_M = 1.0  # without EXTENDED_SYS_STATE: closer to the local origin's height is "on the ground"
 ARM_FRESH_S = 2.0  # an arm command forwarded this recently: the 1 Hz heartbeat may not show it yet
 ARMED_WAIT_S = 1.5  # how long an engage request waits for the heartbeat it asked for
-MODE_CONFIRM_S = 1.5  # a forwarded mode request the vehicle has not carried out by then: refused
 BYPASS_S = 1.5  # the vehicle in OFFBOARD this long while we do not command it: someone else does
 LAND_RADIUS_M = 0.15  # a ground-level target: hand over to the autopilot's landing within this
 LAND_HEIGHT_M = 0.1  # ... horizontally, and this close above the target
@@ -172,7 +171,6 @@ class Proxy:
         self.landings = 0  # ground-level targets handed to the autopilot's landing
         self.bypasses = 0  # times the vehicle was found in OFFBOARD without us commanding it
         self._arm_sent_s = -math.inf  # when the planner's last arm command went to the vehicle
-        self._mode_pending: tuple[str, float] | None = None  # (what the planner asked, deadline)
         self._offboard_since: float | None = None  # OFFBOARD seen while not commanding, since
         self._tasks: set[asyncio.Task[Any]] = set()
         self.exit_code: int | None = None  # run()'s
@@ -186,10 +184,8 @@ class Proxy:
         return self.session.clock()
 
     def request_stop(self, reason: str = "proxy stopped") -> None:
-        """Hand back and end; while a mode the planner asked for is still unconfirmed, let go
-        without a hand-back instead (one that would override the planner's request)."""
-        if self._mode_pending is not None:
-            self._release(f"{self._mode_pending[0]}, then {reason}: stopped streaming, not handing back")
+        """Hand back and end (while a mode the planner asked for is still unconfirmed the
+        supervisor lets go without a hand-back instead, one that would override the request)."""
         self.session.request_stop(reason)
 
     async def run(self) -> int:
@@ -325,24 +321,13 @@ class Proxy:
             self._expect_mode_change(f"the planner sent command {command}")
 
     def _expect_mode_change(self, what: str) -> None:
-        """The planner asked the vehicle for another mode (forwarded): keep streaming until its
-        heartbeat shows the new mode, then stop without a hand-back (one that would override the
-        planner's request); if it still shows OFFBOARD / GUIDED after ``MODE_CONFIRM_S`` the
-        vehicle refused: hand back (:meth:`_check_mode_change`). The heartbeat is asked for at
-        once, so the change is seen in a round trip rather than at the next 1 Hz beat."""
-        if self.session.state not in (State.ENGAGING, State.ENGAGED) or self._mode_pending is not None:
-            return  # not flying, or already letting go for the planner's first request
-        self._mode_pending = (what, self.clock() + MODE_CONFIRM_S)
-        self._request_heartbeat()
-        self._spawn(self._check_mode_change())
-
-    async def _check_mode_change(self) -> None:
-        await asyncio.sleep(MODE_CONFIRM_S)
-        pending = self._mode_pending
-        if pending is not None and self.clock() >= pending[1]:
-            self._mode_pending = None
-            text = f"{pending[0]}: the vehicle did not change mode within {MODE_CONFIRM_S:g} s: handed back"
-            self.session.handback(Reason.MODE_REFUSED, text)
+        """The planner asked the vehicle for another mode (forwarded): the supervisor keeps
+        streaming until the vehicle shows it, then lets go without a hand-back, or hands back if
+        the vehicle refuses (:meth:`~eso_offboard.runner.supervisor.Supervisor.expect_mode_change`).
+        The heartbeat is asked for at once, so the change is seen in a round trip rather than at
+        the next 1 Hz beat."""
+        if self.session.expect_mode_change(what):
+            self._request_heartbeat()
 
     def _request_heartbeat(self) -> None:
         self.link.requests.send_command(CMD_REQUEST_MESSAGE, (float(MSG_ID_HEARTBEAT),))
@@ -360,19 +345,13 @@ class Proxy:
             self._user_on_open(where)
 
     def _before_heartbeat(self, mode: ModeSample, t_s: float) -> None:
-        """A mode change the planner asked for, carried out: released (the supervisor would
-        otherwise take it for the pilot's). PX4 in OFFBOARD while we do not command it for
-        ``BYPASS_S``: someone reaches the vehicle around the proxy: said once per episode.
-        (ArduPilot's GUIDED is also its take-off mode: a vehicle in GUIDED proves nothing.)"""
+        """PX4 in OFFBOARD while we do not command it for ``BYPASS_S``: someone reaches the
+        vehicle around the proxy: said once per episode. (ArduPilot's GUIDED is also its
+        take-off mode: a vehicle in GUIDED proves nothing.)"""
         ap = self.session.autopilot
         if ap is None:
             return
         engaged_mode = ap.is_engaged(mode)
-        if self._mode_pending is not None and not engaged_mode:
-            what = self._mode_pending[0]
-            self._mode_pending = None
-            name = ap.mode_name(mode.custom_mode)
-            self._release(f"{what}: the vehicle is in {name}: stopped streaming, not handing back")
         commanding = self.session.state in (State.ENGAGING, State.ENGAGED)
         if not engaged_mode or commanding or ap.takeoff_in_engaged_mode:
             self._offboard_since = None
@@ -389,10 +368,6 @@ class Proxy:
             )
             log.warning("%s", text)
             self.session.say(text)
-
-    def _release(self, reason: str) -> None:
-        if self.session.state in (State.ENGAGING, State.ENGAGED):
-            self.session.release(reason)
 
     def _on_set_mode(self, req: ModeRequest, reply: Any) -> bool:
         autopilot = self.session.autopilot

@@ -149,11 +149,16 @@ class Session:
         """Hand back if engaged, and end :meth:`run`."""
         self.runner.request_stop(reason)
 
-    def release(self, reason: str) -> None:
-        """Someone with the right to (a planner) chose another mode: stop streaming, no hand-back."""
+    def expect_mode_change(self, what: str) -> bool:
+        """Someone with the right to (a planner) asked the vehicle for another mode: stop
+        streaming without a hand-back once the vehicle shows it, hand back if it refuses
+        (:meth:`~eso_offboard.runner.supervisor.Supervisor.expect_mode_change`). True if it
+        counts (engaging or engaged, and no earlier request pending)."""
         sup = self.runner.supervisor
-        if sup is not None:
-            self.runner.execute(sup.release(self.clock(), reason))
+        if sup is None or sup.mode_change_expected or sup.state not in (State.ENGAGING, State.ENGAGED):
+            return False
+        sup.expect_mode_change(self.clock(), what)
+        return True
 
     @property
     def exit_code(self) -> int | None:

@@ -221,6 +221,7 @@ class SupervisorConfig:
     precondition_timeout_s: float = bounded(10.0, gt=0.0, le=600.0, doc="give up waiting to engage")
 
 
+MODE_CONFIRM_S = 1.5  # a mode change someone with the right to asked for, not carried out by then: refused
 _STREAMING = (State.PRESTREAM, State.WAIT_PILOT, State.ENGAGING, State.ENGAGED)
 _COMMANDING = (State.ENGAGING, State.ENGAGED)
 
@@ -278,6 +279,7 @@ class Supervisor:
         self.takeoff_alt_m: float | None = None
         self._engage_requested = False
         self._ground_start = False
+        self._mode_request: tuple[str, float] | None = None  # (who asked, deadline): expect_mode_change
 
     @property
     def _prestream_s(self) -> float:
@@ -413,6 +415,11 @@ class Supervisor:
         if self.state is State.WAIT_VEHICLE:
             self._go(State.WAIT_ESTIMATE, now_s)
         engaged_mode = self.autopilot.is_engaged(mode)
+        if self._mode_request is not None and self.state in _COMMANDING and not engaged_mode:
+            what, self._mode_request = self._mode_request[0], None
+            name = self.autopilot.mode_name(mode.custom_mode)
+            text = f"{what}: the vehicle is in {name}: stopped streaming, not handing back"
+            return self._stop_streaming(now_s, Reason.RELEASED, text, State.IDLE)
         if self.state is State.ENGAGED and not engaged_mode:
             # The pilot or the autopilot took over; stop at once and never ask again.
             return self._stop_streaming(
@@ -590,17 +597,29 @@ class Supervisor:
             return self._handback(now_s, why, reason, State.IDLE, kind=kind)
         return []
 
-    def release(self, now_s: float, reason: str) -> list[Action]:
+    def expect_mode_change(self, now_s: float, what: str) -> None:
         """Someone with the right to (the planner behind the proxy) asked the vehicle for another
-        mode: stop streaming at once, without a hand-back that would override their request."""
-        if self.state in _COMMANDING:
-            return self._stop_streaming(now_s, Reason.RELEASED, reason, State.IDLE)
-        return []
+        mode: keep streaming until its heartbeat shows a mode other than the engaged one, then
+        stop without a hand-back, which would override their request (a :class:`Released`,
+        :attr:`Reason.RELEASED`, not a pilot's :attr:`Reason.MODE_CHANGED`); if it still shows the
+        engaged mode :data:`MODE_CONFIRM_S` later, the vehicle refused: hand back
+        (:attr:`Reason.MODE_REFUSED`), it is never left in OFFBOARD / GUIDED without setpoints.
+        Only while commanding, and the first request counts until it is settled."""
+        if self.state in _COMMANDING and self._mode_request is None:
+            self._mode_request = (what, now_s + MODE_CONFIRM_S)
+
+    @property
+    def mode_change_expected(self) -> bool:
+        return self._mode_request is not None
 
     def request_stop(self, now_s: float, reason: str, why: Reason = Reason.STOPPED) -> list[Action]:
         """Signal, exception or end of the run: hand back once if commanding, stop streaming."""
         if self.state is State.DONE:
             return []
+        if self._mode_request is not None and self.state in _COMMANDING:  # theirs, not a hand-back
+            what, self._mode_request = self._mode_request[0], None
+            text = f"{what}, then {reason}: stopped streaming, not handing back"
+            self._stop_streaming(now_s, Reason.RELEASED, text, State.IDLE)
         if self.state in _COMMANDING:
             return self._handback(now_s, why, reason, State.DONE)
         return self._stop_streaming(now_s, why, reason, State.DONE)
@@ -611,6 +630,13 @@ class Supervisor:
         st = self.state
         if st in (State.DONE, State.REFUSED):
             return []
+        request = self._mode_request
+        if request is not None and (st not in _COMMANDING or now_s >= request[1]):
+            self._mode_request = None
+            if st in _COMMANDING:
+                text = f"{request[0]}: the vehicle did not change mode within {MODE_CONFIRM_S:g} s"
+                text += ": handed back"
+                return self._handback(now_s, Reason.MODE_REFUSED, text, State.IDLE)
         if self.last_rx_s is not None and now_s - self.last_rx_s > cfg.link_lost_s:
             return self._link_lost(now_s, st)
         if (

@@ -9,7 +9,15 @@ import math
 from eso_offboard.autopilot import CommandResult, ParamCheck, autopilot_for
 from eso_offboard.autopilot.px4 import custom_mode
 from eso_offboard.core.fence import FenceConfig
-from eso_offboard.runner.supervisor import ActionKind, State, Supervisor, SupervisorConfig
+from eso_offboard.runner.supervisor import (
+    ActionKind,
+    HandedBack,
+    Reason,
+    Released,
+    State,
+    Supervisor,
+    SupervisorConfig,
+)
 from eso_offboard.samples import ModeSample, PositionSample
 
 PX4, ARDUPILOT = autopilot_for("px4"), autopilot_for("ardupilot")
@@ -153,15 +161,45 @@ def test_a_stopped_reference_hands_back_after_the_timeout() -> None:
     assert t0 < last
 
 
-def test_release_stops_streaming_without_a_hand_back() -> None:
+def test_a_mode_change_asked_for_keeps_streaming_until_the_vehicle_shows_it_then_no_hand_back() -> None:
     s = Sim()
     s.run(3.0)
     s.apply(s.sup.request_engage(s.t))
     s.run(0.5)
-    s.apply(s.sup.release(s.t, "the planner requested another mode"))
+    s.sup.expect_mode_change(s.t, "the planner requested another mode")
+    s.run(0.5)  # the vehicle has not changed mode yet: still ours
+    assert s.sup.state is State.ENGAGED and s.sup.streaming and s.sup.mode_change_expected
+    s.mode = LOITER
+    s.run(1.01)  # the next heartbeat shows it
     assert s.sup.state is State.IDLE and not s.sup.streaming
     assert ActionKind.HANDBACK not in s.kinds()
-    s.mode = LOITER
-    s.run(2.0)
-    assert ActionKind.HANDBACK not in s.kinds()
+    assert "the vehicle is in AUTO.LOITER: stopped streaming, not handing back" in s.sup.reason
     assert any(t.startswith("engaged -> idle") for t in s.sup.transitions)
+    assert not any("mode changed" in m for m in s.sup.messages)  # not taken for the pilot's
+
+
+def test_a_mode_change_the_vehicle_refuses_is_handed_back_after_the_confirm_time() -> None:
+    s = Sim()
+    s.run(3.0)
+    s.apply(s.sup.request_engage(s.t))
+    s.run(0.5)
+    t0 = s.t
+    s.sup.expect_mode_change(s.t, "the planner requested another mode")
+    s.run(1.45)
+    assert s.sup.state is State.ENGAGED
+    s.run(0.1)
+    assert s.sup.state is State.IDLE and s.kinds().count(ActionKind.HANDBACK) == 1
+    assert "did not change mode within 1.5 s" in s.sup.reason and s.t - t0 >= 1.5
+
+
+def test_stopping_while_a_mode_change_is_pending_lets_go_without_a_hand_back() -> None:
+    s = Sim()
+    s.run(3.0)
+    s.apply(s.sup.request_engage(s.t))
+    s.run(0.5)
+    s.sup.expect_mode_change(s.t, "the planner requested another mode")
+    s.apply(s.sup.request_stop(s.t, "proxy stopped"))
+    assert s.sup.state is State.DONE and ActionKind.HANDBACK not in s.kinds()
+    stops = [e for e in s.sup.events if isinstance(e, (HandedBack, Released))]
+    assert len(stops) == 1 and isinstance(stops[0], Released) and stops[0].reason is Reason.RELEASED
+    assert "then proxy stopped" in stops[0].text
