@@ -44,6 +44,8 @@ from eso_offboard.autopilot.frames import (
     LocalTarget,
     rotate_yaw,
 )
+from eso_offboard.core.attitude_shaping import ARDUPILOT_PARAMS as SHAPING_PARAMS
+from eso_offboard.core.attitude_shaping import ShapingParams
 from eso_offboard.core.vec3 import Quat, Vec3
 from eso_offboard.samples import ModeSample
 
@@ -150,7 +152,9 @@ class ArduPilot:
     takeoff_in_engaged_mode = True
     # AC_WPNav's speeds and acceleration (cm/s, cm/s/s), which GUIDED's position targets fly with
     speed_param_names = ("WPNAV_SPEED", "WPNAV_SPEED_UP", "WPNAV_SPEED_DN", "WPNAV_ACCEL")
-    param_names = ("GUID_OPTIONS", "GUID_TIMEOUT", "MOT_THST_HOVER", "ATC_ANGLE_BOOST", *speed_param_names)
+    # AC_AttitudeControl's input shaping, which the loop predicts over (core/attitude_shaping.py)
+    param_names = ("GUID_OPTIONS", "GUID_TIMEOUT", "MOT_THST_HOVER", "ATC_ANGLE_BOOST")
+    param_names += (*speed_param_names, *SHAPING_PARAMS)
     required_params = {"GUID_OPTIONS": float(GUID_OPTIONS_SET_ATTITUDE_TARGET_THROTTLE)}
     # THR_MID: ArduCopter 3.3's hover throttle (0..1000), before MOT_THST_HOVER
     log_param_names = ("MOT_THST_HOVER", "ATC_ANGLE_BOOST", "GUID_OPTIONS", "THR_MID")
@@ -288,4 +292,5 @@ class ArduPilot:
         if hover.problem is not None:
             problems.append(hover.problem)
         speeds = SpeedLimits.from_params(values, self.speed_param_names, 0.01)
-        return ParamCheck(tuple(problems), hover.value, None, bool(boost), tuple(notes), speeds)
+        shaping = ShapingParams.from_ardupilot(values)
+        return ParamCheck(tuple(problems), hover.value, None, bool(boost), tuple(notes), speeds, shaping)

@@ -19,6 +19,7 @@ from enum import Enum
 from typing import Protocol
 
 from eso_offboard.autopilot.frames import LocalTarget
+from eso_offboard.core.attitude_shaping import ShapingParams
 from eso_offboard.core.vec3 import Quat, Vec3
 from eso_offboard.samples import ModeSample
 
@@ -112,6 +113,8 @@ class ParamCheck:
     angle_boost: bool | None = None  # None: the autopilot does not scale thrust with tilt
     notes: tuple[str, ...] = ()
     speeds: SpeedLimits | None = None  # None: not all of the autopilot's speed parameters read
+    # the autopilot's attitude shaping (ArduPilot AC_AttitudeControl), None: none to model
+    shaping: ShapingParams | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -42,6 +42,16 @@ force; ``"applied"`` with the commanded thrust along the *measured* attitude
 (the command while no fresh attitude is known); ``"external"`` only with what the caller gives to
 :meth:`ControlLoop.set_input` (the replay: the logged thrust).
 
+Attitude shaping (``attitude_shaping``, :mod:`eso_offboard.core.attitude_shaping`): an autopilot
+that shapes the attitude command (ArduPilot's ``AC_AttitudeControl``: ATC_INPUT_TC, ATC_ACCEL_*_MAX,
+read from the vehicle at start-up, :meth:`ControlLoop.set_attitude_shaping`) flies the tilt a
+first-order lag ``T`` = ATC_INPUT_TC (and slower under its acceleration limit) behind the command.
+The loop runs the shaping on its own commands and evaluates (23) on the horizontal state predicted
+``T`` ahead, ``p + T mu^`` and ``v + T a`` (``a``: the last thrust along the shaped attitude plus
+``sigma^`` through the same lag), against the reference ``T`` ahead: the lag leaves the position
+loop's poles (``(1 + T s)(s^2 + Kd s + Kp)``). The vertical axis (the thrust is not shaped) and
+an autopilot that reports no shaping (PX4) fly as without.
+
 Sample dating: a sample's measurement time on the caller's clock is its ``time_boot_ms`` plus the
 smallest ``arrival - time_boot`` offset seen so far (the least-delayed sample). Later samples that
 queued on the way are dated back by their extra delay. The bound creeps up by 10 us per sample
@@ -79,6 +89,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol
 
+from eso_offboard.core.attitude_shaping import AttitudeShaping, ShapingParams, shaped_prediction
 from eso_offboard.core.controller import FiniteTimeController
 from eso_offboard.core.fence import Fence
 from eso_offboard.core.linear_eso import LinearESO, LinearESOParams
@@ -94,6 +105,7 @@ from eso_offboard.core.velocity_blend import VelocityBlend
 from eso_offboard.samples import PositionSample
 
 ESO_INPUTS = ("applied", "command", "external")
+SHAPING_MODES = ("vehicle", "off")
 _LEVEL: Quat = (1.0, 0.0, 0.0, 0.0)
 _DATING_CREEP_S = 1e-5
 AGE_SMOOTHING = 0.02  # weight of a new sample in the mean age (~50 samples, 1 s at 50 Hz)
@@ -175,6 +187,11 @@ class LoopConfig:
         0.0, ge=0.0, le=60.0, doc="learn the realised / modelled thrust over this time constant (0: off)"
     )
     time_scaling: bool = True  # a tracked trajectory's clock slows where its feed-forward does not fit
+    attitude_shaping: str = bounded(
+        "vehicle",
+        choices=SHAPING_MODES,
+        doc="vehicle: predict over the attitude shaping the vehicle reports (ArduPilot ATC_*); off: never",
+    )
     time_scale: TimeScalingParams = field(default_factory=TimeScalingParams)
 
 
@@ -288,6 +305,7 @@ class ControlLoop:
         self.clock_offset_s: float | None = None  # our clock minus the vehicle's (caller: TIMESYNC)
         self.clock_offset_error_s = 0.0  # how far off that offset may be (caller: half its round trip)
         self.time_scale: TimeScale | None = None  # the tracked trajectory's clock (time_scaling)
+        self.shaping: AttitudeShaping | None = None  # the vehicle's attitude shaping (set_attitude_shaping)
         self.reset()
 
     @property
@@ -322,6 +340,7 @@ class ControlLoop:
         self.input.reset()
         self.blend.reset()
         self.thrust_scale = 1.0  # learned realised / modelled thrust (module docstring)
+        self._reset_shaping()
 
     # -- reference -------------------------------------------------------------------------
     def hold(self, pos_ned_m: Vec3, yaw_rad: float, fence: Fence | None = None) -> None:
@@ -370,9 +389,27 @@ class ControlLoop:
         if on != self.thrust_model.angle_boost:
             self.thrust_model = dataclasses.replace(self.thrust_model, angle_boost=on)
 
+    def set_attitude_shaping(self, params: ShapingParams | None) -> None:
+        """The vehicle's attitude shaping (ArduPilot ``AC_AttitudeControl``, read from its
+        parameters: :meth:`ShapingParams.from_ardupilot`), or None: none to model. With
+        ``config.attitude_shaping = "vehicle"`` the controller then acts on the state predicted
+        over it (module docstring, *Attitude shaping*); ``"off"`` ignores it."""
+        on = params is not None and self._config.attitude_shaping == "vehicle"
+        self.shaping = AttitudeShaping(params) if on and params is not None else None
+        self._reset_shaping()
+
+    def _reset_shaping(self) -> None:
+        sh = getattr(self, "shaping", None)
+        if sh is not None:
+            sh.reset(None)
+        self._shaping_t_s: float | None = None  # when the shaping model was last advanced
+        self._shaping_cmd: tuple[Quat, float] | None = None  # the command it flies (q, thrust)
+        self._shaping_sigma: Vec3 | None = None  # sigma^ through the shaping lag
+
     def start_estimation(self) -> None:
         """(Re)start the ESO from the latest sample: from now on our setpoints are flown."""
         self.estimating = True
+        self._reset_shaping()
         if self.observer is not None:
             self.observer.reset()
         if self.sample is not None:
@@ -548,11 +585,31 @@ class ControlLoop:
             h2 = 0.5 * age * age
             p = (p[0] + v[0] * age + ax * h2, p[1] + v[1] * age + ay * h2, p[2] + v[2] * age + az * h2)
             v = (v[0] + ax * age, v[1] + ay * age, v[2] + az * age)
+        horizon, pc, vc = 0.0, p, v
+        if self.shaping is not None:  # the state the shaped tilt takes it to (attitude_shaping.py)
+            lag = self.shaping.params.input_tc_s
+            t0 = self._shaping_t_s
+            a = self._shaped_accel(now_s)
+            sf = self._shaping_sigma
+            if sf is None or t0 is None:
+                sf = sigma
+            elif now_s > t0:  # sigma^ through the same lag as the command that compensates it
+                k = min(1.0, (now_s - t0) / lag)
+                sf = (sf[0] + k * (sigma[0] - sf[0]), sf[1] + k * (sigma[1] - sf[1]), sf[2])
+            self._shaping_sigma = sf
+            if a is not None:
+                # the displacement over the horizon from the ESO's model-based velocity where it
+                # has one (the measured velocity's noise times the horizon otherwise)
+                vm = obs.vel_ned_m_s if isinstance(obs, HolderESO | LinearESO) and obs.initialized else v
+                horizon = lag
+                pc, vc = shaped_prediction(p, v, vm, (a[0] + sf[0], a[1] + sf[1]), horizon)
         ts = self.time_scale
         if ts is None:
             ref = traj.sample(now_s)
             if self._lead_s > 0.0:  # feed-forward acceleration from slightly ahead (attitude lag)
                 ref = ref._replace(acc_ned_m_s2=traj.sample(now_s + self._lead_s).acc_ned_m_s2)
+            if horizon > 0.0:
+                ref = self._ahead(ref, traj, now_s, 1.0, 0.0, horizon, False)
             path_acc = ZERO3
         else:  # the trajectory on its own clock s(t) (core/time_scaling.py)
             s_t, rate, accel = ts.advance(now_s)
@@ -563,10 +620,12 @@ class ControlLoop:
                 ahead = traj.sample(s_t + rate * self._lead_s)
                 path_acc = ahead.acc_ned_m_s2
                 ref = ref._replace(acc_ned_m_s2=scaled(ahead, rate, accel).acc_ned_m_s2)
+            if horizon > 0.0:
+                ref = self._ahead(ref, traj, s_t, rate, accel, horizon, True)
         if self.fence is not None:
             ref, clipped = self.fence.clip(ref)
             self.clipped += clipped
-        force = self.controller.force_ned_n(p, v, ref, sigma)
+        force = self.controller.force_ned_n(pc, vc, ref, sigma)
         fs = saturate_force(force, self.limits)
         if ts is not None:  # the rate for the next interval: the feed-forward within the budget
             tp = self._config.time_scale
@@ -577,6 +636,56 @@ class ControlLoop:
         q, thrust = attitude_thrust_from_force(f_ask, self.yaw_rad + ref.yaw_rad, self.thrust_model)
         if not self._external:
             self.input.set(now_s, self._applied_accel(thrust, fs, now_s))
+        if self.shaping is not None:
+            self._shaping_cmd = (q, thrust)
         sp = _new_setpoint((True, "", now_s, q, thrust, force, fs, sigma, ref, p, v))
         self.last = sp
         return sp
+
+    def _ahead(
+        self,
+        ref: TrajectorySample,
+        traj: Trajectory | RampedStart,
+        s_t: float,
+        rate: float,
+        accel: float,
+        horizon_s: float,
+        scale: bool,
+    ) -> TrajectorySample:
+        """``ref`` (at ``s_t`` on the trajectory's clock) with its horizontal components taken
+        ``horizon_s`` ahead, where the shaping prediction puts the state; the feed-forward's
+        ``ref_lead_s`` counts from there. The vertical ones stay (the thrust is not shaped)."""
+        t = s_t + rate * horizon_s
+        rh = traj.sample(t)
+        lead = max(0.0, self._lead_s - horizon_s)
+        a = traj.sample(t + rate * lead).acc_ned_m_s2 if lead > 0.0 else rh.acc_ned_m_s2
+        if scale:
+            rh = scaled(rh._replace(acc_ned_m_s2=a), rate, accel)
+            a = rh.acc_ned_m_s2
+        p, v, z = rh.pos_ned_m, rh.vel_ned_m_s, ref
+        return ref._replace(
+            pos_ned_m=(p[0], p[1], z.pos_ned_m[2]),
+            vel_ned_m_s=(v[0], v[1], z.vel_ned_m_s[2]),
+            acc_ned_m_s2=(a[0], a[1], z.acc_ned_m_s2[2]),
+        )
+
+    def _shaped_accel(self, now_s: float) -> Vec3 | None:
+        """The acceleration (NED, m/s^2, gravity and sigma^ excluded) the vehicle flies now: the
+        last command's thrust along the attitude the shaping model reached from the commands
+        (None before a command of ours was flown)."""
+        sh, cmd, t0 = self.shaping, self._shaping_cmd, self._shaping_t_s
+        assert sh is not None
+        self._shaping_t_s = now_s
+        if cmd is None or not self.estimating:
+            if self.attitude_q is not None:  # the vehicle flies its own command: start from it
+                sh.reset(self.attitude_q)
+            self._shaping_cmd = None
+            return None
+        q_cmd, thrust = cmd
+        if sh.target is None:
+            sh.reset(self.attitude_q if self.attitude_q is not None else q_cmd)
+        q = sh.update(now_s - t0, q_cmd) if t0 is not None and now_s > t0 else sh.target
+        assert q is not None
+        f = force_from_attitude_thrust(q, thrust, self.thrust_model)
+        im = self._inv_mass * self.thrust_scale
+        return (f[0] * im, f[1] * im, f[2] * im)

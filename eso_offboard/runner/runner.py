@@ -32,6 +32,7 @@ from eso_offboard.autopilot import Autopilot, CommandResult, UnsupportedAutopilo
 from eso_offboard.clock import now_s
 from eso_offboard.config import Config
 from eso_offboard.core.attitude import yaw_from_quat
+from eso_offboard.core.attitude_shaping import ARDUPILOT_PARAMS as SHAPING_PARAMS
 from eso_offboard.core.fence import FencedTrajectory
 from eso_offboard.core.loop import Setpoint
 from eso_offboard.core.reference import ReferenceShaper
@@ -361,6 +362,10 @@ class Runner:
             )
         if check.angle_boost is not None:
             self.loop.set_angle_boost(check.angle_boost)
+        self.loop.set_attitude_shaping(check.shaping)  # None: the autopilot shapes none we model
+        if self.loop.shaping is not None:
+            tc = self.loop.shaping.params.input_tc_s
+            log.info("predicting over the vehicle's attitude shaping (ATC_INPUT_TC %.3f s)", tc)
         self._execute(sup.on_params(check, self.clock()))
 
     # -- events (event-loop thread) --------------------------------------------------------
@@ -386,7 +391,10 @@ class Runner:
         if old != value:
             was = "?" if old is None else f"{old:g}"
             log.warning("vehicle parameter %s changed: %s -> %g", name, was, value)
-        self._execute(sup.on_params(ap.check_params(dict(self.param_values)), t_s))
+        check = ap.check_params(dict(self.param_values))
+        if old != value and name in SHAPING_PARAMS:  # the model of the vehicle's shaping follows
+            self.loop.set_attitude_shaping(check.shaping)
+        self._execute(sup.on_params(check, t_s))
 
     def _on_other_sender(self, who: str, t_s: float) -> None:
         if self.supervisor is not None:
