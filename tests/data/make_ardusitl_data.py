@@ -15,6 +15,8 @@ state ``SIM`` / ``SIM2``, the targets GUIDED received ``GUIA``, the events ``EV`
   land-complete event (EV 18) and the disarm, with the steady descent rate;
 - ``eso_circle_calm.link_timing``: the TIMESYNC round trips and the arrival gaps and bursts of
   the companion's link (:func:`link_timing`), what the profile's io runs are fitted to;
+- ``eso_circle_calm.ekf_vertical``: the EKF's vertical error over the circle's tracking
+  (:func:`ekf_vertical_std`), the longer window the profile's estimator-error time constant uses;
 - ``loiter_handback.ekf_error``: EKF3's LOCAL_POSITION_NED against SITL's truth in the ESO hover
   before the hand-back (:func:`ekf_error`: per axis standard deviation, sample-to-sample
   difference, correlation time), what the profile's estimator error is fitted to;
@@ -302,6 +304,31 @@ def error_stats(
     return {k: [round(v, 6) for v in vs] for k, vs in out.items()}
 
 
+def ekf_vertical_std(bin_path: Path, own_tlog: Path) -> dict:
+    """The EKF's vertical position error (as :func:`error_stats`) over a longer window: the ESO
+    circle's tracking after its 3 s ramp (the GUIDED attitude targets, GUIA, first + 3 s to last),
+    to compare with the hover's 8 s (how much of a slow process a window keeps)."""
+    r = _records(bin_path, ["SIM2", "GUIA"])
+    lo, hi = r["GUIA"][0]["TimeUS"] * 1e-6 + 3.0, r["GUIA"][-1]["TimeUS"] * 1e-6
+    sim2 = [x for x in r["SIM2"] if lo - 1.0 <= x["TimeUS"] * 1e-6 <= hi + 0.1]
+    m = mavutil.mavlink_connection(str(own_tlog))
+    seen: dict[int, list[float]] = {}
+    while True:
+        msg = m.recv_match(type="LOCAL_POSITION_NED")
+        if msg is None:
+            break
+        if msg.get_srcSystem() == 1 and lo <= msg.time_boot_ms * 1e-3 <= hi:
+            seen.setdefault(msg.time_boot_ms, [msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz])
+    stamps = sorted(seen)
+    stats = error_stats(
+        [t * 1e-3 for t in stamps],
+        [seen[t] for t in stamps],
+        [x["TimeUS"] * 1e-6 for x in sim2],
+        [[x["PN"], x["PE"], x["PD"], x["VN"], x["VE"], x["VD"]] for x in sim2],
+    )
+    return {"window_s": round(hi - lo, 2), "pos_d_std_m": stats["std"][2]}
+
+
 def ekf_error(bin_path: Path, own_tlog: Path) -> dict:
     """EKF3's LOCAL_POSITION_NED (the companion's own tlog, 100 Hz, its time_boot_ms) against
     SITL's truth (SIM2, 400 Hz, the same boot clock) over the ESO hover's last ``EKF_WINDOW_S``
@@ -340,6 +367,9 @@ def main(logs: Path) -> None:
     data["eso_circle_calm"]["link_timing"] = link_timing(logs / "eso_circle_calm.eso-offboard.tlog")
     data["loiter_handback"]["ekf_error"] = ekf_error(
         logs / "loiter_handback.BIN", logs / "loiter_handback.eso-offboard.tlog"
+    )
+    data["eso_circle_calm"]["ekf_vertical"] = ekf_vertical_std(
+        logs / "eso_circle_calm.BIN", logs / "eso_circle_calm.eso-offboard.tlog"
     )
     (HERE / "ardusitl_logs.json").write_text(json.dumps(data, separators=(",", ":")) + "\n")
 

@@ -211,7 +211,7 @@ def test_the_estimate_drifts_against_the_truth_as_the_recorded_ekf(ardu3kg) -> N
     samples; the profile's white noise before (8 mm / 2.5 mm/s) changed by ~11 mm and 3.5 mm/s.
     Tolerances: the horizontal standard deviations (RMS over N and E), differences and
     position's correlation time within 35 %, the vertical position's standard deviation within 35 %.
-    Not held (a miss): the velocity error's correlation time, 0.73 s on the mock's 8 s windows
+    Not held (a miss): the velocity error's correlation time, 0.69 s on the mock's 8 s windows
     against the log's 1.71 s, and the vertical differences (one smoothing for all axes)."""
     import sys
 
@@ -248,7 +248,10 @@ def test_the_estimate_drifts_against_the_truth_as_the_recorded_ekf(ardu3kg) -> N
         return math.sqrt(0.5 * (stats[key][k] ** 2 + stats[key][k + 1] ** 2))
 
     # log: std 2.4 / 6.4 / 11.2 mm, 3.2 / 3.2 / 0.9 mm/s; differences 0.12 / 0.11 / 0.05 mm,
-    # 0.08 / 0.08 / 0.06 mm/s; correlation 1.0 / 1.6 / 1.6 s, 1.8 / 1.6 / 1.2 s
+    # 0.08 / 0.08 / 0.06 mm/s; correlation 1.0 / 1.6 / 1.6 s, 1.8 / 1.6 / 1.2 s. The mock: std 3.1 /
+    # 4.7 / 8.1 mm, 2.4 / 2.8 / 0.9 mm/s; differences 0.06 / 0.15 / 0.27 mm, 0.09 / 0.09 / 0.03
+    # mm/s; correlation 1.2 / 0.7 / 1.0 s, 0.7 / 0.7 / 0.9 s. The white noise before: differences
+    # 11 mm and 3.5 mm/s
     for key, k in (("std", 0), ("diff_std", 0), ("corr_time_s", 0), ("std", 3), ("diff_std", 3)):
         assert horiz(mock, key, k) == pytest.approx(horiz(log, key, k), rel=0.35), (key, k, mock, log)
     assert mock["std"][2] == pytest.approx(log["std"][2], rel=0.35), (mock, log)

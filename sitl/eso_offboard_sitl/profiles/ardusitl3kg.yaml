@@ -30,11 +30,15 @@
 #   noise of that size changes by 11 mm; make_ardusitl_data.py ekf_error, the hover's last 8 s:
 #   std 2.4 / 6.4 / 11.2 mm and 3.2 / 3.2 / 0.9 mm/s, 1/e correlation 1.0-1.8 s): the estimator
 #   error is a Gauss-Markov process through a smoothing (vehicle.py EstimatorError) instead of
-#   white noise (it was 8 mm / 2.5 mm/s white; those stay the level the class rule is given). An 8 s window cannot show a
-#   correlation time above a second or so (the window's mean removed, a 9 s process reads 1.2 s): 6 s through 0.12 s fits
-#   the pooled N / E 1/e time and difference over std as an 8 s window measures them, and the
-#   process's std is the window's / 0.57 (the part of a 6 s process's variance an 8 s window
-#   keeps); tests/sitl/test_mock_fitted_to_ardupilot_logs.py measures the mock in 8 s windows; on the
+#   white noise (it was 8 mm / 2.5 mm/s white; those stay the level the class rule is given). A
+#   window with its mean removed keeps part of a slow process's variance (for time constant tau
+#   and length T: 1 - 2 tau/T + 2 tau^2/T^2 (1 - exp(-T/tau))): the vertical error's std is 11.2 mm
+#   over the hover's 8 s and 14.7 mm over the circle's 28 s of tracking (the same EKF, another
+#   flight; make_ardusitl_data.py ekf_vertical_std), which tau = 3.7 s explains (1.31x) with a
+#   process std of 16.6 mm from either; each std here is the 8 s window's / 0.67, the smoothings
+#   (0.10 s position, 0.09 s velocity) fit the pooled N / E sample-to-sample difference over that
+#   std, and
+#   tests/sitl/test_mock_fitted_to_ardupilot_logs.py measures the mock in 8 s windows; on the
 #   circle the velocity matches the truth best 10 ms and the position 20 ms before the stamp:
 #   latency_s 15 ms, not in the stamp (stamp_at_send). After the stamp the frames reach the
 #   companion 0.4 / 1.2 / 3.6 / 6.0 / 7.6 ms (1st / 10th / 50th / 90th / 99th percentile) above
@@ -92,12 +96,12 @@ sensor:
   rate_hz: 100.0
   pos_noise_m: 0.008  # the noise level stated (the class rule's input); not drawn: pos_error_m below
   vel_noise_m_s: 0.0025
-  pos_error_m: [0.0042, 0.0112, 0.0196]
-  vel_error_m_s: [0.0056, 0.0056, 0.0016]
-  pos_error_time_constant_s: 6.0
-  pos_error_smoothing_s: 0.12
-  vel_error_time_constant_s: 6.0
-  vel_error_smoothing_s: 0.12
+  pos_error_m: [0.0035, 0.0095, 0.0166]
+  vel_error_m_s: [0.0047, 0.0047, 0.0013]
+  pos_error_time_constant_s: 3.7
+  pos_error_smoothing_s: 0.10
+  vel_error_time_constant_s: 3.7
+  vel_error_smoothing_s: 0.09
   latency_s: 0.015
   latency_jitter_s: 0.0
   stamp_at_send: true
