@@ -44,10 +44,11 @@ from eso_offboard.factory import build_loop, build_thrust_model, build_trajector
 from eso_offboard.replay import modes
 from eso_offboard.replay.clock import BootClock, flag_time_outliers, time_outliers
 from eso_offboard.replay.inputs import LoggedInput
-from eso_offboard.replay.readers.base import LogData, LogInfo
+from eso_offboard.replay.readers.base import LandedSample, LogData, LogInfo
 from eso_offboard.replay.readers.registry import position_messages
 from eso_offboard.replay.sinks import ColumnSink, RowSink
 from eso_offboard.replay.summary import Tally, build_summary
+from eso_offboard.replay.timeline import FlightTimeline
 from eso_offboard.samples import (
     AttitudeSample,
     ModeSample,
@@ -212,7 +213,7 @@ def replay(
     names = BASE_COLUMNS + (REFERENCE_COLUMNS if r.reference else []) + STATE_COLUMNS
     out.open(names)
     clock = BootClock(round(cfg.gate.reboot_back_s * 1000.0), round(r.max_time_jump_s * 1000.0))
-    tally = Tally()
+    tally = Tally(flight=FlightTimeline(info.vehicle_name, info.format))
     mode: ModeSample | None = None
     mode_label, armed = "unknown", ""
     spans: list[tuple[float, str]] = []  # (elapsed_s, mode label) at each mode change
@@ -247,7 +248,10 @@ def replay(
                 armed = int(mode.armed)
                 if not spans or spans[-1][1] != mode_label:
                     spans.append((clock.elapsed_s(t_ms), mode_label))
-                tally.flight.mode(clock.elapsed_s(t_ms), mode, mode_label, vehicle)
+                tally.flight.mode(clock.elapsed_s(t_ms), mode, mode_label)
+                continue
+            if kind is LandedSample:
+                tally.flight.landed(clock.elapsed_s(t_ms), s.landed)  # type: ignore[union-attr]
                 continue
             verdict = gate.check(s)  # type: ignore[arg-type]
             if not verdict.accepted:

@@ -18,11 +18,6 @@ from eso_offboard.replay.stats import DisturbanceStats
 from eso_offboard.replay.timeline import FlightTimeline
 
 MAX_LISTED_GAPS = 20
-# where a log's landed state comes from (eso_offboard.replay.timeline), by format
-LANDED_SOURCE = {
-    "tlog": "HEARTBEAT system_status",
-    "dataflash": "EV LAND_COMPLETE / NOT_LANDED",
-}
 
 
 @dataclass(slots=True)
@@ -150,5 +145,5 @@ def build_summary(
             "first": [{"at_elapsed_s": a, "length_s": g} for a, g in tally.gaps],
         },
         "disturbance": tally.stats.summary(mass[0], warmup_s),
-        "flight": tally.flight.summary(end_s, LANDED_SOURCE.get(info.format)),
+        "flight": tally.flight.summary(end_s),
     }

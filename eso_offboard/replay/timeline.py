@@ -9,10 +9,11 @@ On the ground or in the air: the log says so where the autopilot reports it, nev
 the altitude. ArduCopter's HEARTBEAT carries it: ``system_status`` is ``MAV_STATE_STANDBY`` while
 ``ap.land_complete`` holds and ``MAV_STATE_ACTIVE`` otherwise, ``MAV_STATE_CRITICAL`` in a
 failsafe (``ArduCopter/GCS_MAVLink_Copter.cpp``, ``vehicle_system_status``); its DataFlash log
-records the same flag's changes as events (the reader turns them into that status). A change
-also tells the state before it (a take-off was on the ground until then), so the time before the
-first report counts too. PX4's ``system_status`` says armed, not landed: its logs give
-``unknown``.
+records the same flag's changes as events (the reader turns them into that status). PX4's
+``system_status`` says armed, not landed; its flag is ``EXTENDED_SYS_STATE.landed_state`` in a
+tlog and ``vehicle_land_detected`` in a ULog (:class:`~eso_offboard.replay.readers.base.LandedSample`).
+A log with none of these gives the armed time only. The first report also tells the state
+before it (a take-off was on the ground until then), unless a report said "not known" first.
 """
 
 from __future__ import annotations
@@ -26,19 +27,24 @@ from eso_offboard.samples import ModeSample
 MAX_LISTED = 50  # timeline entries kept (a log that flips modes all day stays small)
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+# where the landed state comes from, by log format: the HEARTBEAT (ArduCopter) and the flag
+# apart from it (a LandedSample)
+HEARTBEAT_SOURCE = {"tlog": "HEARTBEAT system_status", "dataflash": "EV LAND_COMPLETE / NOT_LANDED"}
+FLAG_SOURCE = {"tlog": "EXTENDED_SYS_STATE landed_state", "ulog": "vehicle_land_detected"}
 
 
-def landed(mode: ModeSample, vehicle: str) -> bool | None:
-    """On the ground (True), in the air (False) or not reported (None), from the HEARTBEAT of
-    ``vehicle`` (the replay's vehicle name; module docstring: ArduCopter's
-    ``vehicle_system_status``; the other firmwares' ``system_status`` means something else)."""
-    if mode.autopilot != MAV_AUTOPILOT_ARDUPILOTMEGA or vehicle != "copter":
-        return None
+def heartbeat_landed(mode: ModeSample, vehicle: str) -> tuple[bool, bool | None]:
+    """Whether ``vehicle``'s HEARTBEAT carries the landed state (ArduCopter's; the other
+    firmwares' ``system_status`` means something else), and what it says: on the ground, in
+    the air, or not known (a failsafe; module docstring). ``system_status`` 0 is "not sent" (a
+    DataFlash log before its first landed event): not carried."""
+    if mode.autopilot != MAV_AUTOPILOT_ARDUPILOTMEGA or vehicle != "copter" or mode.system_status == 0:
+        return False, None
     if mode.system_status == MAV_STATE_STANDBY:
-        return True
+        return True, True
     if mode.system_status == MAV_STATE_ACTIVE:
-        return False
-    return None
+        return True, False
+    return True, None
 
 
 @dataclass(slots=True)
@@ -51,20 +57,24 @@ class _Segment:
 
 @dataclass(slots=True)
 class FlightTimeline:
-    """Mode segments, arming and landed state over the log's elapsed time (seconds)."""
+    """Mode segments, arming and landed state over the log's elapsed time (seconds), for a log
+    of ``vehicle`` (the replay's vehicle name) in ``fmt`` (its format)."""
 
+    vehicle: str = ""
+    fmt: str = ""
     segments: list[_Segment] = field(default_factory=list)
     changes: int = 0  # mode changes after the first mode (all, also those not listed)
     events: list[tuple[float, str]] = field(default_factory=list)  # (elapsed_s, what), the first MAX_LISTED
+    sources: set[str] = field(default_factory=set)  # what reported the landed state
     armed_s: float = 0.0
     on_ground_s: float = 0.0
     airborne_s: float = 0.0
-    unknown_s: float = 0.0  # armed, landed state not reported
+    unknown_s: float = 0.0  # armed, landed state not known
     _since_s: float | None = None
     _armed: bool = False
-    _landed: bool | None = None  # now (None: not reported, or a failsafe)
-    _known: bool | None = None  # the last one reported
-    _status: int = 0  # the last system_status (0: not sent)
+    _landed: bool | None = None  # now (None: not known)
+    _known: bool | None = None  # the last one known
+    _said_unknown: bool = False  # a report said "not known" before anything was known
     _first_s: float = 0.0  # armed time before any report
     _alt_m: float | None = None
 
@@ -77,9 +87,8 @@ class FlightTimeline:
             if seg.alt_start_m is None:  # the mode came before any position
                 seg.alt_start_m = alt_m
 
-    def mode(self, elapsed_s: float, mode: ModeSample, label: str, vehicle: str) -> None:
-        """A mode sample at ``elapsed_s`` (``label`` as the replay names the mode, ``vehicle``
-        its vehicle name)."""
+    def mode(self, elapsed_s: float, mode: ModeSample, label: str) -> None:
+        """A mode sample at ``elapsed_s`` (``label`` as the replay names the mode)."""
         self._count(elapsed_s)
         name = label.removesuffix(" (disarmed)")
         if not self.segments or self.segments[-1].mode != name:
@@ -90,10 +99,24 @@ class FlightTimeline:
         if mode.armed != self._armed:
             self._event(elapsed_s, "armed" if mode.armed else "disarmed")
             self._armed = mode.armed
-        now = landed(mode, vehicle)
-        if now is not None:
-            what: str | None = None
-            if self._known is None:  # the first report: until then the other state (module docstring)
+        carried, now = heartbeat_landed(mode, self.vehicle)
+        if carried:
+            self._report(elapsed_s, now, HEARTBEAT_SOURCE.get(self.fmt, "HEARTBEAT system_status"))
+
+    def landed(self, elapsed_s: float, now: bool) -> None:
+        """The autopilot's landed flag apart from the HEARTBEAT (a ``LandedSample``)."""
+        self._count(elapsed_s)
+        self._report(elapsed_s, now, FLAG_SOURCE.get(self.fmt, "landed flag"))
+
+    def _report(self, elapsed_s: float, now: bool | None, source: str) -> None:
+        if now is None:
+            self._landed = None
+            self._said_unknown = self._said_unknown or self._known is None
+            return
+        self.sources.add(source)
+        what: str | None = None
+        if self._known is None:
+            if not self._said_unknown:  # the first report: until then the other state (module docstring)
                 first, self._first_s = self._first_s, 0.0
                 if now:
                     self.airborne_s += first
@@ -101,15 +124,13 @@ class FlightTimeline:
                     self.on_ground_s += first
                 if first > 0.0:
                     what = "touched down" if now else "took off"
-            elif now != self._known and self._landed is None:  # changed while not reported
-                what = "on the ground" if now else "in the air"
-            elif now != self._known:
-                what = "touched down" if now else "took off"
-            if what is not None and mode.armed:  # a disarmed vehicle's report is not a flight event
-                self._event(elapsed_s, what)
-            self._known = now
-        self._landed = now
-        self._status = mode.system_status
+        elif now != self._known and self._landed is None:  # changed while not known
+            what = "on the ground" if now else "in the air"
+        elif now != self._known:
+            what = "touched down" if now else "took off"
+        if what is not None and self._armed:  # a disarmed vehicle's report is not a flight event
+            self._event(elapsed_s, what)
+        self._known = self._landed = now
 
     def _event(self, elapsed_s: float, what: str) -> None:
         if len(self.events) < MAX_LISTED:
@@ -121,7 +142,7 @@ class FlightTimeline:
             dt = max(0.0, elapsed_s - self._since_s)
             self.armed_s += dt
             if self._landed is None:
-                if self._known is None and self._status == 0:  # nothing sent yet
+                if self._known is None and not self._said_unknown:  # nothing said yet
                     self._first_s += dt
                 else:
                     self.unknown_s += dt
@@ -131,9 +152,8 @@ class FlightTimeline:
                 self.airborne_s += dt
         self._since_s = elapsed_s
 
-    def summary(self, end_s: float, source: str | None) -> dict[str, Any]:
-        """The ``flight`` entry, counted up to ``end_s``; ``source`` names where the landed state
-        came from (None where the log has none)."""
+    def summary(self, end_s: float) -> dict[str, Any]:
+        """The ``flight`` entry, counted up to ``end_s``."""
         self._count(end_s)
         reported = self._known is not None
         segs = []
@@ -156,7 +176,7 @@ class FlightTimeline:
             "armed_on_ground_s": round(self.on_ground_s, 3) if reported else None,
             "armed_airborne_s": round(self.airborne_s, 3) if reported else None,
             "armed_unknown_s": round(self.unknown_s + self._first_s, 3),
-            "landed_source": source if reported else None,
+            "landed_source": ", ".join(sorted(self.sources)) or None,
         }
         out["text"] = _text(out)
         return out

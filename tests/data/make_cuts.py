@@ -106,7 +106,7 @@ def main(shared: Path) -> None:
     from pyulog import ULog
 
     topics = ["vehicle_local_position", "vehicle_attitude", "vehicle_thrust_setpoint", "vehicle_status",
-              "hover_thrust_estimate"]  # fmt: skip
+              "hover_thrust_estimate", "vehicle_land_detected"]  # fmt: skip
     ULog(str(shared / "pyulog__sample_px4_events.ulg"), topics).write_ulog(
         str(HERE / "px4_events_topics.ulg")
     )

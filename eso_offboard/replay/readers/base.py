@@ -16,7 +16,18 @@ from eso_offboard.autopilot.ardupilot import MAV_AUTOPILOT_ARDUPILOTMEGA
 from eso_offboard.autopilot.px4 import MAV_AUTOPILOT_PX4
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample
 
-Sample = PositionSample | AttitudeSample | ThrustSample | ModeSample
+
+@dataclass(frozen=True, slots=True)
+class LandedSample:
+    """The autopilot's own landed flag where a log has it apart from the HEARTBEAT
+    (``EXTENDED_SYS_STATE.landed_state``, PX4's ``vehicle_land_detected``): on the ground or not,
+    for the summary's flight timeline (:mod:`eso_offboard.replay.timeline`)."""
+
+    time_boot_ms: int
+    landed: bool
+
+
+Sample = PositionSample | AttitudeSample | ThrustSample | ModeSample | LandedSample
 
 # HEARTBEAT autopilot values (MAV_AUTOPILOT), from the autopilot modules
 AUTOPILOT_ARDUPILOT = MAV_AUTOPILOT_ARDUPILOTMEGA

@@ -78,7 +78,7 @@ def _sniff_tlog(head: bytes) -> int:
 register(ReaderSpec(
     "tlog", (".tlog",), b"", _sniff_tlog, ("LOCAL_POSITION_NED",),
     ("HEARTBEAT", "PARAM_VALUE", "ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "VFR_HUD",
-     "SET_ATTITUDE_TARGET", "ATTITUDE_TARGET"),
+     "SET_ATTITUDE_TARGET", "ATTITUDE_TARGET", "EXTENDED_SYS_STATE"),
     "eso_offboard.replay.readers.tlog:read_tlog", has_sysid=True,
 ))  # fmt: skip
 register(ReaderSpec(
@@ -89,7 +89,7 @@ register(ReaderSpec(
 register(ReaderSpec(
     "ulog", (".ulg",), b"ULog\x01\x12\x35", _sniff_ulog, ("vehicle_local_position",),
     ("vehicle_local_position", "vehicle_attitude", "vehicle_thrust_setpoint", "vehicle_attitude_setpoint",
-     "vehicle_status", "hover_thrust_estimate"),
+     "vehicle_status", "hover_thrust_estimate", "vehicle_land_detected"),
     "eso_offboard.replay.readers.ulog:read_ulog",
 ))  # fmt: skip
 

@@ -14,7 +14,9 @@ Samples, all from the autopilot's system/component (see :func:`choose_source`):
   ``GUID_OPTIONS`` has bit 3, else ``thrust`` is a climb-rate demand; ``VFR_HUD.throttle`` only
   on an ArduPilot multirotor, the motor throttle in percent). A log whose autopilot is not known
   reads attitude-target thrust as MAVLink defines it (normalised) and says so in a note;
-- ``HEARTBEAT`` -> :class:`ModeSample` (on change).
+- ``HEARTBEAT`` -> :class:`ModeSample` (on change);
+- ``EXTENDED_SYS_STATE.landed_state`` -> :class:`LandedSample` (on change; ``ON_GROUND`` landed,
+  ``IN_AIR``, ``TAKEOFF`` and ``LANDING`` not, ``UNDEFINED`` not used).
 
 Messages without ``time_boot_ms`` (HEARTBEAT, VFR_HUD) and messages from other systems
 (SET_ATTITUDE_TARGET) are keyed by the last ``time_boot_ms`` seen from the autopilot.
@@ -35,6 +37,7 @@ from eso_offboard.autopilot.identity import Heartbeat, vehicle_candidates
 from eso_offboard.core.attitude import normalized, quat_from_euler
 from eso_offboard.replay.readers.base import (
     IntegrityIssue,
+    LandedSample,
     LogData,
     LogError,
     LogInfo,
@@ -56,10 +59,11 @@ from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, Thr
 
 # message ids decoded by the replay
 HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED = 0, 22, 30, 31, 32
-VFR_HUD, SET_ATTITUDE_TARGET, ATTITUDE_TARGET = 74, 82, 83
+VFR_HUD, SET_ATTITUDE_TARGET, ATTITUDE_TARGET, EXTENDED_SYS_STATE = 74, 82, 83, 245
+MAV_LANDED_STATE_UNDEFINED, MAV_LANDED_STATE_ON_GROUND = 0, 1
 _DECODED = frozenset(NAME_TO_ID[n] for n in REGISTRY["tlog"].message_names)  # what this reader registered
 assert _DECODED == {HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, VFR_HUD,
-                    SET_ATTITUDE_TARGET, ATTITUDE_TARGET}  # fmt: skip
+                    SET_ATTITUDE_TARGET, ATTITUDE_TARGET, EXTENDED_SYS_STATE}  # fmt: skip
 
 # parameters the replay uses, where a log carries them (PARAM_VALUE): every autopilot module's
 PARAMS_OF_INTEREST = frozenset(name for ap in registered() for name in ap.log_param_names)
@@ -272,6 +276,7 @@ def _check_wire_orders() -> dict[int, struct.Struct]:
         SET_ATTITUDE_TARGET: ("time_boot_ms", "q", *_RATES, "thrust", "target_system", "target_component",
                               "type_mask"),
         ATTITUDE_TARGET: ("time_boot_ms", "q", *_RATES, "thrust", "type_mask"),
+        EXTENDED_SYS_STATE: ("vtol_state", "landed_state"),
     }  # fmt: skip
     out = {}
     for msgid, names in expect.items():
@@ -299,6 +304,7 @@ def _samples(
     use_quat, thrust_id = plan
     last_t = -1  # last time_boot_ms from the autopilot
     last_mode: tuple[int, int, int, int] | None = None
+    last_landed: bool | None = None
     sysid, compid = source
     for _, msgid, s_, c_, frame in _frames(path, offsets):
         own = s_ == sysid and c_ == compid
@@ -332,5 +338,10 @@ def _samples(
                 yield ThrustSample(last_t, f[8], normalized((f[1], f[2], f[3], f[4])))
             elif msgid == thrust_id == VFR_HUD and last_t >= 0:
                 yield ThrustSample(last_t, f[5] / 100.0, None)
+            elif msgid == EXTENDED_SYS_STATE and f[1] != MAV_LANDED_STATE_UNDEFINED and last_t >= 0:
+                landed = f[1] == MAV_LANDED_STATE_ON_GROUND
+                if landed != last_landed:
+                    yield LandedSample(last_t, landed)
+                    last_landed = landed
         elif f[9] == sysid and not f[11] & IGNORE_THRUST and last_t >= 0:
             yield ThrustSample(last_t, f[8], normalized((f[1], f[2], f[3], f[4])))

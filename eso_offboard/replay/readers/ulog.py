@@ -8,7 +8,8 @@ Samples (ULog ``timestamp`` is microseconds since boot, converted to ``time_boot
 - ``vehicle_thrust_setpoint`` ``-xyz[2]`` (normalized body thrust; else
   ``vehicle_attitude_setpoint.thrust_body[2]``) -> :class:`ThrustSample`;
 - ``vehicle_status`` ``nav_state``/``arming_state`` -> :class:`ModeSample` (``custom_mode`` as
-  PX4 would send it in HEARTBEAT).
+  PX4 would send it in HEARTBEAT);
+- ``vehicle_land_detected`` ``landed`` -> :class:`LandedSample` (on change).
 
 The hover thrust comes from the log too: the median of ``hover_thrust_estimate`` where valid,
 else the ``MPC_THR_HOVER`` parameter. All topics are merged in time order (ties: topic order
@@ -37,7 +38,7 @@ from eso_offboard.autopilot.base import MAV_MODE_FLAG_SAFETY_ARMED as SAFETY_ARM
 from eso_offboard.autopilot.px4 import custom_mode_from_nav_state
 from eso_offboard.core.attitude import normalized
 from eso_offboard.extras import MissingExtra, require
-from eso_offboard.replay.readers.base import AUTOPILOT_PX4, LogData, LogError, LogInfo, Sample
+from eso_offboard.replay.readers.base import AUTOPILOT_PX4, LandedSample, LogData, LogError, LogInfo, Sample
 from eso_offboard.replay.readers.registry import REGISTRY
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, ThrustSample
 
@@ -114,6 +115,10 @@ def read_ulog(path: str | Path) -> LogData:
     if st is not None:
         counts["vehicle_status"] = len(st["timestamp"])
         streams.append(_modes(st))
+    ld = _topic(ulog, "vehicle_land_detected")
+    if ld is not None and "landed" in ld:
+        counts["vehicle_land_detected"] = len(ld["timestamp"])
+        streams.append(_landed(ld))
     info.message_counts = counts
     info.messages = sum(counts.values())
     merged = (k[3] for k in heapq.merge(*streams, key=lambda k: k[:3]))
@@ -151,6 +156,17 @@ def _thrusts(thr: dict[str, Any], field: str) -> Iterator[tuple[int, int, int, S
         if math.isfinite(f):
             t = int(ts[i])
             yield t, 2, i, ThrustSample(t // 1000, f, None)
+
+
+def _landed(ld: dict[str, Any]) -> Iterator[tuple[int, int, int, Sample]]:
+    ts, landed = ld["timestamp"], ld["landed"]
+    last: bool | None = None
+    for i in _order(ts).tolist():
+        now = bool(landed[i])
+        if now != last:
+            t = int(ts[i])
+            yield t, 4, i, LandedSample(t // 1000, now)
+            last = now
 
 
 def _modes(st: dict[str, Any]) -> Iterator[tuple[int, int, int, Sample]]:
