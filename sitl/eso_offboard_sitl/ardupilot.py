@@ -20,6 +20,8 @@ from .autopilot import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_FAILED,
     MAV_RESULT_UNSUPPORTED,
+    MAV_STATE_ACTIVE,
+    MAV_STATE_STANDBY,
     PARAM_INT8,
     PARAM_INT32,
     Autopilot,
@@ -84,6 +86,11 @@ class ArduPilot(Autopilot):
     guided_att_active = False  # attitude/rate targets are being followed (GUID_TIMEOUT applies)
     last_target_s = -1.0
     idle_on_ground_s: float | None = None  # armed at ground idle since (DISARM_DELAY)
+    # ArduCopter/land_detector.cpp: land_complete is set after LAND_DETECTOR_TRIGGER_SEC (1 s) on
+    # the ground, cleared when the vehicle takes off
+    LAND_DETECTOR_TRIGGER_S = 1.0
+    land_complete = True  # ap.land_complete: true from boot (Copter::init_ardupilot)
+    _ground_since_s: float | None = None
 
     def __init__(
         self, hover_thrust: float, tilt_limit_deg: float, motor_factor: float, min_stream_s: float
@@ -339,8 +346,21 @@ class ArduPilot(Autopilot):
         if self.mode in ("LAND", "RTL", "SMART_RTL") and self.on_ground and now_s - self.mode_entry_s > 0.5:
             self.disarm(now_s)
 
+    @property
+    def system_status(self) -> int:
+        """ArduCopter/GCS_MAVLink_Copter.cpp vehicle_system_status: STANDBY while land_complete
+        (also armed on the ground, as the recorded SITL's HEARTBEAT shows), ACTIVE otherwise
+        (CRITICAL in a failsafe is not modelled)."""
+        return MAV_STATE_STANDBY if self.land_complete else MAV_STATE_ACTIVE
+
     def tick(self, now_s: float, on_ground: bool, att_q: rot.Quat) -> None:
         super().tick(now_s, on_ground, att_q)
+        if not on_ground:
+            self._ground_since_s, self.land_complete = None, False
+        elif self._ground_since_s is None:
+            self._ground_since_s = now_s
+        elif now_s - self._ground_since_s >= self.LAND_DETECTOR_TRIGGER_S:
+            self.land_complete = True
         self._auto_disarm(now_s)
         if (
             self.mode in GUIDED_MODES
