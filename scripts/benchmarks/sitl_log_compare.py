@@ -24,6 +24,12 @@ reference, RMS over the 30 s of tracking. The log's figure is read from
 states.csv; it also holds LOCAL_POSITION_NED of the recorder's link against the reference).
 The mock's true position against the reference is printed beside it.
 
+The circle takes 98 % of the 30 deg tilt budget (docs/mock.md): at the limit the lag along the path
+is neutral, and the log's code keeps up on some seeds (1.4-1.6x the log at cdfc01e) and slips
+behind the circle for good on others (metres), so the mean over seeds is the figure, and more
+seeds than two (``--seeds 1,2,3,4,5,6,7,8``: about 5 s of processor time a flight). Rows two and three
+fly the eso_offboard that is importable (the working tree's).
+
     .venv/bin/python scripts/benchmarks/sitl_log_compare.py [--seeds 1,2] [--duration 30] [--json]
         [--log-code REV | --no-log-code]
 """
