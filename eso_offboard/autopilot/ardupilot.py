@@ -24,6 +24,8 @@ from eso_offboard.autopilot.base import (
     CMD_COMPONENT_ARM_DISARM,
     CMD_DO_SET_MODE,
     CMD_NAV_TAKEOFF,
+    MAV_STATE_ACTIVE,
+    MAV_STATE_STANDBY,
     RC_FRESH_S,
     RC_UNKNOWN_RSSI,
     Command,
@@ -34,6 +36,7 @@ from eso_offboard.autopilot.base import (
     SpeedLimits,
     describe,
     hover_prior_from,
+    landed_from_state,
 )
 from eso_offboard.autopilot.frames import (
     FRAME_BODY_NED,
@@ -164,6 +167,21 @@ class ArduPilot:
 
     def is_engaged(self, mode: ModeSample) -> bool:
         return mode.custom_mode in (GUIDED, GUIDED_NOGPS)
+
+    heartbeat_landed_vehicles = frozenset({"copter"})
+
+    def landed(
+        self, mode: ModeSample | None, landed_state: int | None, vehicle: str = "copter"
+    ) -> bool | None:
+        """ArduCopter's HEARTBEAT: ``system_status`` STANDBY while ``land_complete``, ACTIVE
+        otherwise, CRITICAL in a failsafe (not known) (``ArduCopter/GCS_MAVLink_Copter.cpp``
+        ``vehicle_system_status``); its default streams carry no EXTENDED_SYS_STATE, which it
+        sends only when asked (``GCS_Common.cpp`` ``send_extended_sys_state``), and then counts
+        first. The other firmwares' ``system_status`` means something else."""
+        state = landed_from_state(landed_state)
+        if state is not None or mode is None or (vehicle or "copter") not in self.heartbeat_landed_vehicles:
+            return state
+        return {MAV_STATE_STANDBY: True, MAV_STATE_ACTIVE: False}.get(mode.system_status)
 
     def mode_name(self, custom_mode: int, vehicle: str = "copter") -> str:
         table = MODES.get(vehicle or "copter")

@@ -30,6 +30,9 @@ CMD_DO_SET_MODE = 176
 CMD_COMPONENT_ARM_DISARM = 400
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
+# MAV_LANDED_STATE: UNDEFINED 0, ON_GROUND 1, IN_AIR 2, TAKEOFF 3, LANDING 4
+MAV_LANDED_STATE_ON_GROUND = 1
 
 
 MSG_ID_SYS_STATUS, MSG_ID_RC_CHANNELS = 1, 65
@@ -194,6 +197,16 @@ class Autopilot(Protocol):
         """The vehicle flies our attitude setpoints in this mode."""
         ...
 
+    # the vehicles (:meth:`vehicle_name`) whose HEARTBEAT system_status says landed or not
+    heartbeat_landed_vehicles: frozenset[str]
+
+    def landed(self, mode: ModeSample | None, landed_state: int | None, vehicle: str = "") -> bool | None:
+        """On the ground (True), in the air (False) or not known (None), as the autopilot itself
+        reports it: the HEARTBEAT ``mode`` where its ``system_status`` carries it, or
+        ``EXTENDED_SYS_STATE.landed_state`` (None: never sent; ``vehicle``: see
+        :meth:`vehicle_name`). Never guessed from a height."""
+        ...
+
     def mode_name(self, custom_mode: int, vehicle: str = "") -> str:
         """HEARTBEAT ``custom_mode`` as the autopilot names it (``vehicle``: see :meth:`vehicle_name`)."""
         ...
@@ -294,6 +307,14 @@ def hover_prior_from(
         if problem is None:
             problem = f"{source} = {value:g}: outside {low:g}..{high:g}{hint}"
     return HoverPrior(None, "", problem)
+
+
+def landed_from_state(landed_state: int | None) -> bool | None:
+    """``EXTENDED_SYS_STATE.landed_state``: ON_GROUND landed; IN_AIR, TAKEOFF, LANDING not;
+    UNDEFINED (0) or never sent (None) not known."""
+    if not landed_state:
+        return None
+    return landed_state == MAV_LANDED_STATE_ON_GROUND
 
 
 def describe(name: str, mode: ModeSample | None) -> str:

@@ -30,6 +30,7 @@ from eso_offboard.autopilot.base import (
     SpeedLimits,
     describe,
     hover_prior_from,
+    landed_from_state,
 )
 from eso_offboard.autopilot.frames import (
     FRAME_BODY_NED,
@@ -118,6 +119,13 @@ class Px4:
 
     def is_engaged(self, mode: ModeSample) -> bool:
         return mode.custom_mode == OFFBOARD
+
+    heartbeat_landed_vehicles: frozenset[str] = frozenset()
+
+    def landed(self, mode: ModeSample | None, landed_state: int | None, vehicle: str = "") -> bool | None:
+        """``EXTENDED_SYS_STATE.landed_state`` (PX4 streams it: ``mavlink/streams/EXTENDED_SYS_STATE.hpp``,
+        from ``vehicle_land_detected``); PX4's HEARTBEAT ``system_status`` says armed, not landed."""
+        return landed_from_state(landed_state)
 
     def mode_name(self, custom_mode: int, vehicle: str = "") -> str:
         main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF

@@ -29,8 +29,9 @@ what is taken out of the planner's stream:
   MAVSDK's ``action.takeoff()`` asks for GUIDED first (``ActionImpl::takeoff_async_apm``; its
   offboard start asks for GUIDED too, ``SystemImpl::flight_mode_to_ardupilot_copter_mode``:
   Offboard -> Guided, Hold -> Loiter). A GUIDED request while the vehicle is on the ground
-  (disarmed, or EXTENDED_SYS_STATE ON_GROUND; without that message, less than
-  ``GROUND_HEIGHT_M`` above the local origin) is a take-off preparation: it is forwarded, the
+  (disarmed, or landed as ArduCopter reports it: HEARTBEAT STANDBY, or EXTENDED_SYS_STATE
+  ON_GROUND where it sends one; where it reports nothing, less than ``GROUND_HEIGHT_M`` above
+  the local origin) is a take-off preparation: it is forwarded, the
   vehicle decides and acks, and so is the NAV_TAKEOFF that follows: the take-off is the
   vehicle's own; position targets for a landed vehicle in GUIDED are not flown (ArduCopter does
   not fly them either) and the planner is told once. While the supervisor waits for an engage
@@ -84,8 +85,7 @@ MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 
 # MAV_CMD_NAV_LOITER_UNLIM, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF, DO_REPOSITION
 _MODE_CHANGING = (17, 20, 21, 22, 192)
 CMD_COMPONENT_ARM_DISARM, CMD_REQUEST_MESSAGE, MSG_ID_HEARTBEAT = 400, 512, 0
-MAV_LANDED_STATE_ON_GROUND = 1
-GROUND_HEIGHT_M = 1.0  # without EXTENDED_SYS_STATE: closer to the local origin's height is "on the ground"
+GROUND_HEIGHT_M = 1.0  # no landed state reported: closer to the origin's height is "on the ground"
 ARM_FRESH_S = 2.0  # an arm command forwarded this recently: the 1 Hz heartbeat may not show it yet
 ARMED_WAIT_S = 1.5  # how long an engage request waits for the heartbeat it asked for
 BYPASS_S = 1.5  # the vehicle in OFFBOARD this long while we do not command it: someone else does
@@ -301,13 +301,16 @@ class Proxy:
         return len(req.params) >= 2 and int(req.params[1]) == int(params[1]) and int(req.params[0]) & 1 == 1
 
     def _on_ground(self) -> bool:
-        """The vehicle is not flying: disarmed, landed by its EXTENDED_SYS_STATE, or (without
-        one, or UNDEFINED) its latest position less than ``GROUND_HEIGHT_M`` above the local origin."""
-        mode, landed = self.link.last_heartbeat, self.link.landed_state
+        """The vehicle is not flying: disarmed, landed as the autopilot reports it
+        (:meth:`~eso_offboard.autopilot.base.Autopilot.landed`), or (where it reports nothing)
+        its latest position less than ``GROUND_HEIGHT_M`` above the local origin."""
+        mode = self.link.last_heartbeat
         if mode is None or not mode.armed:
             return True
-        if landed:  # 0: MAV_LANDED_STATE_UNDEFINED, as good as not sent
-            return landed == MAV_LANDED_STATE_ON_GROUND
+        ap = self.session.autopilot
+        landed = ap.landed(mode, self.link.landed_state) if ap is not None else None
+        if landed is not None:
+            return landed
         s = self.session.position
         return s is None or -s.pos_ned_m[2] < GROUND_HEIGHT_M
 
@@ -459,7 +462,8 @@ class Proxy:
         if target_ned_m is None or fence is None or not fence.landing:
             return
         near = math.hypot(pos_ned_m[0] - target_ned_m[0], pos_ned_m[1] - target_ned_m[1]) <= LAND_RADIUS_M
-        landed = self.link.landed_state == MAV_LANDED_STATE_ON_GROUND
+        ap = self.session.autopilot
+        landed = ap is not None and ap.landed(self.link.last_heartbeat, self.link.landed_state) is True
         down = landed or pos_ned_m[2] >= target_ned_m[2] - LAND_HEIGHT_M
         if near and down:
             self.landings += 1

@@ -22,11 +22,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from eso_offboard.autopilot import lookup
 from eso_offboard.samples import ModeSample
 
 MAX_LISTED = 50  # timeline entries kept (a log that flips modes all day stays small)
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 # where the landed state comes from, by log format: the HEARTBEAT (ArduCopter) and the flag
 # apart from it (a LandedSample)
 HEARTBEAT_SOURCE = {"tlog": "HEARTBEAT system_status", "dataflash": "EV LAND_COMPLETE / NOT_LANDED"}
@@ -34,17 +33,14 @@ FLAG_SOURCE = {"tlog": "EXTENDED_SYS_STATE landed_state", "ulog": "vehicle_land_
 
 
 def heartbeat_landed(mode: ModeSample, vehicle: str) -> tuple[bool, bool | None]:
-    """Whether ``vehicle``'s HEARTBEAT carries the landed state (ArduCopter's; the other
-    firmwares' ``system_status`` means something else), and what it says: on the ground, in
-    the air, or not known (a failsafe; module docstring). ``system_status`` 0 is "not sent" (a
-    DataFlash log before its first landed event): not carried."""
-    if mode.autopilot != MAV_AUTOPILOT_ARDUPILOTMEGA or vehicle != "copter" or mode.system_status == 0:
+    """Whether ``vehicle``'s HEARTBEAT carries the landed state, and what it says (on the
+    ground, in the air, not known), as the autopilot's module reads it
+    (:meth:`~eso_offboard.autopilot.base.Autopilot.landed`; module docstring). ``system_status``
+    0 is "not sent" (a DataFlash log before its first landed event): not carried."""
+    module = lookup(mode.autopilot)
+    if module is None or vehicle not in module.heartbeat_landed_vehicles or mode.system_status == 0:
         return False, None
-    if mode.system_status == MAV_STATE_STANDBY:
-        return True, True
-    if mode.system_status == MAV_STATE_ACTIVE:
-        return True, False
-    return True, None
+    return True, module.landed(mode, None, vehicle)
 
 
 @dataclass(slots=True)
