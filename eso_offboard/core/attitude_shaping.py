@@ -32,8 +32,10 @@ the closed loop's characteristic polynomial is ``(1 + T s)(s^2 + Kd s + Kp)``: t
 enters the position loop's poles (the Smith predictor of a lag in front of a double integrator,
 written with the model's acceleration instead of its integral, so that a constant disturbance
 gives no offset: at rest ``a = 0`` whatever ``d``). The controller (23) is evaluated on
-``(p_f, v_f)`` against the reference ``T`` ahead; the measured ``v`` enters scaled by ``T`` only
-in ``p_f``, the velocity term takes the model's noise-free acceleration.
+``(p_f, v_f)`` against the reference extrapolated the same way (:func:`shaped_reference`: the
+error ``e_f = e + T e_v``, ``e_vf = e_v + T e_a``, so a vehicle on its reference is predicted on
+it) with the feed-forward acceleration ``T`` ahead; ``p_f`` takes the ESO's model-based velocity,
+``v_f`` the measured one plus the model's noise-free acceleration.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from eso_offboard.core.params import bounded, check_params
+from eso_offboard.core.trajectories import TrajectorySample
 from eso_offboard.core.vec3 import Quat, Vec3
 
 LOOP_RATE_HZ = 400.0  # ArduCopter's SCHED_LOOP_RATE default: the attitude controller's update rate
@@ -251,3 +254,18 @@ def shaped_prediction(
     not shaped (ATC_INPUT_TC shapes the attitude only): down is left as measured."""
     p, v, vm, a, t = pos_ned_m, vel_ned_m_s, model_vel_ned_m_s, accel_ne_m_s2, horizon_s
     return (p[0] + t * vm[0], p[1] + t * vm[1], p[2]), (v[0] + t * a[0], v[1] + t * a[1], v[2])
+
+
+def shaped_reference(
+    ref: TrajectorySample, acc_now_ned_m_s2: Vec3, feedforward_ned_m_s2: Vec3, horizon_s: float
+) -> TrajectorySample:
+    """``ref`` extrapolated as :func:`shaped_prediction` extrapolates the state (north and east:
+    ``r + T r'``, ``r' + T r''`` with ``r''`` its acceleration now), the feed-forward
+    acceleration ``feedforward_ned_m_s2`` (taken ``T`` ahead: what the lagged tilt must realise
+    then); down and the yaw as they are."""
+    p, v, a, f, t = ref.pos_ned_m, ref.vel_ned_m_s, acc_now_ned_m_s2, feedforward_ned_m_s2, horizon_s
+    return ref._replace(
+        pos_ned_m=(p[0] + t * v[0], p[1] + t * v[1], p[2]),
+        vel_ned_m_s=(v[0] + t * a[0], v[1] + t * a[1], v[2]),
+        acc_ned_m_s2=(f[0], f[1], ref.acc_ned_m_s2[2]),
+    )

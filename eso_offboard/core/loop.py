@@ -42,15 +42,20 @@ force; ``"applied"`` with the commanded thrust along the *measured* attitude
 (the command while no fresh attitude is known); ``"external"`` only with what the caller gives to
 :meth:`ControlLoop.set_input` (the replay: the logged thrust).
 
-Attitude shaping (``attitude_shaping``, :mod:`eso_offboard.core.attitude_shaping`): an autopilot
-that shapes the attitude command (ArduPilot's ``AC_AttitudeControl``: ATC_INPUT_TC, ATC_ACCEL_*_MAX,
-read from the vehicle at start-up, :meth:`ControlLoop.set_attitude_shaping`) flies the tilt a
-first-order lag ``T`` = ATC_INPUT_TC (and slower under its acceleration limit) behind the command.
-The loop runs the shaping on its own commands and evaluates (23) on the horizontal state predicted
-``T`` ahead, ``p + T mu^`` and ``v + T a`` (``a``: the last thrust along the shaped attitude plus
-``sigma^`` through the same lag), against the reference ``T`` ahead: the lag leaves the position
-loop's poles (``(1 + T s)(s^2 + Kd s + Kp)``). The vertical axis (the thrust is not shaped) and
-an autopilot that reports no shaping (PX4) fly as without.
+Attitude shaping (``attitude_shaping``, :mod:`eso_offboard.core.attitude_shaping`; off unless
+set to ``vehicle``): an autopilot that shapes the attitude command (ArduPilot's
+``AC_AttitudeControl``: ATC_INPUT_TC, ATC_ACCEL_*_MAX, read from the vehicle at start-up,
+:meth:`ControlLoop.set_attitude_shaping`) flies the tilt a first-order lag ``T`` = ATC_INPUT_TC
+(and slower under its acceleration limit) behind the command. The loop then runs the shaping on
+its own commands and evaluates (23) on the horizontal state predicted ``T`` ahead, ``p + T mu^``
+and ``v + T a`` (``a``: the last thrust along the shaped attitude plus ``sigma^`` through the
+same lag), against the reference extrapolated alike (``r + T r'``, ``r' + T r''``, its
+feed-forward ``T`` ahead at least): the lag leaves the position loop's poles, which become
+``(1 + T s)(s^2 + Kd s + Kp)``. The price is the low-frequency disturbance rejection: the
+residual disturbance ``(1 - L) d`` the lagged compensation leaves moves the vehicle
+``(1 + Kd T)`` times as far (docs/robustness.md 2.8). The vertical axis (the thrust is not
+shaped), the setpoint's reported reference and an autopilot that reports no shaping (PX4) are
+as without.
 
 Sample dating: a sample's measurement time on the caller's clock is its ``time_boot_ms`` plus the
 smallest ``arrival - time_boot`` offset seen so far (the least-delayed sample). Later samples that
@@ -89,7 +94,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol
 
-from eso_offboard.core.attitude_shaping import AttitudeShaping, ShapingParams, shaped_prediction
+from eso_offboard.core.attitude_shaping import (
+    AttitudeShaping,
+    ShapingParams,
+    shaped_prediction,
+    shaped_reference,
+)
 from eso_offboard.core.controller import FiniteTimeController
 from eso_offboard.core.fence import Fence
 from eso_offboard.core.linear_eso import LinearESO, LinearESOParams
@@ -188,7 +198,7 @@ class LoopConfig:
     )
     time_scaling: bool = True  # a tracked trajectory's clock slows where its feed-forward does not fit
     attitude_shaping: str = bounded(
-        "vehicle",
+        "off",
         choices=SHAPING_MODES,
         doc="vehicle: predict over the attitude shaping the vehicle reports (ArduPilot ATC_*); off: never",
     )
@@ -606,26 +616,34 @@ class ControlLoop:
         ts = self.time_scale
         if ts is None:
             ref = traj.sample(now_s)
+            acc_now = ref.acc_ned_m_s2
             if self._lead_s > 0.0:  # feed-forward acceleration from slightly ahead (attitude lag)
                 ref = ref._replace(acc_ned_m_s2=traj.sample(now_s + self._lead_s).acc_ned_m_s2)
-            if horizon > 0.0:
-                ref = self._ahead(ref, traj, now_s, 1.0, 0.0, horizon, False)
+            if horizon > self._lead_s:  # the feed-forward from at least the shaping's lag ahead
+                ff = traj.sample(now_s + horizon).acc_ned_m_s2
             path_acc = ZERO3
         else:  # the trajectory on its own clock s(t) (core/time_scaling.py)
             s_t, rate, accel = ts.advance(now_s)
             raw = traj.sample(s_t)
             ref = scaled(raw, rate, accel)
+            acc_now = ref.acc_ned_m_s2
             path_acc = raw.acc_ned_m_s2
             if self._lead_s > 0.0:
                 ahead = traj.sample(s_t + rate * self._lead_s)
                 path_acc = ahead.acc_ned_m_s2
                 ref = ref._replace(acc_ned_m_s2=scaled(ahead, rate, accel).acc_ned_m_s2)
-            if horizon > 0.0:
-                ref = self._ahead(ref, traj, s_t, rate, accel, horizon, True)
+            if horizon > self._lead_s:
+                ff = scaled(traj.sample(s_t + rate * horizon), rate, accel).acc_ned_m_s2
         if self.fence is not None:
             ref, clipped = self.fence.clip(ref)
             self.clipped += clipped
-        force = self.controller.force_ned_n(pc, vc, ref, sigma)
+            if clipped:
+                acc_now = ref.acc_ned_m_s2
+        ref_c = ref
+        if horizon > 0.0:  # the reference predicted as the state is (attitude_shaping.py)
+            ff_now = ff if horizon > self._lead_s else ref.acc_ned_m_s2
+            ref_c = shaped_reference(ref, acc_now, ff_now, horizon)
+        force = self.controller.force_ned_n(pc, vc, ref_c, sigma)
         fs = saturate_force(force, self.limits)
         if ts is not None:  # the rate for the next interval: the feed-forward within the budget
             tp = self._config.time_scale
@@ -641,33 +659,6 @@ class ControlLoop:
         sp = _new_setpoint((True, "", now_s, q, thrust, force, fs, sigma, ref, p, v))
         self.last = sp
         return sp
-
-    def _ahead(
-        self,
-        ref: TrajectorySample,
-        traj: Trajectory | RampedStart,
-        s_t: float,
-        rate: float,
-        accel: float,
-        horizon_s: float,
-        scale: bool,
-    ) -> TrajectorySample:
-        """``ref`` (at ``s_t`` on the trajectory's clock) with its horizontal components taken
-        ``horizon_s`` ahead, where the shaping prediction puts the state; the feed-forward's
-        ``ref_lead_s`` counts from there. The vertical ones stay (the thrust is not shaped)."""
-        t = s_t + rate * horizon_s
-        rh = traj.sample(t)
-        lead = max(0.0, self._lead_s - horizon_s)
-        a = traj.sample(t + rate * lead).acc_ned_m_s2 if lead > 0.0 else rh.acc_ned_m_s2
-        if scale:
-            rh = scaled(rh._replace(acc_ned_m_s2=a), rate, accel)
-            a = rh.acc_ned_m_s2
-        p, v, z = rh.pos_ned_m, rh.vel_ned_m_s, ref
-        return ref._replace(
-            pos_ned_m=(p[0], p[1], z.pos_ned_m[2]),
-            vel_ned_m_s=(v[0], v[1], z.vel_ned_m_s[2]),
-            acc_ned_m_s2=(a[0], a[1], z.acc_ned_m_s2[2]),
-        )
 
     def _shaped_accel(self, now_s: float) -> Vec3 | None:
         """The acceleration (NED, m/s^2, gravity and sigma^ excluded) the vehicle flies now: the

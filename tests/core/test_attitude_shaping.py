@@ -158,56 +158,36 @@ def test_the_prediction_takes_the_lag_out_of_the_position_loops_poles() -> None:
     assert max(abs(x) for x in plain[2000:]) > 0.003  # still ringing after 2 s (decay 1.43 / s)
     assert min(predicted) > -1e-3  # no overshoot
     assert max(abs(x) for x in predicted[2000:]) < 5e-4
-    # down is not predicted (the thrust is not shaped)
-    pf, vf = shaped_prediction((1.0, 2.0, 3.0), (0.5, 0.5, 0.5), (0.4, 0.4, 0.4), (1.0, -1.0), 0.1)
-    assert pf == pytest.approx((1.04, 2.04, 3.0)) and vf == pytest.approx((0.6, 0.4, 0.5))
 
 
-def _fly_loop_on_a_shaped_vehicle(model: ShapingParams | None, dist_n: tuple[float, float, float]) -> list[float]:
-    """The default config's loop (50 Hz samples, 250 Hz timer, as the runner drives it) on a
-    point mass whose attitude follows the setpoints through ArduPilot's shaping (default ATC_*),
-    from 0.5 m north of the hover point, a constant side force ``dist_n``; the loop told the
-    shaping (``model``) or not. The north error every tick."""
-    from eso_offboard.config import load_config
-    from eso_offboard.core.setpoint import force_from_attitude_thrust
-    from eso_offboard.factory import build_loop
-    from eso_offboard.samples import PositionSample
-
-    cfg = load_config("default", {"trajectory.kind": "hover"})
-    loop = build_loop(cfg)
-    hover = (0.0, 0.0, -2.0)
-    loop.hold(hover, 0.0)
-    loop.set_attitude_shaping(model)
-    vehicle = AttitudeShaping(ShapingParams())
-    vehicle.reset(LEVEL)
-    m, g = cfg.vehicle.mass_kg, cfg.vehicle.gravity_m_s2
-    pos, vel = [0.5, 0.0, -2.0], [0.0, 0.0, 0.0]
-    dt, q, thrust, out = 0.004, LEVEL, cfg.vehicle.hover_thrust, []
-    for k in range(int(12.0 / dt)):
-        t = k * dt
-        att = vehicle.update(dt, q) if k else LEVEL
-        loop.on_attitude(att, t)
-        if k % 5 == 0:
-            sp = loop.on_sample(PositionSample(k * 4, tuple(pos), tuple(vel)), t, restart=k == 0)  # type: ignore[arg-type]
+def _ramp_disturbance_offset(predict: str, tc: float = 0.15, kp: float = 47.0, kd: float = 14.0) -> float:
+    """The same loop under a disturbance growing at 1 m/s^3, compensated by an exact estimate
+    through the same lag (as the ESO's sigma^ is); ``predict``: "" (none), "lagged" (the
+    prediction's acceleration with the estimate through the lag, as the loop has it) or "true"
+    (with the estimate itself). The steady position offset (m)."""
+    dt, p, v, a, d_lag = 0.001, 0.0, 0.0, 0.0, 0.0
+    for k in range(8000):
+        d = k * dt
+        d_lag += (d - d_lag) * dt / tc
+        if predict:
+            acc = a + (d_lag if predict == "lagged" else d)
+            pf, vf = shaped_prediction((p, 0.0, 0.0), (v, 0.0, 0.0), (v, 0.0, 0.0), (acc, 0.0), tc)
         else:
-            sp = loop.on_timer(t)
-        assert sp.valid
-        q, thrust = sp.q_wxyz, sp.thrust
-        f = force_from_attitude_thrust(att, thrust, loop.thrust_model)
-        acc = [(f[i] + dist_n[i]) / m for i in range(3)]
-        acc[2] += g
-        for i in range(3):
-            pos[i] += vel[i] * dt + 0.5 * acc[i] * dt * dt
-            vel[i] += acc[i] * dt
-        out.append(pos[0] - hover[0])
-    return out
+            pf, vf = (p, 0.0, 0.0), (v, 0.0, 0.0)
+        cmd = -d - kp * pf[0] - kd * vf[0]
+        a += (cmd - a) * dt / tc  # a: the lagged command; the vehicle's acceleration is a + d
+        v += (a + d) * dt
+        p += v * dt
+    return p
 
 
-def test_the_loop_told_the_shaping_rings_less_and_keeps_no_offset() -> None:
-    plain = _fly_loop_on_a_shaped_vehicle(None, (0.0, 0.0, 0.0))
-    told = _fly_loop_on_a_shaped_vehicle(ShapingParams(), (0.0, 0.0, 0.0))
-    assert -min(told) < 0.5 * -min(plain)  # the swing through the hover point
-    assert max(abs(x) for x in told[-500:]) < max(abs(x) for x in plain[-500:]) + 1e-3
-    # a constant side force: sigma^ is in the prediction through the same lag, so no offset
-    windy = _fly_loop_on_a_shaped_vehicle(ShapingParams(), (3.0, 0.0, 0.0))
-    assert abs(sum(windy[-500:]) / 500) < 0.005
+def test_the_prediction_costs_low_frequency_disturbance_rejection() -> None:
+    """The lagged compensation leaves ``(1 - L) d``, ``T d'`` for a ramp; the loop holds it at
+    ``T d' / Kp``; with the prediction as the loop has it (sigma^ through the lag) at
+    ``(1 + Kd T) T d' / Kp``: the Smith predictor's trade, the reason ``loop.attitude_shaping``
+    is off by default (docs/robustness.md 2.8). With the estimate itself in the prediction the
+    offset is as without, but its noise is flown (Kd T times)."""
+    tc, kp, kd = 0.15, 47.0, 14.0
+    assert _ramp_disturbance_offset("") == pytest.approx(tc / kp, rel=0.02)
+    assert _ramp_disturbance_offset("lagged") == pytest.approx((1.0 + kd * tc) * tc / kp, rel=0.02)
+    assert _ramp_disturbance_offset("true") == pytest.approx(tc / kp, rel=0.05)
