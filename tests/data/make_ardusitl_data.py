@@ -15,6 +15,8 @@ state ``SIM`` / ``SIM2``, the targets GUIDED received ``GUIA``, the events ``EV`
   land-complete event (EV 18) and the disarm, with the steady descent rate;
 - ``eso_circle_calm.link_timing``: the TIMESYNC round trips and the arrival gaps and bursts of
   the companion's link (:func:`link_timing`), what the profile's io runs are fitted to;
+- ``eso_circle_calm.tilt``: the tilt GUIDED was asked for, ArduCopter's desired tilt and the true
+  one on the circle (:func:`circle_tilt`): above ANGLE_MAX where the targets were;
 - ``eso_circle_calm.ekf_vertical``: the EKF's vertical error over the circle's tracking
   (:func:`ekf_vertical_std`), the longer window the profile's estimator-error time constant uses;
 - ``loiter_handback.ekf_error``: EKF3's LOCAL_POSITION_NED against SITL's truth in the ESO hover
@@ -304,6 +306,30 @@ def error_stats(
     return {k: [round(v, 6) for v in vs] for k, vs in out.items()}
 
 
+def circle_tilt(bin_path: Path) -> dict:
+    """The tilt on the ESO circle's tracking (GUIA first + 3 s to last; deg): the attitude targets
+    GUIDED received (GUIA), ArduCopter's desired attitude (ATT.DesRoll / DesPitch) and SITL's true
+    attitude (SIM), as percentiles 5 / 25 / 50 / 75 / 95 / 99, and how often each is above
+    ANGLE_MAX (PARM; ArduCopter's GUIDED attitude path does not hold its targets to it)."""
+    r = _records(bin_path, ["GUIA", "ATT", "SIM", "PARM"])
+    lo, hi = r["GUIA"][0]["TimeUS"] * 1e-6 + 3.0, r["GUIA"][-1]["TimeUS"] * 1e-6
+    angle_max = next(p["Value"] for p in r["PARM"] if p["Name"] == "ANGLE_MAX") / 100.0
+
+    def tilt(roll: float, pitch: float) -> float:
+        c = math.cos(math.radians(roll)) * math.cos(math.radians(pitch))
+        return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+    out: dict = {"angle_max_deg": angle_max}
+    for name, typ, keys in (("guia", "GUIA", ("Roll", "Pitch")), ("att_des", "ATT", ("DesRoll", "DesPitch")),
+                            ("sim", "SIM", ("Roll", "Pitch"))):  # fmt: skip
+        v = sorted(tilt(x[keys[0]], x[keys[1]]) for x in r[typ] if lo <= x["TimeUS"] * 1e-6 <= hi)
+        out[f"{name}_deg_p5_p25_p50_p75_p95_p99"] = [
+            round(v[int(q * (len(v) - 1))], 2) for q in (0.05, 0.25, 0.5, 0.75, 0.95, 0.99)
+        ]
+        out[f"{name}_above_angle_max"] = round(sum(t > angle_max + 0.5 for t in v) / len(v), 3)
+    return out
+
+
 def ekf_vertical_std(bin_path: Path, own_tlog: Path) -> dict:
     """The EKF's vertical position error (as :func:`error_stats`) over a longer window: the ESO
     circle's tracking after its 3 s ramp (the GUIDED attitude targets, GUIA, first + 3 s to last),
@@ -368,6 +394,7 @@ def main(logs: Path) -> None:
     data["loiter_handback"]["ekf_error"] = ekf_error(
         logs / "loiter_handback.BIN", logs / "loiter_handback.eso-offboard.tlog"
     )
+    data["eso_circle_calm"]["tilt"] = circle_tilt(logs / "eso_circle_calm.BIN")
     data["eso_circle_calm"]["ekf_vertical"] = ekf_vertical_std(
         logs / "eso_circle_calm.BIN", logs / "eso_circle_calm.eso-offboard.tlog"
     )

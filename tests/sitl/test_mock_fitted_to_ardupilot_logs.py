@@ -255,3 +255,35 @@ def test_the_estimate_drifts_against_the_truth_as_the_recorded_ekf(ardu3kg) -> N
     for key, k in (("std", 0), ("diff_std", 0), ("corr_time_s", 0), ("std", 3), ("diff_std", 3)):
         assert horiz(mock, key, k) == pytest.approx(horiz(log, key, k), rel=0.35), (key, k, mock, log)
     assert mock["std"][2] == pytest.approx(log["std"][2], rel=0.35), (mock, log)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the mock's ArduPilot holds GUIDED attitude targets to ANGLE_MAX (ardupilot.py, the older "
+    "Copter's euler angle_control_run); ArduCopter master's quaternion path does not: on the recorded "
+    "circle ATT.Des reached 34.2 deg and the true tilt 34.6 deg (99th percentile) with ANGLE_MAX 30; "
+    "the mock's true tilt stops at 30.0 deg",
+)
+def test_guided_attitude_targets_above_angle_max_are_flown_as_recorded(ardu3kg) -> None:
+    """ArduCopter master's ``ModeGuided::angle_control_run`` (mode_guided.cpp, 2025) hands the
+    SET_ATTITUDE_TARGET quaternion to ``input_quaternion`` with no lean-angle constraint (the
+    euler ``roll_cd`` / ``pitch_cd`` version of older releases scaled them to ANGLE_MAX): on the
+    recorded ESO circle (``eso_circle_calm``, ANGLE_MAX 30, the companion's own limit 35 deg) 52 %
+    of the targets were above 30 deg, ArduCopter's desired tilt was above it 24 % of the time
+    (99th percentile 34.2 deg) and SITL's true tilt 28 % (34.6 deg). A 35 deg roll target held
+    for 1.5 s: the mock's true tilt must pass 34 deg, as the log's did."""
+    rec = DATA["eso_circle_calm"]["tilt"]
+    assert rec["angle_max_deg"] == 30.0 and rec["sim_deg_p5_p25_p50_p75_p95_p99"][-1] > 34.0
+    mv, cli = ardu3kg
+    _take_off(mv, cli)
+    _hold(mv, cli, 1.0)
+    yaw = rot.yaw_of(mv.snapshot().q_wxyz)
+    q = rot.from_euler(math.radians(35.0), 0.0, yaw)
+    top = 0.0
+    end = cli.now() + 1.5
+    while cli.now() < end:
+        cli.attitude_target(q, 0.364 / math.cos(math.radians(35.0)))
+        cli.pump(0.02)
+        w, x, y, _ = mv.snapshot().q_wxyz
+        top = max(top, math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))))
+    assert top > 34.0, top
