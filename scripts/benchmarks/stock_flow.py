@@ -10,7 +10,9 @@ position targets while landed. Run: ``.venv/bin/python scripts/benchmarks/stock_
 
 ``--wind const`` (the 3 N without gusts) and ``--wind none`` (calm) take the disturbance apart:
 what is left in calm air is the sensor noise the loop flies (the mock's 1 cm / 5 cm/s estimate).
-``--autopilot`` flies one personality only.
+``--autopilot`` flies one personality only. ``--set KEY=VALUE`` sets a config key of the proxy's
+loop (e.g. ``--set loop.attitude_shaping=vehicle``: the prediction over ArduPilot's attitude
+shaping, docs/robustness.md 2.8).
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ import sys
 from functools import partial
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from planner_flight import PlannerFlight, fly_planner  # noqa: E402
@@ -50,8 +54,10 @@ def reach_times(f: PlannerFlight) -> list[float]:
     return out
 
 
-async def flights(autopilot: str, seed: int, wind: str = "gust") -> dict[str, PlannerFlight]:
-    cfg = load_config("default", {"runner.rate_hz": 100.0})
+async def flights(
+    autopilot: str, seed: int, wind: str = "gust", extra: dict[str, Any] | None = None
+) -> dict[str, PlannerFlight]:
+    cfg = load_config("default", {"runner.rate_hz": 100.0, **(extra or {})})
     takeoff = 5.0 if autopilot == "ardupilot" else None
     script = partial(pymavlink_offboard, takeoff_alt_m=takeoff)
     tuned = {**BASE[autopilot], **tuned_params(autopilot, load_profile("realistic"))}
@@ -71,17 +77,19 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--wind", choices=tuple(WINDS), default="gust", help="3 N + gusts (default), 3 N, calm")
     ap.add_argument("--autopilot", choices=("px4", "ardupilot"), action="append", help="default: both")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a config key")
     args = ap.parse_args()
+    extra = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
     git = partial(subprocess.run, capture_output=True, text=True)
     commit = git(["git", "rev-parse", "--short", "HEAD"]).stdout.strip()
     dirty = bool(git(["git", "status", "--porcelain", "-uno"]).stdout)
     print(
         f"commit {commit}{' (dirty)' if dirty else ''}; wind {args.wind}; "
-        f"targets {STOCK_TARGETS}, holds {STOCK_HOLDS_S} s"
+        f"targets {STOCK_TARGETS}, holds {STOCK_HOLDS_S} s" + (f"; set {extra}" if extra else "")
     )
     for autopilot in args.autopilot or ("px4", "ardupilot"):
         for seed in range(1, args.seeds + 1):
-            for name, f in run_simulated(flights(autopilot, seed, args.wind)).items():
+            for name, f in run_simulated(flights(autopilot, seed, args.wind, extra)).items():
                 if f.error is not None:
                     print(f"{autopilot} seed {seed} {name}: failed: {f.error!r}")
                     continue

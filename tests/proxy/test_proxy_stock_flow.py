@@ -46,14 +46,21 @@ AIRBORNE = range(3)  # the targets in the air; the fourth is on the ground
 TAKEOFF_ALT_M = 5.0
 
 
-def _flight(autopilot: str, via_proxy: bool, takeoff: bool, heard: Heard, **kw: Any) -> Any:
+def _flight(
+    autopilot: str,
+    via_proxy: bool,
+    takeoff: bool,
+    heard: Heard,
+    over: dict[str, Any] | None = None,
+    **kw: Any,
+) -> Any:
     params = dict(BASE[autopilot])
     if not via_proxy:
         params.update(tuned_params(autopilot, load_profile("realistic")))
     script = partial(pymavlink_offboard, heard=heard, takeoff_alt_m=TAKEOFF_ALT_M if takeoff else None)
     return fly_planner(
         script,
-        load_config("default", {"runner.rate_hz": 100.0}),
+        load_config("default", {"runner.rate_hz": 100.0, **(over or {})}),
         via_proxy=via_proxy,
         disturbance=WIND,
         seed=3,
@@ -74,11 +81,13 @@ def flights() -> dict[str, tuple[PlannerFlight, Heard]]:
         "apm_proxy": ("ardupilot", True, True),
         "apm_cascade": ("ardupilot", False, True),
         "apm_ground": ("ardupilot", True, False),
+        # the prediction over AC_AttitudeControl's shaping (docs/robustness.md 2.8)
+        "apm_shaped": ("ardupilot", True, True, {"loop.attitude_shaping": "vehicle"}),
     }
     heard = {name: Heard() for name in cases}
 
     async def all_() -> list[PlannerFlight]:
-        return await asyncio.gather(*(_flight(*c, heard[name]) for name, c in cases.items()))
+        return await asyncio.gather(*(_flight(*c[:3], heard[name], *c[3:]) for name, c in cases.items()))
 
     done = run_simulated(all_())
     return {name: (f, heard[name]) for name, f in zip(cases, done, strict=True)}
@@ -110,16 +119,28 @@ def test_the_stock_flow_reaches_every_target_below_the_tuned_cascades_error(
 APM_HALF = (
     "a cell the ESO loses: on the mock's ArduPilot with AC_AttitudeControl's input shaping fitted "
     "to the recorded ArduCopter SITL (tests/sitl/test_mock_fitted_to_ardupilot_logs.py), the "
-    "default config holds 3.6 / 3.2 / 2.9 cm against the tuned AC_PosControl's 5.5 / 5.8 / 5.0 "
-    "(0.57-0.65x, not 0.5x). The excess is the sensor noise flown, not the wind: in calm air the "
-    "ESO holds 1.8-2.2 cm (PX4 1.1, the tuned cascade 1.2-1.6), a 1.2-1.5 Hz oscillation; with "
-    "noise-free estimates 1.6 cm in the wind (0.29x). ArduPilot's attitude follows the command "
-    "130 ms behind (PX4 60 ms) and its input shaping slews the rate target at ATC_ACCEL_R/P_MAX: "
-    "with 5x those the same config holds 2.2 cm (0.41x, the cascade unchanged). Budgeting "
-    "ATC_INPUT_TC in the ESO's lag budget gives 3.4 / 2.7 / 3.0 cm; controller lambda 0.8 with "
-    "P 10 gives 2.7 / 2.8 / 2.4 (0.48-0.49x), a narrow optimum (P 12: 3.4 at the second target) "
-    "that seeds 4-6 still miss (0.50-0.56x at the worst target)"
+    "default config holds 3.6 / 3.2 / 2.9 cm against the tuned AC_PosControl's 5.5 / 5.7 / 5.0 "
+    "(0.57-0.65x, not 0.5x; seeds 1-6: 12 of 18 targets above 0.5x, the worst 0.79x). "
+    "ArduPilot's shaping (ATC_INPUT_TC 0.15 s, "
+    "the rate target slewed at ATC_ACCEL_R/P_MAX) puts a 0.16-damped 1.4 Hz mode in the position "
+    "loop that flies the sensor noise. The prediction over the modelled shaping "
+    "(loop.attitude_shaping: vehicle, docs/robustness.md 2.8) removes the mode: 2.3 / 2.3 / 2.6 "
+    "cm here (0.41-0.52x), seeds 1-6: 6 of 18 above 0.5x, the worst 0.70x (the second target "
+    "of seeds 4-5: 3.1 / 3.6 cm "
+    "against 4.4 / 5.8, the gusts and the reference's own approach); it is off by default since "
+    "it holds a time-varying disturbance (1 + Kd T) = 3.1x as far (the paper-disturbance hover "
+    "4.1 -> 8.0 cm, Q2 at the paper's phase 4.4 -> 8.1)"
 )
+
+
+def test_ardupilot_flies_the_stock_flow_better_with_its_attitude_shaping_modelled(flights: dict) -> None:
+    ours, theirs = _errors(flights, "apm")
+    shaped, _ = flights["apm_shaped"]
+    assert shaped.error is None, shaped.error
+    assert shaped.proxy is not None and shaped.proxy.runner.loop.shaping is not None  # read from the vehicle
+    better = phase_errors(shaped.trace, STOCK_TARGETS, STOCK_HOLDS_S)
+    for i in AIRBORNE:
+        assert better[i] < ours[i], (i, better, ours, theirs)
 
 
 @pytest.mark.parametrize(
