@@ -120,6 +120,10 @@ DEFAULT_INTERVALS.update(
     }
 )
 ARDUPILOT_INTERVALS = {MSG.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0}
+# ArduCopter's stream groups carry no EXTENDED_SYS_STATE (STREAM_*_msgs in
+# ArduCopter/GCS_MAVLink_Copter.cpp; none in the recorded SITL's tlogs): sent only when asked for
+# (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE: GCS_Common.cpp send_extended_sys_state)
+ARDUPILOT_NOT_STREAMED = (MSG.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,)
 DATA_STREAMS = {  # MAV_DATA_STREAM id -> messages (ArduPilot's groups, as far as the mock has them)
     2: (MSG.MAVLINK_MSG_ID_SYS_STATUS, MSG.MAVLINK_MSG_ID_GPS_RAW_INT, MSG.MAVLINK_MSG_ID_MISSION_CURRENT),
     6: (MSG.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,),
@@ -207,6 +211,8 @@ class MavServer:
         self.defaults: dict[int, float] = dict(DEFAULT_INTERVALS)
         if vehicle.ap.autopilot_id != MAV_AUTOPILOT_PX4:
             self.defaults.update(ARDUPILOT_INTERVALS)
+            for msg_id in ARDUPILOT_NOT_STREAMED:  # settable, off by default
+                self.defaults[msg_id] = -1.0
         self.intervals: dict[int, float] = dict(self.defaults)
         self.mission = MissionProtocol(
             vehicle.ap.nav, self.mav, self.send, vehicle.home, vehicle.ap.autopilot_id != MAV_AUTOPILOT_PX4

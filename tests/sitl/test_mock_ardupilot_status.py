@@ -1,7 +1,8 @@
-"""The mock's ArduPilot HEARTBEAT ``system_status`` is ArduCopter's: STANDBY while landed (armed
-on the ground too), ACTIVE in the air (``GCS_MAVLink_Copter.cpp`` ``vehicle_system_status``), as
-the recorded ArduCopter SITL's heartbeats show (``tests/data/loiter_handback_cut.tlog``: the
-LOITER hand-back without a pilot, down to touchdown and the disarm)."""
+"""The mock's ArduPilot reports on the ground or in the air as ArduCopter does: HEARTBEAT
+``system_status`` STANDBY while landed (armed on the ground too), ACTIVE in the air
+(``GCS_MAVLink_Copter.cpp`` ``vehicle_system_status``), as the recorded ArduCopter SITL's
+heartbeats show (``tests/data/loiter_handback_cut.tlog``: the LOITER hand-back without a pilot,
+down to touchdown and the disarm); EXTENDED_SYS_STATE only when asked for."""
 
 from __future__ import annotations
 
@@ -72,3 +73,23 @@ def test_the_mock_reports_the_same_through_take_off_loiter_descent_touchdown_and
         (True, GUIDED, STANDBY), (True, GUIDED, ACTIVE), (True, LOITER, ACTIVE), (True, LOITER, STANDBY),
         (False, LOITER, STANDBY),
     ]  # fmt: skip
+
+
+def test_extended_sys_state_only_when_asked_for_as_arducopter(sim_loop) -> None:
+    """ArduCopter's stream groups carry none (GCS_MAVLink_Copter.cpp STREAM_*_msgs); a
+    SET_MESSAGE_INTERVAL starts it (GCS_Common.cpp send_extended_sys_state). PX4 streams it."""
+    got = {}
+    for autopilot in ("ardupilot", "px4"):
+        cli = MiniClient(loop=sim_loop)
+        mv = MockVehicle(autopilot, targets=[cli.address], seed=1).start(sim_loop)
+        try:
+            cli.wait_for("HEARTBEAT")
+            before = [m for m in cli.pump(3.0) if m.get_type() == "EXTENDED_SYS_STATE"]
+            assert cli.command(511, 245, 200_000).result == 0  # 5 Hz
+            after = [m for m in cli.pump(2.0) if m.get_type() == "EXTENDED_SYS_STATE"]
+            got[autopilot] = (len(before), len(after))
+        finally:
+            mv.stop()
+            cli.close()
+    assert got["ardupilot"][0] == 0 and got["ardupilot"][1] >= 8
+    assert got["px4"][0] >= 10
