@@ -399,8 +399,11 @@ class ArduPilot(Autopilot):
             if not math.isfinite(n) or abs(n - 1.0) > 1e-3:
                 self.statustext.append((4, "SET_ATTITUDE_TARGET rejected: non-unit quaternion"))
                 return
-            # mode_guided.cpp angle_control_run: the lean angle within ANGLE_MAX
-            att = rot.limit_tilt(rot.normalize(att), math.radians(self.param("ANGLE_MAX") / 100.0))
+            # mode_guided.cpp angle_control_run (ArduCopter 4.x, master): the quaternion goes to
+            # AC_AttitudeControl::input_quaternion with no lean-angle limit (the euler roll_cd /
+            # pitch_cd of older releases were scaled to ANGLE_MAX); the recorded SITL circle
+            # flew 34.6 deg with ANGLE_MAX 30
+            att = rot.normalize(att)
         if (att is None and r is None) or thr is None or not math.isfinite(thr):
             return
         if not self.armed:

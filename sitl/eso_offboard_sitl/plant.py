@@ -174,10 +174,8 @@ class Plant:
             n = math.sqrt(wx_ * wx_ + wy_ * wy_ + wz_ * wz_)
             if n > rate_max:
                 w = (wx_ * rate_max / n, wy_ * rate_max / n, wz_ * rate_max / n)
-        if w != _ZERO3:
+        if w != _ZERO3:  # followed rates tilt as far as they take it: the limit is the autopilot's
             q = rot.integrate(q, w, dt_s)
-            if q_sp is None and rot.tilt_of(q) > self._max_tilt:
-                q = rot.limit_tilt(q, self._max_tilt)
         s.q_wxyz, s.rates_frd_rad_s = q, w
         # --- thrust: first-order lag on the force ---
         if motor_cmd != self._motor_in:

@@ -257,13 +257,6 @@ def test_the_estimate_drifts_against_the_truth_as_the_recorded_ekf(ardu3kg) -> N
     assert mock["std"][2] == pytest.approx(log["std"][2], rel=0.35), (mock, log)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the mock's ArduPilot holds GUIDED attitude targets to ANGLE_MAX (ardupilot.py, the older "
-    "Copter's euler angle_control_run); ArduCopter master's quaternion path does not: on the recorded "
-    "circle ATT.Des reached 34.2 deg and the true tilt 34.6 deg (99th percentile) with ANGLE_MAX 30; "
-    "the mock's true tilt stops at 30.0 deg",
-)
 def test_guided_attitude_targets_above_angle_max_are_flown_as_recorded(ardu3kg) -> None:
     """ArduCopter master's ``ModeGuided::angle_control_run`` (mode_guided.cpp, 2025) hands the
     SET_ATTITUDE_TARGET quaternion to ``input_quaternion`` with no lean-angle constraint (the
