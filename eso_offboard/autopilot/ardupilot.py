@@ -281,6 +281,13 @@ class ArduPilot:
         pilot, why = pilot_at_sticks(rc, now_s)
         return ("LOITER" if pilot else "BRAKE"), why
 
+    def handback_fallback(self) -> str | None:
+        """LAND: BRAKE and LOITER need a position (``requires_GPS``; ``Copter::set_mode``
+        refuses them without one, "requires position"), LAND does not, and it is what
+        ArduCopter's own EKF failsafe does by default (``ekf_check.cpp``, ``FS_EKF_ACTION`` 1);
+        a pilot can still take it in any mode."""
+        return "land"
+
     def takeoff_commands(self, altitude_m: float) -> list[Command]:
         return [
             (CMD_DO_SET_MODE, (1.0, float(GUIDED))),

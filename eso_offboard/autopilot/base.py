@@ -224,6 +224,12 @@ class Autopilot(Protocol):
         """``(mode name, why)`` of :meth:`handback_command`, for messages."""
         ...
 
+    def handback_fallback(self) -> str | None:
+        """The hand-back ``kind`` to ask for when the vehicle refused the hold (a mode that
+        needs the position it no longer has), or None where the autopilot's own failsafe takes
+        it from there."""
+        ...
+
     # RC_CHANNELS (and SYS_STATUS) rates the hand-back's choice needs, asked at start-up (0: none)
     rc_report_rate_hz: float
 

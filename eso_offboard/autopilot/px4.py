@@ -228,6 +228,11 @@ class Px4:
             return "AUTO.LAND", "asked to land"
         return "AUTO.LOITER", "PX4's Hold holds its position without a pilot"
 
+    def handback_fallback(self) -> str | None:
+        """None: PX4 refuses Hold without a local position and its own failsafe takes over on
+        the position loss (``commander`` failsafe: ``COM_POSCTL_NAVL``, Descend or Land)."""
+        return None
+
     def takeoff_commands(self, altitude_m: float) -> list[Command]:
         # Arm, then AUTO.TAKEOFF via NAV_TAKEOFF (param7 is AMSL in PX4; NaN: MIS_TAKEOFF_ALT).
         return [

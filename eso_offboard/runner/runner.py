@@ -51,6 +51,10 @@ from eso_offboard.runner.telemetry import (
 from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, Verdict
 
 log = logging.getLogger(__name__)
+# an explicit refusal of a hand-back (not a missing answer: the command may have gone through)
+_REFUSED = (
+    CommandResult.TEMPORARILY_REJECTED, CommandResult.DENIED, CommandResult.UNSUPPORTED, CommandResult.FAILED
+)  # fmt: skip
 
 EXIT_OK, EXIT_ERROR, EXIT_NO_VEHICLE, EXIT_REFUSED, EXIT_DISENGAGED = 0, 1, 2, 3, 4
 STALL_S = 0.05  # a timer tick this late after the previous one: our own stall
@@ -621,6 +625,12 @@ class Runner:
         log.info("hand-back to %s: %s", mode, why)
         self.gcs.say(f"hand-back to {mode}: {why}", MAV_SEVERITY_INFO)
         result = await self.link.handback(self.autopilot, kind)
+        fallback = self.autopilot.handback_fallback() if kind != "land" else None
+        if result in _REFUSED and fallback is not None:  # e.g. BRAKE without a position
+            text = f"hand-back to {mode} refused ({result.name}): {fallback} instead"
+            log.warning("%s", text)
+            self.gcs.say(text, MAV_SEVERITY_WARNING)
+            kind, result = fallback, await self.link.handback(self.autopilot, fallback)
         if not result.accepted:
             self.handback_failed = True
             log.error(

@@ -47,6 +47,12 @@ MODES: dict[str, int] = {  # ArduCopter/mode.h (Mode::Number)
     "SMART_RTL": 21,
 }
 _BY_NUMBER = {v: k for k, v in MODES.items()}
+# the modes whose requires_GPS() is true (ArduCopter/mode.h and mode_*.cpp): refused without a
+# position (Copter::set_mode); LAND, ALT_HOLD, STABILIZE and the other manual modes are not
+REQUIRES_POSITION = frozenset(
+    {"AUTO", "GUIDED", "LOITER", "RTL", "CIRCLE", "DRIFT", "POSHOLD", "BRAKE", "SMART_RTL", "FOLLOW",
+     "ZIGZAG", "AUTO_RTL"} & set(MODES)
+)  # fmt: skip
 GUIDED_MODES = ("GUIDED", "GUIDED_NOGPS")
 ARMABLE = ("STABILIZE", "ACRO", "ALT_HOLD", "GUIDED", "GUIDED_NOGPS", "LOITER", "POSHOLD")
 GUID_OPTIONS_SET_ATTITUDE_TARGET_PROVIDES_THRUST = 8  # bit 3
@@ -493,6 +499,10 @@ class ArduPilot(Autopilot):
         name = _BY_NUMBER.get(number)
         if name is None:
             return MAV_RESULT_UNSUPPORTED, f"Mode {number} not supported"
+        if name in REQUIRES_POSITION and not self.position_ok:  # Copter::set_mode, mode_change_failed
+            text = f"Mode change to {name} failed: requires position"
+            self.statustext.append((4, text))
+            return MAV_RESULT_FAILED, text
         self.set_mode(name, now_s, "(requested)")
         return MAV_RESULT_ACCEPTED, ""
 

@@ -187,6 +187,8 @@ class Autopilot:
     def system_status(self) -> int:
         return MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
 
+    position_ok = True  # the own estimate has a position (faults.py position_lost)
+
     def set_mode(self, mode: str, now_s: float, reason: str = "") -> None:
         if mode != self.mode:
             log.info("%s: mode %s -> %s %s", self.name, self.mode, mode, reason)

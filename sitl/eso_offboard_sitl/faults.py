@@ -7,7 +7,12 @@ A fault is active from ``start_s`` for ``duration_s`` (None = to the end). Times
 ``mode_switch:mode=POSCTL@12``.
 
 Position faults act on the ``LOCAL_POSITION_NED`` stream the mock sends, not on its own
-estimate (the autopilot keeps flying on good data, as with a broken telemetry link).
+estimate (the autopilot keeps flying on good data, as with a broken telemetry link), except
+``position_lost``: the autopilot's own estimate has no position (EKF without GPS), so no
+LOCAL_POSITION_NED goes out (``send_local_position`` has nothing to send) and the autopilot
+refuses the modes that need a position (ArduCopter ``Copter::set_mode``: ``requires_GPS()``
+without ``position_ok()``, "requires position"). Its EKF failsafe (``ekf_check.cpp``) is not
+modelled.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ POSITION_KINDS = (
     "position_slow",
     "position_delay",
     "position_intermittent",
+    "position_lost",
 )
 PACKET_KINDS = ("packet_loss", "packet_duplicate", "packet_reorder", "packet_delay")
 EVENT_KINDS = ("reboot", "mode_switch", "failsafe")

@@ -563,6 +563,8 @@ class MockVehicle:
         """Everything due at ``now_s``: faults, estimates, timers, telemetry. Returns next deadline."""
         ap, server, link = self.ap, self.server, self.link
         assert server is not None and link is not None
+        if self.faults:  # faults.py position_lost: the autopilot's own estimate
+            ap.position_ok = not any(f.kind == "position_lost" and f.active(now_s) for f in self.faults)
         for f in self.faults:
             if f.fired or f.kind not in ("reboot", "mode_switch", "failsafe") or now_s < f.start_s:
                 continue
@@ -648,7 +650,7 @@ class MockVehicle:
             if not f.kind.startswith("position_") or not f.active(now_s):
                 continue
             k = f.kind
-            if k == "position_off":
+            if k in ("position_off", "position_lost"):
                 return
             if (
                 k == "position_intermittent"
