@@ -330,6 +330,19 @@ def circle_tilt(bin_path: Path) -> dict:
     return out
 
 
+
+def _own_positions(own_tlog: Path, lo: float, hi: float) -> dict[int, list[float]]:
+    """The vehicle's LOCAL_POSITION_NED (system 1) in the companion's tlog, by time_boot_ms,
+    with ``lo <= t <= hi`` (s), the first of each stamp."""
+    m = mavutil.mavlink_connection(str(own_tlog))
+    seen: dict[int, list[float]] = {}
+    while True:
+        msg = m.recv_match(type="LOCAL_POSITION_NED")
+        if msg is None:
+            return seen
+        if msg.get_srcSystem() == 1 and lo <= msg.time_boot_ms * 1e-3 <= hi:
+            seen.setdefault(msg.time_boot_ms, [msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz])
+
 def ekf_vertical_std(bin_path: Path, own_tlog: Path) -> dict:
     """The EKF's vertical position error (as :func:`error_stats`) over a longer window: the ESO
     circle's tracking after its 3 s ramp (the GUIDED attitude targets, GUIA, first + 3 s to last),
@@ -337,14 +350,7 @@ def ekf_vertical_std(bin_path: Path, own_tlog: Path) -> dict:
     r = _records(bin_path, ["SIM2", "GUIA"])
     lo, hi = r["GUIA"][0]["TimeUS"] * 1e-6 + 3.0, r["GUIA"][-1]["TimeUS"] * 1e-6
     sim2 = [x for x in r["SIM2"] if lo - 1.0 <= x["TimeUS"] * 1e-6 <= hi + 0.1]
-    m = mavutil.mavlink_connection(str(own_tlog))
-    seen: dict[int, list[float]] = {}
-    while True:
-        msg = m.recv_match(type="LOCAL_POSITION_NED")
-        if msg is None:
-            break
-        if msg.get_srcSystem() == 1 and lo <= msg.time_boot_ms * 1e-3 <= hi:
-            seen.setdefault(msg.time_boot_ms, [msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz])
+    seen = _own_positions(own_tlog, lo, hi)
     stamps = sorted(seen)
     stats = error_stats(
         [t * 1e-3 for t in stamps],
@@ -365,14 +371,7 @@ def ekf_error(bin_path: Path, own_tlog: Path) -> dict:
     sim2 = [s for s in r["SIM2"] if lo - 1.0 <= s["TimeUS"] * 1e-6 <= hi + 0.1]
     tt = [s["TimeUS"] * 1e-6 for s in sim2]
     truth = [[s["PN"], s["PE"], s["PD"], s["VN"], s["VE"], s["VD"]] for s in sim2]
-    m = mavutil.mavlink_connection(str(own_tlog))
-    seen: dict[int, list[float]] = {}
-    while True:
-        msg = m.recv_match(type="LOCAL_POSITION_NED")
-        if msg is None:
-            break
-        if msg.get_srcSystem() == 1 and lo <= msg.time_boot_ms * 1e-3 <= hi:
-            seen.setdefault(msg.time_boot_ms, [msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz])
+    seen = _own_positions(own_tlog, lo, hi)
     stamps = sorted(seen)
     stats = error_stats([s * 1e-3 for s in stamps], [seen[s] for s in stamps], tt, truth)
     return {"window_s": [round(lo, 3), round(hi, 3)], "samples": len(stamps), **stats}
