@@ -444,6 +444,18 @@ class MockVehicle:
         assert self.recorder is not None
         self.recorder.frame(data, self._unix_t0 + self._steps * self._dt)
 
+    def _measure(self, t: float, s: Any) -> tuple[Vec3, Vec3]:
+        """The estimate's position and velocity of the true state ``s`` at ``t``: the
+        estimator's slow error where the profile has one (:class:`EstimatorError`), else the
+        sensor's white noise."""
+        if self._est_error.on:
+            return self._est_error.apply(t, s.pos_ned_m, s.vel_ned_m_s)
+        g, sensor = self._rng.gauss, self.profile.sensor
+        pn, vn = sensor.pos_noise_m, sensor.vel_noise_m_s
+        pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
+        vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
+        return pos, vel  # type: ignore[return-value]
+
     def _advance(self, now_s: float) -> None:
         """Step the physics in whole steps up to ``now_s`` (sim seconds since start)."""
         target = int(now_s / self._dt + STEP_TOLERANCE)
@@ -480,7 +492,7 @@ class MockVehicle:
         rec = self.recorder
         steps = self._steps
         next_sample, next_est, next_truth = self._next_sample_s, self._next_est_s, self._next_truth_s
-        est_error = self._est_error
+        measure = self._measure
         for _ in range(n):
             dist_t = None if arm_s is None else steps * dt - arm_s
             if boost:
@@ -502,13 +514,7 @@ class MockVehicle:
             if t >= next_sample:
                 next_sample += sample_dt
                 s = plant.state
-                g = self._rng.gauss
-                pn, vn = sensor.pos_noise_m, sensor.vel_noise_m_s
-                if est_error.on:  # the estimator's slow error instead of white noise
-                    pos, vel = est_error.apply(t, s.pos_ned_m, s.vel_ned_m_s)
-                else:
-                    pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
-                    vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
+                pos, vel = measure(t, s)
                 pub = t + sensor.latency_s
                 if sensor.latency_jitter_s > 0.0:  # seeded extra age, never overtaking the previous
                     pub += self._rng.uniform(0.0, sensor.latency_jitter_s)
@@ -522,13 +528,7 @@ class MockVehicle:
             if not shared and t >= next_est:
                 next_est += est_dt
                 s = plant.state
-                g = self._rng.gauss
-                pn, vn = sensor.pos_noise_m, sensor.vel_noise_m_s
-                if est_error.on:  # the estimator's slow error instead of white noise
-                    pos, vel = est_error.apply(t, s.pos_ned_m, s.vel_ned_m_s)
-                else:
-                    pos = tuple(x + g(0.0, pn) for x in s.pos_ned_m) if pn > 0 else s.pos_ned_m
-                    vel = tuple(x + g(0.0, vn) for x in s.vel_ned_m_s) if vn > 0 else s.vel_ned_m_s
+                pos, vel = measure(t, s)
                 self._est_pending.append((t + est_delay, t, pos, vel, s.acc_ned_m_s2))  # type: ignore[arg-type]
             if rec is not None and t >= next_truth:
                 next_truth += truth_dt
