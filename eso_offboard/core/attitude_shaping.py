@@ -86,26 +86,28 @@ class ShapingParams:
     def from_ardupilot(cls, values: Mapping[str, float | None]) -> ShapingParams | None:
         """The shaping the vehicle's parameters give, or None when there is none to model or it
         is not known: ATC_RATE_FF_ENAB 0 (the target is the command itself) or ATC_INPUT_TC,
-        ATC_ACCEL_R_MAX or ATC_ACCEL_P_MAX not read. The others default as in ArduCopter."""
-        tc, ar, ap = values.get("ATC_INPUT_TC"), values.get("ATC_ACCEL_R_MAX"), values.get("ATC_ACCEL_P_MAX")
-        ff = values.get("ATC_RATE_FF_ENAB")
-        if tc is None or ar is None or ap is None or (ff is not None and ff == 0.0):
-            return None
+        ATC_ACCEL_R_MAX or ATC_ACCEL_P_MAX not read. The others default as in ArduCopter. A
+        value that is not finite counts as not read and the rest are held to the ranges above
+        (a vehicle's odd PARAM_VALUE must not stop the parameter checks it goes through)."""
 
-        def get(name: str, default: float) -> float:
+        def read(name: str) -> float | None:
             v = values.get(name)
-            return default if v is None else float(v)
+            return None if v is None or not math.isfinite(v) else float(v)
 
-        ay = get("ATC_ACCEL_Y_MAX", 27000.0)
-        rates = [math.radians(get(n, 0.0)) for n in ("ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_RATE_Y_MAX")]
-        slew = get("ATC_SLEW_YAW", 6000.0) * _CDEG
+        def num(name: str, default: float) -> float:
+            v = read(name)
+            return default if v is None else max(0.0, v)
+
+        tc, ar, ap = read("ATC_INPUT_TC"), read("ATC_ACCEL_R_MAX"), read("ATC_ACCEL_P_MAX")
+        if tc is None or ar is None or ap is None or read("ATC_RATE_FF_ENAB") == 0.0:
+            return None
+        rates = [math.radians(num(n, 0.0)) for n in ("ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_RATE_Y_MAX")]
+        slew = num("ATC_SLEW_YAW", 6000.0) * _CDEG
         if slew > 0.0:
             rates[2] = min(rates[2], slew) if rates[2] > 0.0 else slew
-        return cls(
-            input_tc_s=max(0.01, float(tc)),
-            accel_max_rad_s2=(max(0.0, float(ar)) * _CDEG, max(0.0, float(ap)) * _CDEG, max(0.0, ay) * _CDEG),
-            rate_max_rad_s=(rates[0], rates[1], rates[2]),
-        )
+        accel = (max(0.0, ar) * _CDEG, max(0.0, ap) * _CDEG, num("ATC_ACCEL_Y_MAX", 27000.0) * _CDEG)
+        rate = (rates[0], rates[1], rates[2])
+        return cls(input_tc_s=min(1.0, max(0.01, tc)), accel_max_rad_s2=accel, rate_max_rad_s=rate)
 
 
 def sqrt_controller(error: float, p: float, accel_max: float, dt_s: float) -> float:

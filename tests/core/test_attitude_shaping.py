@@ -191,3 +191,21 @@ def test_the_prediction_costs_low_frequency_disturbance_rejection() -> None:
     assert _ramp_disturbance_offset("") == pytest.approx(tc / kp, rel=0.02)
     assert _ramp_disturbance_offset("lagged") == pytest.approx((1.0 + kd * tc) * tc / kp, rel=0.02)
     assert _ramp_disturbance_offset("true") == pytest.approx(tc / kp, rel=0.05)
+
+
+@pytest.mark.parametrize("odd", [math.nan, math.inf, -math.inf, 1e30, -1e30])
+def test_an_odd_parameter_value_from_the_vehicle_never_breaks_the_parameter_check(odd: float) -> None:
+    """A PARAM_VALUE of the pinned vehicle goes through ``check_params`` each time, which also
+    re-checks GUID_OPTIONS: a shaping value out of every range must give a bounded model or
+    none, never an exception (which would stop those re-checks)."""
+    good = {"ATC_INPUT_TC": 0.15, "ATC_ACCEL_R_MAX": 110000.0, "ATC_ACCEL_P_MAX": 110000.0}
+    ap = autopilot_for("ardupilot")
+    for name in ARDUPILOT_PARAMS:
+        values = {**good, name: odd}
+        p = ShapingParams.from_ardupilot(values)
+        if p is not None:
+            assert 0.01 <= p.input_tc_s <= 1.0
+            assert all(math.isfinite(x) and x >= 0.0 for x in (*p.accel_max_rad_s2, *p.rate_max_rad_s))
+        base = {"GUID_OPTIONS": 8.0, "ATC_ANGLE_BOOST": 1.0, "MOT_THST_HOVER": 0.4}
+        check = ap.check_params({**base, **values})
+        assert check.shaping == p
