@@ -317,8 +317,8 @@ def hover_prior_from(
 
 def landed_from_state(landed_state: int | None) -> bool | None:
     """``EXTENDED_SYS_STATE.landed_state``: ON_GROUND landed; IN_AIR, TAKEOFF, LANDING not;
-    UNDEFINED (0) or never sent (None) not known."""
-    if not landed_state:
+    UNDEFINED (0), a value MAV_LANDED_STATE does not define, or never sent (None) not known."""
+    if landed_state not in (1, 2, 3, 4):
         return None
     return landed_state == MAV_LANDED_STATE_ON_GROUND
 

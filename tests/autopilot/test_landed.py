@@ -37,3 +37,9 @@ def test_ardupilot_extended_sys_state_counts_first_and_other_firmwares_heartbeat
     assert ap.landed(_hb(3, STANDBY), IN_AIR) is False
     assert ap.landed(_hb(3, STANDBY), None, vehicle="sub") is None
     assert ap.landed(None, None) is None
+
+
+def test_a_landed_state_mavlink_does_not_define_is_not_known() -> None:
+    for name in ("px4", "ardupilot"):
+        assert autopilot_for(name).landed(_hb(3, ACTIVE), 200) is not True
+    assert autopilot_for("px4").landed(_hb(12, ACTIVE), 200) is None

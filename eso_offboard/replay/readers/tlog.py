@@ -15,8 +15,8 @@ Samples, all from the autopilot's system/component (see :func:`choose_source`):
   on an ArduPilot multirotor, the motor throttle in percent). A log whose autopilot is not known
   reads attitude-target thrust as MAVLink defines it (normalised) and says so in a note;
 - ``HEARTBEAT`` -> :class:`ModeSample` (on change);
-- ``EXTENDED_SYS_STATE.landed_state`` -> :class:`LandedSample` (on change; ``ON_GROUND`` landed,
-  ``IN_AIR``, ``TAKEOFF`` and ``LANDING`` not, ``UNDEFINED`` not used).
+- ``EXTENDED_SYS_STATE.landed_state`` -> :class:`LandedSample` (on change, as
+  :func:`~eso_offboard.autopilot.base.landed_from_state` reads it; not known: not used).
 
 Messages without ``time_boot_ms`` (HEARTBEAT, VFR_HUD) and messages from other systems
 (SET_ATTITUDE_TARGET) are keyed by the last ``time_boot_ms`` seen from the autopilot.
@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from eso_offboard.autopilot import LogThrust, lookup, registered
+from eso_offboard.autopilot.base import landed_from_state
 from eso_offboard.autopilot.identity import Heartbeat, vehicle_candidates
 from eso_offboard.core.attitude import normalized, quat_from_euler
 from eso_offboard.replay.readers.base import (
@@ -60,7 +61,6 @@ from eso_offboard.samples import AttitudeSample, ModeSample, PositionSample, Thr
 # message ids decoded by the replay
 HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED = 0, 22, 30, 31, 32
 VFR_HUD, SET_ATTITUDE_TARGET, ATTITUDE_TARGET, EXTENDED_SYS_STATE = 74, 82, 83, 245
-MAV_LANDED_STATE_UNDEFINED, MAV_LANDED_STATE_ON_GROUND = 0, 1
 _DECODED = frozenset(NAME_TO_ID[n] for n in REGISTRY["tlog"].message_names)  # what this reader registered
 assert _DECODED == {HEARTBEAT, PARAM_VALUE, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, VFR_HUD,
                     SET_ATTITUDE_TARGET, ATTITUDE_TARGET, EXTENDED_SYS_STATE}  # fmt: skip
@@ -338,9 +338,9 @@ def _samples(
                 yield ThrustSample(last_t, f[8], normalized((f[1], f[2], f[3], f[4])))
             elif msgid == thrust_id == VFR_HUD and last_t >= 0:
                 yield ThrustSample(last_t, f[5] / 100.0, None)
-            elif msgid == EXTENDED_SYS_STATE and f[1] != MAV_LANDED_STATE_UNDEFINED and last_t >= 0:
-                landed = f[1] == MAV_LANDED_STATE_ON_GROUND
-                if landed != last_landed:
+            elif msgid == EXTENDED_SYS_STATE and last_t >= 0:
+                landed = landed_from_state(f[1])
+                if landed is not None and landed != last_landed:
                     yield LandedSample(last_t, landed)
                     last_landed = landed
         elif f[9] == sysid and not f[11] & IGNORE_THRUST and last_t >= 0:
